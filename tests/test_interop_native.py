@@ -154,9 +154,11 @@ def test_model_description_is_the_python_plants_with_its_own_identity(native_pla
         return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.unit,
                  v.start, v.description) for v in md.modelVariables]
 
-    assert variables(ours) == variables(python)
+    n = len(python.modelVariables)  # then what Model Exchange adds
+    assert variables(ours)[:n] == variables(python)
+    assert [v.name for v in ours.modelVariables[n:]] == ["Ts", "der(x)", "der(v)"]
     assert [u.variable.name for u in ours.outputs] == OUTPUTS
-    assert [u.variable.name for u in ours.initialUnknowns] == OUTPUTS
+    assert [u.variable.name for u in ours.initialUnknowns] == OUTPUTS + ["der(x)", "der(v)"]
     assert ours.defaultExperiment.stopTime == python.defaultExperiment.stopTime
     assert ours.coSimulation.canGetAndSetFMUstate and ours.coSimulation.canSerializeFMUstate
     with zipfile.ZipFile(native_plant_fmu) as zf:
@@ -165,8 +167,10 @@ def test_model_description_is_the_python_plants_with_its_own_identity(native_pla
     assert root.find("CoSimulation").get("needsExecutionTool") == "false"
     assert "binaries/linux64/TableHumanPlantNative.so" in names
     sources = [f.get("name") for f in root.find("CoSimulation/SourceFiles")]
-    assert sources == ["table_plant.c", "fmi2_plant.c"]
-    assert {f"sources/{s}" for s in sources} | {"sources/phri_plant_generated.h"} <= set(names)
+    assert sources == ["table_plant.c", "fmi2_plant.c", "fmi2_plant_me.c", "fmi2_plant_state.c"]
+    assert [f.get("name") for f in root.find("ModelExchange/SourceFiles")] == sources
+    headers = {"sources/table_plant.h", "sources/fmi2_plant.h", "sources/phri_plant_generated.h"}
+    assert {f"sources/{s}" for s in sources} | headers <= set(names)
     assert not any(n.startswith("resources/") for n in names)  # no Python inside
 
 

@@ -29,10 +29,13 @@ Event handling, FMI 2.0 section 3.1 (the loop of FMPy's ``simulateME``):
   (``enterEventMode`` requested) enters event mode, iterates
   ``fmi2NewDiscreteStates``, returns to continuous-time mode and restarts the solver
   from the (possibly re-initialised) states;
-- inputs are piecewise constant: a sign change of an event indicator caused by the
-  new inputs at t (an input event) is handled at t before integrating; the solver
-  of an FMU with inputs restarts at every communication point (the right-hand side
-  jumps there), one without inputs integrates on;
+- inputs are piecewise constant and may jump at every communication point: for an
+  FMU with inputs each communication point t is an input event (FMI 2.0 section
+  3.1; FMPy's ``simulateME`` does the same at a discontinuity of its input signal),
+  handled after the master has set the inputs at t and before integrating, so that
+  the FMU sees them in Event Mode (a sampled-data model samples them there, state
+  events caused by them are settled there) and its solver restarts at t; an FMU
+  without inputs integrates on;
 - ``terminateSimulation`` from the FMU ends the run with an ``FMUError``.
 """
 
@@ -304,13 +307,9 @@ class MEInstance(FMUInstance):
         t_end = t + h
         close = 1e-12 * max(1.0, abs(t_end))
         self._set_time(t)
-        if self.nz:  # the inputs just set may have moved an indicator across zero
-            before = self._z.copy()
-            self._get_z(self._pz, self.nz)
-            if ((before > 0) != (self._z > 0)).any():
-                self._event(t, "input")
         solver = self.solver
-        if self._has_inputs:  # held inputs jump at t: the solver restarts there
+        if self._has_inputs:  # the held inputs may jump at t: an input event there
+            self._event(t, "input")
             solver.reset(t)
         time = t
         flag = ctypes.c_int(0)

@@ -49,6 +49,7 @@ class NativeFMU:
     description_note: str  # appended to the slave's description
     slave: object  # () -> (pythonfmu slave instance, variables)
     header: object  # (guid) -> text of the generated header
+    extend: object = None  # (root) -> None: adds to the description (the plant's ME interface)
 
     @property
     def fmu_name(self):
@@ -117,6 +118,8 @@ def model_description(fmu, guid):
     cs.set("needsExecutionTool", "false")
     cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
     cs.set("canNotUseMemoryManagementFunctions", "true")
+    if fmu.extend is not None:
+        fmu.extend(root)
     return parseString(tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8")
 
 

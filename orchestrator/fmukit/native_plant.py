@@ -5,8 +5,10 @@ holds the equations of ``plant.py`` (table, virtual human, actuator, sensors), t
 splitmix64 + Box-Muller noise of ``rng.py`` and the minimum-jerk reference of
 ``scenario.py``, written in the same operation order so that, compiled with
 ``-ffp-contract=off``, it gives the Python plant's outputs bit for bit;
-``fmi2_plant.c`` is the FMI 2.0 co-simulation layer, with the error model of the
-pythonfmu shell (``orchestrator/fmukit/shell.py``).
+``fmi2_plant.c`` is the FMI 2.0 layer, with the error model of the pythonfmu shell
+(``orchestrator/fmukit/shell.py``), ``fmi2_plant_state.c`` its FMU states and
+``fmi2_plant_me.c`` its Model Exchange interface: the same plant as a sampled-data
+system, sampled every ``Ts`` by time events, the table's motion integrated by the host.
 
 Nothing numeric is hard-coded in C. At build time this module writes
 ``phri_plant_generated.h`` from the Python tables:
@@ -22,27 +24,44 @@ Nothing numeric is hard-coded in C. At build time this module writes
 (``TableHumanPlantSlave.to_xml()``: same variables, value references, units,
 start values, ModelStructure and DefaultExperiment) with the model identifier,
 GUID and capabilities of this FMU (``orchestrator/fmukit/native.py`` compiles it and
-writes the archive). The build fails with a message naming the parameter when
-``PARAMETERS`` gains a parameter the C code does not implement.
+writes the archive), plus what Model Exchange needs (``ME_VARIABLES`` after the slave's
+value references: the sample period ``Ts`` and the derivatives of the states ``x`` and
+``v``; the ``ModelExchange`` element; ``Derivatives`` in the ModelStructure). The
+build fails with a message naming the parameter when ``PARAMETERS`` gains a parameter
+the C code does not implement.
 """
 
+import copy
 from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement
 
+from ..engine.master import DEFAULT_STEP
+from ..engine.units import base_unit_attributes
 from .native import NativeBuildError, NativeFMU, build_native_fmu, c_double, c_string
 
 MODEL_IDENTIFIER = "TableHumanPlantNative"
 HERE = Path(__file__).resolve().parents[2] / "plant_fmu" / "native"  # the C sources
-SOURCES = ("table_plant.c", "fmi2_plant.c")
-HEADERS = ("table_plant.h",)
+SOURCES = ("table_plant.c", "fmi2_plant.c", "fmi2_plant_me.c", "fmi2_plant_state.c")
+HEADERS = ("table_plant.h", "fmi2_plant.h")
 GENERATED = "phri_plant_generated.h"
 # the Real parameters the C code implements (PARAMETERS' order is the FMU's)
 C_REAL_PARAMETERS = ("M", "Kp_h", "Kd_h", "F_h_max", "human_delay", "act_delay", "act_tau",
                      "v_noise", "F_noise")
 RULES = {"pos": "p", "nonneg": "n", "delay": "d"}
-
-
-
-
+# Model Exchange's variables, after the slave's: (name, kind, index, attributes, Real
+# attributes); kind T the sample period, D a derivative (of the state named in "derivative")
+ME_VARIABLES = (
+    ("Ts", "T", 0, {"causality": "parameter", "variability": "fixed", "description":
+                    "sample period of the actuator, the virtual human and the sensors when "
+                    "used as Model Exchange (in co-simulation the communication step is)"},
+     {"start": repr(DEFAULT_STEP), "unit": "s"}),
+    ("der(x)", "D", 0, {"causality": "local", "variability": "continuous",
+                        "description": "table velocity, the derivative of x"},
+     {"unit": "m/s", "derivative": "x"}),
+    ("der(v)", "D", 1, {"causality": "local", "variability": "continuous",
+                        "description": "table acceleration (F_h + F_r_act) / M (2.5)"},
+     {"unit": "m/s2", "derivative": "v"}),
+)
 
 
 def _slave_variables():
@@ -75,6 +94,54 @@ def _slave_variables():
     return slave, variables
 
 
+def _all_variables():
+    """The slave's (vr, name, kind, index), then Model Exchange's."""
+    _, variables = _slave_variables()
+    n = len(variables)
+    return variables + [(n + i, name, kind, index)
+                        for i, (name, kind, index, _, _) in enumerate(ME_VARIABLES)]
+
+
+def add_model_exchange(root):
+    """Make the description ``root`` (the co-simulation one) describe both interfaces."""
+    cs = root.find("CoSimulation")
+    me = Element("ModelExchange", {k: v for k, v in cs.attrib.items() if k in (
+        "modelIdentifier", "needsExecutionTool", "canBeInstantiatedOnlyOncePerProcess",
+        "canNotUseMemoryManagementFunctions", "canGetAndSetFMUstate",
+        "canSerializeFMUstate")})
+    me.set("completedIntegratorStepNotNeeded", "true")
+    me.append(copy.deepcopy(cs.find("SourceFiles")))
+    root.insert(list(root).index(cs), me)  # ModelExchange comes first (the XSD's order)
+    root.set("numberOfEventIndicators", "0")
+    variables = root.find("ModelVariables")
+    index = {v.get("name"): i + 1 for i, v in enumerate(variables)}  # 1-based, as FMI counts
+    n = len(variables)
+    for i, (name, _, _, attrs, real) in enumerate(ME_VARIABLES):
+        var = SubElement(variables, "ScalarVariable", {"name": name,
+                                                        "valueReference": str(n + i), **attrs})
+        real = dict(real)
+        if "derivative" in real:
+            real["derivative"] = str(index[real["derivative"]])
+        SubElement(var, "Real", real)
+        index[name] = n + i + 1
+    units = root.find("UnitDefinitions")
+    defined = {u.get("name") for u in units}
+    for _, _, _, _, real in ME_VARIABLES:
+        if real["unit"] not in defined:
+            unit = SubElement(units, "Unit", name=real["unit"])
+            SubElement(unit, "BaseUnit", base_unit_attributes(real["unit"]))
+            defined.add(real["unit"])
+    units[:] = sorted(units, key=lambda u: u.get("name"))
+    structure = root.find("ModelStructure")
+    derivatives = Element("Derivatives")
+    initial = structure.find("InitialUnknowns")
+    for name, kind, *_ in ME_VARIABLES:
+        if kind == "D":
+            SubElement(derivatives, "Unknown", index=str(index[name]))
+            SubElement(initial, "Unknown", index=str(index[name]))
+    structure.insert(list(structure).index(initial), derivatives)
+
+
 def generated_header(guid):
     """Text of phri_plant_generated.h (see the module docstring)."""
     from orchestrator.fmukit.shell import TIME_TOL
@@ -92,7 +159,7 @@ def generated_header(guid):
             f"(expected Real parameters {list(C_REAL_PARAMETERS)} then seed and scenario, got "
             f"{list(PARAMETERS)}{'; not implemented in C: ' + ', '.join(new) if new else ''}): "
             "implement them in plant_fmu/native/table_plant.c")
-    _, variables = _slave_variables()
+    variables = _all_variables()
     outputs = [name for _, name, kind, _ in variables if kind == "O"]
     if outputs != list(PlantOutputs._fields):
         raise NativeBuildError(f"plant outputs {outputs} differ from the C code's "
@@ -135,9 +202,11 @@ def generated_header(guid):
 
     lines += [
         f"#define PHRI_F_R_START ({c_double(INPUTS[0][3])})",
+        f"#define PHRI_TS_DEFAULT ({c_double(DEFAULT_STEP)})",
         "",
         "/* variables by value reference: P Real parameter, I Integer parameter (seed),",
-        " * S String parameter (scenario), U Real input, O Real output; index in its group */",
+        " * S String parameter (scenario), U Real input, O Real output, T the sample period",
+        " * (Model Exchange), D a state derivative; index in its group */",
         f"#define PHRI_N_VARS {len(variables)}",
         "static const struct { const char *name; char kind; int index; } "
         "PHRI_VARS[PHRI_N_VARS] = {",
@@ -182,4 +251,4 @@ NATIVE_PLANT = NativeFMU(
     generated=GENERATED, generation_tool="phri-cosim plant_fmu/native (C)",
     description_note="; native C implementation, the same equations and noise as "
                      "TableHumanPlant",
-    slave=_slave_variables, header=generated_header)
+    slave=_slave_variables, header=generated_header, extend=add_model_exchange)

@@ -1,4 +1,5 @@
-/* TableHumanPlantNative.fmu: the FMI 2.0 co-simulation layer around table_plant.c.
+/* TableHumanPlantNative.fmu: the FMI 2.0 layer around table_plant.c, life cycle, values
+ * and co-simulation (Model Exchange: fmi2_plant_me.c; FMU states: fmi2_plant_state.c).
  *
  * It behaves like the pythonfmu TableHumanPlant.fmu (orchestrator/fmukit/shell.py),
  * so either can be swapped into a system without a master noticing:
@@ -34,40 +35,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
-#include "phri_plant_generated.h"
-#include "table_plant.h"
-
-#define MAX_ERRORS 64
-#define MSG 2048
-
-typedef struct {
-    char key[64];
-    char *message;
-} PendingError;
-
-typedef struct {
-    fmi2CallbackFunctions cb;
-    char *name;
-    int logging_on;
-    /* parameter values as set (maybe refused), inputs, outputs */
-    double reals[PHRI_N_REAL];
-    fmi2Integer seed;
-    char *scenario;
-    double F_r;
-    double out[PHRI_N_OUTPUTS];
-    double t0, time;
-    int initialized, dirty;
-    int has_core;
-    phri_plant core;
-    PendingError errors[MAX_ERRORS];
-    int n_errors;
-    char *broken; /* an internal failure: refuse until reset */
-} Instance;
+#include "fmi2_plant.h"
 
 /* -- small helpers ----------------------------------------------------------- */
 
-static char *dup(const char *s)
+char *copy_string(const char *s)
 {
     size_t n = strlen(s) + 1;
     char *d = malloc(n);
@@ -76,9 +48,7 @@ static char *dup(const char *s)
     return d;
 }
 
-static void log_message(Instance *in, fmi2Status status, const char *format, ...)
-    __attribute__((format(printf, 3, 4)));
-static void log_message(Instance *in, fmi2Status status, const char *format, ...)
+void log_message(Instance *in, fmi2Status status, const char *format, ...)
 {
     if (in->cb.logger == NULL || (status < fmi2Warning && !in->logging_on))
         return;
@@ -93,7 +63,7 @@ static void log_message(Instance *in, fmi2Status status, const char *format, ...
                   categories[(unsigned)status < 6 ? status : 5], "%s", text);
 }
 
-static void clear_error(Instance *in, const char *key)
+void clear_error(Instance *in, const char *key)
 {
     for (int i = 0; i < in->n_errors; i++)
         if (strcmp(in->errors[i].key, key) == 0) {
@@ -105,7 +75,7 @@ static void clear_error(Instance *in, const char *key)
         }
 }
 
-static void clear_errors(Instance *in)
+void clear_errors(Instance *in)
 {
     for (int i = 0; i < in->n_errors; i++)
         free(in->errors[i].message);
@@ -113,16 +83,14 @@ static void clear_errors(Instance *in)
 }
 
 /* reject a value: log it now and refuse to step until `key` is set validly */
-static void pending_error(Instance *in, const char *key, const char *format, ...)
-    __attribute__((format(printf, 3, 4)));
-static void pending_error(Instance *in, const char *key, const char *format, ...)
+void pending_error(Instance *in, const char *key, const char *format, ...)
 {
     char text[MSG];
     va_list args;
     va_start(args, format);
     vsnprintf(text, sizeof text, format, args);
     va_end(args);
-    char *message = dup(text);
+    char *message = copy_string(text);
     int i;
     for (i = 0; i < in->n_errors; i++)
         if (strcmp(in->errors[i].key, key) == 0)
@@ -140,15 +108,15 @@ static void pending_error(Instance *in, const char *key, const char *format, ...
     log_message(in, fmi2Error, "%s", text);
 }
 
-static void set_broken(Instance *in, const char *text)
+void set_broken(Instance *in, const char *text)
 {
     free(in->broken);
-    in->broken = dup(text);
+    in->broken = copy_string(text);
     log_message(in, fmi2Error, "plant: %s", text);
 }
 
 /* the reason fmi2DoStep refuses, or NULL */
-static const char *refusal(Instance *in, char *buf, size_t size)
+const char *refusal(Instance *in, char *buf, size_t size)
 {
     if (in->broken) {
         snprintf(buf, size, "%s; reset or free the instance", in->broken);
@@ -165,7 +133,7 @@ static const char *refusal(Instance *in, char *buf, size_t size)
 }
 
 /* math.isclose(a, b, rel_tol=tol, abs_tol=tol) */
-static int is_close(double a, double b, double tol)
+int is_close(double a, double b, double tol)
 {
     if (a == b)
         return 1;
@@ -227,7 +195,7 @@ static int make_params(Instance *in, const double *reals, fmi2Integer seed,
 }
 
 /* a new plant for `reals`, `seed`, `scenario`, reset at t0; 0, or -1 with err */
-static int build_core(Instance *in, const double *reals, fmi2Integer seed,
+int build_core(Instance *in, const double *reals, fmi2Integer seed,
                       const char *scenario, double t0, phri_plant *core, char *err,
                       size_t size)
 {
@@ -248,7 +216,7 @@ static int build_core(Instance *in, const double *reals, fmi2Integer seed,
 }
 
 /* (re)build the plant after a parameter change; a refused value stays a pending error */
-static void ensure_core(Instance *in)
+void ensure_core(Instance *in)
 {
     if (!in->dirty)
         return;
@@ -273,8 +241,9 @@ static void start_values(Instance *in)
     memcpy(in->reals, PHRI_REAL_DEFAULTS, sizeof in->reals);
     in->seed = PHRI_SEED_DEFAULT;
     free(in->scenario);
-    in->scenario = dup(PHRI_SCENARIO_DEFAULT);
+    in->scenario = copy_string(PHRI_SCENARIO_DEFAULT);
     in->F_r = PHRI_F_R_START;
+    in->Ts = PHRI_TS_DEFAULT;
     in->t0 = 0.0;
     in->time = 0.0;
     in->initialized = 0;
@@ -303,15 +272,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     if (functions)
         in->cb = *functions;
-    in->name = dup(instanceName ? instanceName : "");
+    in->name = copy_string(instanceName ? instanceName : "");
     in->logging_on = loggingOn == fmi2True;
-    if (fmuType != fmi2CoSimulation) {
-        log_message(in, fmi2Fatal, "plant: %s is a co-simulation FMU only (fmuType %d)",
-                    PHRI_MODEL_IDENTIFIER, (int)fmuType);
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        log_message(in, fmi2Fatal, "plant: unknown fmuType %d (give fmi2ModelExchange or "
+                    "fmi2CoSimulation)", (int)fmuType);
         free(in->name);
         free(in);
         return NULL;
     }
+    in->model_exchange = fmuType == fmi2ModelExchange;
     if (fmuGUID && strcmp(fmuGUID, PHRI_GUID) != 0) {
         log_message(in, fmi2Fatal, "plant: GUID %s does not match this binary's %s: the "
                     "modelDescription.xml is from another build", fmuGUID, PHRI_GUID);
@@ -438,6 +408,10 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 {
     Instance *in = c;
     ensure_core(in);
+    if (in->model_exchange && in->has_core) { /* the outputs at the current time and states */
+        phri_plant_observe(&in->core, in->time);
+        memcpy(in->out, in->core.out, sizeof in->out);
+    }
     for (size_t i = 0; i < nvr; i++) {
         char why[200];
         int k = lookup(vr[i], T_REAL, why, sizeof why);
@@ -447,9 +421,16 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             value[i] = 0.0;
             continue;
         }
+        double der[2] = {0.0, 0.0};
         switch (PHRI_VARS[k].kind) {
         case 'P': value[i] = in->reals[PHRI_VARS[k].index]; break;
+        case 'T': value[i] = in->Ts; break;
         case 'U': value[i] = in->F_r; break;
+        case 'D':
+            if (in->has_core)
+                phri_plant_derivatives(&in->core, &der[0], &der[1]);
+            value[i] = der[PHRI_VARS[k].index];
+            break;
         default: value[i] = in->out[PHRI_VARS[k].index]; break;
         }
     }
@@ -552,6 +533,20 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             }
             break;
         }
+        case 'T':
+            if (in->initialized && !(v == in->Ts)) {
+                fixed_after_init(in, name, phri_repr(v, r, sizeof r),
+                                 phri_repr(in->Ts, r2, sizeof r2));
+                break;
+            }
+            if (!(isfinite(v) && v > 0.0)) {
+                pending_error(in, name, "plant parameter '%s' must be finite and > 0, got %s",
+                              name, phri_repr(v, r, sizeof r));
+                break;
+            }
+            clear_error(in, name);
+            in->Ts = v;
+            break;
         case 'U':
             if (!isfinite(v)) {
                 pending_error(in, name, "plant input '%s' must be finite, got %s; it keeps %s "
@@ -563,7 +558,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             in->F_r = v;
             break;
         default:
-            pending_error(in, name, "plant output '%s' cannot be set (got %s)", name,
+            pending_error(in, name, "plant %s '%s' cannot be set (got %s)",
+                          PHRI_VARS[k].kind == 'D' ? "derivative" : "output", name,
                           phri_repr(v, r, sizeof r));
         }
     }
@@ -627,7 +623,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         }
         clear_error(in, "scenario");
         if (strcmp(v, in->scenario) != 0) {
-            char *copy = dup(v);
+            char *copy = copy_string(v);
             if (!copy) {
                 pending_error(in, "scenario", "plant: out of memory setting the scenario");
                 continue;
@@ -650,6 +646,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
     char buf[MSG], r1[40], r2[40], r3[40];
     fmi2Status status = fmi2Discard; /* what a refusal returns, unless the step is impossible */
     ensure_core(in);
+    if (in->model_exchange) {
+        log_message(in, fmi2Error, "plant: fmi2DoStep called on a Model Exchange instance; "
+                    "integrate it, or instantiate it as fmi2CoSimulation");
+        return fmi2Error;
+    }
     const char *problem = refusal(in, buf, sizeof buf);
     if (!problem && !(isfinite(h) && h > 0.0)) {
         snprintf(buf, sizeof buf, "communication step must be finite and > 0, got %s",
@@ -786,320 +787,3 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     return fmi2Error;
 }
 
-/* -- FMU state: one serialised byte string, also in memory ------------------ */
-
-#define STATE_MAGIC "PHRIPLT1"
-
-typedef struct {
-    size_t size;
-    unsigned char *bytes;
-} Snapshot;
-
-typedef struct {
-    unsigned char *data;
-    size_t len, cap;
-    int failed;
-} Writer;
-
-static void put(Writer *w, const void *p, size_t n)
-{
-    if (w->failed)
-        return;
-    if (w->len + n > w->cap) {
-        size_t cap = w->cap ? w->cap : 1024;
-        while (cap < w->len + n)
-            cap *= 2;
-        unsigned char *d = realloc(w->data, cap);
-        if (!d) {
-            w->failed = 1;
-            return;
-        }
-        w->data = d;
-        w->cap = cap;
-    }
-    memcpy(w->data + w->len, p, n);
-    w->len += n;
-}
-
-static void put_u64(Writer *w, uint64_t v) { put(w, &v, sizeof v); }
-static void put_f64(Writer *w, double v) { put(w, &v, sizeof v); }
-
-static void put_ring(Writer *w, const phri_ring *r)
-{
-    put_u64(w, r->len);
-    for (size_t i = 0; i < r->len; i++)
-        put(w, phri_ring_at(r, i), r->width * sizeof(double));
-}
-
-typedef struct {
-    const unsigned char *p;
-    size_t left;
-    int failed;
-} Reader;
-
-static void get(Reader *r, void *out, size_t n)
-{
-    if (r->failed || r->left < n) {
-        r->failed = 1;
-        memset(out, 0, n);
-        return;
-    }
-    memcpy(out, r->p, n);
-    r->p += n;
-    r->left -= n;
-}
-
-static uint64_t get_u64(Reader *r)
-{
-    uint64_t v;
-    get(r, &v, sizeof v);
-    return v;
-}
-
-static double get_f64(Reader *r)
-{
-    double v;
-    get(r, &v, sizeof v);
-    return v;
-}
-
-static int serialize(Instance *in, Snapshot *s)
-{
-    Writer w = {0};
-    put(&w, STATE_MAGIC, 8);
-    put_u64(&w, PHRI_N_REAL);
-    for (int i = 0; i < PHRI_N_REAL; i++)
-        put_f64(&w, in->reals[i]);
-    put_u64(&w, (uint64_t)(int64_t)in->seed);
-    size_t n = strlen(in->scenario);
-    put_u64(&w, n);
-    put(&w, in->scenario, n);
-    put_f64(&w, in->t0);
-    put_f64(&w, in->time);
-    put_f64(&w, in->F_r);
-    put_u64(&w, (uint64_t)in->initialized);
-    for (int i = 0; i < PHRI_N_OUTPUTS; i++)
-        put_f64(&w, in->out[i]);
-    const phri_plant *p = &in->core;
-    put_f64(&w, p->t);
-    put_f64(&w, p->x);
-    put_f64(&w, p->v);
-    put_f64(&w, p->F_act);
-    put_u64(&w, p->rng.state);
-    put_ring(&w, &p->history);
-    put_ring(&w, &p->commands);
-    for (int i = 0; i < PHRI_N_OUTPUTS; i++)
-        put_f64(&w, p->out[i]);
-    if (w.failed) {
-        free(w.data);
-        return -1;
-    }
-    free(s->bytes);
-    s->bytes = w.data;
-    s->size = w.len;
-    return 0;
-}
-
-/* restore `bytes` into the instance; returns 0, or -1 with err (instance unchanged) */
-static int deserialize(Instance *in, const unsigned char *bytes, size_t size, char *err,
-                       size_t err_size)
-{
-    Reader r = {bytes, size, 0};
-    char magic[8];
-    get(&r, magic, 8);
-    if (r.failed || memcmp(magic, STATE_MAGIC, 8) != 0) {
-        snprintf(err, err_size, "not an FMU state of %s (format %s)", PHRI_MODEL_IDENTIFIER,
-                 STATE_MAGIC);
-        return -1;
-    }
-    if (get_u64(&r) != PHRI_N_REAL) {
-        snprintf(err, err_size, "state of a plant with another parameter set");
-        return -1;
-    }
-    double reals[PHRI_N_REAL];
-    for (int i = 0; i < PHRI_N_REAL; i++)
-        reals[i] = get_f64(&r);
-    fmi2Integer seed = (fmi2Integer)(int64_t)get_u64(&r);
-    uint64_t n = get_u64(&r);
-    if (r.failed || n > r.left) {
-        snprintf(err, err_size, "truncated FMU state");
-        return -1;
-    }
-    char *scenario = malloc(n + 1);
-    if (!scenario) {
-        snprintf(err, err_size, "out of memory");
-        return -1;
-    }
-    get(&r, scenario, n);
-    scenario[n] = '\0';
-    double t0 = get_f64(&r), time = get_f64(&r), F_r = get_f64(&r);
-    int initialized = (int)get_u64(&r);
-    double out[PHRI_N_OUTPUTS], core_out[PHRI_N_OUTPUTS];
-    for (int i = 0; i < PHRI_N_OUTPUTS; i++)
-        out[i] = get_f64(&r);
-    double ct = get_f64(&r), cx = get_f64(&r), cv = get_f64(&r), cF = get_f64(&r);
-    uint64_t rng = get_u64(&r);
-    phri_ring rings[2];
-    int ok = phri_ring_init(&rings[0], 3) == 0;
-    ok = (phri_ring_init(&rings[1], 2) == 0) && ok;
-    for (int k = 0; k < 2 && ok && !r.failed; k++) {
-        uint64_t len = get_u64(&r);
-        /* the history is never empty; the commands may be */
-        if ((k == 0 && len == 0) || len > r.left / (rings[k].width * sizeof(double))) {
-            r.failed = 1;
-            break;
-        }
-        for (uint64_t i = 0; i < len && ok && !r.failed; i++) {
-            double rec[3];
-            get(&r, rec, rings[k].width * sizeof(double));
-            ok = phri_ring_push(&rings[k], rec) == 0;
-        }
-    }
-    for (int i = 0; i < PHRI_N_OUTPUTS; i++)
-        core_out[i] = get_f64(&r);
-    int rc = -1;
-    if (!ok) {
-        snprintf(err, err_size, "out of memory");
-    } else if (r.failed || r.left != 0) {
-        snprintf(err, err_size, "truncated or corrupt FMU state (%zu bytes)", size);
-    } else {
-        /* a plant for the state's parameters: reuse ours when they are the same */
-        int same = in->has_core && seed == in->seed && t0 == in->t0 &&
-                   strcmp(scenario, in->scenario) == 0 &&
-                   memcmp(reals, in->reals, sizeof reals) == 0;
-        phri_plant core;
-        if (same || build_core(in, reals, seed, scenario, t0, &core, err, err_size) == 0) {
-            if (!same) {
-                if (in->has_core)
-                    phri_plant_free(&in->core);
-                in->core = core;
-                in->has_core = 1;
-            }
-            phri_plant *p = &in->core;
-            p->t = ct;
-            p->x = cx;
-            p->v = cv;
-            p->F_act = cF;
-            p->rng.state = rng;
-            phri_ring_free(&p->history);
-            phri_ring_free(&p->commands);
-            p->history = rings[0];
-            p->commands = rings[1];
-            rings[0].data = rings[1].data = NULL;
-            memcpy(p->out, core_out, sizeof core_out);
-            memcpy(in->reals, reals, sizeof reals);
-            in->seed = seed;
-            free(in->scenario);
-            in->scenario = scenario;
-            scenario = NULL;
-            in->t0 = t0;
-            in->time = time;
-            in->F_r = F_r;
-            in->initialized = initialized;
-            memcpy(in->out, out, sizeof out);
-            in->dirty = 0;
-            clear_errors(in);
-            free(in->broken);
-            in->broken = NULL;
-            rc = 0;
-        }
-    }
-    free(rings[0].data);
-    free(rings[1].data);
-    free(scenario);
-    return rc;
-}
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
-{
-    Instance *in = c;
-    ensure_core(in);
-    if (!in->has_core) {
-        log_message(in, fmi2Error, "plant: fmi2GetFMUstate failed: no plant to save (its "
-                    "parameters were refused)");
-        return fmi2Error;
-    }
-    Snapshot *s = *state;
-    int fresh = s == NULL;
-    if (fresh && !(s = calloc(1, sizeof *s)))
-        return fmi2Error;
-    if (serialize(in, s) != 0) {
-        if (fresh)
-            free(s);
-        log_message(in, fmi2Error, "plant: fmi2GetFMUstate failed: out of memory");
-        return fmi2Error;
-    }
-    *state = s;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
-{
-    Instance *in = c;
-    Snapshot *s = state;
-    char err[MSG];
-    if (!s || deserialize(in, s->bytes, s->size, err, sizeof err) != 0) {
-        char text[MSG + 64];
-        snprintf(text, sizeof text, "fmi2SetFMUstate failed: %s", s ? err : "NULL state");
-        set_broken(in, text);
-        return fmi2Error;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
-{
-    (void)c;
-    if (state && *state) {
-        Snapshot *s = *state;
-        free(s->bytes);
-        free(s);
-        *state = NULL;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
-{
-    (void)c;
-    *size = ((Snapshot *)state)->size;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
-                                 size_t size)
-{
-    Snapshot *s = state;
-    if (size < s->size) {
-        log_message(c, fmi2Error, "plant: fmi2SerializeFMUstate: buffer of %zu bytes, the state "
-                    "needs %zu", size, s->size);
-        return fmi2Error;
-    }
-    memcpy(bytes, s->bytes, s->size);
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
-                                   fmi2FMUstate *state)
-{
-    Instance *in = c;
-    if (size < 8 || memcmp(bytes, STATE_MAGIC, 8) != 0) {
-        log_message(in, fmi2Error, "plant: fmi2DeSerializeFMUstate: not a serialised state "
-                    "of %s (format %s)", PHRI_MODEL_IDENTIFIER, STATE_MAGIC);
-        return fmi2Error;
-    }
-    Snapshot *s = calloc(1, sizeof *s);
-    unsigned char *copy = malloc(size);
-    if (!s || !copy) {
-        free(s);
-        free(copy);
-        return fmi2Error;
-    }
-    memcpy(copy, bytes, size);
-    s->bytes = copy;
-    s->size = size;
-    if (state && *state)
-        fmi2FreeFMUstate(c, state);
-    *state = s;
-    return fmi2OK;
-}

@@ -483,7 +483,8 @@ static void outputs(phri_plant *plant, double F_h, double F_r)
     const phri_plant_params *p = &plant->p;
     double x_des, v_des, a_des;
     phri_scenario_reference(&plant->scenario, plant->t, &x_des, &v_des, &a_des);
-    double v_meas = plant->v + p->v_noise * phri_rng_normal(&plant->rng);
+    plant->v_noise_term = p->v_noise * phri_rng_normal(&plant->rng);
+    double v_meas = plant->v + plant->v_noise_term;
     double F_r_meas = F_r + p->F_noise * phri_rng_normal(&plant->rng);
     double *o = plant->out;
     o[PHRI_OUT_X] = plant->x;
@@ -504,6 +505,9 @@ void phri_plant_reset(phri_plant *plant, double t0)
     phri_scenario_reference(&plant->scenario, plant->t, &plant->x, &v, &a);
     plant->v = 0.0;
     plant->F_act = 0.0;
+    plant->F_h = plant->F_act_before = 0.0;
+    plant->t_sample = t0;
+    plant->n_samples = 0;
     phri_ring_clear(&plant->history);
     phri_ring_clear(&plant->commands);
     const double first[3] = {plant->t, plant->x, plant->v};
@@ -530,18 +534,34 @@ static double human_force(const phri_plant *plant)
     return F;
 }
 
-int phri_plant_step(phri_plant *plant, double t, double h, double F_r)
+/* the actuator over [plant->t, plant->t + h]: delay, then first-order lag */
+static void actuate(phri_plant *plant, double h)
 {
     const phri_plant_params *p = &plant->p;
-    plant->t = t;
-    /* actuator: delay, then first-order lag */
-    const double command[2] = {plant->t, F_r};
-    if (phri_ring_push(&plant->commands, command) != 0)
-        return -1;
     double F_delayed = held_mean(&plant->commands, plant->t - p->act_delay,
                                  plant->t + h - p->act_delay, 0.0);
     double alpha = p->act_tau > 0.0 ? 1.0 - exp(-h / p->act_tau) : 1.0;
     plant->F_act += alpha * (F_delayed - plant->F_act);
+}
+
+/* drop what no delay can reach any more */
+static void forget(phri_plant *plant)
+{
+    double horizon = plant->t - PHRI_MAX_HISTORY;
+    while (plant->history.len > 1 && phri_ring_at(&plant->history, 1)[0] <= horizon)
+        phri_ring_pop_front(&plant->history);
+    while (plant->commands.len > 1 && phri_ring_at(&plant->commands, 1)[0] <= horizon)
+        phri_ring_pop_front(&plant->commands);
+}
+
+int phri_plant_step(phri_plant *plant, double t, double h, double F_r)
+{
+    const phri_plant_params *p = &plant->p;
+    plant->t = t;
+    const double command[2] = {plant->t, F_r};
+    if (phri_ring_push(&plant->commands, command) != 0)
+        return -1;
+    actuate(plant, h);
     double F_h = human_force(plant);
     /* table (2.5): exact zero-order-hold integration */
     double F = F_h + plant->F_act;
@@ -551,11 +571,51 @@ int phri_plant_step(phri_plant *plant, double t, double h, double F_r)
     const double seen[3] = {plant->t, plant->x, plant->v};
     if (phri_ring_push(&plant->history, seen) != 0)
         return -1;
-    double horizon = plant->t - PHRI_MAX_HISTORY;
-    while (plant->history.len > 1 && phri_ring_at(&plant->history, 1)[0] <= horizon)
-        phri_ring_pop_front(&plant->history);
-    while (plant->commands.len > 1 && phri_ring_at(&plant->commands, 1)[0] <= horizon)
-        phri_ring_pop_front(&plant->commands);
+    forget(plant);
     outputs(plant, F_h, plant->F_act);
     return 0;
+}
+
+int phri_plant_sample(phri_plant *plant, double t, double Ts, double F_r, int again)
+{
+    if (again) {
+        plant->F_act = plant->F_act_before;
+        phri_ring_at(&plant->commands, plant->commands.len - 1)[1] = F_r;
+    } else {
+        plant->t = t;
+        if (plant->n_samples > 0) { /* the end of the step that ends at t (the reset did t0's) */
+            const double seen[3] = {plant->t, plant->x, plant->v};
+            if (phri_ring_push(&plant->history, seen) != 0)
+                return -1;
+            forget(plant);
+            outputs(plant, plant->F_h, plant->F_act);
+        }
+        const double command[2] = {plant->t, F_r};
+        if (phri_ring_push(&plant->commands, command) != 0)
+            return -1;
+        plant->F_act_before = plant->F_act;
+        plant->t_sample = t;
+        plant->n_samples++;
+    }
+    actuate(plant, Ts);
+    plant->F_h = human_force(plant);
+    return 0;
+}
+
+void phri_plant_derivatives(const phri_plant *plant, double *dx, double *dv)
+{
+    *dx = plant->v;
+    *dv = (plant->F_h + plant->F_act) / plant->p.M;
+}
+
+void phri_plant_observe(phri_plant *plant, double t)
+{
+    double x_des, v_des, a_des;
+    phri_scenario_reference(&plant->scenario, t, &x_des, &v_des, &a_des);
+    double *o = plant->out;
+    o[PHRI_OUT_X] = plant->x;
+    o[PHRI_OUT_V] = plant->v;
+    o[PHRI_OUT_V_MEAS] = plant->v + plant->v_noise_term;
+    o[PHRI_OUT_X_DES] = x_des;
+    o[PHRI_OUT_V_DES] = v_des;
 }

@@ -75,6 +75,12 @@ typedef struct {
     phri_ring history;  /* (t, x, v) seen by the human */
     phri_ring commands; /* (t, F_r) for the actuator delay */
     double out[PHRI_N_OUTPUTS];
+    double v_noise_term; /* v_noise times the last velocity noise draw: v_meas = v + it */
+    /* the sampled-data form (phri_plant_sample) */
+    double F_h;          /* the human force applied since the last sample */
+    double F_act_before; /* F_act before the last sample, to take that sample again */
+    double t_sample;     /* the time of the last sample */
+    uint64_t n_samples;  /* samples taken since the reset */
 } phri_plant;
 
 /* takes ownership of *scenario; returns 0 or -1 (out of memory) */
@@ -83,5 +89,21 @@ void phri_plant_free(phri_plant *plant);
 void phri_plant_reset(phri_plant *plant, double t0);
 /* advance from t to t + h with the force command F_r; returns 0 or -1 (out of memory) */
 int phri_plant_step(phri_plant *plant, double t, double h, double F_r);
+
+/* The same plant as a sampled-data system, for Model Exchange: phri_plant_step split
+ * at its sample points. A sample at t does the discrete part of the step that ends at
+ * t (the history entry, the outputs and their noise) and of the step from t (the
+ * actuator's delay and lag over [t, t + Ts], the human force), in the same order and
+ * with the same operations; between samples the host integrates the table (2.5),
+ *     dx/dt = v,  dv/dt = (F_h + F_act) / M    (phri_plant_derivatives),
+ * with both forces constant. `again`: take the last sample once more with a new F_r
+ * (the input the host gives at that time), redoing only the actuator's part. So with
+ * Ts = h, and an exact integrator, the outputs at the sample points are
+ * phri_plant_step's. Returns 0 or -1 (out of memory). */
+int phri_plant_sample(phri_plant *plant, double t, double Ts, double F_r, int again);
+void phri_plant_derivatives(const phri_plant *plant, double *dx, double *dv);
+/* the outputs at time t between samples: the states, the measured velocity, the
+ * reference; the forces are those of the last sample */
+void phri_plant_observe(phri_plant *plant, double t);
 
 #endif
