@@ -204,13 +204,14 @@ def test_in_the_closed_loop_with_cvode(built_fmus, native_plant_fmu, native_cont
     fmus = {"plant": native_plant_fmu, "controller": native_controller_fmu}
     cs, _ = closed_loop(fmus)
     gaps = []
-    for rtol in (1e-8, 1e-10):
+    for rtol in (1e-6, 1e-8, 1e-10):
         me, _ = closed_loop(fmus, {"plant": "me"}, "CVode", {"rtol": rtol})
         gaps.append(float(np.abs(me["plant.x"] - cs["plant.x"]).max()))
+        switched = int((me["controller.K_RRG"] != cs["controller.K_RRG"]).sum())
+        print(f"\nclosed loop, plant as ME (CVode rtol {rtol:g}) vs CS: max |x gap| "
+              f"{gaps[-1]:.2g} m; K_RRG differs in {switched} of {len(cs)} rows")
         assert gaps[-1] <= len(cs) * rtol * (1.0 + cs["plant.x"].abs().max())
-    print(f"\nclosed loop, plant as ME (CVode) vs CS: max |x gap| {gaps[0]:.2g} at rtol "
-          f"1e-8, {gaps[1]:.2g} at 1e-10")
-    assert gaps[1] <= gaps[0] / 10
+    assert gaps[1] <= gaps[0] / 10 and gaps[2] <= gaps[1] / 10
 
 
 # -- another host: fmpy ----------------------------------------------------------------
