@@ -299,3 +299,18 @@ def test_misuse_is_refused_with_a_message(native_plant_fmu):
                                      "one is fmi2CoSimulation)")
     finally:
         cs.close()
+
+
+def test_info_names_the_interfaces(tmp_path, built_fmus, native_plant_fmu):
+    from orchestrator.engine.info import describe, format_info
+    from orchestrator.engine.ssp import read_system, write_ssd
+
+    me = describe(native_plant_fmu)["interfaces"]["ModelExchange"]
+    assert (me["continuousStates"], me["eventIndicators"]) == (2, 0)
+    ssd = tmp_path / "native.ssd"
+    write_ssd(read_system(SSP, resolve=False), ssd, sources={
+        "plant": native_plant_fmu, "controller": built_fmus["controller"]})
+    text = format_info(describe(ssd))
+    assert "interface (default)" in text
+    plant_row = next(line for line in text.splitlines() if line.strip().startswith("plant "))
+    assert plant_row.endswith("CoSimulation (also offers ModelExchange)")

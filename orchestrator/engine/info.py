@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .fmu import FMUModel
+from .model_exchange import interfaces_of
 from .ssp import read_system
 
 CAPABILITIES = ("canHandleVariableCommunicationStepSize", "canBeInstantiatedOnlyOncePerProcess",
@@ -30,6 +31,11 @@ def fmu_info(path):
             interfaces[kind] = {"modelIdentifier": iface.modelIdentifier,
                                 **{c: getattr(iface, c) for c in CAPABILITIES
                                    if getattr(iface, c, None) is not None}}
+    if md.modelExchange is not None:  # what an integrator needs to know
+        interfaces["ModelExchange"].update(
+            continuousStates=md.numberOfContinuousStates,
+            eventIndicators=md.numberOfEventIndicators,
+            needsCompletedIntegratorStep=md.modelExchange.needsCompletedIntegratorStep)
     de = md.defaultExperiment
     experiment = None if de is None else {
         "startTime": de.startTime, "stopTime": de.stopTime, "stepSize": de.stepSize,
@@ -56,11 +62,26 @@ def system_info(path):
                                   "stepSize": exp.step_size},
             "components": [{"name": c.name, "source": c.source,
                             "fmu": str(c.path) if c.path else None,
+                            "interface": _default_interface(c),
                             "connectors": [{"name": k.name, "kind": k.kind, "type": k.type,
                                             "unit": k.unit} for k in c.connectors]}
                            for c in system.components.values()],
             "connections": [str(c) for c in system.connections],
             "bindings": system.bindings()}
+
+
+def _default_interface(component):
+    """The interface the master uses unless told otherwise, with the others offered."""
+    if component.path is None:
+        return None
+    try:
+        offered = interfaces_of(FMUModel.load(component.path))
+    except ConfigError:
+        return None
+    if not offered:
+        return "none"
+    others = f" (also offers {', '.join(offered[1:])})" if len(offered) > 1 else ""
+    return offered[0] + others
 
 
 def describe(path):
@@ -105,9 +126,9 @@ def format_info(info):
                   "experiment    " + ", ".join(f"{k}={v}" for k, v in de.items()
                                                if v is not None), "",
                   f"{len(info['components'])} components:"]
-        lines += _table([("name", "source", "FMU file")]
-                        + [(c["name"], c["source"], _fmt(c["fmu"]) or "(not found)")
-                           for c in info["components"]])
+        lines += _table([("name", "source", "FMU file", "interface (default)")]
+                        + [(c["name"], c["source"], _fmt(c["fmu"]) or "(not found)",
+                            _fmt(c["interface"])) for c in info["components"]])
         lines += ["", f"{len(info['connections'])} connections:",
                   *(f"  {c}" for c in info["connections"]),
                   "", f"{len(info['bindings'])} parameter bindings:",
