@@ -1,6 +1,6 @@
 """Ecos (PyPI ecospy: a C++ co-simulation engine that reads SSP) runs our exported .ssp
 unchanged and equals our Jacobi run: through ecospy to 1e-9, through its ``ecos``
-command-line binary to the 6 decimals its CSV prints. Python FMUs and the native plant.
+command-line binary to the 6 decimals its CSV prints. Python FMUs and the native ones.
 
 How Ecos lines up with us: its fixed-step algorithm steps every instance from t_k and
 then transfers outputs to inputs, our Jacobi master (as libcosim). Row 0 is the outputs
@@ -107,13 +107,19 @@ def test_ecos_runs_the_exported_ssp_equal_to_our_jacobi_run(tmp_path, built_fmus
     assert np.abs(plain[columns].to_numpy() - ours.timeseries[columns].to_numpy()).max() > 1e-3
 
 
-def test_ecos_runs_the_native_plant_equal_to_our_jacobi_run(tmp_path, built_fmus,
-                                                            native_plant_fmu):
+@pytest.mark.parametrize("native_controller", [False, True])
+def test_ecos_runs_the_native_fmus_equal_to_our_jacobi_run(tmp_path, built_fmus,
+                                                           native_plant_fmu,
+                                                           native_controller_fmu,
+                                                           native_controller):
     ssp = tmp_path / "native.ssp"
     fmus = {**built_fmus, "plant": native_plant_fmu}
+    if native_controller:
+        fmus["controller"] = native_controller_fmu
     ours = orchestrator.run("scenario1", "SIC+IFC", 2, algorithm="jacobi", fmus=fmus,
                             export_ssp=ssp)
     gap, gap_cli, cost, *_ = check_against_ours(tmp_path, ours, ssp)
-    print(f"\nEcos, native plant + pythonfmu controller: max |ecospy - ours| = {gap:.3g}, "
+    which = "native controller" if native_controller else "pythonfmu controller"
+    print(f"\nEcos, native plant + {which}: max |ecospy - ours| = {gap:.3g}, "
           f"max |ecos CLI CSV - ours| = {gap_cli:.3g}; Ecos {cost:.1f} us/step")
     assert gap <= 1e-9
