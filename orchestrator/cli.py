@@ -129,6 +129,15 @@ def _add_simulation_flags(p):
     p.add_argument("--output-interval", type=float, default=None, metavar="S",
                    help="keep one row every S seconds, a multiple of the step (default: "
                         "every communication point)")
+    p.add_argument("--interface", action="append", default=[], metavar="COMPONENT=CS|ME",
+                   help="run COMPONENT through its FMU's Co-Simulation (CS or CoSimulation) or "
+                        "Model Exchange (ME or ModelExchange) interface (repeatable; default "
+                        "CS when the FMU has it, else ME)")
+    p.add_argument("--solver", default=None, metavar="{CVode,RK4}",
+                   help="solver of the Model Exchange components (default CVode)")
+    p.add_argument("--solver-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="a solver option, repeatable: rtol (CVode, default 1e-6), max_step "
+                        "(CVode, s, default the step), rk4_step (RK4, s, default step/10)")
 
 
 def _add_run(sub):
@@ -156,9 +165,10 @@ def _add_run(sub):
 
 
 def _add_simulate(sub):
-    p = sub.add_parser("simulate", help="run any SSP system of FMI 2.0 CS FMUs (the engine)",
-                       description="Run an SSP system of FMI 2.0 Co-Simulation FMUs with the "
-                                   "master: pre-flight, stepping, recording. Writes "
+    p = sub.add_parser("simulate", help="run any SSP system of FMI 2.0 CS or ME FMUs (the engine)",
+                       description="Run an SSP system of FMI 2.0 Co-Simulation or Model "
+                                   "Exchange FMUs with the master: pre-flight, stepping, "
+                                   "recording. Writes "
                                    "DIR/timeseries.csv and DIR/run.json.")
     p.add_argument("system", metavar="SYSTEM", help=".ssp archive, .ssd file or directory")
     _add_simulation_flags(p)

@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 from .errors import ConfigError
+from .integration import master_kwargs, parse_integration, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
 from .ssp import Parameter, read_system
@@ -88,25 +89,26 @@ class Simulation:
 
 def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=None,
              start_time=None, stop_time=None, record=None, output_interval=None, fmu_dirs=(),
-             logging_on=True):
+             logging_on=True, integration=None):
     """Run ``system`` once and return a :class:`Simulation` (never raises for a failing FMU:
     ``error`` holds the FMUError and ``timeseries`` the rows recorded before it).
 
     ``output_interval``: keep every n-th communication point, n = interval / step (an
     integer, else a ConfigError naming both).
+    ``integration``: an :class:`~orchestrator.engine.integration.Integration` (FMI interface
+    per component, Model Exchange solver); None: the master's default.
     """
     check_algorithm(algorithm)
     sys_ = load_system(system, fmus, fmu_dirs)
     user = bind_parameters(sys_, params)
     h, t0, t1 = experiment_times(sys_, step, start_time, stop_time)
     every = output_every(output_interval, h)
-    report = preflight(sys_, step=h, start=t0, stop=t1, algorithm=algorithm,
-                       user_parameters=user)
+    report = check_system(sys_, h, t0, t1, algorithm, user, integration)
     report.raise_for_errors()
     start = time.perf_counter()
     master = Master(sys_, report.models, report.start_values, algorithm=algorithm, step=h,
                     start=t0, stop=t1, order=report.order, record=record,
-                    logging_on=logging_on)
+                    logging_on=logging_on, **master_kwargs(integration))
     res = master.run()
     df = res.recorder.frame()
     if every > 1:
@@ -118,9 +120,21 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
               "start_time": t0, "stop_time": t1, "order": res.order,
               "output_interval": output_interval, "n_steps": res.n_steps,
               "steps_done": res.steps_done}
+    if integration is not None:
+        config["integration"] = integration.as_config(report.interfaces)
     return Simulation(df, res.complete, res.error, config, report.as_list(),
                       {n: m.info() for n, m in report.models.items()},
                       time.perf_counter() - start)
+
+
+def check_system(sys_, step, start, stop, algorithm, user_parameters, integration=None,
+                 order=None):
+    """The pre-flight report of a loaded, bound system (``integration``'s components are
+    checked to exist first)."""
+    if integration is not None:
+        integration.check_components(sys_.components)
+    return preflight(sys_, step=step, start=start, stop=stop, algorithm=algorithm, order=order,
+                     user_parameters=user_parameters, **preflight_kwargs(integration))
 
 
 def output_every(output_interval, step):
@@ -189,13 +203,13 @@ def simulate_command(args):
     common = {"fmus": parse_fmu_overrides(args.fmu), "params": parse_assignments(args.param,
                                                                                  "--param"),
               "algorithm": args.algorithm, "step": args.step, "start_time": args.start_time,
-              "stop_time": args.stop_time}
+              "stop_time": args.stop_time,
+              "integration": parse_integration(args.interface, args.solver, args.solver_option)}
     if args.check:
         sys_ = load_system(args.system, common["fmus"])
         user = bind_parameters(sys_, common["params"])
         h, t0, t1 = experiment_times(sys_, args.step, args.start_time, args.stop_time)
-        report = preflight(sys_, step=h, start=t0, stop=t1, algorithm=args.algorithm,
-                           user_parameters=user)
+        report = check_system(sys_, h, t0, t1, args.algorithm, user, common["integration"])
         print(report.table())
         report.raise_for_errors()
         return 0

@@ -30,6 +30,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..engine.errors import ConfigError
+from ..engine.integration import master_kwargs
 from ..engine.recording import CSV_NAME, PARQUET_NAME, write_timeseries
 from ..engine.simulate import output_every
 from .controllers import CONTROLLERS, controller_switches
@@ -170,11 +171,13 @@ def _scenario_duration(scenario):
 @translate_core_errors
 def configure(scenario=None, controller=None, seed=None, params=None, *, system=None, fmus=None,
               algorithm="gauss-seidel", step=None, start_time=None, stop_time=None, order=None,
-              fmu_dirs=()):
-    """Read, configure and pre-flight-check a system; returns a ``Configured``."""
+              fmu_dirs=(), integration=None):
+    """Read, configure and pre-flight-check a system; returns a ``Configured``.
+
+    ``integration``: an ``orchestrator.engine.integration.Integration`` (the FMI interface
+    per component and the Model Exchange solver); None: the master's default."""
     from ..engine.master import check_algorithm
-    from ..engine.preflight import preflight
-    from ..engine.simulate import bind_parameters, experiment_times, load_system
+    from ..engine.simulate import bind_parameters, check_system, experiment_times, load_system
     from .data import SSP as DEFAULT_SYSTEM
 
     check_algorithm(algorithm)
@@ -212,8 +215,7 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
                           "scenario; give a scenario or stop_time")
     h, t0, t1 = experiment_times(sys_, step, start_time, stop_time, duration)
 
-    report = preflight(sys_, step=h, start=t0, stop=t1, algorithm=algorithm, order=order,
-                       user_parameters=user)
+    report = check_system(sys_, h, t0, t1, algorithm, user, integration, order=order)
     bindings = sys_.bindings()
     switches = {k.split(".", 1)[1]: v for k, v in bindings.items()
                 if k.startswith(f"{CONTROLLER}.")}
@@ -226,6 +228,8 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
         "start_time": t0, "stop_time": t1, "order": report.order,
         "fmu_overrides": {k: str(v) for k, v in fmus.items()}, "in_process": False,
     }
+    if integration is not None:
+        config["integration"] = integration.as_config(report.interfaces)
     return Configured(sys_, user, h, t0, t1, report, config)
 
 
@@ -262,7 +266,7 @@ def check(scenario=None, controller=None, seed=None, params=None, **kwargs):
 
 
 def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=None, step=None,
-            algorithm="gauss-seidel", start_time=None, stop_time=None):
+            algorithm="gauss-seidel", start_time=None, stop_time=None, integration=None):
     """The run's id (``orchestrator.study.record``), the same as a batch gives the same run."""
     from plant_fmu.core import ScenarioError, load_scenario
 
@@ -275,7 +279,8 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
         runner=runner, scenario=content, controller=controller, seed=seed,
         parameters=parameters, step=step, algorithm=algorithm, start_time=start_time,
         stop_time=stop_time, system=file_digest(system) if system is not None else None,
-        fmus={role: file_digest(path) for role, path in (fmus or {}).items()})
+        fmus={role: file_digest(path) for role, path in (fmus or {}).items()},
+        integration=integration.identity() if integration is not None else None)
     return run_id(identity)
 
 
@@ -308,7 +313,7 @@ def _with_metric_inputs(record, models):
 def run(scenario=None, controller=None, seed=None, params=None, *, system=None, fmus=None,
         algorithm="gauss-seidel", step=None, start_time=None, stop_time=None, order=None,
         record=None, output_interval=None, in_process=False, out=None, export_ssp=None,
-        save_partial=False, fmu_dirs=(), logging_on=True):
+        save_partial=False, fmu_dirs=(), logging_on=True, integration=None):
     """Run one co-simulation; returns a ``RunResult`` (see the module docstring).
 
     Parameters
@@ -352,6 +357,11 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         Where FMU files missing next to the system are looked for first.
     logging_on : bool
         Route the FMUs' log messages to Python logging (``orchestrator.engine.fmu``).
+    integration : Integration, optional
+        ``orchestrator.engine.integration.Integration(interfaces={"plant": "ME"},
+        solver="RK4", options={"rk4_step": 1e-3})``: the FMI interface per component and
+        the Model Exchange solver; default CoSimulation where the FMU has it, else
+        ModelExchange with CVode.
 
     Raises
     ------
@@ -364,6 +374,14 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
     """
     t_wall = _time.perf_counter()
     if in_process:
+        if integration is not None:
+            raise ConfigError("integration= (FMI interfaces, solver) applies to FMU runs: the "
+                              "in-process runner steps the Python cores without FMI; drop "
+                              "in_process or integration",
+                              cli_message="--interface, --solver and --solver-option apply "
+                                          "to FMU runs only: the in-process runner steps the "
+                                          "Python cores without FMI; drop --in-process or "
+                                          "them")
         unsupported = {"start_time": start_time, "stop_time": stop_time, "order": order,
                        "record": record}
         bad = [k for k, v in unsupported.items() if v is not None]
@@ -377,7 +395,8 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
 
         cfg = configure(scenario, controller, seed, params, system=system, fmus=fmus,
                         algorithm=algorithm, step=step, start_time=start_time,
-                        stop_time=stop_time, order=order, fmu_dirs=fmu_dirs)
+                        stop_time=stop_time, order=order, fmu_dirs=fmu_dirs,
+                        integration=integration)
         report = cfg.report
         for w in report.warnings:
             log.warning("pre-flight: %s: %s: %s", w.item, w.check, w.detail)
@@ -390,7 +409,8 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         every = output_every(output_interval, cfg.step)
         master = Master(cfg.system, models, report.start_values, algorithm=algorithm,
                         step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
-                        record=_with_metric_inputs(record, models), logging_on=logging_on)
+                        record=_with_metric_inputs(record, models), logging_on=logging_on,
+                        **master_kwargs(integration))
         res = master.run()
         cfg.config.update(order=res.order, n_steps=res.n_steps, steps_done=res.steps_done,
                           init_rounds=res.init_rounds, output_interval=output_interval)
@@ -410,7 +430,7 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
                                 cfg.config["seed"], params, system=system, fmus=fmus,
                                 step=step, algorithm=algorithm, start_time=start_time,
-                                stop_time=stop_time)
+                                stop_time=stop_time, integration=integration)
     if not math.isfinite(result.elapsed_s):
         result.elapsed_s = _time.perf_counter() - t_wall
     if out is not None:

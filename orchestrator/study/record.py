@@ -14,7 +14,11 @@ its *identity* (:func:`run_identity`):
   ``start_time`` and ``stop_time`` (as asked for, ``None`` is the scenario's);
 - ``system``: the SHA-256 of the system file, ``None`` for the shipped one;
 - ``fmus``: the SHA-256 of every FMU that replaces one of the system's
-  (``--fmu ROLE=PATH``, a batch's ``[fmus]``).
+  (``--fmu ROLE=PATH``, a batch's ``[fmus]``);
+- ``integration``, only when a run asks for one (``--interface``, ``--solver``,
+  ``--solver-option``; ``Integration.identity()``): the FMI interfaces asked for, the
+  Model Exchange solver and its options. A run that asks for none has no such key, so
+  its id is the one it had before the choice existed.
 
 The FMUs the run actually used (path, SHA-256, GUID) are recorded beside the id
 (``run.json``, ``batch.json``), not in it: a rebuild of the same sources writes
@@ -72,12 +76,16 @@ def resolved_parameters(controller, params, shipped_system=True):
 
 def run_identity(*, runner, scenario, controller, seed, parameters, step=None,
                  algorithm="gauss-seidel", start_time=None, stop_time=None, system=None,
-                 fmus=None):
+                 fmus=None, integration=None):
     """What a run_id hashes (see the module docstring); every argument is plain data."""
-    return {"format": RUN_ID_FORMAT, "runner": runner, "scenario": scenario,
-            "controller": controller, "seed": seed, "parameters": dict(parameters),
-            "step": step, "algorithm": algorithm, "start_time": start_time,
-            "stop_time": stop_time, "system": system, "fmus": dict(sorted((fmus or {}).items()))}
+    identity = {"format": RUN_ID_FORMAT, "runner": runner, "scenario": scenario,
+                "controller": controller, "seed": seed, "parameters": dict(parameters),
+                "step": step, "algorithm": algorithm, "start_time": start_time,
+                "stop_time": stop_time, "system": system,
+                "fmus": dict(sorted((fmus or {}).items()))}
+    if integration is not None:
+        identity["integration"] = dict(integration)
+    return identity
 
 
 def run_id(identity):

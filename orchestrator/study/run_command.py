@@ -13,6 +13,7 @@ included) and, without ``--out``, stops there. ``--out DIR`` receives
 import sys
 
 from ..engine.errors import ConfigError
+from ..engine.integration import parse_integration
 from ..engine.simulate import parse_fmu_overrides, parse_record
 from .inprocess import check_supported
 from .metrics import METRIC_UNITS
@@ -24,8 +25,15 @@ def run_command(args):
 
     params = parse_params(args.param)
     fmus = parse_fmu_overrides(args.fmu)
+    integration = parse_integration(args.interface, args.solver, args.solver_option)
     common = {"system": args.system, "fmus": fmus, "algorithm": args.algorithm,
               "step": args.step, "start_time": args.start_time, "stop_time": args.stop_time}
+    if integration is not None:
+        if args.in_process:
+            raise ConfigError("--interface, --solver and --solver-option apply to FMU runs "
+                              "only: the in-process runner steps the Python cores without "
+                              "FMI; drop --in-process or them")
+        common["integration"] = integration
     if args.in_process and (args.check or args.export_ssp):
         raise ConfigError("--check and --export-ssp apply to the FMU system; drop --in-process")
     if args.check:
