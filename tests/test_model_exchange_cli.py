@@ -67,6 +67,8 @@ def test_integration_normalises_and_checks_on_construction():
         Integration(solver="Euler")
     with pytest.raises(ConfigError, match="unknown solver option"):
         Integration(options={"tol": 1e-6})
+    with pytest.raises(ConfigError, match="rk4_step is one of RK4's, the solver is CVode"):
+        Integration(options={"rk4_step": 1e-3})
     for bad in (0.0, -1.0, float("inf"), True):
         with pytest.raises(ConfigError, match="give a finite number > 0"):
             Integration(options={"rtol": bad})
@@ -147,6 +149,10 @@ def test_simulate_check_shows_the_chosen_interface(loop_ssd, capsys):
     (["--solver-option", "rk4_step=fast"], "rk4_step must be a finite number > 0"),
     (["--solver-option", "rtol=1e-8", "--solver-option", "rtol=1e-9"],
      "--solver-option rtol given twice"),
+    (["--solver-option", "rk4_step=0.001"], "--solver-option rk4_step is one of RK4's, the "
+                                            "solver is CVode: drop it or give --solver RK4"),
+    (["--solver", "RK4", "--solver-option", "max_step=0.01"],
+     "--solver-option max_step is one of CVode's, the solver is RK4"),
 ])
 def test_simulate_flag_errors(loop_ssd, tmp_path, capsys, mode, extra, message):
     tail = ["--check"] if mode == "check" else ["--out", str(tmp_path / "o")]

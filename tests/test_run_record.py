@@ -8,6 +8,7 @@ import pytest
 
 import orchestrator
 from orchestrator.cli import main
+from orchestrator.engine.integration import Integration
 from orchestrator.study.batch import load_metrics, run_batch
 from orchestrator.study.metrics import METRIC_UNITS
 from orchestrator.study.record import RUN_ID_LENGTH, run_id, run_identity
@@ -57,12 +58,25 @@ def test_the_in_process_runner_has_its_own_ids_the_same_in_run_and_batch(tmp_pat
     {"seed": 5}, {"controller": "SIC"}, {"scenario": "scenario2"},
     {"parameters": {"controller.b0": 21.0}}, {"step": 0.02}, {"algorithm": "jacobi"},
     {"runner": "in-process"}, {"fmus": {"plant": "0" * 64}}, {"stop_time": 5.0},
+    {"integration": Integration({"plant": "ME"}).identity()},
+    {"integration": Integration(solver="RK4").identity()},
+    {"integration": Integration(options={"rtol": 1e-8}).identity()},
 ])
 def test_every_part_of_the_identity_changes_the_id(change):
     base = dict(runner="fmu", scenario="scenario1", controller="VIC", seed=4,
                 parameters={"controller.b0": 20.0})
     assert run_id(run_identity(**base)) != run_id(run_identity(**{**base, **change}))
     assert run_id(run_identity(**base)) == run_id(run_identity(**dict(base)))
+
+
+def test_no_integration_leaves_the_identity_as_it_was():
+    base = dict(runner="fmu", scenario="scenario1", controller="VIC", seed=4,
+                parameters={"controller.b0": 20.0})
+    assert "integration" not in run_identity(**base)
+    assert run_identity(**base, integration=Integration().identity()) == run_identity(**base)
+    me, cs = (run_id(run_identity(**base, integration=Integration({"plant": i}).identity()))
+              for i in ("ME", "CS"))
+    assert me != cs
 
 
 def test_units_are_written_beside_the_metrics(tmp_path):

@@ -15,6 +15,7 @@ from .model_exchange import CO_SIMULATION, MODEL_EXCHANGE, SOLVERS, check_solver
 
 DEFAULT_SOLVER = "CVode"
 OPTIONS = ("rtol", "max_step", "rk4_step")
+SOLVER_OF = {"rtol": "CVode", "max_step": "CVode", "rk4_step": "RK4"}  # whose option it is
 # what a user may write for an interface, case-insensitive
 ALIASES = {"cs": CO_SIMULATION, "cosimulation": CO_SIMULATION, "co-simulation": CO_SIMULATION,
            "me": MODEL_EXCHANGE, "modelexchange": MODEL_EXCHANGE,
@@ -32,8 +33,8 @@ class Integration:
 
     ``interfaces``: ``{component: "CoSimulation" | "ModelExchange"}`` (also "CS"/"ME");
     a component not named is run through CoSimulation when its FMU has it, else
-    ModelExchange. ``solver``: ``"CVode"`` or ``"RK4"``; ``options``: ``rtol``,
-    ``max_step``, ``rk4_step`` (numbers > 0). Checked on construction.
+    ModelExchange. ``solver``: ``"CVode"`` or ``"RK4"``; ``options`` (numbers > 0):
+    ``rtol`` and ``max_step`` of CVode, ``rk4_step`` of RK4. Checked on construction.
     """
 
     interfaces: dict = field(default_factory=dict)
@@ -55,6 +56,14 @@ class Integration:
             raise ConfigError(f"solver option {bools[0]} = {self.options[bools[0]]!r}: give a "
                               "finite number > 0")
         solver, options = check_solver(self.solver, self.options)
+        foreign = [k for k in sorted(options) if SOLVER_OF[k] != solver]
+        if foreign:
+            key = foreign[0]
+            raise ConfigError(f"solver option {key} is one of {SOLVER_OF[key]}'s, the solver "
+                              f"is {solver}: drop {key} or choose solver={SOLVER_OF[key]!r}",
+                              cli_message=f"--solver-option {key} is one of "
+                              f"{SOLVER_OF[key]}'s, the solver is {solver}: drop it or give "
+                              f"--solver {SOLVER_OF[key]}")
         object.__setattr__(self, "interfaces", interfaces)
         object.__setattr__(self, "solver", solver)
         object.__setattr__(self, "options", {k: float(v) for k, v in sorted(options.items())})
