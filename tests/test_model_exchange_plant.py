@@ -314,3 +314,27 @@ def test_info_names_the_interfaces(tmp_path, built_fmus, native_plant_fmu):
     assert "interface (default)" in text
     plant_row = next(line for line in text.splitlines() if line.strip().startswith("plant "))
     assert plant_row.endswith("CoSimulation (also offers ModelExchange)")
+
+
+def test_the_cli_runs_it_as_model_exchange(tmp_path, native_plant_fmu, native_controller_fmu):
+    import json
+
+    import pandas as pd
+
+    from orchestrator.cli import main
+
+    common = ["run", "--scenario", "scenario2", "--controller", "VIC+IFC", "--seed", "3",
+              "--fmu", f"plant={native_plant_fmu}", "--fmu",
+              f"controller={native_controller_fmu}"]
+    assert main([*common, "--out", str(tmp_path / "cs")]) == 0
+    assert main([*common, "--interface", "plant=ME", "--solver", "RK4", "--solver-option",
+                 f"rk4_step={TS}", "--out", str(tmp_path / "me")]) == 0
+    cs, me = (pd.read_csv(tmp_path / d / "timeseries.csv") for d in ("cs", "me"))
+    assert list(me.columns) == list(cs.columns)
+    assert np.abs(me.to_numpy() - cs.to_numpy()).max() <= 1e-9
+    record = json.loads((tmp_path / "me" / "run.json").read_text())
+    assert record["config"]["integration"] == {
+        "interfaces": {"plant": "ModelExchange", "controller": "CoSimulation"},
+        "solver": "RK4", "solver_options": {"rk4_step": TS}}
+    metrics = {d: pd.read_csv(tmp_path / d / "metrics.csv") for d in ("cs", "me")}
+    assert metrics["me"]["run_id"][0] != metrics["cs"]["run_id"][0]

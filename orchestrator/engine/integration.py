@@ -11,20 +11,15 @@ import math
 from dataclasses import dataclass, field
 
 from .errors import ConfigError
-from .model_exchange import CO_SIMULATION, MODEL_EXCHANGE, SOLVERS, check_solver
+from .model_exchange import (
+    DEFAULT_SOLVER,
+    SOLVER_OPTIONS,
+    SOLVERS,
+    check_solver,
+    interface_name,
+)
 
-DEFAULT_SOLVER = "CVode"
-OPTIONS = ("rtol", "max_step", "rk4_step")
-SOLVER_OF = {"rtol": "CVode", "max_step": "CVode", "rk4_step": "RK4"}  # whose option it is
-# what a user may write for an interface, case-insensitive
-ALIASES = {"cs": CO_SIMULATION, "cosimulation": CO_SIMULATION, "co-simulation": CO_SIMULATION,
-           "me": MODEL_EXCHANGE, "modelexchange": MODEL_EXCHANGE,
-           "model-exchange": MODEL_EXCHANGE}
-
-
-def interface_name(text):
-    """The FMI interface ``text`` names (CS, ME, CoSimulation, ModelExchange), else None."""
-    return ALIASES.get(str(text).strip().lower())
+OPTIONS = tuple(SOLVER_OPTIONS)
 
 
 @dataclass(frozen=True)
@@ -56,14 +51,14 @@ class Integration:
             raise ConfigError(f"solver option {bools[0]} = {self.options[bools[0]]!r}: give a "
                               "finite number > 0")
         solver, options = check_solver(self.solver, self.options)
-        foreign = [k for k in sorted(options) if SOLVER_OF[k] != solver]
+        foreign = [k for k in sorted(options) if SOLVER_OPTIONS[k] != solver]
         if foreign:
             key = foreign[0]
-            raise ConfigError(f"solver option {key} is one of {SOLVER_OF[key]}'s, the solver "
-                              f"is {solver}: drop {key} or choose solver={SOLVER_OF[key]!r}",
+            raise ConfigError(f"solver option {key} is one of {SOLVER_OPTIONS[key]}'s, the solver "
+                              f"is {solver}: drop {key} or choose solver={SOLVER_OPTIONS[key]!r}",
                               cli_message=f"--solver-option {key} is one of "
-                              f"{SOLVER_OF[key]}'s, the solver is {solver}: drop it or give "
-                              f"--solver {SOLVER_OF[key]}")
+                              f"{SOLVER_OPTIONS[key]}'s, the solver is {solver}: drop it or give "
+                              f"--solver {SOLVER_OPTIONS[key]}")
         object.__setattr__(self, "interfaces", interfaces)
         object.__setattr__(self, "solver", solver)
         object.__setattr__(self, "options", {k: float(v) for k, v in sorted(options.items())})

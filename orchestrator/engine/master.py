@@ -61,6 +61,13 @@ import numpy as np
 
 from .errors import ConfigError, FMUError
 from .fmu import FMUInstance
+from .model_exchange import (
+    DEFAULT_SOLVER,
+    MODEL_EXCHANGE,
+    MEInstance,
+    check_solver,
+    choose_interface,
+)
 from .recording import Recorder
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -266,9 +273,7 @@ class Master:
     def __init__(self, system, models, start_values, *, algorithm="gauss-seidel", step=DEFAULT_STEP,
                  start=0.0, stop=None, order=None, record=None, max_init_rounds=None,
                  logging_on=True, instance_factory=None, recorder_factory=None,
-                 interfaces=None, solver="CVode", solver_options=None):
-        from .model_exchange import check_solver, choose_interface
-
+                 interfaces=None, solver=DEFAULT_SOLVER, solver_options=None):
         self.system = system
         self.models = models
         self.start_values = start_values
@@ -449,9 +454,7 @@ class Master:
         t_wall = _time.perf_counter()
         try:
             for name in self.system.components:
-                if self.interfaces[name] == "ModelExchange":
-                    from .model_exchange import MEInstance
-
+                if self.interfaces[name] == MODEL_EXCHANGE:
                     inst = MEInstance(self.models[name], name, logging_on=self.logging_on,
                                       solver=self.solver, options=self.solver_options,
                                       step=self.step)

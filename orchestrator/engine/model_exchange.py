@@ -48,11 +48,24 @@ from .errors import ConfigError, FMUError
 from .fmu import FMUInstance
 
 SOLVERS = ("CVode", "RK4")
+DEFAULT_SOLVER = SOLVERS[0]
+SOLVER_OPTIONS = {"rtol": "CVode", "max_step": "CVode", "rk4_step": "RK4"}  # whose option
 CO_SIMULATION, MODEL_EXCHANGE = "CoSimulation", "ModelExchange"
 INTERFACES = (CO_SIMULATION, MODEL_EXCHANGE)
 EVENT_TOL = 1e-12  # s, width to which RK4 locates a state event (relative to the step)
 MAX_EVENT_ITERATIONS = 1000
 MAX_EVENTS_PER_STEP = 10_000  # a chattering model stops with an error, not a hang
+
+
+# what a user may write for an interface, case-insensitive
+ALIASES = {"cs": CO_SIMULATION, "cosimulation": CO_SIMULATION, "co-simulation": CO_SIMULATION,
+           "me": MODEL_EXCHANGE, "modelexchange": MODEL_EXCHANGE,
+           "model-exchange": MODEL_EXCHANGE}
+
+
+def interface_name(text):
+    """The FMI interface ``text`` names (CS, ME, CoSimulation, ModelExchange), else None."""
+    return ALIASES.get(str(text).strip().lower())
 
 
 def interfaces_of(model):
@@ -68,10 +81,8 @@ def choose_interface(model, requested=None, component=None):
     offered = interfaces_of(model)
     who = f"component {component!r} ({model.path.name})" if component else model.path.name
     if requested is not None:
-        aliases = {"cs": CO_SIMULATION, "me": MODEL_EXCHANGE, "co-simulation": CO_SIMULATION,
-                   "model-exchange": MODEL_EXCHANGE}
-        name = aliases.get(str(requested).lower(), requested)
-        if name not in INTERFACES:
+        name = interface_name(requested)
+        if name is None:
             raise ConfigError(f"{who}: unknown FMI interface {requested!r}; choose "
                               f"{CO_SIMULATION} or {MODEL_EXCHANGE}")
         if name not in offered:
@@ -89,10 +100,10 @@ def check_solver(solver, options=None):
         raise ConfigError(f"unknown Model Exchange solver {solver!r}; choose one of "
                           f"{', '.join(SOLVERS)}")
     options = dict(options or {})
-    unknown = set(options) - {"rtol", "max_step", "rk4_step"}
+    unknown = set(options) - set(SOLVER_OPTIONS)
     if unknown:
         raise ConfigError(f"unknown solver option(s) {', '.join(sorted(unknown))}; known: "
-                          "rtol, max_step, rk4_step")
+                          f"{', '.join(SOLVER_OPTIONS)}")
     for key, value in options.items():
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ConfigError(f"solver option {key} = {value!r}: give a finite number > 0")
@@ -189,7 +200,7 @@ class MEInstance(FMUInstance):
     """One instantiated Model Exchange FMU, stepped with ``solver`` between communication
     points (see the module docstring). ``step`` is the master's communication step."""
 
-    def __init__(self, model, name, logging_on=True, solver="CVode", options=None,
+    def __init__(self, model, name, logging_on=True, solver=DEFAULT_SOLVER, options=None,
                  step=None):
         self.solver_name, self.options = check_solver(solver, options)
         self.comm_step = step

@@ -25,7 +25,7 @@ from pathlib import Path
 from .errors import ConfigError, PreflightError, SystemDescriptionError
 from .fmu import SSV_TYPE_OF, FMUModel, coerce_value, fmi_version_of
 from .master import NUMERIC, feedthrough_loops, gauss_seidel_order, too_many_steps
-from .model_exchange import MODEL_EXCHANGE, choose_interface
+from .model_exchange import DEFAULT_SOLVER, MODEL_EXCHANGE, choose_interface
 from .units import compare_units
 
 OK, WARNING, ERROR = "ok", "warning", "error"
@@ -349,7 +349,7 @@ def _check_connections(report, system, models):
 
 
 def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", order=None,
-              user_parameters=(), interfaces=None, solver="CVode"):
+              user_parameters=(), interfaces=None, solver=DEFAULT_SOLVER):
     """Check ``system`` (component FMU paths resolved) for a run with step ``step``.
 
     ``interfaces`` maps a component to the FMI interface to use (``"ModelExchange"`` for
