@@ -232,3 +232,26 @@ def test_two_builds_of_the_plant_in_one_process_each_behave_as_their_own(
             assert x_des[-1] > 0.0
         seen.setdefault((label, scenario), x_des)
         assert seen[(label, scenario)] == x_des  # the same build, the same run
+
+
+@pytest.mark.parametrize("kind", ["FMU2Slave", "FMU2Model"])
+def test_the_reused_prototypes_are_fmpys_own(native_plant_fmu, kind):
+    """fmpy_loader reads fmpy's C prototypes once; a later load gets the same ones."""
+    from fmpy import fmi2
+
+    from orchestrator.engine.fmu import FMUModel, fmpy_loader
+
+    model = FMUModel.load(native_plant_fmu)
+    cls = getattr(fmi2, kind)
+    kwargs = {"guid": model.guid, "unzipDirectory": model.unzipdir,
+              "modelIdentifier": model.md.coSimulation.modelIdentifier}
+    loads = [cls(**kwargs), fmpy_loader(cls)(**kwargs), fmpy_loader(cls)(**kwargs)]
+    try:
+        tables = [{name: (f.argnames, f.argtypes, f.restype) for name, f in fmu._functions.items()}
+                  for fmu in loads]
+        assert tables[0] == tables[1] == tables[2]
+        assert isinstance(loads[2], cls) and type(loads[2]).__name__ == kind
+        assert len(tables[0]) > 20
+    finally:
+        for fmu in loads:
+            fmu.freeLibrary()

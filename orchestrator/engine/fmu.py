@@ -342,6 +342,36 @@ def coerce_value(var, value, where):
     raise ConfigError(f"{where}: variables of type {t} are not supported")
 
 
+_loaders = {}  # fmpy FMU class -> its subclass that reuses the C prototypes
+_prototypes = {}  # fmpy FMU class -> [(function name, argnames, argtypes, restype)]
+
+
+def fmpy_loader(cls):
+    """``cls`` (fmpy's ``FMU2Slave`` or ``FMU2Model``) with the C prototypes of the FMI
+    functions read once per process. fmpy derives them from its methods' annotations
+    with ``inspect`` each time it loads a library, a few milliseconds an FMU that a batch
+    of short runs would pay per run."""
+    loader = _loaders.get(cls)
+    if loader is not None:
+        return loader
+
+    def _loadFunctions(self):  # noqa: N802 (fmpy's name)
+        known = _prototypes.get(cls)
+        if known is None:
+            cls._loadFunctions(self)
+            _prototypes[cls] = [(name, f.argnames, f.argtypes, f.restype)
+                                for name, f in self._functions.items()]
+            return
+        for name, argnames, argtypes, restype in known:
+            f = getattr(self.dll, name)
+            f.argnames, f.argtypes, f.restype = argnames, argtypes, restype
+            self._functions[name] = f
+
+    # fmpy picks the functions' prefix by the class name: keep it
+    loader = _loaders[cls] = type(cls.__name__, (cls,), {"_loadFunctions": _loadFunctions})
+    return loader
+
+
 class FMUInstance:
     """One instantiated co-simulation slave of an ``FMUModel``."""
 
@@ -373,9 +403,10 @@ class FMUInstance:
         """The fmpy object of this instance's shared library (co-simulation)."""
         from fmpy.fmi2 import FMU2Slave
 
-        return FMU2Slave(guid=self.model.guid, unzipDirectory=unzipdir,
-                         modelIdentifier=self.model.md.coSimulation.modelIdentifier,
-                         instanceName=self.instance_name)
+        return fmpy_loader(FMU2Slave)(
+            guid=self.model.guid, unzipDirectory=unzipdir,
+            modelIdentifier=self.model.md.coSimulation.modelIdentifier,
+            instanceName=self.instance_name)
 
     # -- logging -----------------------------------------------------------------------
 

@@ -45,7 +45,7 @@ import math
 import numpy as np
 
 from .errors import ConfigError, FMUError
-from .fmu import FMUInstance
+from .fmu import FMUInstance, fmpy_loader
 
 SOLVERS = ("CVode", "RK4")
 DEFAULT_SOLVER = SOLVERS[0]
@@ -221,9 +221,10 @@ class MEInstance(FMUInstance):
     def _load(self, unzipdir):
         from fmpy.fmi2 import FMU2Model
 
-        return FMU2Model(guid=self.model.guid, unzipDirectory=unzipdir,
-                         modelIdentifier=self.model.md.modelExchange.modelIdentifier,
-                         instanceName=self.instance_name)
+        return fmpy_loader(FMU2Model)(
+            guid=self.model.guid, unzipDirectory=unzipdir,
+            modelIdentifier=self.model.md.modelExchange.modelIdentifier,
+            instanceName=self.instance_name)
 
     # -- the FMI calls the solvers use (status-checked) -----------------------------------
 
