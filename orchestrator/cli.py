@@ -129,6 +129,11 @@ def _add_simulation_flags(p):
     p.add_argument("--output-interval", type=float, default=None, metavar="S",
                    help="keep one row every S seconds, a multiple of the step (default: "
                         "every communication point)")
+    _add_integration_flags(p)
+
+
+def _add_integration_flags(p):
+    """The FMI interface and Model Exchange solver flags of ``run``, ``simulate``, ``batch``."""
     p.add_argument("--interface", action="append", default=[], metavar="COMPONENT=CS|ME",
                    help="run COMPONENT through its FMU's Co-Simulation (CS or CoSimulation) or "
                         "Model Exchange (ME or ModelExchange) interface (repeatable; default "
@@ -208,6 +213,7 @@ def _add_batch(sub):
                    help="a plug-in run function taking a RunConfig and returning the time "
                         "series (docs/batch.md), importable by the run hosts")
     p.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
+    _add_integration_flags(p)  # replace the spec's [integration] table when given
     p.set_defaults(handler=_batch)
 
 

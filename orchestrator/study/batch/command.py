@@ -1,9 +1,11 @@
 """The ``phri-cosim batch`` verb."""
 
+import dataclasses
 import os
 import sys
 
 from ...engine.errors import ConfigError
+from ...engine.integration import parse_integration
 from ...engine.simulate import parse_fmu_overrides
 from .run import run_batch
 from .spec import load_spec, resolve_spec_path
@@ -23,6 +25,9 @@ def batch_command(args):
 
     if args.fmu:
         spec = spec.with_fmus(parse_fmu_overrides(args.fmu))
+    integration = parse_integration(args.interface, args.solver, args.solver_option)
+    if integration is not None:
+        spec = dataclasses.replace(spec, integration=integration)
     outcome = None
     try:
         outcome = run_batch(spec, args.out, runner=runner, workers=args.workers,

@@ -146,11 +146,12 @@ class FMURunner:
 
         configured = configure(cfg.scenario_source, cfg.controller, cfg.seed, cfg.params,
                                system=system, fmus=fmus, algorithm=cfg.algorithm,
-                               step=cfg.step)
+                               step=cfg.step, integration=cfg.integration)
         return (configured.system, configured.report, configured.step, configured.start,
                 configured.stop)
 
     def run(self, cfg):
+        from ...engine.integration import master_kwargs
         from ...engine.master import Master
 
         system, report, step, start, stop = self._configure(cfg, self._system, self._fmus)
@@ -161,7 +162,7 @@ class FMURunner:
             step=step, start=start, stop=stop,
             order=report.order, instance_factory=self.pool.factory,
             recorder_factory=None if spool is None else
-            (lambda *a, **k: SpoolRecorder(spool, *a, **k)))
+            (lambda *a, **k: SpoolRecorder(spool, *a, **k)), **master_kwargs(cfg.integration))
         result = master.run()
         if result.error is not None:
             if getattr(result.error, "status", None) == "fmi2Fatal":

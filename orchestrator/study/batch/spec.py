@@ -2,7 +2,8 @@
 
 A spec (``docs/batch.md``) names scenarios, controllers and seeds, optionally a
 ``[grid]`` (cartesian product) and ``[fixed]`` values of ``COMPONENT.VARIABLE``
-parameters, a system, a step, an algorithm and ``[fmus]`` to swap components.
+parameters, a system, a step, an algorithm, ``[fmus]`` to swap components and
+``[integration]`` to run some through Model Exchange.
 Each run's ``run_id`` comes from :func:`orchestrator.study.record.run_id`.
 """
 
@@ -20,6 +21,7 @@ from plant_fmu.core.params import MAX_SEED
 from plant_fmu.core.scenario import ScenarioError, load_scenario, shipped_scenarios
 
 from ...engine.errors import ConfigError
+from ...engine.integration import Integration
 from ...engine.master import ALGORITHMS
 from ..controllers import CONTROLLERS
 from ..metrics import METRIC_COLUMNS, METRIC_UNITS
@@ -36,7 +38,7 @@ from .summary import SUMMARY_METRICS
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 SPEC_KEYS = ("scenarios", "controllers", "seeds", "grid", "fixed", "system", "step", "algorithm",
-             "fmus", "study")
+             "fmus", "integration", "study")
 STUDIES = ("1d", "planar")  # a spec's `study`: the 1D table study (default) or the planar one
 REQUIRED_KEYS = ("scenarios", "controllers", "seeds")
 RUNNERS = ("fmu", "in-process")
@@ -186,6 +188,7 @@ class RunConfig:
     algorithm: str = "gauss-seidel"
     system: str | None = None
     study: str = "1d"  # which metrics the run gets: "1d" (3.1)-(3.8), "planar" their 2D form
+    integration: Integration | None = None  # FMI interfaces and ME solver (fmu runner)
 
 
 @dataclass(frozen=True)
@@ -219,6 +222,7 @@ class BatchSpec:
     algorithm: str = "gauss-seidel"
     scenario_refs: tuple = ()
     fmus: tuple = ()  # ((component, absolute path), ...): FMUs that replace the system's
+    integration: Integration | None = None  # [integration]: interfaces and the ME solver
 
     @classmethod
     def from_dict(cls, data, where="<batch spec>", base_dir=None):
@@ -314,6 +318,7 @@ class BatchSpec:
                                  f"got {algorithm!r}")
 
         fmus = _fmu_table(data.get("fmus", {}), base_dir, where)
+        integration = _integration_table(data.get("integration"), where)
 
         n = len(scenarios) * len(controllers) * len(seeds) * math.prod(len(v) for _, v in grid)
         if n > MAX_RUNS:
@@ -321,7 +326,7 @@ class BatchSpec:
                                  "split it into several batches")
         return cls(scenarios=scenarios, controllers=controllers, seeds=seeds, grid=tuple(grid),
                    fixed=tuple(fixed), system=system, step=step, algorithm=algorithm,
-                   scenario_refs=refs, fmus=fmus)
+                   scenario_refs=refs, fmus=fmus, integration=integration)
 
     example_scenario: ClassVar[str] = "scenario1"
 
@@ -337,6 +342,10 @@ class BatchSpec:
 
     def runner_kind(self, runner):
         """The runner that executes this study's runs for a ``--runner`` name."""
+        if self.integration is not None and runner == "in-process":
+            raise BatchSpecError("[integration] (FMI interfaces, solver) applies to runs of "
+                                 "the FMUs, not to the in-process runner: drop it or run the "
+                                 "FMUs")
         if runner.startswith("planar-"):
             raise BatchSpecError(f"runner {runner!r} runs planar specs (study = \"planar\"); "
                                  "this spec is a 1D one: use the fmu or in-process runner")
@@ -364,6 +373,8 @@ class BatchSpec:
             out["step"] = self.step
         if self.fmus:
             out["fmus"] = dict(self.fmus)
+        if self.integration is not None:
+            out["integration"] = self.integration.as_config()
         return out
 
     def with_fmus(self, fmus, base_dir=None):
@@ -377,6 +388,7 @@ class BatchSpec:
         """Expand to RunConfigs: scenarios x controllers x grid (cartesian) x seeds."""
         system_digest = file_digest(self.system) if self.system else None
         fmu_digests = {role: file_digest(path) for role, path in self.fmus}
+        integration = None if self.integration is None else self.integration.identity()
         addresses = [a for a, _ in self.grid]
         out = []
         for ref in self.scenario_refs:
@@ -389,12 +401,14 @@ class BatchSpec:
                         identity = run_identity(
                             runner=runner, scenario=ref.content, controller=controller,
                             seed=seed, parameters=resolved, step=self.step,
-                            algorithm=self.algorithm, system=system_digest, fmus=fmu_digests)
+                            algorithm=self.algorithm, system=system_digest, fmus=fmu_digests,
+                            integration=integration)
                         out.append(RunConfig(
                             run_id=run_id(identity), scenario=ref.label,
                             scenario_source=ref.source, controller=controller, seed=seed,
                             params=dict(params), step=self.step, algorithm=self.algorithm,
-                            system=self.system, study=self.study))
+                            system=self.system, study=self.study,
+                            integration=self.integration))
         return out
 
 
@@ -405,6 +419,32 @@ def _study_class(study, where):
         return PlanarBatchSpec
     raise BatchSpecError(f"{where}: 'study' must be one of {', '.join(map(repr, STUDIES))}, "
                          f"got {study!r}")
+
+
+def _integration_table(raw, where):
+    """A spec's [integration] table -> an ``Integration`` (None when absent)."""
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise BatchSpecError(f"{where}: [integration] must be a table, e.g. interfaces = "
+                             f"{{plant = \"ME\"}}, solver = \"RK4\"; got {raw!r}")
+    unknown = sorted(set(raw) - {"interfaces", "solver", "options"})
+    if unknown:
+        raise BatchSpecError(f"{where}: [integration] has unknown key(s) "
+                             f"{', '.join(map(repr, unknown))}; allowed: interfaces, solver, "
+                             "options")
+    for key in ("interfaces", "options"):
+        if not isinstance(raw.get(key, {}), dict):
+            raise BatchSpecError(f"{where}: [integration] {key} must be a table, got "
+                                 f"{raw[key]!r}")
+    unknown = sorted(set(raw.get("interfaces", {})) - set(COMPONENTS))
+    if unknown:
+        raise BatchSpecError(f"{where}: [integration] interfaces names unknown component "
+                             f"{unknown[0]!r}; components: {', '.join(COMPONENTS)}")
+    try:
+        return Integration(**raw)
+    except ConfigError as exc:
+        raise BatchSpecError(f"{where}: [integration]: {exc}") from None
 
 
 def _fmu_table(raw, base_dir, where):
