@@ -8,6 +8,8 @@ is integrated by Runge-Kutta, so every h > 0 is accepted. ``scenario`` is a Stri
 a shipped planar or 1D name, or inline JSON waypoints "[[0, 0, 0, 0], [4, 1, 0.5, 0]]".
 """
 
+import os
+
 FMU_PREFIX = "phri_table_plant2d_slave_"
 
 if __name__.startswith(FMU_PREFIX):  # inside TableHumanPlant2D.fmu
@@ -21,6 +23,8 @@ if __name__.startswith(FMU_PREFIX):  # inside TableHumanPlant2D.fmu
         _core.OUTPUT_UNITS, _core.PARAMETERS, _core.PlanarPlantOutputs, _core.PlanarPlantParams,
         _core.PlanarTablePlant)
     load_planar_scenario, PlantInputError = _core.load_planar_scenario, _errors.PlantInputError
+    CORE_PACKAGE = f"phri_table_plant2d_core_{_build}"  # its folder in resources/ holds
+    # scenarios/ and planar/scenarios/
 else:  # in the host, as plant_fmu.planar_slave
     from orchestrator.fmukit.shell import CoreSlave
 
@@ -33,6 +37,8 @@ else:  # in the host, as plant_fmu.planar_slave
         PlanarTablePlant,
         load_planar_scenario,
     )
+
+    CORE_PACKAGE = None  # the host's plant_fmu.core reads its own scenarios
 
 INPUTS = (("F_r_x", "N", "robot force at its grasp, world x", 0.0),
           ("F_r_y", "N", "robot force at its grasp, world y", 0.0),
@@ -77,8 +83,14 @@ class TableHumanPlant2DSlave(CoreSlave):
                     for name in PlanarPlantOutputs._fields)
     input_errors = (PlantInputError,)
 
+    def core_dir(self):
+        """The core package of this instance: in its own resources/ inside the FMU."""
+        if CORE_PACKAGE is None or not self.resources:
+            return None
+        return os.path.join(self.resources, CORE_PACKAGE)
+
     def make_core(self, values, t0):
-        plant = PlanarTablePlant(PlanarPlantParams.from_mapping(values))
+        plant = PlanarTablePlant(PlanarPlantParams.from_mapping(values, self.core_dir()))
         plant.reset(t0)
         return plant
 
@@ -89,4 +101,4 @@ class TableHumanPlant2DSlave(CoreSlave):
         return core.step(t, h, inputs["F_r_x"], inputs["F_r_y"], inputs["tau_r"])
 
     def default_stop_time(self):
-        return load_planar_scenario(PARAMETERS["scenario"][0]).duration
+        return load_planar_scenario(PARAMETERS["scenario"][0], self.core_dir()).duration

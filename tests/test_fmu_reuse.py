@@ -5,7 +5,7 @@ there: libcosimpy can abort at exit), so what an earlier test loaded cannot help
 or hide anything. Hosts extract an FMU into a new temporary folder per run and
 delete it afterwards; each instance must still use its own FMU's code and data:
 
-- fmpy.simulate_fmu twice on each FMU: two identical full results;
+- fmpy.simulate_fmu twice on each FMU, the planar ones too: two identical full results;
 - libcosim, then Ecos, running the exported .ssp twice one after the other: equal;
 - an instance created after its predecessor's extraction folder was deleted works;
 - two different builds of the plant in one process each behave as their own build.
@@ -47,16 +47,21 @@ SIMULATE_TWICE = """
 """
 
 
-@pytest.mark.parametrize("role", ["plant", "controller", "plant_native"])
+@pytest.mark.parametrize("role", ["plant", "controller", "plant_native", "plant2d",
+                                  "controller2d"])
 def test_fmpy_simulate_fmu_twice_gives_two_identical_full_results(request, built_fmus, role):
-    path = (request.getfixturevalue("native_plant_fmu") if role == "plant_native"
-            else built_fmus[role])
+    if role == "plant_native":
+        path = request.getfixturevalue("native_plant_fmu")
+    elif role.endswith("2d"):  # the planar FMUs: the plant reads its scenario twice
+        path = request.getfixturevalue("planar_fmus")[role[:-2]]
+    else:
+        path = built_fmus[role]
     out = child(SIMULATE_TWICE, path)
     assert out["rows"] == [201, 201]  # every step of [0, 2] s, both times
     first, second = (np.array(r) for r in out["runs"])
     assert np.array_equal(first, second)
     assert np.all(np.isfinite(first))
-    if role != "controller":  # the plant moves: x(2 s) is the human's doing
+    if role.startswith("plant"):  # the plant moves: x(2 s) is the human's doing
         assert first[-1, out["names"].index("x")] > 0.01
 
 

@@ -6,7 +6,7 @@ wrist torque, and the noise of the channels the 1D plant does not have.
 """
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import InitVar, dataclass, fields, replace
 
 from ..errors import PlantParameterError
 from ..params import PARAMETERS as PARAMETERS_1D
@@ -51,21 +51,25 @@ class PlanarPlantParams:
     tau_noise: float = PARAMETERS["tau_noise"][0]
     lateral_noise: float = PARAMETERS["lateral_noise"][0]
     scenario: str = PARAMETERS["scenario"][0]
+    core_dir: InitVar[str | None] = None  # where shipped scenarios are (load_planar_scenario)
 
-    def __post_init__(self):
+    def __post_init__(self, core_dir):
         for f in fields(self):
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name),
                                                     PARAMETERS[f.name][2]))
-        object.__setattr__(self, "resolved_scenario", load_planar_scenario(self.scenario))
+        object.__setattr__(self, "_core_dir", core_dir)
+        object.__setattr__(self, "resolved_scenario",
+                           load_planar_scenario(self.scenario, core_dir))
         # yaw inertia of a uniform L x W plate about its centre
         object.__setattr__(self, "I_z", self.M * (self.L * self.L + self.W * self.W) / 12.0)
         if not math.isfinite(self.I_z):
             raise PlantParameterError(f"yaw inertia M (L^2 + W^2)/12 = {self.I_z} is not finite")
 
     @classmethod
-    def from_mapping(cls, values):
-        """Build from a mapping of parameter names, rejecting unknown keys."""
-        return cls().with_values(**dict(values))
+    def from_mapping(cls, values, core_dir=None):
+        """Build from a mapping of parameter names, rejecting unknown keys; shipped
+        scenario names are looked up in the core package at ``core_dir``."""
+        return cls(core_dir=core_dir).with_values(**dict(values))
 
     def with_values(self, **values):
         unknown = sorted(set(values) - set(PARAMETERS))
@@ -73,4 +77,4 @@ class PlanarPlantParams:
             raise PlantParameterError(
                 f"unknown planar plant parameter(s) {', '.join(map(repr, unknown))}; "
                 f"known: {', '.join(PARAMETERS)}")
-        return replace(self, **values)
+        return replace(self, core_dir=self._core_dir, **values)

@@ -32,9 +32,19 @@ PLANAR_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "scenarios
 MAX_ABS_ANGLE = 100.0  # rad; about 16 turns
 
 
-def shipped_planar_scenarios():
-    """Names of the planar scenarios shipped with the package."""
-    return sorted(f[:-5] for f in os.listdir(PLANAR_DIR) if f.endswith(".toml"))
+def shipped_planar_scenarios(directory=None):
+    """Names of the planar scenarios shipped in ``directory`` (default ``PLANAR_DIR``)."""
+    directory = PLANAR_DIR if directory is None else directory
+    return sorted(f[:-5] for f in os.listdir(directory) if f.endswith(".toml"))
+
+
+def scenario_dirs(core_dir=None):
+    """(planar, 1D) folders of shipped scenarios in the core package at ``core_dir`` (an
+    FMU instance's own copy, so it never reads another extraction's files); the
+    package's own folders for None."""
+    if core_dir is None:
+        return PLANAR_DIR, None
+    return os.path.join(core_dir, "planar", "scenarios"), os.path.join(core_dir, "scenarios")
 
 
 @dataclass(frozen=True)
@@ -123,8 +133,9 @@ def _from_toml_text(text, where):
     return PlanarScenario.from_dict(data, where)
 
 
-def load_planar_scenario(spec):
-    """Resolve a planar or 1D scenario: name, file path, TOML text or inline JSON."""
+def load_planar_scenario(spec, core_dir=None):
+    """Resolve a planar or 1D scenario: name, file path, TOML text or inline JSON; shipped
+    names are looked up in the core package at ``core_dir`` (``scenario_dirs``)."""
     if isinstance(spec, PlanarScenario):
         return spec
     if isinstance(spec, Scenario):
@@ -138,18 +149,19 @@ def load_planar_scenario(spec):
         except ValueError as exc:
             raise ScenarioError(f"inline scenario waypoints are not valid JSON: {exc}") from None
         return PlanarScenario.from_dict({"name": "inline", "waypoints": waypoints}, "<inline>")
-    if text in shipped_planar_scenarios():
-        with open(os.path.join(PLANAR_DIR, text + ".toml"), encoding="utf-8") as fh:
+    planar_dir, dir_1d = scenario_dirs(core_dir)
+    if text in shipped_planar_scenarios(planar_dir):
+        with open(os.path.join(planar_dir, text + ".toml"), encoding="utf-8") as fh:
             return _from_toml_text(fh.read(), text)
-    if text in shipped_scenarios():
-        return PlanarScenario.from_1d(load_scenario(text))
+    if text in shipped_scenarios(dir_1d):
+        return PlanarScenario.from_1d(load_scenario(text, dir_1d))
     if "=" in text and ("\n" in text or text.startswith("name")) and not os.path.isfile(text):
         return _from_toml_text(text, "<inline TOML>")
     if not os.path.isfile(text):
         raise ScenarioError(
             f"unknown scenario {text!r}: not a shipped planar scenario "
-            f"({', '.join(shipped_planar_scenarios())}), not a 1D one "
-            f"({', '.join(shipped_scenarios())}) and no such file")
+            f"({', '.join(shipped_planar_scenarios(planar_dir))}), not a 1D one "
+            f"({', '.join(shipped_scenarios(dir_1d))}) and no such file")
     try:
         with open(text, "rb") as fh:
             raw = fh.read(1_000_000 + 1)
