@@ -180,6 +180,9 @@ def test_native_plant_is_compliant(native_plant_fmu):
     assert [(r.check, r.passed) for r in results] == [
         ("fmpy-validate", True), ("fmutool-check", True), ("runtime-smoke", True),
         ("fmi2-rules", True)], results
+    smoke = results[2].details  # both interfaces ran
+    assert "10 steps of h = 0.01 s, 8 Real outputs" in smoke
+    assert "Model Exchange: simulated 10 intervals of 0.01 s" in smoke
 
 
 def test_wrong_guid_is_refused(native_plant_fmu):

@@ -9,7 +9,8 @@
    the FMU state with bit-identical re-steps when the FMU says it can, reset,
    re-initialise and step, terminate, free. It runs in a child process, so an
    FMU that crashes its host fails the check instead of killing the validator.
-   A Model Exchange-only FMU is simulated for 10 output intervals with fmpy.
+   A Model Exchange interface (alone or beside Co-Simulation) is simulated for 10
+   output intervals with fmpy.
 4. ``fmi2-rules``: our static FMI 2.0 rules (``fmi2_rules`` in this package), each failure
    naming the variable, the rule id, the spec section and the fix. FMI 3.0 and
    Model Exchange-only FMUs are reported as not checked (SKIP), not as a pass.
@@ -287,18 +288,18 @@ def smoke_test(path):
     details = []
     with tempfile.TemporaryDirectory(prefix="phri_smoke_") as tmp:
         unzipdir = str(safe_extract(path, tmp))
+        problems = []  # every interface the FMU declares must run
         if md.coSimulation is not None:
-            problems = _smoke_cs(path, md, unzipdir, details)
-        else:
+            problems += _smoke_cs(path, md, unzipdir, details)
+        if md.modelExchange is not None:
             de = md.defaultExperiment
             h = float(de.stepSize) if de is not None and de.stepSize else DEFAULT_STEP
             try:
                 simulate_fmu(unzipdir, fmi_type="ModelExchange", stop_time=SMOKE_STEPS * h,
                              output_interval=h)
                 details.append(f"Model Exchange: simulated {SMOKE_STEPS} intervals of {h!r} s")
-                problems = []
             except Exception as exc:
-                problems = [f"{type(exc).__name__}: {exc}"]
+                problems.append(f"Model Exchange: {type(exc).__name__}: {exc}")
     passed = not problems
     summary = "all runtime steps passed" if passed else f"{len(problems)} problem(s)"
     return passed, [summary] + problems + details
