@@ -338,3 +338,52 @@ def test_the_cli_runs_it_as_model_exchange(tmp_path, native_plant_fmu, native_co
         "solver": "RK4", "solver_options": {"rk4_step": TS}}
     metrics = {d: pd.read_csv(tmp_path / d / "metrics.csv") for d in ("cs", "me")}
     assert metrics["me"]["run_id"][0] != metrics["cs"]["run_id"][0]
+
+
+def test_an_ssd_chooses_the_interface_with_its_implementation_attribute(
+        tmp_path, built_fmus, native_plant_fmu, native_controller_fmu, capsys):
+    """SSP 1.0's ssd:Component/@implementation: ModelExchange must be used; the CLI's
+    --interface goes over it; an FMU without that interface is an error."""
+    import pandas as pd
+
+    from orchestrator.cli import main
+    from orchestrator.engine.errors import SystemDescriptionError
+    from orchestrator.engine.ssp import read_system, write_ssd
+    from orchestrator.engine.validate_ssp import schema_problems
+
+    system = read_system(SSP, resolve=False)
+    system.components["plant"].implementation = "ModelExchange"
+    ssd = tmp_path / "me.ssd"
+    write_ssd(system, ssd, sources={"plant": native_plant_fmu,
+                                    "controller": native_controller_fmu})
+    assert 'implementation="ModelExchange"' in ssd.read_text()
+    assert schema_problems(ssd.read_bytes(), str(ssd)) == []
+    assert read_system(ssd).components["plant"].implementation == "ModelExchange"
+    assert main(["simulate", str(ssd), "--check"]) == 0
+    assert "ModelExchange (TableHumanPlantNative" in capsys.readouterr().out
+    flags = ["--solver", "RK4", "--solver-option", f"rk4_step={TS}"]
+    assert main(["simulate", str(ssd), *flags, "--out", str(tmp_path / "me")]) == 0
+    assert main(["simulate", str(ssd), "--interface", "plant=CS", "--out",
+                 str(tmp_path / "cs")]) == 0
+    me, cs = (pd.read_csv(tmp_path / d / "timeseries.csv") for d in ("me", "cs"))
+    assert np.abs(me.to_numpy() - cs.to_numpy()).max() <= 1e-9
+    assert json_config(tmp_path / "cs")["integration"]["interfaces"]["plant"] == "CoSimulation"
+
+    system.components["controller"].implementation = "ModelExchange"  # CS only
+    bad = tmp_path / "bad.ssd"
+    write_ssd(system, bad, sources={"plant": native_plant_fmu,
+                                    "controller": built_fmus["controller"]})
+    assert main(["simulate", str(bad), "--check"]) == 2
+    assert ("controller: interface: component 'controller' (HapticController.fmu): the FMU "
+            "has no ModelExchange interface; it offers CoSimulation") in capsys.readouterr().err
+    bad.write_text(bad.read_text().replace('implementation="ModelExchange"',
+                                           'implementation="Both"'))
+    with pytest.raises(SystemDescriptionError, match="implementation 'Both' is not one of "
+                                                     "any, CoSimulation, ModelExchange"):
+        read_system(bad)
+
+
+def json_config(out):
+    import json
+
+    return json.loads((out / "run.json").read_text())["config"]

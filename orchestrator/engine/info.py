@@ -71,7 +71,8 @@ def system_info(path):
 
 
 def _default_interface(component):
-    """The interface the master uses unless told otherwise, with the others offered."""
+    """The interface the master uses unless told otherwise (the SSD's ``implementation``,
+    else CoSimulation when offered), with the others the FMU offers."""
     if component.path is None:
         return None
     try:
@@ -80,8 +81,9 @@ def _default_interface(component):
         return None
     if not offered:
         return "none"
-    others = f" (also offers {', '.join(offered[1:])})" if len(offered) > 1 else ""
-    return offered[0] + others
+    used = offered[0] if component.implementation == "any" else component.implementation
+    others = [i for i in offered if i != used]
+    return used + (f" (also offers {', '.join(others)})" if others else "")
 
 
 def describe(path):

@@ -67,6 +67,7 @@ from .model_exchange import (
     MEInstance,
     check_solver,
     choose_interface,
+    requested_interfaces,
 )
 from .recording import Recorder
 
@@ -288,7 +289,7 @@ class Master:
         self.max_init_rounds = max_init_rounds or len(names) + 1
         self.logging_on = logging_on
         # CoSimulation, or ModelExchange integrated by ``solver`` (model_exchange.MEInstance)
-        interfaces = dict(interfaces or {})
+        interfaces = requested_interfaces(system, interfaces)
         unknown = sorted(set(interfaces) - set(names))
         if unknown:
             raise ConfigError(f"interfaces given for unknown component(s) {', '.join(unknown)}; "

@@ -46,11 +46,11 @@ import numpy as np
 
 from .errors import ConfigError, FMUError
 from .fmu import FMUInstance, fmpy_loader
+from .ssp import CO_SIMULATION, MODEL_EXCHANGE
 
 SOLVERS = ("CVode", "RK4")
 DEFAULT_SOLVER = SOLVERS[0]
 SOLVER_OPTIONS = {"rtol": "CVode", "max_step": "CVode", "rk4_step": "RK4"}  # whose option
-CO_SIMULATION, MODEL_EXCHANGE = "CoSimulation", "ModelExchange"
 INTERFACES = (CO_SIMULATION, MODEL_EXCHANGE)
 EVENT_TOL = 1e-12  # s, width to which RK4 locates a state event (relative to the step)
 MAX_EVENT_ITERATIONS = 1000
@@ -66,6 +66,16 @@ ALIASES = {"cs": CO_SIMULATION, "cosimulation": CO_SIMULATION, "co-simulation": 
 def interface_name(text):
     """The FMI interface ``text`` names (CS, ME, CoSimulation, ModelExchange), else None."""
     return ALIASES.get(str(text).strip().lower())
+
+
+def requested_interfaces(system, interfaces=None):
+    """The interfaces asked for, by component: each SSD component's ``implementation``
+    when it names one (SSP 1.0; "any" leaves the choice to the master), then
+    ``interfaces`` (the caller's) on top."""
+    out = {name: c.implementation for name, c in system.components.items()
+           if c.implementation != "any"}
+    out.update(interfaces or {})
+    return out
 
 
 def interfaces_of(model):

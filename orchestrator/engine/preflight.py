@@ -25,7 +25,12 @@ from pathlib import Path
 from .errors import ConfigError, PreflightError, SystemDescriptionError
 from .fmu import SSV_TYPE_OF, FMUModel, coerce_value, fmi_version_of
 from .master import NUMERIC, feedthrough_loops, gauss_seidel_order, too_many_steps
-from .model_exchange import DEFAULT_SOLVER, MODEL_EXCHANGE, choose_interface
+from .model_exchange import (
+    DEFAULT_SOLVER,
+    MODEL_EXCHANGE,
+    choose_interface,
+    requested_interfaces,
+)
 from .units import compare_units
 
 OK, WARNING, ERROR = "ok", "warning", "error"
@@ -353,10 +358,11 @@ def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", o
     """Check ``system`` (component FMU paths resolved) for a run with step ``step``.
 
     ``interfaces`` maps a component to the FMI interface to use (``"ModelExchange"`` for
-    an FMU that has both); by default CoSimulation when the FMU has it, else
-    ModelExchange (``orchestrator.engine.model_exchange``), integrated with ``solver``.
+    an FMU that has both), over the SSD's ``implementation`` attributes; by default
+    CoSimulation when the FMU has it, else ModelExchange
+    (``orchestrator.engine.model_exchange``), integrated with ``solver``.
     """
-    report = PreflightReport(requested=dict(interfaces or {}), solver=solver)
+    report = PreflightReport(requested=requested_interfaces(system, interfaces), solver=solver)
     for name in report.requested:
         if name not in system.components:
             report.add(name, "interface", ERROR,

@@ -58,6 +58,8 @@ SSV_TYPE = "application/x-ssp-parameter-set"
 SSD_NAME = "SystemStructure.ssd"
 TYPES = ("Real", "Integer", "Boolean", "String")
 KINDS = ("input", "output", "parameter", "calculatedParameter", "inout")
+CO_SIMULATION, MODEL_EXCHANGE = "CoSimulation", "ModelExchange"  # the FMI 2.0 interfaces
+IMPLEMENTATIONS = ("any", CO_SIMULATION, MODEL_EXCHANGE)  # ssd:Component/@implementation
 
 MAX_XML_BYTES = 16 * 2**20
 
@@ -103,6 +105,7 @@ class Component:
     connectors: list = field(default_factory=list)
     parameters: dict = field(default_factory=dict)  # name -> Parameter, in binding order
     path: Path | None = None
+    implementation: str = "any"  # SSP: the FMU interface to use (any, CoSimulation, ...)
 
     def connector(self, name):
         for c in self.connectors:
@@ -434,7 +437,11 @@ def _parse_component(elem, where, base_dir):
     ctype = elem.get("type", FMU_TYPE)
     if ctype != FMU_TYPE:
         raise SystemDescriptionError(f"{cw}: type {ctype!r} is not supported; only {FMU_TYPE}")
-    comp = Component(name, _attr(elem, "source", cw))
+    implementation = elem.get("implementation", "any")
+    if implementation not in IMPLEMENTATIONS:
+        raise SystemDescriptionError(f"{cw}: implementation {implementation!r} is not one of "
+                                     f"{', '.join(IMPLEMENTATIONS)} (SSP 1.0)")
+    comp = Component(name, _attr(elem, "source", cw), implementation=implementation)
     connectors = elem.find(_q(SSD_NS, "Connectors"))
     for c in ([] if connectors is None else connectors.findall(_q(SSD_NS, "Connector"))):
         cname = _attr(c, "name", f"{cw}: ssd:Connector")
@@ -571,6 +578,8 @@ def ssd_tree(system, sources=None, ssv_files=None):
         ce = ET.SubElement(elements, _q(SSD_NS, "Component"),
                            {"name": comp.name, "type": FMU_TYPE,
                             "source": sources.get(comp.name, comp.source)})
+        if comp.implementation != "any":
+            ce.set("implementation", comp.implementation)
         if comp.connectors:
             cons = ET.SubElement(ce, _q(SSD_NS, "Connectors"))
             for c in comp.connectors:
