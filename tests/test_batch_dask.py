@@ -93,3 +93,18 @@ def test_dask_tasks_hold_chunks_of_runs_with_every_worker_kept_busy():
     assert dask_chunk_size(1, 2) == dask_chunk_size(0, 2) == 1
     assert dask_chunk_size(10_000, 2) == DASK_MAX_CHUNK
     assert dask_chunk_size(100, 0) == DASK_MAX_CHUNK
+
+
+def test_a_planar_batch_on_the_cluster_equals_the_local_pool(tmp_path, cluster, planar_fmus):
+    """The planar study's FMU runner in Dask worker processes: the local pool's rows."""
+    spec = tmp_path / "planar.toml"
+    spec.write_text('study = "planar"\nscenarios = ["rotate"]\nstrategies = ["per-axis", '
+                    f'"classifier"]\nseeds = [0, 1]\n[fmus]\nplant = "{planar_fmus["plant"]}"\n'
+                    f'controller = "{planar_fmus["controller"]}"\n')
+    local, dask = str(tmp_path / "local"), str(tmp_path / "dask")
+    run_batch(str(spec), local, workers=2)
+    outcome = run_batch(str(spec), dask, scheduler=cluster.scheduler_address)
+    assert (outcome.ok, outcome.failed) == (4, 0)
+    a, b = _table(local), _table(dask)
+    assert list(a["status"]) == ["ok"] * 4
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
