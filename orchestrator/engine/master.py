@@ -59,6 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import steploop
 from .errors import ConfigError, FMUError
 from .fmu import FMUInstance
 from .model_exchange import (
@@ -260,6 +261,7 @@ class MasterResult:
     order: list
     elapsed_s: float
     init_rounds: int
+    loop: str | None = None  # the step loop that ran: "c" (steploop.c) or "python"
 
     @property
     def complete(self):
@@ -451,6 +453,7 @@ class Master:
         instances = {}
         error = None
         rounds = 0
+        self.loop = None
         t_wall = _time.perf_counter()
         try:
             for name in self.system.components:
@@ -483,7 +486,7 @@ class Master:
         error = self._check_finite(recorder, error)
         steps_done = max(recorder.rows - 1, 0)
         return MasterResult(recorder, steps_done, self.n, error, list(self.order),
-                            _time.perf_counter() - t_wall, rounds)
+                            _time.perf_counter() - t_wall, rounds, self.loop)
 
     def _check_finite(self, recorder, error):
         """Flag a non-finite (NaN, inf) output that a connection passed on.
@@ -533,7 +536,50 @@ class Master:
         return exc
 
     def _loop(self, recorder, ordered):
-        """The communication steps; the hot loop, with everything looked up once."""
+        """The communication steps: the compiled loop (``steploop``) when every component
+        is a plain co-simulation ``FMUInstance``, else the Python loop. Both stop with the
+        same ``FMUError`` and the same rows; their results are bit-identical."""
+        fn, plan, why = self._compiled_loop(recorder, ordered)
+        self.loop = "python" if plan is None else "c"
+        log.debug("step loop: %s%s", self.loop, f" ({why})" if why else "")
+        if plan is None:
+            return self._loop_python(recorder, ordered)
+        h, t0 = self.step, self.start
+        k = 0
+        while k < self.n:  # in chunks: KeyboardInterrupt and SIGTERM get through between them
+            done, failed = plan.run(fn, k, min(k + steploop.CHUNK, self.n))
+            k += done
+            recorder.rows = k + 1
+            if failed is not None:
+                cc, call, status, phase = failed
+                t = t0 + (k + 1) * h if phase == steploop.PHASE_GET else t0 + k * h
+                raise cc.inst.error(call, status, t)
+
+    def _compiled_loop(self, recorder, ordered):
+        """(C function, packed plan, None), or (None, None, why the Python loop runs)."""
+        for cc in ordered:
+            cls = type(cc.inst)
+            if not (isinstance(cc.inst, FMUInstance) and cls.raw is FMUInstance.raw
+                    and cls.do_step is FMUInstance.do_step and cls._load is FMUInstance._load):
+                return None, None, (f"component {cc.name!r} is a {cls.__name__}, not a "
+                                    "co-simulation FMUInstance")
+        fn, why = steploop.run_function()
+        if fn is None:
+            log.info("the Python step loop runs: %s", why)
+            return None, None, why
+        try:
+            plan = steploop.Plan(ordered, jacobi=self.algorithm == "jacobi", t0=self.start,
+                                 h=self.step, R_c=self.R_c, I_c=self.I_c,
+                                 rec_real=self.rec_real, rec_int=self.rec_int,
+                                 data=recorder.data,
+                                 rows_slot=getattr(recorder, "rows_slot", None))
+        except ValueError as exc:
+            log.info("the Python step loop runs: %s", exc)
+            return None, None, str(exc)
+        return fn, plan, None
+
+    def _loop_python(self, recorder, ordered):
+        """The communication steps in Python: the reference, with everything looked up once."""
         jacobi = self.algorithm == "jacobi"
         data, R, I = recorder.data, self.R, self.I
         rec_r, rec_i = self.rec_real, self.rec_int

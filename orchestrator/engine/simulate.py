@@ -119,7 +119,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
               "params": dict(params or {}), "algorithm": algorithm, "step": h,
               "start_time": t0, "stop_time": t1, "order": res.order,
               "output_interval": output_interval, "n_steps": res.n_steps,
-              "steps_done": res.steps_done}
+              "steps_done": res.steps_done, "loop": res.loop}
     if integration is not None:
         config["integration"] = integration.as_config(report.interfaces)
     return Simulation(df, res.complete, res.error, config, report.as_list(),

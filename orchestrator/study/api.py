@@ -413,7 +413,8 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
                         **master_kwargs(integration))
         res = master.run()
         cfg.config.update(order=res.order, n_steps=res.n_steps, steps_done=res.steps_done,
-                          init_rounds=res.init_rounds, output_interval=output_interval)
+                          init_rounds=res.init_rounds, output_interval=output_interval,
+                          loop=res.loop)
         df = res.recorder.frame()
         fmu_info = {n: m.info() for n, m in models.items()}
         status = "ok" if res.complete else (str(res.error).splitlines()[0] if res.error

@@ -355,6 +355,7 @@ class SpoolRecorder(Recorder):
         self._mm = np.memmap(path, dtype=np.float64, mode="w+",
                              shape=(1 + n_rows * len(self.columns),))
         self._mm[0] = 0.0
+        self.rows_slot = self._mm[0:1]  # the compiled step loop updates ``rows`` through it
         self.data = self._mm[1:].reshape(n_rows, len(self.columns))
         with open(f"{path}.json", "w", encoding="utf-8") as fh:
             json.dump({"columns": self.columns, "order": self.order, "units": self.units,

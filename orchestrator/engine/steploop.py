@@ -1,0 +1,255 @@
+"""The compiled step loop: ``steploop.c`` built with the system C compiler, run through ctypes.
+
+``Master._loop`` hands its communication steps to the C function ``phri_steploop_run``
+when every instance is a plain co-simulation ``FMUInstance`` (its FMI calls are the FMU's
+own C functions, so nothing but C runs between them). The C loop does what the Python
+loop does, in the same order, and only moves doubles (the communication points
+t_k = t0 + k h are computed as Python computes them), so both give bit-identical results;
+the Python loop stays the reference and the fallback.
+
+Build: on first use, ``steploop.c`` is compiled (``$CC``, else cc, gcc or clang on PATH)
+into a cache directory, ``$XDG_CACHE_HOME/phri-cosim`` or ``~/.cache/phri-cosim`` (a
+temporary directory when neither is writable), as ``steploop-<hash>.so``, the hash taken
+over the source, the flags and the machine; written to a temporary name and renamed, so
+processes racing to build it never load a half-written file.
+
+The Python loop runs instead, with one INFO log line saying why, when
+``PHRI_COSIM_STEP_LOOP=python`` is set, on Windows, without a C compiler, or when the
+compile fails.
+"""
+
+import ctypes
+import hashlib
+import logging
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).resolve().parent / "steploop.c"
+ENV = "PHRI_COSIM_STEP_LOOP"  # "python": always the Python loop
+CFLAGS = ("-std=c11", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra")
+CHUNK = 4096  # steps per call: Ctrl-C and SIGTERM are handled between calls
+PHASE_SET, PHASE_STEP, PHASE_GET = 0, 1, 2
+
+log = logging.getLogger(__name__)
+
+_lock = threading.Lock()
+_loaded = {}  # .so path -> ctypes function
+_failed = {}  # (.so path, compiler) -> why the compile failed
+
+
+class _Transfer(ctypes.Structure):
+    _fields_ = [("fn", ctypes.c_void_p), ("real", ctypes.c_int32), ("n", ctypes.c_int32),
+                ("vrs", ctypes.c_void_p), ("buf", ctypes.c_void_p), ("src", ctypes.c_void_p)]
+
+
+class _Component(ctypes.Structure):
+    _fields_ = [("component", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+                ("n_sets", ctypes.c_int32), ("n_gets", ctypes.c_int32),
+                ("sets", ctypes.POINTER(_Transfer)), ("gets", ctypes.POINTER(_Transfer))]
+
+
+class _Plan(ctypes.Structure):
+    _fields_ = [("n_components", ctypes.c_int32), ("jacobi", ctypes.c_int32),
+                ("components", ctypes.POINTER(_Component)),
+                ("t0", ctypes.c_double), ("h", ctypes.c_double),
+                ("R", ctypes.c_void_p), ("I", ctypes.c_void_p),
+                ("data", ctypes.c_void_p), ("n_columns", ctypes.c_int64),
+                ("n_rec_real", ctypes.c_int32), ("n_rec_int", ctypes.c_int32),
+                ("rec_real", ctypes.c_void_p), ("rec_int", ctypes.c_void_p),
+                ("rows", ctypes.c_void_p)]
+
+
+class _Failure(ctypes.Structure):
+    _fields_ = [("component", ctypes.c_int32), ("phase", ctypes.c_int32),
+                ("index", ctypes.c_int32), ("status", ctypes.c_int32)]
+
+
+# --------------------------------------------------------------------------- the build
+
+def find_compiler():
+    """The C compiler: ``$CC`` if set (and found), else cc, gcc or clang on PATH; or None."""
+    names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
+    for name in names:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def cache_dir():
+    """Where the compiled loop is kept: a user cache directory, else a temporary one."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    for d in (Path(base) / "phri-cosim",
+              Path(tempfile.gettempdir()) / f"phri-cosim-{os.getuid()}"):
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            if os.access(d, os.W_OK | os.X_OK):
+                return d
+        except OSError:
+            continue
+    return None
+
+
+def library_name():
+    """``steploop-<hash>.so``: the hash of the source, the flags and the machine."""
+    h = hashlib.sha256(SOURCE.read_bytes())
+    h.update(" ".join(CFLAGS).encode())
+    h.update(f"{sys.platform} {platform.machine()}".encode())
+    return f"steploop-{h.hexdigest()[:16]}.so"
+
+
+def _compile(compiler, dest):
+    """Compile into ``dest`` atomically; returns None or why it failed."""
+    fd, tmp = tempfile.mkstemp(prefix=dest.name + ".", suffix=".tmp", dir=dest.parent)
+    os.close(fd)
+    cmd = [compiler, *CFLAGS, str(SOURCE), "-o", tmp]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        if proc.returncode != 0:
+            return f"compiling it failed ({' '.join(cmd)}): {(proc.stdout + proc.stderr).strip()}"
+        os.replace(tmp, dest)  # atomic: a racing process loads either no file or a whole one
+        return None
+    except (OSError, subprocess.SubprocessError) as exc:
+        return f"compiling it failed ({' '.join(cmd)}): {exc}"
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _load(path):
+    lib = ctypes.CDLL(str(path))
+    fn = lib.phri_steploop_run
+    fn.argtypes = (ctypes.POINTER(_Plan), ctypes.c_int64, ctypes.c_int64,
+                   ctypes.POINTER(_Failure))
+    fn.restype = ctypes.c_int64
+    return fn
+
+
+def run_function():
+    """(the C function ``phri_steploop_run``, None), or (None, why the Python loop runs)."""
+    if os.environ.get(ENV, "").strip().lower() == "python":
+        return None, f"{ENV}=python is set"
+    if sys.platform == "win32":
+        return None, "the compiled step loop is not built on Windows"
+    directory = cache_dir()
+    if directory is None:
+        return None, "no writable cache directory for the compiled step loop"
+    path = directory / library_name()
+    with _lock:
+        if path in _loaded:
+            return _loaded[path], None
+        if path.is_file():
+            try:
+                _loaded[path] = _load(path)
+                return _loaded[path], None
+            except (OSError, AttributeError) as exc:  # e.g. truncated by hand: build again
+                log.debug("cannot load %s (%s); compiling it again", path, exc)
+        compiler = find_compiler()
+        if compiler is None:
+            return None, ("no C compiler ($CC, cc, gcc, clang) to build the compiled step "
+                          "loop (Debian package gcc)")
+        why = _failed.get((path, compiler)) or _compile(compiler, path)
+        if why is None:
+            try:
+                _loaded[path] = _load(path)
+                return _loaded[path], None
+            except (OSError, AttributeError) as exc:
+                why = f"loading {path} failed: {exc}"
+        _failed[(path, compiler)] = why
+        return None, why
+
+
+# --------------------------------------------------------------------------- the plan
+
+def c_function_address(f):
+    """The address of a ctypes function of a C library, or None (a Python callable)."""
+    if isinstance(f, ctypes._CFuncPtr):
+        addr = ctypes.cast(f, ctypes.c_void_p).value
+        return addr or None
+    return None
+
+
+class Plan:
+    """The master's compiled plan packed into ``steploop.c``'s structures, once per run.
+
+    ``ordered``: the master's ``_Compiled`` components in stepping order; ``R_c``/``I_c``
+    the value tables; ``data`` the recording table (row-major float64); ``rows_slot`` a
+    float64 array of one element the row count is written to after each step, or None.
+    Raises ``ValueError`` if a call is not a C function (then the Python loop runs).
+    """
+
+    def __init__(self, ordered, *, jacobi, t0, h, R_c, I_c, rec_real, rec_int, data,
+                 rows_slot=None):
+        if not (isinstance(data, np.ndarray) and data.dtype == np.float64
+                and data.flags.c_contiguous and data.flags.writeable):
+            raise ValueError("the recording table is not a writable C-contiguous float64 array")
+        if rows_slot is not None and not (isinstance(rows_slot, np.ndarray)
+                                          and rows_slot.dtype == np.float64
+                                          and rows_slot.size == 1):
+            raise ValueError("the recorder's rows_slot is not a float64 array of one element")
+        self.ordered = ordered
+        self._keep = [data, rows_slot]  # everything a pointer in the plan points into
+        self.components = (_Component * len(ordered))()
+        for c_comp, cc in zip(self.components, ordered, strict=True):
+            sets = (_Transfer * max(1, len(cc.sets)))()
+            for x, (f, vrs, n, buf, table_c, pairs, _call) in zip(sets, cc.sets, strict=False):
+                src = np.array([i for _, i in sorted(pairs)], dtype=np.int64)
+                self._fill(x, f, table_c is R_c, n, vrs, ctypes.addressof(buf), src)
+            gets = (_Transfer * max(1, len(cc.gets)))()
+            for x, (f, vrs, n, buf, call) in zip(gets, cc.gets, strict=False):
+                self._fill(x, f, call == "fmi2GetReal", n, vrs, ctypes.addressof(buf), None)
+            do_step = c_function_address(cc.inst.raw("fmi2DoStep"))
+            if do_step is None or not cc.ptr:
+                raise ValueError(f"component {cc.name!r}: fmi2DoStep is not a C function")
+            c_comp.component = cc.ptr
+            c_comp.do_step = do_step
+            c_comp.n_sets, c_comp.n_gets = len(cc.sets), len(cc.gets)
+            c_comp.sets, c_comp.gets = sets, gets
+            self._keep += [sets, gets]
+        rec_real = np.ascontiguousarray(rec_real, dtype=np.int64)
+        rec_int = np.ascontiguousarray(rec_int, dtype=np.int64)
+        self._keep += [rec_real, rec_int]
+        p = self.plan = _Plan()
+        p.n_components, p.jacobi = len(ordered), 1 if jacobi else 0
+        p.components = self.components
+        p.t0, p.h = t0, h
+        p.R, p.I = ctypes.addressof(R_c), ctypes.addressof(I_c)
+        p.data, p.n_columns = data.ctypes.data, data.shape[1]
+        p.n_rec_real, p.n_rec_int = len(rec_real), len(rec_int)
+        p.rec_real, p.rec_int = rec_real.ctypes.data, rec_int.ctypes.data
+        p.rows = None if rows_slot is None else rows_slot.ctypes.data
+        self.failure = _Failure()
+
+    def _fill(self, x, f, real, n, vrs, buf, src):
+        addr = c_function_address(f)
+        if addr is None:
+            raise ValueError("an FMI get/set function is not a C function")
+        x.fn, x.real, x.n = addr, 1 if real else 0, n
+        x.vrs, x.buf = ctypes.addressof(vrs), buf
+        if src is not None:
+            self._keep.append(src)
+            x.src = src.ctypes.data
+
+    def run(self, fn, k0, k1):
+        """Steps k0 .. k1-1: (steps completed, None) or, on a failure, (steps completed,
+        (the ``_Compiled`` component, the call's name, its status, the phase))."""
+        done = fn(ctypes.byref(self.plan), k0, k1, ctypes.byref(self.failure))
+        f = self.failure
+        if f.status <= 1:
+            return done, None
+        cc = self.ordered[f.component]
+        if f.phase == PHASE_STEP:
+            call = "fmi2DoStep"
+        elif f.phase == PHASE_SET:
+            call = cc.sets[f.index][-1]
+        else:
+            call = cc.gets[f.index][-1]
+        return done, (cc, call, f.status, f.phase)
