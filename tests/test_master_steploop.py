@@ -214,6 +214,7 @@ def test_the_environment_variable_selects_the_python_loop(tmp_path, monkeypatch,
 
 def test_without_a_compiler_the_python_loop_runs(tmp_path, monkeypatch, caplog):
     monkeypatch.delenv(steploop.ENV, raising=False)
+    monkeypatch.delenv("PHRI_COSIM_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # nothing compiled there
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     assert steploop.find_compiler() is None
@@ -227,6 +228,7 @@ def test_without_a_compiler_the_python_loop_runs(tmp_path, monkeypatch, caplog):
 
 def test_a_failing_compile_gives_the_python_loop(tmp_path, monkeypatch, caplog):
     monkeypatch.delenv(steploop.ENV, raising=False)
+    monkeypatch.delenv("PHRI_COSIM_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", "false")  # a "compiler" that exits 1
     with caplog.at_level(logging.INFO, logger="orchestrator.engine.master"):
@@ -239,6 +241,7 @@ def test_a_failing_compile_gives_the_python_loop(tmp_path, monkeypatch, caplog):
 
 def test_a_fresh_cache_is_built_once_and_reused(tmp_path, monkeypatch):
     monkeypatch.delenv(steploop.ENV, raising=False)
+    monkeypatch.delenv("PHRI_COSIM_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     fn, why = steploop.run_function()
     assert why is None and fn is not None

@@ -49,6 +49,12 @@ component per step writes straight into it), inputs are gathered from it with
 ``numpy.take`` into preallocated buffers (one ``fmi2SetReal`` per component per
 step), the recording row is gathered from it too. Nothing is allocated per step
 but ctypes' argument conversion.
+
+The compiled step loop (``orchestrator.engine.steploop``, ``steploop.c``) runs the same
+steps in C when every component is a co-simulation ``FMUInstance``: the same calls in the
+same order, doubles only moved, so the results are bit-identical to the Python loop
+(``_loop_python``, the reference, which runs otherwise: Model Exchange components,
+``PHRI_COSIM_STEP_LOOP=python``, no C compiler, Windows).
 """
 
 import ctypes
@@ -569,7 +575,7 @@ class Master:
             return None, None, why
         try:
             plan = steploop.Plan(ordered, jacobi=self.algorithm == "jacobi", t0=self.start,
-                                 h=self.step, R_c=self.R_c, I_c=self.I_c,
+                                 h=self.step, n_steps=self.n, R_c=self.R_c, I_c=self.I_c,
                                  rec_real=self.rec_real, rec_int=self.rec_int,
                                  data=recorder.data,
                                  rows_slot=getattr(recorder, "rows_slot", None))

@@ -1,17 +1,19 @@
 """The compiled step loop: ``steploop.c`` built with the system C compiler, run through ctypes.
 
 ``Master._loop`` hands its communication steps to the C function ``phri_steploop_run``
-when every instance is a plain co-simulation ``FMUInstance`` (its FMI calls are the FMU's
-own C functions, so nothing but C runs between them). The C loop does what the Python
+when every instance is a co-simulation ``FMUInstance`` (or a subclass that changes only
+its life cycle, as the batch's instance pool does, not ``raw``, ``do_step`` or ``_load``):
+its FMI calls are then the FMU's own C functions. The C loop does what the Python
 loop does, in the same order, and only moves doubles (the communication points
 t_k = t0 + k h are computed as Python computes them), so both give bit-identical results;
 the Python loop stays the reference and the fallback.
 
 Build: on first use, ``steploop.c`` is compiled (``$CC``, else cc, gcc or clang on PATH)
-into a cache directory, ``$XDG_CACHE_HOME/phri-cosim`` or ``~/.cache/phri-cosim`` (a
-temporary directory when neither is writable), as ``steploop-<hash>.so``, the hash taken
-over the source, the flags and the machine; written to a temporary name and renamed, so
-processes racing to build it never load a half-written file.
+into a cache directory, ``$PHRI_COSIM_CACHE``, else ``$XDG_CACHE_HOME/phri-cosim`` or
+``~/.cache/phri-cosim`` (a temporary directory when it is not writable), as
+``steploop-<hash>.so``, the hash taken over the source, the flags and the machine; written
+to a temporary name and renamed, so processes racing to build it never load a half-written
+file.
 
 The Python loop runs instead, with one INFO log line saying why, when
 ``PHRI_COSIM_STEP_LOOP=python`` is set, on Windows, without a C compiler, or when the
@@ -86,8 +88,12 @@ def find_compiler():
 
 def cache_dir():
     """Where the compiled loop is kept: a user cache directory, else a temporary one."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    for d in (Path(base) / "phri-cosim",
+    root = os.environ.get("PHRI_COSIM_CACHE")
+    if not root:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                                ".cache")
+        root = os.path.join(base, "phri-cosim")
+    for d in (Path(root),
               Path(tempfile.gettempdir()) / f"phri-cosim-{os.getuid()}"):
         try:
             d.mkdir(parents=True, exist_ok=True)
@@ -181,16 +187,20 @@ class Plan:
     """The master's compiled plan packed into ``steploop.c``'s structures, once per run.
 
     ``ordered``: the master's ``_Compiled`` components in stepping order; ``R_c``/``I_c``
-    the value tables; ``data`` the recording table (row-major float64); ``rows_slot`` a
+    the value tables; ``data`` the recording table (row-major float64, ``n_steps`` + 1
+    rows: time, the Reals ``rec_real``, the integers ``rec_int``); ``rows_slot`` a
     float64 array of one element the row count is written to after each step, or None.
     Raises ``ValueError`` if a call is not a C function (then the Python loop runs).
     """
 
-    def __init__(self, ordered, *, jacobi, t0, h, R_c, I_c, rec_real, rec_int, data,
+    def __init__(self, ordered, *, jacobi, t0, h, n_steps, R_c, I_c, rec_real, rec_int, data,
                  rows_slot=None):
         if not (isinstance(data, np.ndarray) and data.dtype == np.float64
-                and data.flags.c_contiguous and data.flags.writeable):
-            raise ValueError("the recording table is not a writable C-contiguous float64 array")
+                and data.flags.c_contiguous and data.flags.writeable and data.ndim == 2
+                and data.shape[0] >= n_steps + 1
+                and data.shape[1] == 1 + len(rec_real) + len(rec_int)):
+            raise ValueError("the recording table is not a writable C-contiguous float64 array "
+                             "of a row per communication point and a column per variable")
         if rows_slot is not None and not (isinstance(rows_slot, np.ndarray)
                                           and rows_slot.dtype == np.float64
                                           and rows_slot.size == 1):
