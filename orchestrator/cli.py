@@ -154,8 +154,13 @@ def _add_run(sub):
                    help="SSP archive or SSD file (default: the shipped table_transport.ssp)")
     p.add_argument("--scenario", required=True,
                    help="shipped scenario name (phri-cosim list scenarios) or TOML file")
-    p.add_argument("--controller", required=True, help="SIC, VIC, SIC+IFC or VIC+IFC")
+    p.add_argument("--controller", required=True,
+                   help="SIC, VIC, SIC+IFC or VIC+IFC; with --study planar the strategy: "
+                        "per-axis, caster or classifier")
     p.add_argument("--seed", type=int, default=0, help="noise seed (plant.seed), default 0")
+    p.add_argument("--study", choices=["1d", "planar"], default="1d",
+                   help="the table along a line (default) or in the plane (docs/planar.md: "
+                        "the shipped planar system, its planar scenarios and strategies)")
     _add_simulation_flags(p)
     p.add_argument("--in-process", action="store_true",
                    help="step the pure-Python cores directly (the reference runner), no FMI")

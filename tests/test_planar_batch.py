@@ -179,3 +179,60 @@ def test_study_key_and_runner_kinds(tmp_path, capsys):
     assert main(["batch", spec_file(tmp_path, SMALL), "--out", str(tmp_path / "x"),
                  "--runner", "planar-unknown"]) == 2
     assert "does not run a planar spec" in capsys.readouterr().err
+
+
+# -- one planar run: phri-cosim run --study planar -----------------------------------------
+
+def test_one_planar_run_is_a_one_run_batch(tmp_path, planar_fmus, capsys):
+    """`run --study planar` writes what `run` writes, with the batch's run_id and metric
+    row; in process and through the FMUs alike."""
+    fmu_flags = ["--fmu", f"plant={planar_fmus['plant']}", "--fmu",
+                 f"controller={planar_fmus['controller']}"]
+    common = ["run", "--study", "planar", "--scenario", "rotate", "--controller",
+              "classifier", "--seed", "1", "--param", "plant.tau_h_max=12.0"]
+    assert main([*common, "--in-process", "--out", str(tmp_path / "in")]) == 0
+    assert main([*common, *fmu_flags, "--out", str(tmp_path / "fmu")]) == 0
+    assert "ok: " in capsys.readouterr().out
+    batch = tmp_path / "batch"
+    spec = spec_file(tmp_path, 'study = "planar"\nscenarios = ["rotate"]\nstrategies = '
+                               '["classifier"]\nseeds = [1]\n[fixed]\n"plant.tau_h_max" = 12.0\n')
+    assert main(["batch", spec, "--out", str(batch), "--in-process", "--quiet"]) == 0
+    rows = {d: pd.read_csv(tmp_path / d / "metrics.csv", dtype={"run_id": str})
+            for d in ("in", "fmu", "batch")}
+    assert list(rows["in"].columns) == list(rows["batch"].columns.drop("wall_time"))
+    pd.testing.assert_frame_equal(rows["in"], rows["batch"].drop(columns="wall_time"),
+                                  check_exact=True)
+    assert rows["fmu"]["run_id"][0] != rows["in"]["run_id"][0]  # another runner
+    metrics = list(PLANAR_METRIC_COLUMNS)
+    assert np.array_equal(rows["fmu"][metrics].to_numpy(), rows["in"][metrics].to_numpy())
+    reference = run_planar_in_process("rotate", "classifier", 1, {"plant.tau_h_max": 12.0})
+    series = pd.read_csv(tmp_path / "fmu" / "timeseries.csv")
+    for column in reference.columns:
+        assert np.array_equal(series[column].to_numpy(), reference[column].to_numpy()), column
+    record = json.loads((tmp_path / "fmu" / "run.json").read_text())
+    assert (record["study"], record["runner"], record["complete"]) == ("planar", "planar-fmu",
+                                                                         True)
+    assert set(record["fmus"]) == {"plant", "controller"}
+    assert record["files"] == ["timeseries.csv", "timeseries.parquet", "metrics.csv",
+                               "metrics.units.json", "run.json"]
+
+
+@pytest.mark.parametrize(("flags", "message"), [
+    (["--step", "0.02"], "--step does not apply to --study planar: the planar cores step at "
+                         "the controller period controller.Ts"),
+    (["--interface", "plant=ME"], "--interface does not apply to --study planar"),
+    (["--algorithm", "jacobi"], "--algorithm does not apply to --study planar"),
+    (["--check"], "--check does not apply to --study planar"),
+    (["--controller", "VIC"], "unknown strategy 'VIC'; choose from per-axis, caster, "
+                              "classifier"),
+    (["--param", "plant.Kp_h=-1"], "plant parameter 'Kp_h' must be >= 0, got -1.0"),
+    (["--param", "controller.nope=1"], "--param controller.nope: unknown parameter "
+                                       "'controller.nope'; controller parameters: "),
+    (["--param", "plant.seed=3"], "--param plant.seed: a planar run sets it with --seed"),
+])
+def test_a_bad_planar_run_names_the_fix(tmp_path, capsys, flags, message):
+    argv = ["run", "--study", "planar", "--scenario", "rotate", "--controller", "caster",
+            "--in-process", "--out", str(tmp_path / "out"), *flags]
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

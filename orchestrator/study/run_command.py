@@ -25,6 +25,8 @@ def run_command(args):
 
     params = parse_params(args.param)
     fmus = parse_fmu_overrides(args.fmu)
+    if args.study == "planar":
+        return _run_planar(args, params, fmus)
     integration = parse_integration(args.interface, args.solver, args.solver_option)
     common = {"system": args.system, "fmus": fmus, "algorithm": args.algorithm,
               "step": args.step, "start_time": args.start_time, "stop_time": args.stop_time}
@@ -65,4 +67,50 @@ def run_command(args):
     print(f"{result.status}: {len(result.timeseries)} rows -> {args.out} "
           f"(ISE {m['ISE']:.4g} {u['ISE']}, F_int_avg {m['F_int_avg']:.4g} {u['F_int_avg']}, "
           f"efficiency {m['efficiency']:.4g})", file=sys.stdout)
+    return 0
+
+
+# the flags of a 1D run that a planar one does not take, and why
+PLANAR_REFUSES = {
+    "--system": "it runs the shipped planar system; swap its FMUs with --fmu",
+    "--algorithm": "it runs Gauss-Seidel, controller first",
+    "--step": "the planar cores step at the controller period controller.Ts",
+    "--start-time": "it runs the whole scenario",
+    "--stop-time": "it runs the whole scenario",
+    "--record": "it records every output",
+    "--output-interval": "it records every communication point",
+    "--interface": "the planar FMUs are co-simulation FMUs",
+    "--solver": "the planar FMUs are co-simulation FMUs",
+    "--solver-option": "the planar FMUs are co-simulation FMUs",
+    "--check": "not for a planar run",
+    "--export-ssp": "the planar system is orchestrator/study/data/planar_table.ssp",
+    "--save-partial": "not for a planar run",
+}
+
+
+def _run_planar(args, params, fmus):
+    from .planar.metrics import PLANAR_METRIC_UNITS
+    from .planar.run import run_planar
+
+    given = {"--system": args.system, "--algorithm": args.algorithm != "gauss-seidel",
+             "--step": args.step, "--start-time": args.start_time,
+             "--stop-time": args.stop_time, "--record": args.record,
+             "--output-interval": args.output_interval, "--interface": args.interface,
+             "--solver": args.solver, "--solver-option": args.solver_option,
+             "--check": args.check, "--export-ssp": args.export_ssp,
+             "--save-partial": args.save_partial}
+    bad = [flag for flag, value in given.items() if value not in (None, False, [], ())]
+    if bad:
+        raise ConfigError(f"{bad[0]} does not apply to --study planar: "
+                          f"{PLANAR_REFUSES[bad[0]]}")
+    if args.out is None:
+        raise ConfigError("phri-cosim run --study planar needs --out DIR")
+    if args.in_process and fmus:
+        raise ConfigError("--fmu needs the FMU runner; drop --in-process")
+    run_id, metrics, series = run_planar(args.scenario, args.controller, args.seed, params,
+                                         fmus=fmus, in_process=args.in_process, out=args.out)
+    u = PLANAR_METRIC_UNITS
+    print(f"ok: {len(series)} rows -> {args.out} (run_id {run_id}, ISE {metrics['ISE']:.4g} "
+          f"{u['ISE']}, ISE_theta {metrics['ISE_theta']:.4g} {u['ISE_theta']}, efficiency "
+          f"{metrics['efficiency']:.4g})")
     return 0

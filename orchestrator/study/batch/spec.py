@@ -63,7 +63,7 @@ def did_you_mean(names, choices):
     return f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
 
 
-def _check_parameter(address, value, where, known_names, known=KNOWN_PARAMETERS,
+def check_parameter(address, value, where, known_names, known=KNOWN_PARAMETERS,
                      reserved=RESERVED):
     """Validate one [grid]/[fixed] value's address and type; return the normalised value
     (``known``: {component: PARAMETERS}, ``reserved``: address -> the spec key setting it)."""
@@ -283,7 +283,7 @@ class BatchSpec:
             if not values:
                 raise BatchSpecError(f"{item} is an empty list: the grid would have no runs; "
                                      "give at least one value or remove the key")
-            norm = tuple(_check_parameter(address, v, f"{where}: [grid]", known,
+            norm = tuple(check_parameter(address, v, f"{where}: [grid]", known,
                                           cls.known_parameters, cls.reserved) for v in values)
             dup = [v for v, n in Counter(map(repr, norm)).items() if n > 1]
             if dup:
@@ -302,7 +302,7 @@ class BatchSpec:
             if address in grid_raw:
                 raise BatchSpecError(f"{where}: {address!r} is in both [grid] and [fixed]; "
                                      "keep one")
-            fixed.append((address, _check_parameter(address, value, f"{where}: [fixed]", known,
+            fixed.append((address, check_parameter(address, value, f"{where}: [fixed]", known,
                                                     cls.known_parameters, cls.reserved)))
 
         step = data.get("step")
