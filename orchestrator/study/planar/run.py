@@ -32,7 +32,8 @@ SET_BY = {"plant.seed": "--seed", "plant.scenario": "--scenario",
 
 
 def planar_run_config(scenario, strategy, seed=0, params=None, fmus=None, in_process=False):
-    """(spec, RunConfig) of one planar run; a ``ConfigError`` names a bad input."""
+    """(spec, RunConfig, runner kind) of one planar run; a ``ConfigError`` names a bad
+    input (a refused parameter value included: the cores are built once first)."""
     for address, value in dict(params or {}).items():
         if address in SET_BY:
             raise ConfigError(f"--param {address}: a planar run sets it with "
@@ -47,7 +48,7 @@ def planar_run_config(scenario, strategy, seed=0, params=None, fmus=None, in_pro
     (cfg,) = spec.runs(kind)
     # the cores first: a value they refuse is bad input (a ConfigError), not a failed run
     build_planar_cores(cfg.scenario_source, cfg.controller, cfg.seed, cfg.params)
-    return spec, cfg
+    return spec, cfg, kind
 
 
 def run_planar(scenario, strategy, seed=0, params=None, *, fmus=None, in_process=False,
@@ -55,13 +56,13 @@ def run_planar(scenario, strategy, seed=0, params=None, *, fmus=None, in_process
     """Run one planar configuration; returns (run_id, metrics, time series).
 
     ``strategy``: per-axis, caster or classifier; ``params``: planar
-    ``COMPONENT.VARIABLE`` values; ``fmus``: ``{"plant": path}`` to swap an FMU. With
-    ``out`` the run is written there (module docstring), a failed one too, before its
-    error (an ``FMUError``, or a ``ConfigError`` for a value the cores refuse) is raised.
+    ``COMPONENT.VARIABLE`` values; ``fmus``: ``{"plant": path}`` to swap an FMU. Bad
+    input raises a ``ConfigError`` before anything runs. With ``out`` the run is written
+    there (module docstring), a failed one too, before its error (an ``FMUError``) is
+    raised.
     """
-    spec, cfg = planar_run_config(scenario, strategy, seed, params, fmus, in_process)
-    (kind, options), fmu_info = planar_runner_spec(spec.runner_kind(
-        "in-process" if in_process else "fmu"), spec)
+    spec, cfg, kind = planar_run_config(scenario, strategy, seed, params, fmus, in_process)
+    (kind, options), fmu_info = planar_runner_spec(kind, spec)
     runner = make_planar_runner(kind, options)
     start = time.perf_counter()
     series, error, metrics = None, None, {}
