@@ -5,7 +5,8 @@ there: libcosimpy can abort at exit), so what an earlier test loaded cannot help
 or hide anything. Hosts extract an FMU into a new temporary folder per run and
 delete it afterwards; each instance must still use its own FMU's code and data:
 
-- fmpy.simulate_fmu twice on each FMU, the planar ones too: two identical full results;
+- fmpy.simulate_fmu twice on each FMU, the planar ones and the native plant as Model
+  Exchange too: two identical full results;
 - libcosim, then Ecos, running the exported .ssp twice one after the other: equal;
 - an instance created after its predecessor's extraction folder was deleted works;
 - two different builds of the plant in one process each behave as their own build.
@@ -40,24 +41,29 @@ def child(script, *args, timeout=300):
 SIMULATE_TWICE = """
     import json, sys
     import fmpy
-    path = sys.argv[2]
-    runs = [fmpy.simulate_fmu(path, stop_time=2.0, output_interval=0.01) for _ in range(2)]
+    path, fmi_type = sys.argv[2], sys.argv[3]
+    runs = [fmpy.simulate_fmu(path, stop_time=2.0, output_interval=0.01, fmi_type=fmi_type)
+            for _ in range(2)]
     print(json.dumps({"rows": [len(r) for r in runs], "names": list(runs[0].dtype.names),
                       "runs": [[list(map(float, row)) for row in r] for r in runs]}))
 """
 
 
-@pytest.mark.parametrize("role", ["plant", "controller", "plant_native", "plant2d",
-                                  "controller2d"])
+@pytest.mark.parametrize("role", ["plant", "controller", "plant_native", "plant_native_me",
+                                  "plant2d", "controller2d"])
 def test_fmpy_simulate_fmu_twice_gives_two_identical_full_results(request, built_fmus, role):
-    if role == "plant_native":
+    fmi_type = "ModelExchange" if role.endswith("_me") else "CoSimulation"
+    if role.startswith("plant_native"):
         path = request.getfixturevalue("native_plant_fmu")
     elif role.endswith("2d"):  # the planar FMUs: the plant reads its scenario twice
         path = request.getfixturevalue("planar_fmus")[role[:-2]]
     else:
         path = built_fmus[role]
-    out = child(SIMULATE_TWICE, path)
-    assert out["rows"] == [201, 201]  # every step of [0, 2] s, both times
+    out = child(SIMULATE_TWICE, path, fmi_type)
+    if fmi_type == "ModelExchange":  # fmpy also records a row before and after each event
+        assert out["rows"][0] == out["rows"][1] >= 201
+    else:
+        assert out["rows"] == [201, 201]  # every step of [0, 2] s, both times
     first, second = (np.array(r) for r in out["runs"])
     assert np.array_equal(first, second)
     assert np.all(np.isfinite(first))
