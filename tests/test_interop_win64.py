@@ -2,6 +2,9 @@
 (tests/host_harness/fmi_harness.c), cross-compiled with mingw-w64, runs
 TableHumanPlantNative.fmu and HapticControllerNative.fmu in closed loop under wine
 (a private WINEPREFIX) and gives the linux64 harness's rows.
+The plant's Model Exchange interface runs there too: tests/host_harness/me_host.c, a C
+host with its own RK4 and the FMI 2.0 event protocol, gives the same bytes under wine as
+on linux64, and the Python plant's values.
 
 Bit for bit (the CSV text of 17 significant digits, line ends aside) with the plant's
 sensor noise off. With the noise on the plant's Box-Muller draws call log() and cos()
@@ -25,6 +28,7 @@ from host_harness.harness import (
     clean_env,
     compile_harness,
     compile_harness_win64,
+    compile_me_host,
     compiler,
     read_csv,
     run_harness,
@@ -108,3 +112,57 @@ def test_wine_runs_no_linux_binary(hosts):
                           text=True, timeout=120, env=hosts["env"])
     assert proc.returncode == 2
     assert "cannot load" in proc.stderr and "HapticControllerNative.dll" in proc.stderr
+
+
+# -- the plant as Model Exchange (tests/host_harness/me_host.c) --------------------------
+
+ME_STEPS, ME_STEP = 400, 0.01
+
+
+def me_input(k):
+    """me_host's input (no libm, so both builds feed the same doubles)."""
+    return 40.0 * ((k % 50) / 25.0 - 1.0) + (15.0 if (k // 7) % 2 else -15.0)
+
+
+def run_me_host(hosts, platform, reals):
+    """me_host over the unpacked native plant as Model Exchange: rows of x, v, v_meas,
+    F_h, F_r_meas, F_r_act after each step."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(hosts["dirs"]["plant"] / "modelDescription.xml"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outputs = ["x", "v", "v_meas", "F_h", "F_r_meas", "F_r_act"]
+    exe = compile_me_host(hosts["tmp"], mingw=MINGW if platform == "win64" else None)
+    out = hosts["tmp"] / f"me-{platform}.csv"
+    cmd = [str(exe), str(hosts["dirs"]["plant"]), md.modelExchange.modelIdentifier, md.guid,
+           "--steps", str(ME_STEPS), "--step", repr(ME_STEP), "--input", str(vr["F_r"]),
+           "--outputs", ",".join(str(vr[o]) for o in outputs), "--out", str(out),
+           "--real", f"{vr['Ts']}={ME_STEP!r}",
+           *(a for name, value in reals.items() for a in ("--real", f"{vr[name]}={value!r}"))]
+    if platform == "win64":
+        cmd = [WINE, *cmd]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                          env=hosts["env"] if platform == "win64" else clean_env())
+    assert proc.returncode == 0, proc.stderr
+    text = out.read_bytes().replace(b"\r\n", b"\n")
+    return text, np.loadtxt(out, delimiter=",", ndmin=2), outputs
+
+
+def test_the_plant_as_model_exchange_on_win64_equals_linux64_and_the_python_plant(hosts):
+    """A C host integrates the plant's ME interface with RK4: under wine (the win64 DLL)
+    bit for bit what the linux64 build gives, with the noise off; both equal the Python
+    plant to 1e-9 (RK4 is exact on the table's parabola between samples)."""
+    from plant_fmu.core import PlantParams, TableHumanPlant
+
+    quiet = {"v_noise": 0.0, "F_noise": 0.0}
+    linux_text, linux, outputs = run_me_host(hosts, "linux", quiet)
+    win_text, _, _ = run_me_host(hosts, "win64", quiet)
+    assert linux.shape == (ME_STEPS, 1 + len(outputs)) and np.ptp(linux[:, 1]) > 0.1
+    assert win_text == linux_text
+    plant = TableHumanPlant(PlantParams(**quiet))
+    reference = np.array([plant.step(k * ME_STEP, ME_STEP, me_input(k)) for k in range(ME_STEPS)])
+    columns = [list(plant.outputs._fields).index(o) for o in outputs]
+    gap = float(np.abs(linux[:, 1:] - reference[:, columns]).max())
+    print(f"\nme_host (RK4) over the plant's ME interface: win64 == linux64 byte for byte; "
+          f"max |linux64 - Python plant| = {gap:.3g}")
+    assert gap <= 1e-9

@@ -61,6 +61,27 @@ def compile_harness_win64(dest_dir, mingw):
     return exe
 
 
+ME_SOURCE = HERE / "me_host.c"
+
+
+def compile_me_host(dest_dir, cc=None, mingw=None):
+    """Build ``me_host`` (a C host integrating one Model Exchange FMU) into ``dest_dir``:
+    for linux64 with ``cc``, or for win64 with ``mingw``; returns the executable."""
+    if mingw:
+        exe = Path(dest_dir) / "me_host.exe"
+        cmd = [mingw, "-O2", "-std=c11", "-Wall", "-Wextra", "-ffp-contract=off",
+               "-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc", f"-I{fmi2_headers()}",
+               str(ME_SOURCE), "-o", str(exe)]
+    else:
+        exe = Path(dest_dir) / "me_host"
+        cmd = [cc or compiler(), "-O2", "-std=c11", "-Wall", "-Wextra", "-ffp-contract=off",
+               f"-I{fmi2_headers()}", str(ME_SOURCE), "-o", str(exe), "-ldl"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    if proc.returncode != 0 or proc.stderr.strip():
+        raise RuntimeError(f"compiling me_host failed: {' '.join(cmd)}\n{proc.stderr}")
+    return exe
+
+
 def libcosimc_dir():
     """The directory of libcosimc.so in the libcosimpy wheel, or None."""
     import importlib.util
