@@ -28,7 +28,6 @@ import contextlib
 import datetime
 import json
 import os
-import shutil
 import sys
 import tempfile
 import time
@@ -58,6 +57,7 @@ from benchmarks.latency import print_latency, section_latency  # noqa: E402
 from benchmarks.master_notes import print_master_notes, section_master_notes  # noqa: E402
 from benchmarks.step_cost import print_step_cost, section_step_cost  # noqa: E402
 from orchestrator.engine.errors import ConfigError  # noqa: E402
+from orchestrator.engine.steploop import find_compiler  # noqa: E402
 
 FORMAT = 1
 PROFILES = {
@@ -95,8 +95,7 @@ class Context:
         self.workdir = Path(workdir)
         self.fmus = fmus  # role -> path: plant, controller, optionally the *_native ones
         self.echo = echo
-        self.compiler = shutil.which(os.environ.get("CC", "")) if os.environ.get("CC") else (
-            shutil.which("cc") or shutil.which("gcc") or shutil.which("clang"))
+        self.compiler = find_compiler()
         self.executables = {}  # name -> compiled C host (benchmarks.common.compile_c_host)
         self._ssp = None
 

@@ -150,7 +150,8 @@ def test_build_cli_writes_both_fmus(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "build", "--out",
                            str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    from orchestrator.fmukit.shim import find_compiler, platform_supported
+    from orchestrator.engine.steploop import find_compiler
+    from orchestrator.fmukit.shim import platform_supported
 
     native = platform_supported() and find_compiler()
     assert sorted(p.name for p in tmp_path.iterdir()) == [

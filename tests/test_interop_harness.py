@@ -115,7 +115,8 @@ def test_many_runs_in_one_host_process(harness, tmp_path, built_fmus, native_pla
 def test_shim_falls_back_to_the_soname_when_the_recorded_file_is_gone(harness, tmp_path,
                                                                        built_fmus,
                                                                        native_plant_fmu):
-    from orchestrator.fmukit.shim import compile_shim, find_compiler, libpython
+    from orchestrator.engine.steploop import find_compiler
+    from orchestrator.fmukit.shim import compile_shim, libpython
 
     lib, home = libpython()
     member = "binaries/linux64/HapticController.so"

@@ -11,6 +11,8 @@ import shutil
 
 import pytest
 
+from orchestrator.engine.steploop import find_compiler as compiler  # the build's search
+
 MISSING_TOOL = "missing tool: "
 
 # tool -> the Debian package that provides it (keep in step with DEBIAN_PACKAGES in the Makefile)
@@ -19,14 +21,6 @@ PACKAGES = {"cc": "gcc", "gcc": "gcc", "unzip": "unzip", "readelf": "binutils",
             "x86_64-w64-mingw32-gcc": "gcc-mingw-w64-x86-64-win32", "wine": "wine64 wine"}
 
 
-def compiler():
-    """``$CC`` if set, else cc or gcc on PATH; or None (the same search as the build's)."""
-    names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
-    for name in names:
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
 
 
 def _reason(tool, why):

@@ -77,7 +77,8 @@ class _Failure(ctypes.Structure):
 # --------------------------------------------------------------------------- the build
 
 def find_compiler():
-    """The C compiler: ``$CC`` if set (and found), else cc, gcc or clang on PATH; or None."""
+    """The C compiler: ``$CC`` if set (and found), else cc, gcc or clang on PATH; or None.
+    The one search: ``phri-cosim build`` (the shim, the native FMUs) uses it too."""
     names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
     for name in names:
         path = shutil.which(name)

@@ -186,10 +186,11 @@ def _check_binaries(path, spec):
 
 def _build(out_dir):
     """Build everything this machine can; returns (paths, notes about what was left out)."""
+    from ..engine.steploop import find_compiler
     from .native import NativeBuildError, mingw_compiler
     from .native_controller import build_native_controller
     from .native_plant import build_native_plant
-    from .shim import ShimError, find_compiler, install_shim, platform_supported
+    from .shim import ShimError, install_shim, platform_supported
 
     compiler = find_compiler() if platform_supported() else None
     notes = []

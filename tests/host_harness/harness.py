@@ -8,11 +8,12 @@ anything but libc (and libdl on older glibc).
 """
 
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
 import pandas as pd
+
+from orchestrator.engine.steploop import find_compiler as compiler  # the build's search
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "fmi_harness.c"
@@ -20,16 +21,6 @@ COSIM_SOURCE = HERE / "cosim_host.c"
 # what a non-Python host does not have; the harness must not need any of it
 PYTHON_ENV = ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "PYTHONUSERBASE", "VIRTUAL_ENV",
               "LD_PRELOAD", "LD_LIBRARY_PATH")
-
-
-def compiler():
-    """``$CC`` or gcc/cc on PATH, or None."""
-    names = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
-    for name in names:
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
 
 
 def fmi2_headers():

@@ -24,7 +24,6 @@ Only linux64 is shimmed; ``binaries/win64`` stays pythonfmu's DLL.
 import json
 import os
 import platform
-import shutil
 import subprocess
 import sys
 import sysconfig
@@ -42,16 +41,6 @@ LIBS = ("-ldl", "-lpthread")
 
 class ShimError(BuildError):
     """The shim cannot be built here (no compiler, no shared libpython, a compile error)."""
-
-
-def find_compiler():
-    """The C compiler: ``$CC`` if set (and found), else cc, gcc or clang on PATH; or None."""
-    names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
-    for name in names:
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
 
 
 def platform_supported():
