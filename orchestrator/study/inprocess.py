@@ -47,6 +47,15 @@ def build_cores(scenario, controller, seed, params=None):
     return plant, ctrl
 
 
+def core_step(ctrl, step=None):
+    """The step of an in-process loop: the controller period Ts (``step`` must be it)."""
+    h = ctrl.params.Ts if step is None else float(step)
+    if abs(h - ctrl.params.Ts) > 1e-12:
+        raise ConfigError(f"the in-process runner steps at the controller period "
+                          f"Ts = {ctrl.params.Ts} s; got step {h} s")
+    return h
+
+
 def n_steps(duration, step):
     """Number of communication steps covering ``duration`` (drift-free t_k = k h)."""
     if not step > 0.0:
@@ -67,10 +76,7 @@ def run_in_process(scenario="scenario1", controller="VIC+IFC", seed=0, params=No
     loop supports (the FMUs handle other communication steps).
     """
     plant, ctrl = build_cores(scenario, controller, seed, params)
-    h = ctrl.params.Ts if step is None else float(step)
-    if abs(h - ctrl.params.Ts) > 1e-12:
-        raise ConfigError(f"the in-process runner steps at the controller period "
-                          f"Ts = {ctrl.params.Ts} s; got step {h} s")
+    h = core_step(ctrl, step)
     n = n_steps(plant.scenario.duration, h)
     data = np.empty((n + 1, len(COLUMNS)))
     data[0] = (0.0, *plant.outputs, *ctrl.last)

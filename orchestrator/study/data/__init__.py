@@ -18,7 +18,8 @@ SSP = HERE / "table_transport.ssp"
 
 
 def write_default_archive(ssd=SSD, ssp=SSP):
-    """Rebuild ``table_transport.ssp`` from ``table_transport.ssd`` (deterministic bytes)."""
+    """Rebuild ``table_transport.ssp`` from ``table_transport.ssd`` (deterministic bytes);
+    any ``ssd``/``ssp`` pair, the shipped planar system's too."""
     info = zipfile.ZipInfo("SystemStructure.ssd", date_time=(2024, 1, 1, 0, 0, 0))
     info.compress_type = zipfile.ZIP_DEFLATED
     info.external_attr = 0o100644 << 16

@@ -21,7 +21,7 @@ from plant_fmu.core.planar import PlanarPlantOutputs, PlanarPlantParams, PlanarT
 from ...engine.errors import ConfigError
 from ..controllers import controller_switches
 from ..errors import translate_core_errors
-from ..inprocess import n_steps
+from ..inprocess import core_step, n_steps
 from ..parameters import by_component
 
 COLUMNS = (["time"] + [f"plant.{n}" for n in PlanarPlantOutputs._fields]
@@ -53,10 +53,7 @@ def run_planar_in_process(scenario="straight", strategy="per-axis", seed=0, para
                           controller=DEFAULT_CONTROLLER, step=None):
     """Run one planar closed loop without FMI; returns a time-series DataFrame."""
     plant, ctrl = build_planar_cores(scenario, strategy, seed, params, controller)
-    h = ctrl.params.Ts if step is None else float(step)
-    if abs(h - ctrl.params.Ts) > 1e-12:
-        raise ConfigError(f"the in-process runner steps at the controller period "
-                          f"Ts = {ctrl.params.Ts} s; got step {h} s")
+    h = core_step(ctrl, step)
     n = n_steps(plant.scenario.duration, h)
     data = np.empty((n + 1, len(COLUMNS)))
     data[0] = (0.0, *plant.outputs, *ctrl.last)

@@ -7,11 +7,11 @@ orchestrator.study.planar.system`` regenerates both files; a test checks they
 agree); :func:`run_planar_fmu` runs it through the engine's master.
 """
 
-import zipfile
 from pathlib import Path
 
 from ...engine.simulate import simulate
 from ..controllers import controller_switches
+from ..data import write_default_archive
 from ..errors import translate_core_errors
 from .inprocess import DEFAULT_CONTROLLER, build_planar_cores
 
@@ -112,12 +112,7 @@ def planar_ssd():
 def write_planar_system(ssd=SSD, ssp=SSP):
     """Write ``planar_table.ssd`` and its archive (deterministic bytes)."""
     Path(ssd).write_text(planar_ssd(), encoding="utf-8")
-    info = zipfile.ZipInfo("SystemStructure.ssd", date_time=(2024, 1, 1, 0, 0, 0))
-    info.compress_type = zipfile.ZIP_DEFLATED
-    info.external_attr = 0o100644 << 16
-    with zipfile.ZipFile(ssp, "w") as zf:
-        zf.writestr(info, Path(ssd).read_bytes())
-    return ssp
+    return write_default_archive(ssd, ssp)
 
 
 @translate_core_errors
