@@ -8,7 +8,6 @@ is integrated by Runge-Kutta, so every h > 0 is accepted. ``scenario`` is a Stri
 a shipped planar or 1D name, or inline JSON waypoints "[[0, 0, 0, 0], [4, 1, 0.5, 0]]".
 """
 
-import os
 
 FMU_PREFIX = "phri_table_plant2d_slave_"
 
@@ -85,9 +84,7 @@ class TableHumanPlant2DSlave(CoreSlave):
 
     def core_dir(self):
         """The core package of this instance: in its own resources/ inside the FMU."""
-        if CORE_PACKAGE is None or not self.resources:
-            return None
-        return os.path.join(self.resources, CORE_PACKAGE)
+        return self.packaged(CORE_PACKAGE)
 
     def make_core(self, values, t0):
         plant = PlanarTablePlant(PlanarPlantParams.from_mapping(values, self.core_dir()))

@@ -16,7 +16,6 @@ imported: another extraction of the FMU may be gone. ``seed`` is an FMI Integer,
 so through FMI it is limited to [0, 2^31 - 1].
 """
 
-import os
 
 FMU_PREFIX = "phri_table_plant_slave_"
 
@@ -74,9 +73,7 @@ class TableHumanPlantSlave(CoreSlave):
 
     def scenario_dir(self):
         """The shipped scenarios of this instance: in its own resources/ inside the FMU."""
-        if CORE_PACKAGE is None or not self.resources:
-            return None
-        return os.path.join(self.resources, CORE_PACKAGE, "scenarios")
+        return self.packaged(CORE_PACKAGE, "scenarios")
 
     def make_core(self, values, t0):
         plant = TableHumanPlant(PlantParams.from_mapping(values, self.scenario_dir()))

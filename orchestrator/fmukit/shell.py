@@ -222,6 +222,14 @@ class CoreSlave(Fmi2Slave):
     def default_stop_time(self):
         raise NotImplementedError
 
+    def packaged(self, package, *parts):
+        """A path in this instance's own copy of ``package`` in its resources/ (the
+        staged core inside the FMU), so that it never reads another extraction's
+        files; None for a ``package`` of None (in the host) or without resources."""
+        if package is None or not self.resources:
+            return None
+        return os.path.join(self.resources, package, *parts)
+
     # -- construction ------------------------------------------------------------
 
     def __init__(self, **kwargs):
