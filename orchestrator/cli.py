@@ -24,6 +24,7 @@ import traceback
 from pathlib import Path
 
 from .engine.errors import ConfigError, PhriCosimError
+from .study import kinds as study_kinds
 
 EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_RUN_FAILED = 1, 2, 3
 EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_TERMINATED = 70, 130, 143
@@ -158,7 +159,7 @@ def _add_run(sub):
                    help="SIC, VIC, SIC+IFC or VIC+IFC; with --study planar the strategy: "
                         "per-axis, caster or classifier")
     p.add_argument("--seed", type=int, default=0, help="noise seed (plant.seed), default 0")
-    p.add_argument("--study", choices=["1d", "planar"], default="1d",
+    p.add_argument("--study", choices=study_kinds.names(), default=study_kinds.DEFAULT,
                    help="the table along a line (default) or in the plane (docs/planar.md: "
                         "the shipped planar system, its planar scenarios and strategies)")
     _add_simulation_flags(p)

@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from ..engine.errors import ConfigError
-from . import grid, plots
+from . import grid, kinds, plots
 from .parameters import parse_value
 
 log = logging.getLogger(__name__)
@@ -321,15 +321,20 @@ def _timeseries_controllers(controllers):
 
 
 def write_report(batch_dir, out_dir):
-    """Write the figures, ``summary.csv`` and ``index.md`` into ``out_dir``; return index.md's path.
+    """The report of a batch of any study kind into ``out_dir``; returns index.md's path.
 
-    Raises ConfigError when ``batch_dir`` has no usable ``metrics.csv``. A planar
-    batch gets the planar report (``orchestrator.study.planar.report``).
+    Raises ConfigError when ``batch_dir`` has no usable ``metrics.csv``. The batch's
+    kind (``orchestrator.study.kinds.of_batch``) writes it: the 1D study
+    :func:`write_line_report`, the planar one ``orchestrator.study.planar.report``.
     """
     metrics = load_metrics(batch_dir)
-    from .planar.report import is_planar_batch, write_planar_report
-    if is_planar_batch(batch_dir):
-        return write_planar_report(batch_dir, out_dir, metrics)
+    kind = kinds.of_batch(_batch_spec(batch_dir).get("study"), list(metrics.columns))
+    return kind.write_report(batch_dir, out_dir, metrics)
+
+
+def write_line_report(batch_dir, out_dir, metrics):
+    """Write the 1D study's figures, ``summary.csv`` and ``index.md`` into ``out_dir``
+    from the batch's ``metrics`` (:func:`load_metrics`); return index.md's path."""
     os.makedirs(out_dir, exist_ok=True)
     runs = plots.ok_runs(metrics)
     # a grid batch: bars, table and claims per (scenario, grid point); time series at one point

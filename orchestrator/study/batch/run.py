@@ -19,7 +19,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 from ...engine.errors import ConfigError
-from ..inprocess import check_supported
+from .. import kinds
 from ..progress import Progress
 from ..record import (
     RUN_ID_FORMAT,
@@ -31,8 +31,7 @@ from ..record import (
 )
 from .cluster import dask_pool
 from .hosts import MAX_WORKERS, local_pool
-from .runners import FMURunner
-from .spec import BatchSpec, BatchSpecError, load_spec, resolve_spec_path
+from .spec import BatchSpec, load_spec, resolve_spec_path
 from .store import MetricStore, atomic_write
 
 log = logging.getLogger(__name__)
@@ -112,18 +111,11 @@ class BatchOutcome:
 
 
 def runner_spec(runner, spec, ship=False):
-    """(kind, options) sent to every run host (picklable), and the FMUs for batch.json."""
-    if runner == "in-process":
-        check_supported({"the spec's 'system'": spec.system is not None,
-                         "the spec's 'algorithm'": spec.algorithm != "gauss-seidel",
-                         "[fmus] and --fmu": bool(spec.fmus)}, error=BatchSpecError)
-        return ("in-process", {}), {}
-    if runner == "fmu":
-        options, fmus = FMURunner.prepare(spec, ship=ship)
-        return ("fmu", options), fmus
-    if runner.startswith("planar-"):
-        from ..planar.batch import planar_runner_spec
-        return planar_runner_spec(runner, spec, ship=ship)
+    """(kind, options) sent to every run host (picklable), and the FMUs for batch.json:
+    the spec's study kind prepares its own runners; a plug-in runner gets no options."""
+    kind = kinds.get(spec.study)
+    if runner in kind.runners:
+        return kind.runner_spec(runner, spec, ship)
     return (runner, {}), {}
 
 

@@ -18,8 +18,9 @@ import numpy as np
 
 from ...engine.errors import ConfigError
 from ...engine.recording import Recorder
+from .. import kinds
 from ..inprocess import check_supported
-from ..metrics import METRIC_COLUMNS, metrics_from_timeseries
+from ..metrics import METRIC_COLUMNS
 from .spec import RunConfig
 
 MAX_STATUS = 400  # characters of a run's status (the error's one-line message)
@@ -67,15 +68,12 @@ class CallableRunner:
 
 
 def make_runner(kind, options=None):
-    """Build a runner: ``"in-process"``, ``"fmu"`` or ``"package.module:function"``."""
+    """Build a runner: one a study kind defines (``"in-process"``, ``"fmu"``, ...; see
+    ``orchestrator.study.kinds``) or a plug-in ``"package.module:function"``."""
     options = dict(options or {})
-    if kind == "in-process":
-        return InProcessRunner(**options)
-    if kind == "fmu":
-        return FMURunner(**options)
-    if kind.startswith("planar-"):
-        from ..planar.batch import make_planar_runner
-        return make_planar_runner(kind, options)
+    factory = kinds.runner_factory(kind)
+    if factory is not None:
+        return factory(**options)
     return CallableRunner(kind, **options)
 
 
@@ -276,11 +274,8 @@ def _nan_metrics(columns=METRIC_COLUMNS):
 
 def study_metrics(cfg):
     """(metrics function df -> dict, metric columns) of the study a run belongs to."""
-    if getattr(cfg, "study", "1d") == "planar":
-        from ..planar.batch import planar_run_metrics
-        from ..planar.metrics import PLANAR_METRIC_COLUMNS
-        return (lambda df: planar_run_metrics(df, cfg)), PLANAR_METRIC_COLUMNS
-    return metrics_from_timeseries, METRIC_COLUMNS
+    kind = kinds.get(getattr(cfg, "study", None))
+    return (lambda df: kind.run_metrics(df, cfg)), kind.metric_columns
 
 
 def _encode_timeseries(df, fmt):

@@ -23,6 +23,7 @@ from plant_fmu.core.scenario import ScenarioError, load_scenario, shipped_scenar
 from ...engine.errors import ConfigError
 from ...engine.integration import Integration
 from ...engine.master import ALGORITHMS
+from .. import kinds
 from ..controllers import CONTROLLERS
 from ..metrics import METRIC_COLUMNS, METRIC_UNITS
 from ..parameters import COMPONENTS, SET_BY, split_address
@@ -39,7 +40,6 @@ from .summary import SUMMARY_METRICS
 DATA_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 SPEC_KEYS = ("scenarios", "controllers", "seeds", "grid", "fixed", "system", "step", "algorithm",
              "fmus", "integration", "study")
-STUDIES = ("1d", "planar")  # a spec's `study`: the 1D table study (default) or the planar one
 REQUIRED_KEYS = ("scenarios", "controllers", "seeds")
 RUNNERS = ("fmu", "in-process")
 RESERVED = {address: f"{arg}s" for address, arg in SET_BY.items()}  # -> the spec key
@@ -187,7 +187,7 @@ class RunConfig:
     step: float | None = None
     algorithm: str = "gauss-seidel"
     system: str | None = None
-    study: str = "1d"  # which metrics the run gets: "1d" (3.1)-(3.8), "planar" their 2D form
+    study: str = kinds.DEFAULT  # the study kind the run belongs to (orchestrator.study.kinds)
     integration: Integration | None = None  # FMI interfaces and ME solver (fmu runner)
 
 
@@ -195,11 +195,12 @@ class RunConfig:
 class BatchSpec:
     """A validated batch spec (``docs/batch.md``).
 
-    The class attributes describe the study the spec belongs to; the 1D table study's
-    are here, the planar study's spec (``orchestrator.study.planar.batch``) overrides them.
+    The class attributes describe the study kind the spec belongs to
+    (``orchestrator.study.kinds``); the 1D table study's are here, another kind's spec
+    class overrides them.
     """
 
-    study: ClassVar[str] = "1d"
+    study: ClassVar[str] = kinds.DEFAULT
     keys: ClassVar[tuple] = SPEC_KEYS
     required_keys: ClassVar[tuple] = REQUIRED_KEYS
     names_key: ClassVar[str] = "controllers"  # the spec key listing what is compared
@@ -346,9 +347,11 @@ class BatchSpec:
             raise BatchSpecError("[integration] (FMI interfaces, solver) applies to runs of "
                                  "the FMUs, not to the in-process runner: drop it or run the "
                                  "FMUs")
-        if runner.startswith("planar-"):
-            raise BatchSpecError(f"runner {runner!r} runs planar specs (study = \"planar\"); "
-                                 "this spec is a 1D one: use the fmu or in-process runner")
+        owner = kinds.owner_of_runner(runner)
+        if owner is not None and owner.name != self.study:
+            raise BatchSpecError(f"runner {runner!r} runs {owner.name} specs (study = "
+                                 f"\"{owner.name}\"); this spec is a {self.study} one: use "
+                                 f"the {' or '.join(kinds.get(self.study).runners)} runner")
         return runner
 
     @property
@@ -413,12 +416,11 @@ class BatchSpec:
 
 
 def _study_class(study, where):
-    """The spec class of a ``study`` value."""
-    if study == "planar":
-        from ..planar.batch import PlanarBatchSpec
-        return PlanarBatchSpec
-    raise BatchSpecError(f"{where}: 'study' must be one of {', '.join(map(repr, STUDIES))}, "
-                         f"got {study!r}")
+    """The spec class of a ``study`` value (``orchestrator.study.kinds``)."""
+    if study not in kinds.names():
+        raise BatchSpecError(f"{where}: 'study' must be one of "
+                             f"{', '.join(map(repr, kinds.names()))}, got {study!r}")
+    return kinds.get(study).spec_class
 
 
 def _integration_table(raw, where):

@@ -33,7 +33,6 @@ from plant_fmu.core.planar import PARAMETERS as PLANT_PARAMETERS
 from plant_fmu.core.planar.scenario import load_planar_scenario, shipped_planar_scenarios
 from plant_fmu.core.scenario import shipped_scenarios
 
-from ...engine.errors import ConfigError
 from ..batch.runners import FMURunner
 from ..batch.spec import SPEC_KEYS, BatchSpec, BatchSpecError, ScenarioRef
 from ..controllers import controller_switches
@@ -215,11 +214,3 @@ def planar_runner_spec(runner, spec, ship=False):
     options, fmus = PlanarFMURunner.prepare(spec, ship=ship)
     return ("planar-fmu", options), fmus
 
-
-def make_planar_runner(kind, options):
-    """A planar runner for a run host."""
-    if kind == "planar-in-process":
-        return PlanarInProcessRunner()
-    if kind == "planar-fmu":
-        return PlanarFMURunner(**options)
-    raise ConfigError(f"unknown planar runner {kind!r}; use {', '.join(RUNNERS.values())}")

@@ -2,7 +2,8 @@
 
 ``orchestrator.study.report.write_report`` hands a planar batch directory
 (``batch.json`` says ``study = "planar"``, or ``metrics.csv`` has the planar
-columns) to :func:`write_planar_report`. From ``metrics.csv`` (the ok rows) it
+columns: ``orchestrator.study.planar.kind``) to :func:`write_planar_report`.
+From ``metrics.csv`` (the ok rows) it
 writes ``summary.csv`` (mean, std, n per strategy x scenario) and the metric bars;
 for one run per strategy x scenario (seed 0, else the lowest seed) it draws the top
 views and the force/heading profiles and, for one scenario (``corridor`` when the
@@ -37,19 +38,6 @@ TIMESERIES_COLUMNS = ("time", "plant.x", "plant.y", "plant.theta", "plant.x_des"
 TABLE = ("ISE", "ISE_theta", "F_h_avg", "tau_h_avg", "F_int_avg", "tau_int_avg", "E_h",
          "efficiency")
 GIF_SCENARIO = "corridor"  # the scenario with both a translation and a turn
-
-
-def is_planar_batch(batch_dir):
-    """True when ``batch_dir`` holds a planar batch (its batch.json, else its CSV header)."""
-    study = _batch_spec(batch_dir).get("study")
-    if study is not None:
-        return study == "planar"
-    try:
-        with open(os.path.join(batch_dir, "metrics.csv"), encoding="utf-8") as fh:
-            header = fh.readline().strip().split(",")
-    except OSError:
-        return False
-    return "ISE_theta" in header
 
 
 def _sources(batch_dir):

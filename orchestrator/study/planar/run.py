@@ -16,10 +16,10 @@ from pathlib import Path
 
 from ...engine.errors import ConfigError
 from ...engine.recording import write_timeseries
-from ..batch.runners import one_line
+from ..batch.runners import make_runner, one_line
 from ..batch.spec import check_parameter
 from ..record import json_number, metric_units, metrics_row, package_versions, utc_now
-from .batch import PlanarBatchSpec, make_planar_runner, planar_run_metrics, planar_runner_spec
+from .batch import PlanarBatchSpec, planar_run_metrics, planar_runner_spec
 from .inprocess import build_planar_cores
 from .metrics import PLANAR_METRIC_UNITS
 
@@ -63,7 +63,7 @@ def run_planar(scenario, strategy, seed=0, params=None, *, fmus=None, in_process
     """
     spec, cfg, kind = planar_run_config(scenario, strategy, seed, params, fmus, in_process)
     (kind, options), fmu_info = planar_runner_spec(kind, spec)
-    runner = make_planar_runner(kind, options)
+    runner = make_runner(kind, options)
     start = time.perf_counter()
     series, error, metrics = None, None, {}
     try:
@@ -75,7 +75,7 @@ def run_planar(scenario, strategy, seed=0, params=None, *, fmus=None, in_process
         runner.close()
     status = "ok" if error is None else one_line(error)
     if out is not None:
-        record = {"run_id": cfg.run_id, "study": "planar", "runner": kind, "status": status,
+        record = {"run_id": cfg.run_id, "study": spec.study, "runner": kind, "status": status,
                   "complete": error is None, "rows": 0 if series is None else len(series),
                   "config": {"scenario": cfg.scenario, "scenario_source": cfg.scenario_source,
                              "strategy": cfg.controller, "seed": cfg.seed,
