@@ -146,3 +146,119 @@ def test_the_repository_stands_alone():
            for n, line in enumerate((ROOT / name).read_text(errors="replace").splitlines(), 1)
            if pattern.search(line)]
     assert not bad, bad
+
+
+# -- no import circles, the study kinds -------------------------------------------------
+
+def import_graph(paths):
+    """{module: {modules it imports}} among ``paths``; ``pkg.module.name`` counts as an
+    import of ``pkg.module`` (the longest prefix that is one of the modules)."""
+    names = {}
+    for path in paths:
+        name, is_package = _module_name(path)
+        names[name] = (path, is_package)
+    graph = {}
+    for name, (path, is_package) in names.items():
+        edges = set()
+        for target in imports_of(path.read_text(), name, is_package):
+            parts = target.split(".")
+            module = next((".".join(parts[:k]) for k in range(len(parts), 0, -1)
+                           if ".".join(parts[:k]) in names), None)
+            if module is not None and module != name:
+                edges.add(module)
+        graph[name] = edges
+    return graph
+
+
+def circles(graph):
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on_stack, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                out.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_circle_finder_finds_a_circle_and_only_circles():
+    assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert circles({"a": {"b"}, "b": set(), "c": {"b"}}) == []
+
+
+def test_no_import_circles_between_the_files_of_the_packages():
+    graph = import_graph(_modules("orchestrator/**/*.py", "controller_fmu/**/*.py",
+                                  "plant_fmu/**/*.py", "benchmarks/**/*.py"))
+    found = circles(graph)
+    assert not found, "import circles: " + "; ".join(" <-> ".join(c) for c in found)
+
+
+def _kind_files():
+    """The registry and each kind's own files (what may name a kind)."""
+    from orchestrator.study import kinds
+
+    own = {ROOT / "orchestrator" / "study" / "kinds.py"}
+    for module in kinds.KINDS.values():
+        path = ROOT / Path(*module.split("."))
+        package = path.parent if path.name == "kind" else path
+        own |= set(_modules(f"{package.relative_to(ROOT)}/**/*.py")) if package.is_dir() \
+            else set()
+        own.add(path.with_suffix(".py"))
+    return own
+
+
+def _names_a_kind(source, kind_names):
+    """The string constants of ``source`` (docstrings aside) that name a study kind or a
+    kind's runner (``planar-fmu``)."""
+    tree = ast.parse(source)
+    docstrings = {id(node.body[0].value) for node in ast.walk(tree)
+                  if isinstance(node, (ast.Module, ast.FunctionDef, ast.ClassDef,
+                                       ast.AsyncFunctionDef))
+                  and node.body and isinstance(node.body[0], ast.Expr)
+                  and isinstance(node.body[0].value, ast.Constant)}
+    return [node.value for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str)
+            and id(node) not in docstrings
+            and any(node.value == k or node.value.startswith(f"{k}-") for k in kind_names)]
+
+
+def test_no_module_outside_a_study_kind_tests_a_kind_name():
+    from orchestrator.study import kinds
+
+    kind_names = set(kinds.KINDS)
+    assert _names_a_kind('x = "planar"\nif k.startswith("planar-"): pass\n', kind_names) == [
+        "planar", "planar-"]
+    assert _names_a_kind('"""the planar study"""\nhelp = "with --study planar"\n',
+                         kind_names) == []
+    own = _kind_files()
+    bad = [f"{path.relative_to(ROOT)}: {name!r}"
+           for path in _modules("orchestrator/**/*.py") if path not in own
+           for name in _names_a_kind(path.read_text(), kind_names)]
+    assert not bad, "\n".join(bad)
+
+
+def test_every_public_name_of_the_package_resolves():
+    import orchestrator
+
+    missing = [name for name in orchestrator.__all__ if getattr(orchestrator, name, None) is None]
+    assert not missing, missing

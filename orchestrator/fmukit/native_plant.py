@@ -35,7 +35,8 @@ import copy
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
-from ..engine.master import DEFAULT_STEP
+from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
+
 from ..engine.units import base_unit_attributes
 from .native import NativeBuildError, NativeFMU, build_native_fmu, c_double, c_string
 
@@ -48,13 +49,15 @@ GENERATED = "phri_plant_generated.h"
 C_REAL_PARAMETERS = ("M", "Kp_h", "Kd_h", "F_h_max", "human_delay", "act_delay", "act_tau",
                      "v_noise", "F_noise")
 RULES = {"pos": "p", "nonneg": "n", "delay": "d"}
+# as Model Exchange the plant samples at the controller's period (its default Ts)
+SAMPLE_PERIOD = CONTROLLER_PARAMETERS["Ts"][0]
 # Model Exchange's variables, after the slave's: (name, kind, index, attributes, Real
 # attributes); kind T the sample period, D a derivative (of the state named in "derivative")
 ME_VARIABLES = (
     ("Ts", "T", 0, {"causality": "parameter", "variability": "fixed", "description":
                     "sample period of the actuator, the virtual human and the sensors when "
                     "used as Model Exchange (in co-simulation the communication step is)"},
-     {"start": repr(DEFAULT_STEP), "unit": "s"}),
+     {"start": repr(SAMPLE_PERIOD), "unit": "s"}),
     ("der(x)", "D", 0, {"causality": "local", "variability": "continuous",
                         "description": "table velocity, the derivative of x"},
      {"unit": "m/s", "derivative": "x"}),
@@ -202,7 +205,7 @@ def generated_header(guid):
 
     lines += [
         f"#define PHRI_F_R_START ({c_double(INPUTS[0][3])})",
-        f"#define PHRI_TS_DEFAULT ({c_double(DEFAULT_STEP)})",
+        f"#define PHRI_TS_DEFAULT ({c_double(SAMPLE_PERIOD)})",
         "",
         "/* variables by value reference: P Real parameter, I Integer parameter (seed),",
         " * S String parameter (scenario), U Real input, O Real output, T the sample period",

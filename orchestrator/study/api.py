@@ -374,60 +374,18 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
     """
     t_wall = _time.perf_counter()
     if in_process:
-        if integration is not None:
-            raise ConfigError("integration= (FMI interfaces, solver) applies to FMU runs: the "
-                              "in-process runner steps the Python cores without FMI; drop "
-                              "in_process or integration",
-                              cli_message="--interface, --solver and --solver-option apply "
-                                          "to FMU runs only: the in-process runner steps the "
-                                          "Python cores without FMI; drop --in-process or "
-                                          "them")
-        unsupported = {"start_time": start_time, "stop_time": stop_time, "order": order,
-                       "record": record}
-        bad = [k for k, v in unsupported.items() if v is not None]
-        if bad:
-            raise ConfigError(f"the in-process runner runs the whole scenario and records "
-                              f"everything: drop {', '.join(bad)} or run the FMUs")
+        _check_in_process_options(integration, start_time=start_time, stop_time=stop_time,
+                                  order=order, record=record)
         result = _run_in_process(scenario, controller, seed, params, system=system, fmus=fmus,
                                  algorithm=algorithm, step=step, export_ssp=export_ssp)
     else:
-        from ..engine.master import Master
-
         cfg = configure(scenario, controller, seed, params, system=system, fmus=fmus,
                         algorithm=algorithm, step=step, start_time=start_time,
                         stop_time=stop_time, order=order, fmu_dirs=fmu_dirs,
                         integration=integration)
-        report = cfg.report
-        for w in report.warnings:
-            log.warning("pre-flight: %s: %s: %s", w.item, w.check, w.detail)
-        report.raise_for_errors()
-        check_core_parameters(report.models, report.start_values)
-        if export_ssp is not None:
-            export_configured(cfg, export_ssp)
-            cfg.config["exported_ssp"] = str(export_ssp)
-        models = report.models
-        every = output_every(output_interval, cfg.step)
-        master = Master(cfg.system, models, report.start_values, algorithm=algorithm,
-                        step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
-                        record=_with_metric_inputs(record, models), logging_on=logging_on,
-                        **master_kwargs(integration))
-        res = master.run()
-        cfg.config.update(order=res.order, n_steps=res.n_steps, steps_done=res.steps_done,
-                          init_rounds=res.init_rounds, output_interval=output_interval,
-                          loop=res.loop)
-        df = res.recorder.frame()
-        fmu_info = {n: m.info() for n, m in models.items()}
-        status = "ok" if res.complete else (str(res.error).splitlines()[0] if res.error
-                                            else "incomplete")
-        metrics = _metrics(df, res.complete)
-        if every > 1:  # the metrics above use every point; the table keeps one in `every`
-            units = df.attrs.get("units", {})
-            df = df.iloc[::every].reset_index(drop=True)
-            df.attrs["units"] = units
-        result = RunResult(df, metrics, status=status,
-                           complete=res.complete, error=res.error, config=cfg.config,
-                           fmus=fmu_info, bindings=cfg.system.bindings(),
-                           preflight=report.as_list(), elapsed_s=res.elapsed_s)
+        result = _run_fmus(cfg, record=record, output_interval=output_interval,
+                           export_ssp=export_ssp, logging_on=logging_on,
+                           integration=integration)
         result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
                                 cfg.config["seed"], params, system=system, fmus=fmus,
                                 step=step, algorithm=algorithm, start_time=start_time,
@@ -440,6 +398,59 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         result.error.result = result
         raise result.error
     return result
+
+
+def _check_in_process_options(integration, **fmu_only):
+    """ConfigError for an option of :func:`run` that only a run of the FMUs takes."""
+    if integration is not None:
+        raise ConfigError("integration= (FMI interfaces, solver) applies to FMU runs: the "
+                          "in-process runner steps the Python cores without FMI; drop "
+                          "in_process or integration",
+                          cli_message="--interface, --solver and --solver-option apply "
+                                      "to FMU runs only: the in-process runner steps the "
+                                      "Python cores without FMI; drop --in-process or "
+                                      "them")
+    bad = [k for k, v in fmu_only.items() if v is not None]
+    if bad:
+        raise ConfigError(f"the in-process runner runs the whole scenario and records "
+                          f"everything: drop {', '.join(bad)} or run the FMUs")
+
+
+def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integration):
+    """Step a configured system's FMUs with the master; the ``RunResult`` (without its
+    run_id), complete or not: a failed run carries its error."""
+    from ..engine.master import Master
+
+    report = cfg.report
+    for w in report.warnings:
+        log.warning("pre-flight: %s: %s: %s", w.item, w.check, w.detail)
+    report.raise_for_errors()
+    check_core_parameters(report.models, report.start_values)
+    if export_ssp is not None:
+        export_configured(cfg, export_ssp)
+        cfg.config["exported_ssp"] = str(export_ssp)
+    models = report.models
+    every = output_every(output_interval, cfg.step)
+    master = Master(cfg.system, models, report.start_values, algorithm=cfg.config["algorithm"],
+                    step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
+                    record=_with_metric_inputs(record, models), logging_on=logging_on,
+                    **master_kwargs(integration))
+    res = master.run()
+    cfg.config.update(order=res.order, n_steps=res.n_steps, steps_done=res.steps_done,
+                      init_rounds=res.init_rounds, output_interval=output_interval,
+                      loop=res.loop)
+    df = res.recorder.frame()
+    status = "ok" if res.complete else (str(res.error).splitlines()[0] if res.error
+                                        else "incomplete")
+    metrics = _metrics(df, res.complete)
+    if every > 1:  # the metrics above use every point; the table keeps one in `every`
+        units = df.attrs.get("units", {})
+        df = df.iloc[::every].reset_index(drop=True)
+        df.attrs["units"] = units
+    return RunResult(df, metrics, status=status, complete=res.complete, error=res.error,
+                     config=cfg.config, fmus={n: m.info() for n, m in models.items()},
+                     bindings=cfg.system.bindings(), preflight=report.as_list(),
+                     elapsed_s=res.elapsed_s)
 
 
 def _run_in_process(scenario, controller, seed, params, *, system, fmus, algorithm, step,
