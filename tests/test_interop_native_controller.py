@@ -417,9 +417,10 @@ def test_model_description_is_the_python_controllers_with_its_own_identity(
             out.write(so.read())
     assert root.find("CoSimulation").get("needsExecutionTool") == "false"
     sources = [f.get("name") for f in root.find("CoSimulation/SourceFiles")]
-    assert sources == ["haptic_controller.c", "fmi2_controller.c"]
-    assert {f"sources/{s}" for s in sources} | {"sources/phri_controller_generated.h"} \
-        <= set(names)
+    assert sources == ["haptic_controller.c", "fmi2_controller.c", "py_repr.c", "fmi2_instance.c"]
+    assert {f"sources/{s}" for s in sources} | {
+        "sources/haptic_controller.h", "sources/phri_controller_generated.h",
+        "sources/py_repr.h", "sources/fmi2_instance.h"} <= set(names)
     assert not any(n.startswith("resources/") for n in names)  # no Python inside
     needed = subprocess.run(["objdump", "-p", str(Path(native_controller_fmu).with_suffix(
         ".so.check"))], capture_output=True, text=True).stdout if shutil.which("objdump") else ""

@@ -15,29 +15,6 @@
 
 #include "phri_controller_generated.h"
 
-const char *phrc_repr(double x, char *buf, size_t size)
-{
-    if (isnan(x))
-        return "nan";
-    if (isinf(x))
-        return x > 0 ? "inf" : "-inf";
-    int prec = 1;
-    for (; prec < 17; prec++) { /* the fewest significant digits that round-trip */
-        snprintf(buf, size, "%.*e", prec - 1, x);
-        if (strtod(buf, NULL) == x)
-            break;
-    }
-    snprintf(buf, size, "%.*e", prec - 1, x);
-    int exponent = atoi(strchr(buf, 'e') + 1);
-    if (exponent >= -4 && exponent < 16) { /* repr's fixed notation */
-        int decimals = prec - 1 - exponent;
-        snprintf(buf, size, "%.*f", decimals > 0 ? decimals : 0, x);
-        if (!strchr(buf, '.') && strlen(buf) + 3 <= size)
-            strcat(buf, ".0");
-    }
-    return buf;
-}
-
 /* -- linalg.py: sum() over a row ------------------------------------------- */
 
 typedef struct {
@@ -157,36 +134,36 @@ static int check_params(const phrc_params *p, const double *values, char *err, s
             continue; /* an FMI Boolean is always a Boolean */
         if (!isfinite(v)) {
             snprintf(err, size, "controller parameter '%s' must be finite, got %s; give a "
-                     "finite number (unit %s)", name, phrc_repr(v, r, sizeof r),
+                     "finite number (unit %s)", name, py_repr(v, r, sizeof r),
                      PHRC_PARAM_UNITS[i][0] ? PHRC_PARAM_UNITS[i] : "1");
             return -1;
         }
         if (rule == 'p' && v <= 0.0) {
             snprintf(err, size, "controller parameter '%s' must be > 0, got %s", name,
-                     phrc_repr(v, r, sizeof r));
+                     py_repr(v, r, sizeof r));
             return -1;
         }
         if (rule == 'T' && !(PHRC_MIN_TS <= v && v <= PHRC_MAX_TS)) {
             snprintf(err, size, "controller parameter '%s' must be in [%s, %s] s, got %s", name,
-                     PHRC_MIN_TS_G, PHRC_MAX_TS_G, phrc_repr(v, r, sizeof r));
+                     PHRC_MIN_TS_G, PHRC_MAX_TS_G, py_repr(v, r, sizeof r));
             return -1;
         }
         if (rule == 'n' && v < 0.0) {
             snprintf(err, size, "controller parameter '%s' must be >= 0, got %s", name,
-                     phrc_repr(v, r, sizeof r));
+                     py_repr(v, r, sizeof r));
             return -1;
         }
     }
     if (!(p->b_min <= p->b0 && p->b0 <= p->b_max)) {
         snprintf(err, size, "controller damping bounds must satisfy b_min <= b0 <= b_max, got "
-                 "b_min=%s, b0=%s, b_max=%s; widen the bounds", phrc_repr(p->b_min, r, sizeof r),
-                 phrc_repr(p->b0, r2, sizeof r2), phrc_repr(p->b_max, r3, sizeof r3));
+                 "b_min=%s, b0=%s, b_max=%s; widen the bounds", py_repr(p->b_min, r, sizeof r),
+                 py_repr(p->b0, r2, sizeof r2), py_repr(p->b_max, r3, sizeof r3));
         return -1;
     }
     if (p->K_RRG_low > p->K_RRG_high) {
         snprintf(err, size, "K_RRG_low (%s) must not exceed K_RRG_high (%s): the robot reacts "
-                 "harder when it disagrees (Table 2.2)", phrc_repr(p->K_RRG_low, r, sizeof r),
-                 phrc_repr(p->K_RRG_high, r2, sizeof r2));
+                 "harder when it disagrees (Table 2.2)", py_repr(p->K_RRG_low, r, sizeof r),
+                 py_repr(p->K_RRG_high, r2, sizeof r2));
         return -1;
     }
     return 0;
@@ -222,8 +199,8 @@ int phrc_init(phrc_controller *c, const double values[], char *err, size_t size)
         snprintf(err, size, "observer gain for R_v=%s, R_w=%s, Ts=%s: Riccati iteration did not "
                  "converge in %ld iterations; the observer would be far too slow to follow a "
                  "human force: raise R_w or lower R_v (docs/parameters.md, Observer speed)",
-                 phrc_repr(p->R_v, r1, sizeof r1), phrc_repr(p->R_w, r2, sizeof r2),
-                 phrc_repr(Ts, r3, sizeof r3), (long)PHRC_RICCATI_MAX_ITER);
+                 py_repr(p->R_v, r1, sizeof r1), py_repr(p->R_w, r2, sizeof r2),
+                 py_repr(Ts, r3, sizeof r3), (long)PHRC_RICCATI_MAX_ITER);
         return -1;
     }
     if (it < 0) {
@@ -305,13 +282,13 @@ int phrc_step(phrc_controller *c, double v_meas, double F_r_meas, char *err, siz
     if (!(isfinite(v_meas) && fabs(v_meas) <= PHRC_MAX_ABS_VELOCITY)) {
         snprintf(err, size, "controller input v_meas must be finite and within +-%s, got %s; "
                  "check the sensor connection and its units", PHRC_MAX_ABS_VELOCITY_G,
-                 phrc_repr(v_meas, r, sizeof r));
+                 py_repr(v_meas, r, sizeof r));
         return -1;
     }
     if (!(isfinite(F_r_meas) && fabs(F_r_meas) <= PHRC_MAX_ABS_FORCE)) {
         snprintf(err, size, "controller input F_r_meas must be finite and within +-%s, got %s; "
                  "check the sensor connection and its units", PHRC_MAX_ABS_FORCE_G,
-                 phrc_repr(F_r_meas, r, sizeof r));
+                 py_repr(F_r_meas, r, sizeof r));
         return -1;
     }
     const phrc_params *p = &c->p;

@@ -12,8 +12,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-/* Python's repr() of a float (for messages that read like the Python controller's) */
-const char *phrc_repr(double x, char *buf, size_t size);
+#include "py_repr.h" /* Python's repr() of a float, for messages like the Python controller's */
 
 /* the parameters, in controller_fmu.core.params.PARAMETERS order */
 typedef struct {

@@ -4,9 +4,12 @@ a :class:`NativeFMU` and write their generated header; this module does the rest
 
 A native FMU holds ``binaries/linux64/<id>.so`` (and ``binaries/win64/<id>.dll`` when
 mingw-w64 is given), its sources in ``sources/`` listed in ``<SourceFiles>`` (a
-source-code FMU too), and the pythonfmu slave's own ``modelDescription.xml`` with this
-FMU's model identifier, GUID and capabilities. The GUID is a hash of the sources, the
-generated header and the description, so a rebuild of the same tree gives the same GUID.
+source-code FMU too): its own, then the FMI 2.0 instance layer both share
+(``native_common/``, :data:`COMMON_SOURCES`: errors, logging, experiment, initialisation,
+the FMU state plumbing, Python's float repr), and the pythonfmu slave's own
+``modelDescription.xml`` with this FMU's model identifier, GUID and capabilities. The GUID
+is a hash of the sources, the generated header and the description, so a rebuild of the
+same tree gives the same GUID.
 """
 
 import hashlib
@@ -30,6 +33,10 @@ LINUX_FLAGS = ("-fPIC", "-D_POSIX_C_SOURCE=200809L", "-fvisibility=hidden")
 WIN64_FLAGS = ("-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc")
 MINGW = "x86_64-w64-mingw32-gcc"
 STATE_CAPABILITIES = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+# the C both native FMUs compile in, in orchestrator/fmukit/native_common
+COMMON_DIR = Path(__file__).resolve().with_name("native_common")
+COMMON_SOURCES = ("py_repr.c", "fmi2_instance.c")
+COMMON_HEADERS = ("py_repr.h", "fmi2_instance.h")
 
 
 class NativeBuildError(BuildError):
@@ -42,7 +49,7 @@ class NativeFMU:
 
     model_identifier: str
     source_dir: Path
-    sources: tuple  # compiled, in this order
+    sources: tuple  # its own, in source_dir; compiled in this order, then COMMON_SOURCES
     headers: tuple
     generated: str  # the header file the builder writes
     generation_tool: str
@@ -54,6 +61,17 @@ class NativeFMU:
     @property
     def fmu_name(self):
         return f"{self.model_identifier}.fmu"
+
+    @property
+    def all_sources(self):
+        """The C files compiled into it (``<SourceFiles>``): its own, then the common ones."""
+        return (*self.sources, *COMMON_SOURCES)
+
+    def files(self):
+        """(name in sources/, path) of every C source and header, the generated one aside."""
+        own = (*self.sources, *self.headers)
+        return ([(name, self.source_dir / name) for name in own]
+                + [(name, COMMON_DIR / name) for name in (*COMMON_SOURCES, *COMMON_HEADERS)])
 
 
 def fmi2_headers():
@@ -112,7 +130,7 @@ def model_description(fmu, guid):
     root.set("description", root.get("description", "") + fmu.description_note)
     cs = root.find("CoSimulation")
     files = SubElement(cs, "SourceFiles")  # a source-code FMU too
-    for name in fmu.sources:
+    for name in fmu.all_sources:
         SubElement(files, "File", name=name)
     cs.set("modelIdentifier", fmu.model_identifier)
     cs.set("needsExecutionTool", "false")
@@ -126,8 +144,8 @@ def model_description(fmu, guid):
 def guid_of(fmu):
     """A GUID that changes whenever the sources, the tables or the interface change."""
     digest = hashlib.sha256()
-    for name in (*fmu.sources, *fmu.headers):
-        digest.update((fmu.source_dir / name).read_bytes())
+    for _, path in fmu.files():
+        digest.update(path.read_bytes())
     digest.update(fmu.header("{guid}").encode())
     xml = model_description(fmu, "{guid}").decode()
     xml = "\n".join(line for line in xml.splitlines() if "generationDateAndTime" not in line)
@@ -148,10 +166,11 @@ def build_native_fmu(fmu, out_dir, compiler, win64_compiler=None):
     with tempfile.TemporaryDirectory(prefix=f"phri_{ident}_") as tmp:
         tmp = Path(tmp)
         (tmp / fmu.generated).write_text(fmu.header(guid))
-        for name in (*fmu.sources, *fmu.headers):
-            shutil.copy2(fmu.source_dir / name, tmp / name)
+        names = [name for name, _ in fmu.files()]
+        for name, path in fmu.files():
+            shutil.copy2(path, tmp / name)
         includes = (tmp, fmi2_headers())
-        sources = [tmp / s for s in fmu.sources]
+        sources = [tmp / s for s in fmu.all_sources]
         binaries = {f"binaries/linux64/{ident}.so": compile_library(
             compiler, sources, includes, tmp / f"{ident}.so")}
         if win64_compiler:
@@ -163,7 +182,7 @@ def build_native_fmu(fmu, out_dir, compiler, win64_compiler=None):
             zf.writestr("modelDescription.xml", model_description(fmu, guid))
             for arcname, path in binaries.items():
                 zf.write(path, arcname)
-            for name in (*fmu.sources, *fmu.headers, fmu.generated):
+            for name in (*names, fmu.generated):
                 zf.write(tmp / name, f"sources/{name}")
         os.replace(partial, dest)
     return dest

@@ -32,17 +32,17 @@
 /* fmi2Error unless `in` was instantiated as Model Exchange */
 static fmi2Status not_me(Instance *in, const char *call)
 {
-    if (in->model_exchange)
+    if (in->fi.model_exchange)
         return fmi2OK;
-    log_message(in, fmi2Error, "plant: %s needs a Model Exchange instance (this one is "
-                "fmi2CoSimulation)", call);
+    fi_log(&in->fi, fmi2Error, "plant: %s needs a Model Exchange instance (this one is "
+           "fmi2CoSimulation)", call);
     return fmi2Error;
 }
 
 static fmi2Status bad_size(Instance *in, const char *call, size_t n, size_t expected)
 {
-    log_message(in, fmi2Error, "plant: %s with %zu values; the plant has %zu", call, n,
-                expected);
+    fi_log(&in->fi, fmi2Error, "plant: %s with %zu values; the plant has %zu", call, n,
+           expected);
     return fmi2Error;
 }
 
@@ -53,11 +53,11 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
     if (not_me(in, "fmi2SetTime"))
         return fmi2Error;
     if (!isfinite(time)) {
-        log_message(in, fmi2Error, "plant: fmi2SetTime(%s): the time must be finite",
-                    phri_repr(time, r, sizeof r));
+        fi_log(&in->fi, fmi2Error, "plant: fmi2SetTime(%s): the time must be finite",
+               py_repr(time, r, sizeof r));
         return fmi2Error;
     }
-    in->time = time;
+    in->fi.time = time;
     return fmi2OK;
 }
 
@@ -70,13 +70,13 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
     if (nx != N_STATES)
         return bad_size(in, "fmi2SetContinuousStates", nx, N_STATES);
     if (!(isfinite(x[0]) && isfinite(x[1]))) {
-        log_message(in, fmi2Error, "plant: fmi2SetContinuousStates(x = %s, v = %s): the states "
-                    "must be finite; they keep their values", phri_repr(x[0], r1, sizeof r1),
-                    phri_repr(x[1], r2, sizeof r2));
+        fi_log(&in->fi, fmi2Error, "plant: fmi2SetContinuousStates(x = %s, v = %s): the states "
+               "must be finite; they keep their values", py_repr(x[0], r1, sizeof r1),
+               py_repr(x[1], r2, sizeof r2));
         return fmi2Error;
     }
-    ensure_core(in);
-    if (in->has_core) {
+    ensure_core(&in->fi);
+    if (in->fi.has_core) {
         in->core.x = x[0];
         in->core.v = x[1];
     }
@@ -90,9 +90,9 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
         return fmi2Error;
     if (nx != N_STATES)
         return bad_size(in, "fmi2GetContinuousStates", nx, N_STATES);
-    ensure_core(in);
-    x[0] = in->has_core ? in->core.x : 0.0;
-    x[1] = in->has_core ? in->core.v : 0.0;
+    ensure_core(&in->fi);
+    x[0] = in->fi.has_core ? in->core.x : 0.0;
+    x[1] = in->fi.has_core ? in->core.v : 0.0;
     return fmi2OK;
 }
 
@@ -103,9 +103,9 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx)
         return fmi2Error;
     if (nx != N_STATES)
         return bad_size(in, "fmi2GetDerivatives", nx, N_STATES);
-    ensure_core(in);
+    ensure_core(&in->fi);
     dx[0] = dx[1] = 0.0;
-    if (in->has_core)
+    if (in->fi.has_core)
         phri_plant_derivatives(&in->core, &dx[0], &dx[1]);
     return fmi2OK;
 }
@@ -156,44 +156,44 @@ static double next_sample(const Instance *in)
 {
     const phri_plant *p = &in->core;
     if (p->n_samples == 0)
-        return in->t0;
-    double k = round((p->t_sample - in->t0) / in->Ts);
-    return in->t0 + (k + 1.0) * in->Ts;
+        return in->fi.t0;
+    double k = round((p->t_sample - in->fi.t0) / in->Ts);
+    return in->fi.t0 + (k + 1.0) * in->Ts;
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
 {
     Instance *in = c;
-    char buf[MSG], r1[40], r2[40];
+    char buf[FI_MSG], r1[40], r2[40];
     memset(info, 0, sizeof *info);
     if (not_me(in, "fmi2NewDiscreteStates"))
         return fmi2Error;
-    ensure_core(in);
-    const char *problem = refusal(in, buf, sizeof buf);
-    if (!problem && !in->has_core)
+    ensure_core(&in->fi);
+    const char *problem = fi_refusal(&in->fi, buf, sizeof buf);
+    if (!problem && !in->fi.has_core)
         problem = "no plant (its parameters were refused)";
     if (problem) {
-        log_message(in, fmi2Error, "plant: fmi2NewDiscreteStates at t = %s refused: %s",
-                    phri_repr(in->time, r1, sizeof r1), problem);
+        fi_log(&in->fi, fmi2Error, "plant: fmi2NewDiscreteStates at t = %s refused: %s",
+               py_repr(in->fi.time, r1, sizeof r1), problem);
         return fmi2Error;
     }
     phri_plant *p = &in->core;
-    double t = in->time, next = next_sample(in);
+    double t = in->fi.time, next = next_sample(in);
     int rc = 0;
-    if (p->n_samples > 0 && is_close(t, p->t_sample, PHRI_TIME_TOL))
+    if (p->n_samples > 0 && fi_is_close(t, p->t_sample, PHRI_TIME_TOL))
         rc = phri_plant_sample(p, p->t_sample, in->Ts, in->F_r, 1);
-    else if (t > next || is_close(t, next, PHRI_TIME_TOL))
+    else if (t > next || fi_is_close(t, next, PHRI_TIME_TOL))
         rc = phri_plant_sample(p, t, in->Ts, in->F_r, 0);
     if (rc != 0) {
-        set_broken(in, "out of memory");
+        fi_set_broken(&in->fi, "out of memory");
         return fmi2Error;
     }
     double dx, dv;
     phri_plant_derivatives(p, &dx, &dv);
     if (!isfinite(dv)) {
         snprintf(buf, sizeof buf, "non-finite acceleration %s m/s2 after the sample at t = %s s",
-                 phri_repr(dv, r1, sizeof r1), phri_repr(t, r2, sizeof r2));
-        set_broken(in, buf);
+                 py_repr(dv, r1, sizeof r1), py_repr(t, r2, sizeof r2));
+        fi_set_broken(&in->fi, buf);
         return fmi2Error;
     }
     info->nextEventTimeDefined = fmi2True;

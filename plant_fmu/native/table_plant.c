@@ -10,30 +10,6 @@
 
 #include "phri_plant_generated.h"
 
-/* Python's repr() of a float: the shortest text that reads back the same */
-const char *phri_repr(double x, char *buf, size_t size)
-{
-    if (isnan(x))
-        return "nan";
-    if (isinf(x))
-        return x > 0 ? "inf" : "-inf";
-    int prec = 1;
-    for (; prec < 17; prec++) { /* the fewest significant digits that round-trip */
-        snprintf(buf, size, "%.*e", prec - 1, x);
-        if (strtod(buf, NULL) == x)
-            break;
-    }
-    snprintf(buf, size, "%.*e", prec - 1, x);
-    int exponent = atoi(strchr(buf, 'e') + 1);
-    if (exponent >= -4 && exponent < 16) { /* repr's fixed notation */
-        int decimals = prec - 1 - exponent;
-        snprintf(buf, size, "%.*f", decimals > 0 ? decimals : 0, x);
-        if (!strchr(buf, '.') && strlen(buf) + 3 <= size)
-            strcat(buf, ".0");
-    }
-    return buf;
-}
-
 /* -- rng.py ---------------------------------------------------------------- */
 
 void phri_rng_seed(phri_rng *rng, uint64_t seed) { rng->state = seed; }
@@ -204,24 +180,24 @@ static int parse_inline(const char *text, phri_scenario *out, char *err, size_t 
         if (!isfinite(pair[0]) || !isfinite(pair[1])) {
             int k = isfinite(pair[0]) ? 1 : 0;
             snprintf(err, err_size, "scenario %s: waypoint %zu %s must be finite, got %s", where,
-                     n, k ? "position" : "time", phri_repr(pair[k], r1, sizeof r1));
+                     n, k ? "position" : "time", py_repr(pair[k], r1, sizeof r1));
             goto fail;
         }
         if (fabs(pair[1]) > PHRI_MAX_ABS_POSITION) {
             snprintf(err, err_size, "scenario %s: waypoint %zu position %s m is beyond +-%g m",
-                     where, n, phri_repr(pair[1], r1, sizeof r1), PHRI_MAX_ABS_POSITION);
+                     where, n, py_repr(pair[1], r1, sizeof r1), PHRI_MAX_ABS_POSITION);
             goto fail;
         }
         if (n == 0 && pair[0] < 0.0) {
             snprintf(err, err_size, "scenario %s: waypoint 0 time must be >= 0, got %s", where,
-                     phri_repr(pair[0], r1, sizeof r1));
+                     py_repr(pair[0], r1, sizeof r1));
             goto fail;
         }
         if (n > 0 && !(pair[0] - t[n - 1] >= PHRI_MIN_SEGMENT)) {
             snprintf(err, err_size, "scenario %s: waypoint times must increase strictly, by at "
                      "least %g s; waypoint %zu has t = %s after t = %s; sort the waypoints or "
-                     "fix the times", where, PHRI_MIN_SEGMENT, n, phri_repr(pair[0], r1, sizeof r1),
-                     phri_repr(t[n - 1], r2, sizeof r2));
+                     "fix the times", where, PHRI_MIN_SEGMENT, n, py_repr(pair[0], r1, sizeof r1),
+                     py_repr(t[n - 1], r2, sizeof r2));
             goto fail;
         }
         if (n == cap) {
@@ -256,7 +232,7 @@ static int parse_inline(const char *text, phri_scenario *out, char *err, size_t 
         char r1[40];
         snprintf(err, err_size, "scenario <inline>: duration must be in (0, %g] s, got %s; "
                  "set 'duration' or give a last waypoint at a later time", PHRI_MAX_DURATION,
-                 phri_repr(t[n - 1], r1, sizeof r1));
+                 py_repr(t[n - 1], r1, sizeof r1));
         goto fail;
     }
     out->t = t;

@@ -12,8 +12,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-/* Python's repr() of a float (for messages that read like the Python plant's) */
-const char *phri_repr(double x, char *buf, size_t size);
+#include "py_repr.h" /* Python's repr() of a float, for messages like the Python plant's */
 
 /* -- rng.py: splitmix64 + Box-Muller (cosine branch) ---------------------- */
 
