@@ -417,7 +417,8 @@ def test_model_description_is_the_python_controllers_with_its_own_identity(
             out.write(so.read())
     assert root.find("CoSimulation").get("needsExecutionTool") == "false"
     sources = [f.get("name") for f in root.find("CoSimulation/SourceFiles")]
-    assert sources == ["haptic_controller.c", "fmi2_controller.c", "py_repr.c", "fmi2_instance.c"]
+    assert sources == ["haptic_controller.c", "fmi2_controller.c", "py_repr.c", "fmi2_instance.c",
+                       "fmi2_values.c", "fmi2_state.c"]  # then the layer both native FMUs share
     assert {f"sources/{s}" for s in sources} | {
         "sources/haptic_controller.h", "sources/phri_controller_generated.h",
         "sources/py_repr.h", "sources/fmi2_instance.h"} <= set(names)

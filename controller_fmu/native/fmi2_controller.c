@@ -66,25 +66,19 @@ static const char *param_repr(int index, double v, char *buf, size_t size)
 
 /* -- parameters -> controller --------------------------------------------------- */
 
-/* (re)build the controller after a parameter change; a refused value stays pending */
-static void ensure_core(FiInstance *fi)
+/* FiModel.build_core */
+static int build_core(FiInstance *fi, char *err, size_t size)
 {
     Instance *in = (Instance *)fi;
-    if (!fi->dirty)
-        return;
-    fi->dirty = 0;
-    char err[FI_MSG];
     phrc_controller core;
-    if (phrc_init(&core, in->values, err, sizeof err) != 0) { /* the old one stays */
-        fi_pending_error(fi, "parameters", "controller parameters refused: %s", err);
-        return;
-    }
+    if (phrc_init(&core, in->values, err, size) != 0)
+        return -1;
     in->core = core;
-    fi->has_core = 1;
-    fi_clear_error(fi, "parameters");
-    memcpy(in->out, in->core.s.last, sizeof in->out);
-    fi->time = fi->t0;
+    return 0;
 }
+
+static const double *core_outputs(FiInstance *fi) { return ((Instance *)fi)->core.s.last; }
+static double *outputs(FiInstance *fi) { return ((Instance *)fi)->out; }
 
 static void start_values(FiInstance *fi)
 {
@@ -97,75 +91,22 @@ static void start_values(FiInstance *fi)
 
 static void free_model(FiInstance *fi) { (void)fi; } /* the controller holds no heap */
 
-/* -- FMI: getting and setting values --------------------------------------- */
+/* -- values ---------------------------------------------------------------------- */
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[])
+static fmi2Real get_real(FiInstance *fi, int k)
 {
-    Instance *in = c;
-    ensure_core(&in->fi);
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        int k = fi_lookup(vr[i], FI_REAL, why, sizeof why);
-        if (k < 0) {
-            fi_get_failed(&in->fi, "fmi2GetReal", vr[i], why, "0.0");
-            value[i] = 0.0;
-            continue;
-        }
-        int index = PHRC_VARS[k].index;
-        switch (PHRC_VARS[k].kind) {
-        case 'P': value[i] = in->values[index]; break;
-        case 'U': value[i] = in->inputs[index]; break;
-        default: value[i] = in->out[index]; break;
-        }
+    const Instance *in = (const Instance *)fi;
+    int index = PHRC_VARS[k].index;
+    switch (PHRC_VARS[k].kind) {
+    case 'P': return in->values[index];
+    case 'U': return in->inputs[index];
+    default: return in->out[index];
     }
-    return fmi2OK;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[])
+static fmi2Boolean get_boolean(FiInstance *fi, int k)
 {
-    Instance *in = c;
-    ensure_core(&in->fi);
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        fi_lookup(vr[i], FI_INTEGER, why, sizeof why); /* there is no Integer variable */
-        fi_get_failed(&in->fi, "fmi2GetInteger", vr[i], why, "0");
-        value[i] = 0;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[])
-{
-    Instance *in = c;
-    ensure_core(&in->fi);
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        int k = fi_lookup(vr[i], FI_BOOLEAN, why, sizeof why);
-        if (k < 0) {
-            fi_get_failed(&in->fi, "fmi2GetBoolean", vr[i], why, "False");
-            value[i] = fmi2False;
-        } else {
-            value[i] = in->values[PHRC_VARS[k].index] != 0.0 ? fmi2True : fmi2False;
-        }
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[])
-{
-    Instance *in = c;
-    ensure_core(&in->fi);
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        fi_lookup(vr[i], FI_STRING, why, sizeof why); /* there is no String variable */
-        fi_get_failed(&in->fi, "fmi2GetString", vr[i], why, "''");
-        value[i] = "";
-    }
-    return fmi2OK;
+    return ((const Instance *)fi)->values[PHRC_VARS[k].index] != 0.0 ? fmi2True : fmi2False;
 }
 
 /* CoreSlave._set_parameter */
@@ -186,72 +127,24 @@ static void set_parameter(Instance *in, int index, double v)
     }
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[])
+static void set_real(FiInstance *fi, int k, fmi2Real v)
 {
-    Instance *in = c;
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200], r[40];
-        double v = value[i];
-        int k = fi_lookup(vr[i], FI_REAL, why, sizeof why);
-        if (k < 0) {
-            fi_set_bad_vr(&in->fi, "fmi2SetReal", vr[i], py_repr(v, r, sizeof r), why);
-            continue;
-        }
-        const char *name = PHRC_VARS[k].name;
-        int index = PHRC_VARS[k].index;
-        switch (PHRC_VARS[k].kind) {
-        case 'P': set_parameter(in, index, v); break;
-        case 'U': fi_set_input(&in->fi, name, &in->inputs[index], v); break;
-        default: fi_not_settable(&in->fi, "output", name, v);
-        }
+    Instance *in = (Instance *)fi;
+    const char *name = PHRC_VARS[k].name;
+    int index = PHRC_VARS[k].index;
+    switch (PHRC_VARS[k].kind) {
+    case 'P': set_parameter(in, index, v); break;
+    case 'U': fi_set_input(fi, name, &in->inputs[index], v); break;
+    default: fi_not_settable(fi, "output", name, v);
     }
-    return fmi2OK;
 }
 
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[])
+static void set_boolean(FiInstance *fi, int k, fmi2Boolean v)
 {
-    Instance *in = c;
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200], a[24];
-        snprintf(a, sizeof a, "%d", (int)value[i]);
-        fi_lookup(vr[i], FI_INTEGER, why, sizeof why); /* there is no Integer variable */
-        fi_set_bad_vr(&in->fi, "fmi2SetInteger", vr[i], a, why);
-    }
-    return fmi2OK;
+    set_parameter((Instance *)fi, PHRC_VARS[k].index, v ? 1.0 : 0.0);
 }
 
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[])
-{
-    Instance *in = c;
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        int k = fi_lookup(vr[i], FI_BOOLEAN, why, sizeof why);
-        if (k < 0) {
-            fi_set_bad_vr(&in->fi, "fmi2SetBoolean", vr[i], value[i] ? "True" : "False", why);
-            continue;
-        }
-        set_parameter(in, PHRC_VARS[k].index, value[i] ? 1.0 : 0.0);
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[])
-{
-    Instance *in = c;
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200], shown[240];
-        fi_lookup(vr[i], FI_STRING, why, sizeof why); /* there is no String variable */
-        fi_set_bad_vr(&in->fi, "fmi2SetString", vr[i],
-                      fi_string_repr(value[i] ? value[i] : "", shown, sizeof shown), why);
-    }
-    return fmi2OK;
-}
-
-/* -- FMI: stepping (slave.py: samples_in_step, _check_step, advance) ---------- */
+/* -- stepping (slave.py: samples_in_step, _check_step, advance) -------------- */
 
 /* 0 and the number of samples in [t, t + h), or -1 with a StepRefused message, or -2
  * with the text of the Python exception */
@@ -291,38 +184,28 @@ static int samples_in_step(double t, double h, double t0, double Ts, long long *
     return 0;
 }
 
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+/* FiModel.step: the samples of [t, t + h) on the inputs held at t */
+static int step(FiInstance *fi, double t, double h, char *buf, size_t size,
+                fmi2Status *status)
 {
-    (void)noSetFMUStatePriorToCurrentPoint;
-    Instance *in = c;
-    char buf[FI_MSG];
-    fmi2Status status = fmi2Discard; /* what a refusal returns, unless the step is impossible */
-    ensure_core(&in->fi);
-    const char *problem = fi_step_problem(&in->fi, t, h, "controller", buf, sizeof buf,
-                                          &status);
-    if (!problem) {
-        long long n = 0;
-        int rc = samples_in_step(t, h, in->fi.t0, in->core.p.Ts, &n, buf, sizeof buf);
-        if (rc == -2) { /* an exception of the Python slave: an internal error there */
-            char text[FI_MSG + 200], r1[40], r2[40];
-            snprintf(text, sizeof text, "internal error in fmi2DoStep(t = %s, h = %s): %s",
-                     py_repr(t, r1, sizeof r1), py_repr(h, r2, sizeof r2), buf);
-            fi_set_broken(&in->fi, text);
-            return fmi2Discard;
-        }
-        if (rc != 0) { /* h neither n Ts nor Ts / n: a step this FMU never takes */
-            problem = buf;
-            status = fmi2Error;
-        }
-        for (long long j = 0; !problem && j < n; j++)
-            if (phrc_step(&in->core, in->inputs[0], in->inputs[1], buf, sizeof buf) != 0)
-                problem = buf; /* refused before any change, on the first sample */
+    Instance *in = (Instance *)fi;
+    long long n = 0;
+    int rc = samples_in_step(t, h, fi->t0, in->core.p.Ts, &n, buf, size);
+    if (rc == -2) { /* an exception of the Python slave: an internal error there */
+        char text[FI_MSG + 200], r1[40], r2[40];
+        snprintf(text, sizeof text, "internal error in fmi2DoStep(t = %s, h = %s): %s",
+                 py_repr(t, r1, sizeof r1), py_repr(h, r2, sizeof r2), buf);
+        fi_set_broken(fi, text);
+        return -2;
     }
-    if (problem)
-        return fi_step_refused(&in->fi, t, h, problem, status);
-    return fi_step_done(&in->fi, t, h, in->core.s.last, in->out, PHRC_N_OUTPUTS,
-                        PHRC_OUTPUT_NAMES);
+    if (rc != 0) { /* h neither n Ts nor Ts / n: a step this FMU never takes */
+        *status = fmi2Error;
+        return -1;
+    }
+    for (long long j = 0; j < n; j++)
+        if (phrc_step(&in->core, in->inputs[0], in->inputs[1], buf, size) != 0)
+            return -1; /* refused before any change, on the first sample */
+    return 0;
 }
 
 /* -- FMU state: the controller's bytes ----------------------------------------- */
@@ -414,7 +297,10 @@ const FiModel FI_MODEL = {
     .guid = PHRC_GUID,
     .instance_size = sizeof(Instance),
     .model_exchange = 0,
+    .core = "controller",
     .time_tol = PHRC_TIME_TOL,
+    .n_outputs = PHRC_N_OUTPUTS,
+    .output_names = PHRC_OUTPUT_NAMES,
     .n_vars = PHRC_N_VARS,
     .var_name = var_name,
     .var_kind = var_kind,
@@ -423,8 +309,15 @@ const FiModel FI_MODEL = {
     .state_magic = "PHRICTL1",
     .state_size = STATE_SIZE,
     .start_values = start_values,
-    .ensure_core = ensure_core,
+    .build_core = build_core,
+    .core_outputs = core_outputs,
+    .outputs = outputs,
     .free_model = free_model,
+    .get_real = get_real,
+    .get_boolean = get_boolean, /* no Integer or String variables */
+    .set_real = set_real,
+    .set_boolean = set_boolean,
+    .step = step,
     .save = save,
     .restore = restore,
 };

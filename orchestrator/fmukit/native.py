@@ -35,7 +35,7 @@ MINGW = "x86_64-w64-mingw32-gcc"
 STATE_CAPABILITIES = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 # the C both native FMUs compile in, in orchestrator/fmukit/native_common
 COMMON_DIR = Path(__file__).resolve().with_name("native_common")
-COMMON_SOURCES = ("py_repr.c", "fmi2_instance.c")
+COMMON_SOURCES = ("py_repr.c", "fmi2_instance.c", "fmi2_values.c", "fmi2_state.c")
 COMMON_HEADERS = ("py_repr.h", "fmi2_instance.h")
 
 

@@ -90,8 +90,8 @@ static int make_params(const double *reals, fmi2Integer seed, phri_plant_params 
     return 0;
 }
 
-int build_core(const double *reals, fmi2Integer seed, const char *scenario, double t0,
-               phri_plant *core, char *err, size_t size)
+int new_plant(const double *reals, fmi2Integer seed, const char *scenario, double t0,
+              phri_plant *core, char *err, size_t size)
 {
     phri_plant_params p;
     if (make_params(reals, seed, &p, err, size) != 0)
@@ -109,26 +109,21 @@ int build_core(const double *reals, fmi2Integer seed, const char *scenario, doub
     return 0;
 }
 
-void ensure_core(FiInstance *fi)
+/* FiModel.build_core */
+static int build_core(FiInstance *fi, char *err, size_t size)
 {
     Instance *in = (Instance *)fi;
-    if (!fi->dirty)
-        return;
-    fi->dirty = 0;
-    char err[FI_MSG];
     phri_plant core;
-    if (build_core(in->reals, in->seed, in->scenario, fi->t0, &core, err, sizeof err) != 0) {
-        fi_pending_error(fi, "parameters", "plant parameters refused: %s", err);
-        return;
-    }
-    fi_clear_error(fi, "parameters");
+    if (new_plant(in->reals, in->seed, in->scenario, fi->t0, &core, err, size) != 0)
+        return -1;
     if (fi->has_core)
         phri_plant_free(&in->core);
     in->core = core;
-    fi->has_core = 1;
-    memcpy(in->out, in->core.out, sizeof in->out);
-    fi->time = fi->t0;
+    return 0;
 }
+
+static const double *core_outputs(FiInstance *fi) { return ((Instance *)fi)->core.out; }
+static double *outputs(FiInstance *fi) { return ((Instance *)fi)->out; }
 
 static void start_values(FiInstance *fi)
 {
@@ -150,92 +145,48 @@ static void free_model(FiInstance *fi)
     free(in->scenario);
 }
 
-/* -- FMI: getting and setting values --------------------------------------- */
+/* -- values ---------------------------------------------------------------------- */
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[])
+/* as Model Exchange, the outputs at the current time and states */
+static void observe(FiInstance *fi)
 {
-    Instance *in = c;
-    ensure_core(&in->fi);
-    if (in->fi.model_exchange && in->fi.has_core) { /* the outputs at the current time and
-                                                      * states */
-        phri_plant_observe(&in->core, in->fi.time);
+    Instance *in = (Instance *)fi;
+    if (fi->model_exchange && fi->has_core) {
+        phri_plant_observe(&in->core, fi->time);
         memcpy(in->out, in->core.out, sizeof in->out);
     }
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        int k = fi_lookup(vr[i], FI_REAL, why, sizeof why);
-        if (k < 0) {
-            fi_get_failed(&in->fi, "fmi2GetReal", vr[i], why, "0.0");
-            value[i] = 0.0;
-            continue;
-        }
-        double der[2] = {0.0, 0.0};
-        switch (PHRI_VARS[k].kind) {
-        case 'P': value[i] = in->reals[PHRI_VARS[k].index]; break;
-        case 'T': value[i] = in->Ts; break;
-        case 'U': value[i] = in->F_r; break;
-        case 'D':
-            if (in->fi.has_core)
-                phri_plant_derivatives(&in->core, &der[0], &der[1]);
-            value[i] = der[PHRI_VARS[k].index];
-            break;
-        default: value[i] = in->out[PHRI_VARS[k].index]; break;
-        }
-    }
-    return fmi2OK;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[])
+static fmi2Real get_real(FiInstance *fi, int k)
 {
-    Instance *in = c;
-    ensure_core(&in->fi);
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        if (fi_lookup(vr[i], FI_INTEGER, why, sizeof why) < 0) {
-            fi_get_failed(&in->fi, "fmi2GetInteger", vr[i], why, "0");
-            value[i] = 0;
-        } else {
-            value[i] = in->seed;
-        }
+    Instance *in = (Instance *)fi;
+    double der[2] = {0.0, 0.0};
+    switch (PHRI_VARS[k].kind) {
+    case 'P': return in->reals[PHRI_VARS[k].index];
+    case 'T': return in->Ts;
+    case 'U': return in->F_r;
+    case 'D':
+        if (fi->has_core)
+            phri_plant_derivatives(&in->core, &der[0], &der[1]);
+        return der[PHRI_VARS[k].index];
+    default: return in->out[PHRI_VARS[k].index];
     }
-    return fmi2OK;
 }
 
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[])
+static fmi2Integer get_integer(FiInstance *fi, int k)
 {
-    Instance *in = c;
-    ensure_core(&in->fi);
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        fi_lookup(vr[i], FI_BOOLEAN, why, sizeof why); /* there is no Boolean variable */
-        fi_get_failed(&in->fi, "fmi2GetBoolean", vr[i], why, "False");
-        value[i] = fmi2False;
-    }
-    return fmi2OK;
+    (void)k; /* the seed */
+    return ((const Instance *)fi)->seed;
 }
 
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[])
+static fmi2String get_string(FiInstance *fi, int k)
 {
-    Instance *in = c;
-    ensure_core(&in->fi);
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        if (fi_lookup(vr[i], FI_STRING, why, sizeof why) < 0) {
-            fi_get_failed(&in->fi, "fmi2GetString", vr[i], why, "''");
-            value[i] = "";
-        } else {
-            value[i] = in->scenario; /* valid until the next set or fmi2FreeInstance */
-        }
-    }
-    return fmi2OK;
+    (void)k; /* the scenario, valid until the next set or fmi2FreeInstance */
+    return ((const Instance *)fi)->scenario;
 }
 
-/* a fixed Real parameter (*cur, or the sample period) set to v: refused after
- * initialisation if it changes; 1 if v may be taken */
+/* a fixed Real parameter (now cur) set to v: refused after initialisation if it changes;
+ * 1 if v may be taken */
 static int may_set(Instance *in, const char *name, double v, double cur)
 {
     char r[40], r2[40];
@@ -246,145 +197,93 @@ static int may_set(Instance *in, const char *name, double v, double cur)
     return 1;
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                       const fmi2Real value[])
+static void set_real(FiInstance *fi, int k, fmi2Real v)
 {
-    Instance *in = c;
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200], r[40];
-        double v = value[i];
-        int k = fi_lookup(vr[i], FI_REAL, why, sizeof why);
-        if (k < 0) {
-            fi_set_bad_vr(&in->fi, "fmi2SetReal", vr[i], py_repr(v, r, sizeof r), why);
-            continue;
+    Instance *in = (Instance *)fi;
+    const char *name = PHRI_VARS[k].name;
+    char r[40];
+    switch (PHRI_VARS[k].kind) {
+    case 'P': {
+        double *cur = &in->reals[PHRI_VARS[k].index];
+        if (!may_set(in, name, v, *cur))
+            break;
+        fi_clear_error(fi, name);
+        if (!(v == *cur)) { /* always true for NaN: the plant then refuses it */
+            *cur = v;
+            fi->dirty = 1;
         }
-        const char *name = PHRI_VARS[k].name;
-        switch (PHRI_VARS[k].kind) {
-        case 'P': {
-            double *cur = &in->reals[PHRI_VARS[k].index];
-            if (!may_set(in, name, v, *cur))
-                break;
-            fi_clear_error(&in->fi, name);
-            if (!(v == *cur)) { /* always true for NaN: the plant then refuses it */
-                *cur = v;
-                in->fi.dirty = 1;
-            }
+        break;
+    }
+    case 'T':
+        if (!may_set(in, name, v, in->Ts))
+            break;
+        if (!(isfinite(v) && v > 0.0)) {
+            fi_pending_error(fi, name, "plant parameter '%s' must be finite and > 0, got %s",
+                             name, py_repr(v, r, sizeof r));
             break;
         }
-        case 'T':
-            if (!may_set(in, name, v, in->Ts))
-                break;
-            if (!(isfinite(v) && v > 0.0)) {
-                fi_pending_error(&in->fi, name, "plant parameter '%s' must be finite and > 0, "
-                                 "got %s", name, py_repr(v, r, sizeof r));
-                break;
-            }
-            fi_clear_error(&in->fi, name);
-            in->Ts = v;
-            break;
-        case 'U': fi_set_input(&in->fi, name, &in->F_r, v); break;
-        default:
-            fi_not_settable(&in->fi, PHRI_VARS[k].kind == 'D' ? "derivative" : "output", name,
-                            v);
-        }
+        fi_clear_error(fi, name);
+        in->Ts = v;
+        break;
+    case 'U': fi_set_input(fi, name, &in->F_r, v); break;
+    default:
+        fi_not_settable(fi, PHRI_VARS[k].kind == 'D' ? "derivative" : "output", name, v);
     }
-    return fmi2OK;
 }
 
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[])
+static void set_integer(FiInstance *fi, int k, fmi2Integer v, const char *shown)
 {
-    Instance *in = c;
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200], a[24], b[24];
-        snprintf(a, sizeof a, "%d", (int)value[i]);
-        if (fi_lookup(vr[i], FI_INTEGER, why, sizeof why) < 0) {
-            fi_set_bad_vr(&in->fi, "fmi2SetInteger", vr[i], a, why);
-            continue;
-        }
-        if (in->fi.initialized && value[i] != in->seed) {
-            snprintf(b, sizeof b, "%d", (int)in->seed);
-            fi_fixed_after_init(&in->fi, "seed", a, b);
-            continue;
-        }
-        fi_clear_error(&in->fi, "seed");
-        if (value[i] != in->seed) {
-            in->seed = value[i];
-            in->fi.dirty = 1;
-        }
+    (void)k; /* the seed */
+    Instance *in = (Instance *)fi;
+    if (fi->initialized && v != in->seed) {
+        char kept[24];
+        snprintf(kept, sizeof kept, "%d", (int)in->seed);
+        fi_fixed_after_init(fi, "seed", shown, kept);
+        return;
     }
-    return fmi2OK;
+    fi_clear_error(fi, "seed");
+    if (v != in->seed) {
+        in->seed = v;
+        fi->dirty = 1;
+    }
 }
 
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[])
+static void set_string(FiInstance *fi, int k, const char *v, const char *shown)
 {
-    Instance *in = c;
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200];
-        fi_lookup(vr[i], FI_BOOLEAN, why, sizeof why); /* there is no Boolean variable */
-        fi_set_bad_vr(&in->fi, "fmi2SetBoolean", vr[i], value[i] ? "True" : "False", why);
+    (void)k; /* the scenario */
+    Instance *in = (Instance *)fi;
+    if (fi->initialized && strcmp(v, in->scenario) != 0) {
+        char kept[240];
+        snprintf(kept, sizeof kept, "'%.200s'", in->scenario);
+        fi_fixed_after_init(fi, "scenario", shown, kept);
+        return;
     }
-    return fmi2OK;
+    fi_clear_error(fi, "scenario");
+    if (strcmp(v, in->scenario) != 0) {
+        char *copy = fi_copy_string(v);
+        if (!copy) {
+            fi_pending_error(fi, "scenario", "plant: out of memory setting the scenario");
+            return;
+        }
+        free(in->scenario);
+        in->scenario = copy;
+        fi->dirty = 1;
+    }
 }
 
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[])
-{
-    Instance *in = c;
-    for (size_t i = 0; i < nvr; i++) {
-        char why[200], shown[240];
-        const char *v = value[i] ? value[i] : "";
-        fi_string_repr(v, shown, sizeof shown);
-        if (fi_lookup(vr[i], FI_STRING, why, sizeof why) < 0) {
-            fi_set_bad_vr(&in->fi, "fmi2SetString", vr[i], shown, why);
-            continue;
-        }
-        if (in->fi.initialized && strcmp(v, in->scenario) != 0) {
-            char kept[240];
-            snprintf(kept, sizeof kept, "'%.200s'", in->scenario);
-            fi_fixed_after_init(&in->fi, "scenario", shown, kept);
-            continue;
-        }
-        fi_clear_error(&in->fi, "scenario");
-        if (strcmp(v, in->scenario) != 0) {
-            char *copy = fi_copy_string(v);
-            if (!copy) {
-                fi_pending_error(&in->fi, "scenario", "plant: out of memory setting the "
-                                 "scenario");
-                continue;
-            }
-            free(in->scenario);
-            in->scenario = copy;
-            in->fi.dirty = 1;
-        }
-    }
-    return fmi2OK;
-}
+/* -- stepping ---------------------------------------------------------------------- */
 
-/* -- FMI: stepping ------------------------------------------------------------ */
-
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+/* FiModel.step: one step of the plant with F_r held */
+static int step(FiInstance *fi, double t, double h, char *buf, size_t size,
+                fmi2Status *status)
 {
-    (void)noSetFMUStatePriorToCurrentPoint;
-    Instance *in = c;
-    char buf[FI_MSG];
-    fmi2Status status = fmi2Discard; /* what a refusal returns, unless the step is impossible */
-    ensure_core(&in->fi);
-    if (in->fi.model_exchange) {
-        fi_log(&in->fi, fmi2Error, "plant: fmi2DoStep called on a Model Exchange instance; "
-               "integrate it, or instantiate it as fmi2CoSimulation");
-        return fmi2Error;
+    (void)status;
+    Instance *in = (Instance *)fi;
+    if (phri_plant_step(&in->core, t, h, in->F_r) != 0) {
+        snprintf(buf, size, "out of memory");
+        return -1;
     }
-    const char *problem = fi_step_problem(&in->fi, t, h, "plant", buf, sizeof buf, &status);
-    if (!problem && phri_plant_step(&in->core, t, h, in->F_r) != 0) {
-        snprintf(buf, sizeof buf, "out of memory");
-        problem = buf;
-    }
-    if (problem)
-        return fi_step_refused(&in->fi, t, h, problem, status);
-    return fi_step_done(&in->fi, t, h, in->core.out, in->out, PHRI_N_OUTPUTS, PHRI_OUTPUT_NAMES);
+    return 0;
 }
 
 /* -- the model, for the shared layer ------------------------------------------- */
@@ -398,7 +297,10 @@ const FiModel FI_MODEL = {
     .guid = PHRI_GUID,
     .instance_size = sizeof(Instance),
     .model_exchange = 1,
+    .core = "plant",
     .time_tol = PHRI_TIME_TOL,
+    .n_outputs = PHRI_N_OUTPUTS,
+    .output_names = PHRI_OUTPUT_NAMES,
     .n_vars = PHRI_N_VARS,
     .var_name = var_name,
     .var_kind = var_kind,
@@ -407,8 +309,18 @@ const FiModel FI_MODEL = {
     .state_magic = "PHRIPLT2",
     .state_size = 0, /* the scenario and the delay buffers vary */
     .start_values = start_values,
-    .ensure_core = ensure_core,
+    .build_core = build_core,
+    .core_outputs = core_outputs,
+    .outputs = outputs,
     .free_model = free_model,
+    .observe = observe,
+    .get_real = get_real,
+    .get_integer = get_integer,
+    .get_string = get_string, /* no Boolean variables */
+    .set_real = set_real,
+    .set_integer = set_integer,
+    .set_string = set_string,
+    .step = step,
     .save = plant_save,
     .restore = plant_restore,
 };

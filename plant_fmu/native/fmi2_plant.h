@@ -22,10 +22,8 @@ typedef struct {
 } Instance;
 
 /* a new plant for `reals`, `seed`, `scenario`, reset at t0; 0, or -1 with err */
-int build_core(const double *reals, fmi2Integer seed, const char *scenario, double t0,
-               phri_plant *core, char *err, size_t size);
-/* (re)build the plant after a parameter change; a refused value stays a pending error */
-void ensure_core(FiInstance *fi);
+int new_plant(const double *reals, fmi2Integer seed, const char *scenario, double t0,
+              phri_plant *core, char *err, size_t size);
 /* the FMU state after its magic (fmi2_plant_state.c): FiModel's save and restore */
 int plant_save(FiInstance *fi, FiWriter *w);
 int plant_restore(FiInstance *fi, FiReader *r, size_t size, char *err, size_t err_size);

@@ -75,7 +75,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
                py_repr(x[1], r2, sizeof r2));
         return fmi2Error;
     }
-    ensure_core(&in->fi);
+    fi_ensure_core(&in->fi);
     if (in->fi.has_core) {
         in->core.x = x[0];
         in->core.v = x[1];
@@ -90,7 +90,7 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
         return fmi2Error;
     if (nx != N_STATES)
         return bad_size(in, "fmi2GetContinuousStates", nx, N_STATES);
-    ensure_core(&in->fi);
+    fi_ensure_core(&in->fi);
     x[0] = in->fi.has_core ? in->core.x : 0.0;
     x[1] = in->fi.has_core ? in->core.v : 0.0;
     return fmi2OK;
@@ -103,7 +103,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx)
         return fmi2Error;
     if (nx != N_STATES)
         return bad_size(in, "fmi2GetDerivatives", nx, N_STATES);
-    ensure_core(&in->fi);
+    fi_ensure_core(&in->fi);
     dx[0] = dx[1] = 0.0;
     if (in->fi.has_core)
         phri_plant_derivatives(&in->core, &dx[0], &dx[1]);
@@ -168,7 +168,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
     memset(info, 0, sizeof *info);
     if (not_me(in, "fmi2NewDiscreteStates"))
         return fmi2Error;
-    ensure_core(&in->fi);
+    fi_ensure_core(&in->fi);
     const char *problem = fi_refusal(&in->fi, buf, sizeof buf);
     if (!problem && !in->fi.has_core)
         problem = "no plant (its parameters were refused)";

@@ -119,7 +119,7 @@ int plant_restore(FiInstance *fi, FiReader *r, size_t size, char *err, size_t er
                    strcmp(scenario, in->scenario) == 0 &&
                    memcmp(reals, in->reals, sizeof reals) == 0;
         phri_plant core;
-        if (same || build_core(reals, seed, scenario, t0, &core, err, err_size) == 0) {
+        if (same || new_plant(reals, seed, scenario, t0, &core, err, err_size) == 0) {
             if (!same) {
                 if (in->fi.has_core)
                     phri_plant_free(&in->core);

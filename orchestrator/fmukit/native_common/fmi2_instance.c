@@ -116,6 +116,22 @@ int fi_is_close(double a, double b, double tol)
     return diff <= fabs(tol * b) || diff <= fabs(tol * a) || diff <= tol;
 }
 
+void fi_ensure_core(FiInstance *in)
+{
+    if (!in->dirty)
+        return;
+    in->dirty = 0;
+    char err[FI_MSG];
+    if (M.build_core(in, err, sizeof err) != 0) {
+        fi_pending_error(in, "parameters", "%s parameters refused: %s", M.who, err);
+        return;
+    }
+    in->has_core = 1;
+    fi_clear_error(in, "parameters");
+    memcpy(M.outputs(in), M.core_outputs(in), (size_t)M.n_outputs * sizeof(double));
+    in->time = in->t0;
+}
+
 /* back to the start values (fmi2Instantiate, fmi2Reset) */
 static void start_values(FiInstance *in)
 {
@@ -127,83 +143,15 @@ static void start_values(FiInstance *in)
     free(in->broken);
     in->broken = NULL;
     M.start_values(in);
-    M.ensure_core(in);
-}
-
-/* -- values ---------------------------------------------------------------- */
-
-static const char *TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
-
-int fi_lookup(fmi2ValueReference vr, int type, char *why, size_t size)
-{
-    if (vr >= M.n_vars) {
-        snprintf(why, size, M.unknown_vr, (unsigned)vr);
-        return -1;
-    }
-    char kind = M.var_kind(vr);
-    int t = kind == 'B' ? FI_BOOLEAN : kind == 'I' ? FI_INTEGER : kind == 'S' ? FI_STRING
-                                                                                : FI_REAL;
-    if (t != type) {
-        snprintf(why, size, "variable '%s' is not of type %s", M.var_name(vr), TYPE_NAMES[type]);
-        return -1;
-    }
-    return (int)vr;
-}
-
-void fi_get_failed(FiInstance *in, const char *call, fmi2ValueReference vr, const char *why,
-                   const char *returned)
-{
-    fi_log(in, fmi2Error, "%s: %s of value reference %u failed: %s; returned %s", M.who, call,
-           (unsigned)vr, why, returned);
-}
-
-void fi_set_bad_vr(FiInstance *in, const char *call, fmi2ValueReference vr, const char *value,
-                   const char *why)
-{
-    char key[32];
-    snprintf(key, sizeof key, "vr %u", (unsigned)vr);
-    fi_pending_error(in, key, "%s: %s of value reference %u to %s failed: %s", M.who, call,
-                     (unsigned)vr, value, why);
-}
-
-const char *fi_string_repr(const char *value, char *buf, size_t size)
-{
-    snprintf(buf, size, "'%.200s%s'", value, strlen(value) > 200 ? "..." : "");
-    return buf;
-}
-
-void fi_fixed_after_init(FiInstance *in, const char *name, const char *given,
-                         const char *kept)
-{
-    fi_pending_error(in, name, "%s parameter '%s' is fixed after initialisation: got %s, keeps "
-                     "%s; set it before fmi2ExitInitializationMode, or reset the instance",
-                     M.who, name, given, kept);
-}
-
-void fi_set_input(FiInstance *in, const char *name, double *slot, double v)
-{
-    char r[40], r2[40];
-    if (!isfinite(v)) {
-        fi_pending_error(in, name, "%s input '%s' must be finite, got %s; it keeps %s and "
-                         "fmi2DoStep refuses until a finite value is set", M.who, name,
-                         py_repr(v, r, sizeof r), py_repr(*slot, r2, sizeof r2));
-        return;
-    }
-    fi_clear_error(in, name);
-    *slot = v;
-}
-
-void fi_not_settable(FiInstance *in, const char *what, const char *name, double v)
-{
-    char r[40];
-    fi_pending_error(in, name, "%s %s '%s' cannot be set (got %s)", M.who, what, name,
-                     py_repr(v, r, sizeof r));
+    fi_ensure_core(in);
 }
 
 /* -- a communication step ---------------------------------------------------- */
 
-const char *fi_step_problem(FiInstance *in, double t, double h, const char *core, char *buf,
-                            size_t size, fmi2Status *status)
+/* why fmi2DoStep(t, h) cannot go ahead (pending errors, h not finite and > 0, t not where
+ * the instance is, no core), or NULL; *status: fmi2Error for an impossible h */
+static const char *step_problem(FiInstance *in, double t, double h, char *buf, size_t size,
+                                fmi2Status *status)
 {
     char r1[40], r2[40];
     const char *problem = fi_refusal(in, buf, size);
@@ -220,14 +168,15 @@ const char *fi_step_problem(FiInstance *in, double t, double h, const char *core
         problem = buf;
     }
     if (!problem && !in->has_core) {
-        snprintf(buf, size, "no %s (its parameters were refused)", core);
+        snprintf(buf, size, "no %s (its parameters were refused)", M.core);
         problem = buf;
     }
     return problem;
 }
 
-fmi2Status fi_step_refused(FiInstance *in, double t, double h, const char *problem,
-                           fmi2Status status)
+/* log the refusal of fmi2DoStep(t, h) and return status */
+static fmi2Status step_refused(FiInstance *in, double t, double h, const char *problem,
+                               fmi2Status status)
 {
     char r1[40], r2[40];
     fi_log(in, fmi2Error, "%s: fmi2DoStep(t = %s, h = %s) refused: %s", M.who,
@@ -235,9 +184,14 @@ fmi2Status fi_step_refused(FiInstance *in, double t, double h, const char *probl
     return status;
 }
 
-fmi2Status fi_step_done(FiInstance *in, double t, double h, const double *core_out, double *out,
-                        int n, const char *const *names)
+/* the step from t over h gave the core's outputs: take them as the outputs and move on to t + h
+ * (fmi2OK), or, if one is not finite, keep the last outputs and refuse until reset
+ * (fmi2Discard) */
+static fmi2Status step_done(FiInstance *in, double t, double h)
 {
+    const double *core_out = M.core_outputs(in);
+    int n = M.n_outputs;
+    const char *const *names = M.output_names;
     char bad[FI_MSG] = "", r[40];
     for (int i = 0; i < n; i++)
         if (!isfinite(core_out[i])) {
@@ -252,9 +206,35 @@ fmi2Status fi_step_done(FiInstance *in, double t, double h, const double *core_o
         fi_set_broken(in, text);
         return fmi2Discard;
     }
-    memcpy(out, core_out, (size_t)n * sizeof *out);
+    memcpy(M.outputs(in), core_out, (size_t)n * sizeof *core_out);
     in->time = t + h;
     return fmi2OK;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    FiInstance *in = c;
+    char buf[FI_MSG];
+    fmi2Status status = fmi2Discard; /* what a refusal returns, unless the step is impossible */
+    fi_ensure_core(in);
+    if (in->model_exchange) {
+        fi_log(in, fmi2Error, "%s: fmi2DoStep called on a Model Exchange instance; integrate "
+               "it, or instantiate it as fmi2CoSimulation", M.who);
+        return fmi2Error;
+    }
+    const char *problem = step_problem(in, t, h, buf, sizeof buf, &status);
+    if (!problem) {
+        int rc = M.step(in, t, h, buf, sizeof buf, &status);
+        if (rc == -2)
+            return fmi2Discard;
+        if (rc != 0)
+            problem = buf;
+    }
+    if (problem)
+        return step_refused(in, t, h, problem, status);
+    return step_done(in, t, h);
 }
 
 /* -- FMI: inquiry, creation, destruction ----------------------------------- */
@@ -361,14 +341,14 @@ static fmi2Status initialisation_status(FiInstance *in, const char *call, const 
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    M.ensure_core(c);
+    fi_ensure_core(c);
     return initialisation_status(c, "fmi2EnterInitializationMode", "initialise again");
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     FiInstance *in = c;
-    M.ensure_core(in);
+    fi_ensure_core(in);
     in->initialized = 1;
     return initialisation_status(in, "fmi2ExitInitializationMode",
                                  "set it before fmi2DoStep (which refuses until then)");
@@ -477,202 +457,4 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     fi_log(c, fmi2Error, "%s: fmi2GetDirectionalDerivative is not supported "
            "(providesDirectionalDerivative is false)", M.who);
     return fmi2Error;
-}
-
-/* -- serialised states ----------------------------------------------------- */
-
-void fi_put(FiWriter *w, const void *p, size_t n)
-{
-    if (w->failed)
-        return;
-    if (w->len + n > w->cap) {
-        size_t cap = w->cap ? w->cap : 1024;
-        while (cap < w->len + n)
-            cap *= 2;
-        unsigned char *d = realloc(w->data, cap);
-        if (!d) {
-            w->failed = 1;
-            return;
-        }
-        w->data = d;
-        w->cap = cap;
-    }
-    memcpy(w->data + w->len, p, n);
-    w->len += n;
-}
-
-void fi_put_u64(FiWriter *w, uint64_t v) { fi_put(w, &v, sizeof v); }
-void fi_put_f64(FiWriter *w, double v) { fi_put(w, &v, sizeof v); }
-
-void fi_get(FiReader *r, void *out, size_t n)
-{
-    if (r->failed || r->left < n) {
-        r->failed = 1;
-        memset(out, 0, n);
-        return;
-    }
-    memcpy(out, r->p, n);
-    r->p += n;
-    r->left -= n;
-}
-
-uint64_t fi_get_u64(FiReader *r)
-{
-    uint64_t v;
-    fi_get(r, &v, sizeof v);
-    return v;
-}
-
-double fi_get_f64(FiReader *r)
-{
-    double v;
-    fi_get(r, &v, sizeof v);
-    return v;
-}
-
-/* -- FMI: FMU states (one serialised byte string, also in memory) ------------ */
-
-typedef struct {
-    size_t size;
-    unsigned char *bytes;
-} Snapshot;
-
-/* the magic, then the model's state, into s; 0, or -1 out of memory */
-static int serialize(FiInstance *in, Snapshot *s)
-{
-    FiWriter w = {0};
-    fi_put(&w, M.state_magic, 8);
-    if (M.save(in, &w) != 0 || w.failed) {
-        free(w.data);
-        return -1;
-    }
-    free(s->bytes);
-    s->bytes = w.data;
-    s->size = w.len;
-    return 0;
-}
-
-/* restore `bytes` into the instance; returns 0, or -1 with err (instance unchanged) */
-static int deserialize(FiInstance *in, const unsigned char *bytes, size_t size, char *err,
-                       size_t err_size)
-{
-    if (size < 8 || memcmp(bytes, M.state_magic, 8) != 0) {
-        snprintf(err, err_size, "not an FMU state of %s (format %s)", M.model_identifier,
-                 M.state_magic);
-        return -1;
-    }
-    if (M.state_size && size != M.state_size) {
-        snprintf(err, err_size, "truncated or corrupt FMU state (%zu bytes, expected %zu)", size,
-                 M.state_size);
-        return -1;
-    }
-    FiReader r = {bytes + 8, size - 8, 0};
-    if (M.restore(in, &r, size, err, err_size) != 0)
-        return -1;
-    in->dirty = 0;
-    fi_clear_errors(in);
-    free(in->broken);
-    in->broken = NULL;
-    return 0;
-}
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
-{
-    FiInstance *in = c;
-    M.ensure_core(in);
-    if (!in->has_core) {
-        fi_log(in, fmi2Error, "%s: fmi2GetFMUstate failed: %s", M.who, M.no_core_to_save);
-        return fmi2Error;
-    }
-    Snapshot *s = *state;
-    int fresh = s == NULL;
-    if (fresh && !(s = calloc(1, sizeof *s)))
-        return fmi2Error;
-    if (serialize(in, s) != 0) {
-        if (fresh)
-            free(s);
-        fi_log(in, fmi2Error, "%s: fmi2GetFMUstate failed: out of memory", M.who);
-        return fmi2Error;
-    }
-    *state = s;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
-{
-    FiInstance *in = c;
-    Snapshot *s = state;
-    char err[FI_MSG];
-    if (!s || deserialize(in, s->bytes, s->size, err, sizeof err) != 0) {
-        char text[FI_MSG + 64];
-        snprintf(text, sizeof text, "fmi2SetFMUstate failed: %s", s ? err : "NULL state");
-        free(in->broken);
-        in->broken = fi_copy_string(text);
-        fi_log(in, fmi2Error, "%s: %s; the instance must be reset", M.who, text);
-        return fmi2Error;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
-{
-    (void)c;
-    if (state && *state) {
-        Snapshot *s = *state;
-        free(s->bytes);
-        free(s);
-        *state = NULL;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
-{
-    (void)c;
-    *size = ((Snapshot *)state)->size;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
-                                 size_t size)
-{
-    Snapshot *s = state;
-    if (size < s->size) {
-        fi_log(c, fmi2Error, "%s: fmi2SerializeFMUstate: buffer of %zu bytes, the state needs "
-               "%zu", M.who, size, s->size);
-        return fmi2Error;
-    }
-    memcpy(bytes, s->bytes, s->size);
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
-                                   fmi2FMUstate *state)
-{
-    FiInstance *in = c;
-    if (M.state_size ? size != M.state_size || memcmp(bytes, M.state_magic, 8) != 0
-                     : size < 8 || memcmp(bytes, M.state_magic, 8) != 0) {
-        if (M.state_size)
-            fi_log(in, fmi2Error, "%s: fmi2DeSerializeFMUstate: not a serialised state of %s "
-                   "(format %s, %zu bytes), got %zu bytes", M.who, M.model_identifier,
-                   M.state_magic, M.state_size, size);
-        else
-            fi_log(in, fmi2Error, "%s: fmi2DeSerializeFMUstate: not a serialised state of %s "
-                   "(format %s)", M.who, M.model_identifier, M.state_magic);
-        return fmi2Error;
-    }
-    Snapshot *s = calloc(1, sizeof *s);
-    unsigned char *copy = malloc(size);
-    if (!s || !copy) {
-        free(s);
-        free(copy);
-        return fmi2Error;
-    }
-    memcpy(copy, bytes, size);
-    s->bytes = copy;
-    s->size = size;
-    if (state && *state)
-        fmi2FreeFMUstate(c, state);
-    *state = s;
-    return fmi2OK;
 }

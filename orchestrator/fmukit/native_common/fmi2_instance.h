@@ -77,7 +77,10 @@ typedef struct {
     const char *guid;
     size_t instance_size;         /* sizeof the model's instance (FiInstance first) */
     int model_exchange;           /* it may also be instantiated as fmi2ModelExchange */
+    const char *core;             /* what it steps, for "no <core> (its parameters ...)" */
     double time_tol;              /* communication points: math.isclose tolerance */
+    int n_outputs;
+    const char *const *output_names;
     /* value references 0 .. n_vars - 1; kind B Boolean, I Integer, S String, else Real */
     unsigned n_vars;
     const char *(*var_name)(unsigned vr);
@@ -87,8 +90,29 @@ typedef struct {
     const char *state_magic;      /* 8 characters, the first of a serialised state */
     size_t state_size;            /* the size of every serialised state, or 0: it varies */
     void (*start_values)(FiInstance *in);  /* the model's own start values */
-    void (*ensure_core)(FiInstance *in);   /* (re)build the core if dirty */
+    /* a new core for the parameters as set, at t0, in place of the old one (freed); 0, or
+     * -1 with the reason in err (the old one stays) */
+    int (*build_core)(FiInstance *in, char *err, size_t size);
+    const double *(*core_outputs)(FiInstance *in); /* the core's outputs, n_outputs */
+    double *(*outputs)(FiInstance *in);            /* the outputs as got */
     void (*free_model)(FiInstance *in);    /* free what the model allocated */
+    /* variable k's value (k of the hook's type; a hook for a type the model has no
+     * variable of may be NULL); observe, if given, runs before fmi2GetReal's values */
+    void (*observe)(FiInstance *in);
+    fmi2Real (*get_real)(FiInstance *in, int k);
+    fmi2Integer (*get_integer)(FiInstance *in, int k);
+    fmi2Boolean (*get_boolean)(FiInstance *in, int k);
+    fmi2String (*get_string)(FiInstance *in, int k);
+    /* set variable k (shown: the value as a message shows it); a refusal is pending */
+    void (*set_real)(FiInstance *in, int k, fmi2Real v);
+    void (*set_integer)(FiInstance *in, int k, fmi2Integer v, const char *shown);
+    void (*set_boolean)(FiInstance *in, int k, fmi2Boolean v);
+    void (*set_string)(FiInstance *in, int k, const char *v, const char *shown);
+    /* fmi2DoStep after the layer's checks: advance the core from t over h; 0 (its outputs
+     * are taken if all finite), -1 refused (the reason in buf; *status stays fmi2Discard
+     * or is fmi2Error), -2 an internal failure (the model set it broken) */
+    int (*step)(FiInstance *in, double t, double h, char *buf, size_t size,
+                fmi2Status *status);
     /* the state after the magic; 0, or -1 (the writer failed) */
     int (*save)(FiInstance *in, FiWriter *w);
     /* read it back (size: the whole state's); 0, or -1 with err and the instance unchanged */
@@ -111,19 +135,12 @@ void fi_set_broken(FiInstance *in, const char *text);
 const char *fi_refusal(FiInstance *in, char *buf, size_t size);
 /* math.isclose(a, b, rel_tol=tol, abs_tol=tol) */
 int fi_is_close(double a, double b, double tol);
+/* (re)build the core after a parameter change (lazily: at the next get, initialisation or
+ * step); a refused value stays a pending error */
+void fi_ensure_core(FiInstance *in);
 
-/* -- values ---------------------------------------------------------------- */
+/* -- values (fmi2_values.c: the FMI get and set functions) ------------------ */
 
-/* the variable of `vr` if it has type `type` (FI_REAL ...), else -1 and the reason */
-int fi_lookup(fmi2ValueReference vr, int type, char *why, size_t size);
-/* log a get of `vr` that failed for `why` and gave `returned` */
-void fi_get_failed(FiInstance *in, const char *call, fmi2ValueReference vr, const char *why,
-                   const char *returned);
-/* a set of `vr` to `value` (as shown) that failed for `why`: pending until set validly */
-void fi_set_bad_vr(FiInstance *in, const char *call, fmi2ValueReference vr, const char *value,
-                   const char *why);
-/* 'value' of a String, as repr() shows it (cut at 200 characters) */
-const char *fi_string_repr(const char *value, char *buf, size_t size);
 /* a fixed parameter `name` changed after initialisation (given and kept as shown) */
 void fi_fixed_after_init(FiInstance *in, const char *name, const char *given,
                          const char *kept);
@@ -131,21 +148,6 @@ void fi_fixed_after_init(FiInstance *in, const char *name, const char *given,
 void fi_set_input(FiInstance *in, const char *name, double *slot, double v);
 /* a set of a variable that cannot be set (`what`: output, derivative) */
 void fi_not_settable(FiInstance *in, const char *what, const char *name, double v);
-
-/* -- a communication step ---------------------------------------------------- */
-
-/* why fmi2DoStep(t, h) cannot go ahead (pending errors, h not finite and > 0, t not where
- * the instance is, no core: "no <core>"), or NULL; *status: fmi2Error for an impossible h */
-const char *fi_step_problem(FiInstance *in, double t, double h, const char *core, char *buf,
-                            size_t size, fmi2Status *status);
-/* log the refusal of fmi2DoStep(t, h) and return status */
-fmi2Status fi_step_refused(FiInstance *in, double t, double h, const char *problem,
-                           fmi2Status status);
-/* the step from t over h gave `core_out` (n values named `names`): take them into `out`
- * and move on to t + h (fmi2OK), or, if one is not finite, keep the last outputs and
- * refuse until reset (fmi2Discard) */
-fmi2Status fi_step_done(FiInstance *in, double t, double h, const double *core_out, double *out,
-                        int n, const char *const *names);
 
 /* -- serialised states ----------------------------------------------------- */
 
