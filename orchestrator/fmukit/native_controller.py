@@ -6,9 +6,10 @@ Riccati iteration (observer.py, linalg.py), the predictor, Tables 2.1 and 2.2
 (fuzzy.py), the impedance law, the IFC and the safety clamps (controller.py) and the
 parameter checks (params.py), written in the same operation order so that, compiled
 with ``-ffp-contract=off``, it gives the Python controller's outputs bit for bit;
-``fmi2_controller.c`` is the FMI 2.0 co-simulation layer, with the error model of
-the pythonfmu shell (``orchestrator/fmukit/shell.py``) and the communication-step rule
-of ``controller_fmu/slave.py``.
+``fmi2_controller.c`` maps it onto the FMI 2.0 layer both native FMUs compile in
+(``native_common/``, see ``native.py``: the error model of the pythonfmu shell,
+``orchestrator/fmukit/shell.py``), with the communication-step rule of
+``controller_fmu/slave.py``.
 
 Nothing numeric is hard-coded in C. At build time this module writes
 ``phri_controller_generated.h`` from the Python tables: the parameters' names,
@@ -46,8 +47,6 @@ C_PARAMETERS = ("Ts", "M", "R_v", "R_w", "W_x", "W_v", "Kp", "Ki", "b0", "variab
                 "tau_dF", "kp_ifc", "ki_ifc", "ifc_reset", "F_max", "dF_max", "b_min", "b_max")
 C_INPUTS = ("v_meas", "F_r_meas")
 RULES = {"pos": "p", "nonneg": "n", "real": "r", "bool": "b", "period": "T"}
-
-
 
 
 def _slave_variables():

@@ -5,9 +5,10 @@ holds the equations of ``plant.py`` (table, virtual human, actuator, sensors), t
 splitmix64 + Box-Muller noise of ``rng.py`` and the minimum-jerk reference of
 ``scenario.py``, written in the same operation order so that, compiled with
 ``-ffp-contract=off``, it gives the Python plant's outputs bit for bit;
-``fmi2_plant.c`` is the FMI 2.0 layer, with the error model of the pythonfmu shell
-(``orchestrator/fmukit/shell.py``), ``fmi2_plant_state.c`` its FMU states and
-``fmi2_plant_me.c`` its Model Exchange interface: the same plant as a sampled-data
+``fmi2_plant.c`` maps it onto the FMI 2.0 layer both native FMUs compile in
+(``native_common/``, see ``native.py``: the error model of the pythonfmu shell,
+``orchestrator/fmukit/shell.py``), ``fmi2_plant_state.c`` writes and reads its FMU
+states and ``fmi2_plant_me.c`` is its Model Exchange interface: the same plant as a sampled-data
 system, sampled every ``Ts`` by time events, the table's motion integrated by the host.
 
 Nothing numeric is hard-coded in C. At build time this module writes

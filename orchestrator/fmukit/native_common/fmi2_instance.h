@@ -5,10 +5,12 @@
  *
  * A model's instance begins with an FiInstance (its first member, `fi`), and the model
  * defines FI_MODEL: its name in messages, identifier, GUID, state format and the hooks
- * below. This layer then implements instantiation and freeing, logging, the experiment,
- * initialisation and reset, the status inquiries, the unsupported calls and the FMU state
- * plumbing (get, set, free, serialise); the model keeps its variables (get/set), its
- * step and the bytes of its state.
+ * below. This layer then implements every FMI 2.0 call both FMUs have: instantiation
+ * and freeing, logging, the experiment, initialisation and reset, the lazy rebuild of the
+ * core, the get and set functions (fmi2_values.c: value references, types, messages),
+ * fmi2DoStep's checks and its outputs, the status inquiries, the unsupported calls and
+ * the FMU state plumbing (fmi2_state.c); the model keeps what one variable's value is,
+ * what one step does and the bytes of its state (and the plant its Model Exchange calls).
  *
  * The error model: a value the model refuses is logged at once with status fmi2Error and
  * kept as a pending error under a key (the variable's name); the set call returns fmi2OK;
