@@ -1,6 +1,6 @@
 """The corpus of the static FMI 2.0 rules: defective copies of our real FMUs and good FMUs.
 
-- ``DEFECTS``: one or more defects per rule of ``orchestrator.engine.fmi2_rules``, each
+- ``DEFECTS``: one or more defects per rule of ``orchestrator.engine.validate.fmi2_rules``, each
   made by editing the modelDescription.xml of a real built HapticController.fmu or
   TableHumanPlant.fmu so that it breaks exactly that rule.
 - ``make_defects(fmus, out)`` writes them; ``make_good(fmus, out)`` writes the good FMUs
@@ -299,8 +299,8 @@ def checker_verdicts(path):
     """{checker: (flagged, detail)} for fmpy, fmutool and our rules on one FMU."""
     from fmpy.validation import validate_fmu
 
-    from orchestrator.engine import fmi2_rules
-    from orchestrator.engine.validate import check_fmutool
+    from orchestrator.engine.validate import fmi2_rules
+    from orchestrator.engine.validate.fmutool_check import check_fmutool
 
     problems = validate_fmu(str(path))
     fmutool_ok, fmutool_details = check_fmutool(str(path))

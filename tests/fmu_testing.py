@@ -12,7 +12,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from orchestrator.engine.validate import fmi2_callbacks
+from orchestrator.engine.validate.runtime_smoke import fmi2_callbacks
 from orchestrator.study.controllers import controller_switches
 
 OK, DISCARD, ERROR, FATAL = 0, 2, 3, 4

@@ -18,8 +18,8 @@ import pytest
 from tools import need, needs_compiler
 
 from orchestrator import cli
-from orchestrator.engine import fmi2_rules
-from orchestrator.engine.fmi2_model import parse_model_description
+from orchestrator.engine.validate import fmi2_rules
+from orchestrator.engine.validate.fmi2_model import parse_model_description
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "ci.md"
 NEEDS_CC = needs_compiler

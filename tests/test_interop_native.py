@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from tools import need
 
 import orchestrator
-from orchestrator.engine.validate import validate_fmu as phri_validate
+from orchestrator.engine.validate.fmu_checks import validate_fmu as phri_validate
 from orchestrator.study.data import __file__ as data_init
 from plant_fmu.core import PlantOutputs, PlantParams, TableHumanPlant
 

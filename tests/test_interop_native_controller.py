@@ -432,7 +432,7 @@ def test_model_description_is_the_python_controllers_with_its_own_identity(
 def test_native_controller_is_compliant(native_controller_fmu):
     from fmpy.validation import validate_fmu
 
-    from orchestrator.engine.validate import validate_fmu as phri_validate
+    from orchestrator.engine.validate.fmu_checks import validate_fmu as phri_validate
 
     assert validate_fmu(native_controller_fmu) == []
     results = phri_validate(native_controller_fmu)

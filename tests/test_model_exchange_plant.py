@@ -349,7 +349,7 @@ def test_an_ssd_chooses_the_interface_with_its_implementation_attribute(
     from orchestrator.cli import main
     from orchestrator.engine.errors import SystemDescriptionError
     from orchestrator.engine.ssp import read_system, write_ssd
-    from orchestrator.engine.validate_ssp import schema_problems
+    from orchestrator.engine.validate.system import schema_problems
 
     system = read_system(SSP, resolve=False)
     system.components["plant"].implementation = "ModelExchange"

@@ -253,7 +253,7 @@ def test_ssv_entities_are_refused(tmp_path):
 
 @needs_compiler
 def test_validate_refuses_a_hostile_archive_before_any_check_runs(tmp_path, monkeypatch):
-    from orchestrator.engine.validate import validate_fmu
+    from orchestrator.engine.validate.fmu_checks import validate_fmu
 
     bad = sf.edited(base(), "fault_validate_escape", add=[("../../escape_validate.txt", b"x")])
     with sealed_tmp(tmp_path, monkeypatch):

@@ -12,8 +12,8 @@ from pathlib import Path
 import master_fmus as mf
 import pytest
 
-from orchestrator.engine.validate import format_junit, format_table
-from orchestrator.engine.validate_ssp import validate_system
+from orchestrator.engine.validate.reports import format_junit, format_table
+from orchestrator.engine.validate.system import validate_system
 from orchestrator.study import api
 
 CLI = [sys.executable, "-m", "orchestrator.cli"]

@@ -33,8 +33,9 @@ import time
 import zipfile
 from pathlib import Path
 
-from .errors import SystemDescriptionError
-from .validate import CheckResult, validate_fmu
+from ..errors import SystemDescriptionError
+from .fmu_checks import validate_fmu
+from .result import CheckResult
 
 SCHEMAS = {"ssd": "SystemStructureDescription.xsd", "ssv": "SystemStructureParameterValues.xsd"}
 GROUPS = {  # pre-flight check name -> validate check
@@ -63,7 +64,7 @@ def schema_problems(data, where, kind="ssd"):
     """Why the XML ``data`` (SSD or SSV) does not conform to its SSP 1.0 schema: a list."""
     from lxml import etree
 
-    from .ssp import parse_xml_bytes
+    from ..ssp import parse_xml_bytes
 
     parse_xml_bytes(data, where)  # the untrusted-XML screen first (SystemDescriptionError)
     parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
@@ -76,7 +77,7 @@ def schema_problems(data, where, kind="ssd"):
 
 def _referenced_ssvs(ssd_path):
     """The .ssv files the SSD's parameter bindings reference, resolved next to it."""
-    from .ssp import SSD_NS, _parse_xml, _q, _uri_to_path
+    from ..ssp import SSD_NS, _parse_xml, _q, _uri_to_path
 
     root = _parse_xml(ssd_path)
     out = []
@@ -98,8 +99,8 @@ class _Report:
 
 
 def _check_archive(report, path, dest):
-    from .archive import safe_extract
-    from .ssp import SSD_NAME
+    from ..archive import safe_extract
+    from ..ssp import SSD_NAME
 
     start = time.perf_counter()
     if not path.lower().endswith(".ssp") and not zipfile.is_zipfile(path):
@@ -141,7 +142,7 @@ def _check_schema(report, ssd):
 
 def _strict(check):
     """A pre-flight warning worded as the validation failure it is here."""
-    from .preflight import WARNING
+    from ..preflight import WARNING
 
     if check.status != WARNING:
         return check.detail
@@ -151,8 +152,8 @@ def _strict(check):
 
 
 def _preflight_groups(report, system, start):
-    from .master import check_algorithm
-    from .preflight import ERROR, OK, WARNING, preflight
+    from ..master import check_algorithm
+    from ..preflight import ERROR, OK, WARNING, preflight
 
     step = system.experiment.step_size or 0.01
     pre = preflight(system, step=step, start=system.experiment.start_time,
@@ -188,7 +189,7 @@ def validate_system(path, fmu_checks=True, fmu_dirs=()):
     ``fmu_checks=False`` leaves out the per-FMU checks of step 4 (the others still load
     each FMU's modelDescription.xml).
     """
-    from .ssp import parse_ssd
+    from ..ssp import parse_ssd
 
     path = str(path)
     report = _Report(path)
