@@ -326,14 +326,26 @@ def bench_command(args, command=None):
     return 0
 
 
+def make_parser():
+    """The parser of ``python -m benchmarks.bench``: the ``phri-cosim bench`` verb's own
+    (``orchestrator.commands.bench.add_parser``), so the two cannot drift apart."""
+    import argparse
+
+    from orchestrator.commands.bench import add_parser
+
+    parser = add_parser(argparse.ArgumentParser(prog="python -m benchmarks.bench")
+                        .add_subparsers())
+    parser.prog = "python -m benchmarks.bench"
+    return parser
+
+
 def main(argv=None):
-    """``python -m benchmarks.bench [flags]``: the flags of ``phri-cosim bench`` (parsed by
-    the CLI's own parser, so the two cannot drift apart); exit 2 on a bad configuration."""
-    from orchestrator.cli import make_parser
+    """``python -m benchmarks.bench [flags]``: the flags of ``phri-cosim bench``; exit 2 on a
+    bad configuration."""
     from orchestrator.engine.errors import PhriCosimError
 
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = make_parser().parse_args(["bench", *argv])
+    args = make_parser().parse_args(argv)
     try:
         return bench_command(args, command=" ".join(["python -m benchmarks.bench", *argv]))
     except PhriCosimError as exc:

@@ -62,8 +62,8 @@ def _violations(paths, allowed):
 
 def test_every_package_module_is_under_a_rule():
     ruled = set(_modules("orchestrator/engine/**/*.py", "orchestrator/fmukit/**/*.py",
-                         "orchestrator/study/**/*.py", "controller_fmu/**/*.py",
-                         "plant_fmu/**/*.py"))
+                         "orchestrator/study/**/*.py", "orchestrator/commands/**/*.py",
+                         "controller_fmu/**/*.py", "plant_fmu/**/*.py"))
     loose = {ROOT / "orchestrator" / "__init__.py", ROOT / "orchestrator" / "cli.py"}
     assert set(_modules("orchestrator/**/*.py", "controller_fmu/**/*.py",
                         "plant_fmu/**/*.py")) == ruled | loose
@@ -119,6 +119,26 @@ def test_the_study_does_not_import_the_kit():
                "numpy", "pandas", "matplotlib", "tqdm", "distributed", "dask", "pyarrow",
                "scipy", "optuna", "fmpy", "PIL")
     bad = _violations(_modules("orchestrator/study/**/*.py"), allowed)
+    assert not bad, "\n".join(bad)
+
+
+def test_the_commands_import_only_the_wings():
+    """A verb parses its flags and calls the library: the engine, the kit, the study."""
+    allowed = ("orchestrator.commands", "orchestrator.engine", "orchestrator.fmukit",
+               "orchestrator.study")
+    bad = _violations(_modules("orchestrator/commands/**/*.py"), allowed)
+    assert not bad, "\n".join(bad)
+
+
+def test_only_the_command_line_imports_argparse():
+    """The library knows nothing of flags: argparse belongs to ``orchestrator/commands/`` and
+    ``orchestrator/cli.py``, so a verb's flags live in one file."""
+    cli = {ROOT / "orchestrator" / "cli.py", *_modules("orchestrator/commands/**/*.py")}
+    bad = [f"{path.relative_to(ROOT)} imports argparse"
+           for path in _modules("orchestrator/**/*.py", "controller_fmu/**/*.py",
+                                "plant_fmu/**/*.py")
+           if path not in cli and "argparse" in imports_of(path.read_text(),
+                                                           *_module_name(path))]
     assert not bad, "\n".join(bad)
 
 

@@ -12,11 +12,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from isolated import run_isolated
 
 from benchmarks.bench import PROFILES, SECTIONS, evaluate_targets, run_bench
 from benchmarks.step_cost import measure_libcosim
 from orchestrator.cli import make_parser
-from orchestrator.engine.isolated import run_isolated
+from orchestrator.commands import bench as bench_verb
 
 TARGETS = {"master_vs_floor", "master_native_vs_floor", "master_vs_libcosim",
            "controller_p99_c_harness", "controller_native_p99_c_harness", "ten_thousand_runs",
@@ -139,7 +140,7 @@ def test_targets_of_an_empty_result_are_not_measured():
 def test_cli_flags():
     args = make_parser().parse_args(["bench", "--quick", "--json", "b.json", "--fmus", "d"])
     assert (args.quick, args.json, args.fmus, args.ten_thousand) == (True, "b.json", "d", False)
-    assert args.handler.__name__ == "_bench"
+    assert args.handler is bench_verb.main
 
 
 def test_unknown_profile_and_section_are_refused():

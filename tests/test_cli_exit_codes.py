@@ -45,24 +45,24 @@ def test_core_errors_leave_the_api_as_phri_cosim_errors():
 
 
 def test_an_internal_error_prints_its_traceback_and_exits_70(capsys, monkeypatch):
-    import orchestrator.study.listing as listing
+    import orchestrator.commands.list as listing
 
     def broken(args):
         return {}["a bug"]
 
-    monkeypatch.setattr(listing, "list_command", broken)
+    monkeypatch.setattr(listing, "main", broken)
     assert main(["list", "scenarios"]) == 70
     err = capsys.readouterr().err
     assert "Traceback" in err and "KeyError: 'a bug'" in err and "internal error" in err
 
 
 def test_a_value_error_of_a_library_is_not_disguised_as_usage(capsys, monkeypatch):
-    import orchestrator.study.listing as listing
+    import orchestrator.commands.list as listing
 
     def broken(args):
         raise ValueError("operands could not be broadcast together")
 
-    monkeypatch.setattr(listing, "list_command", broken)
+    monkeypatch.setattr(listing, "main", broken)
     assert main(["list", "scenarios"]) == 70
 
 

@@ -13,15 +13,46 @@ included) and, without ``--out``, stops there. ``--out DIR`` receives
 import sys
 
 from ..engine.errors import ConfigError
-from ..engine.integration import parse_integration
-from ..engine.simulate import parse_fmu_overrides, parse_record
-from .inprocess import check_supported
-from .metrics import METRIC_UNITS
-from .parameters import parse_params
+from .flags import add_simulation_flags
 
 
-def run_command(args):
-    from . import api
+def add_parser(subparsers):
+    p = subparsers.add_parser("run", help="run one scenario with one controller (the table study)",
+                              description="Run one scenario with one controller through the "
+                                          "FMUs (or the Python cores with --in-process); writes "
+                                          "DIR/timeseries.csv, DIR/metrics.csv and DIR/run.json.")
+    p.add_argument("--system", metavar="SSP",
+                   help="SSP archive or SSD file (default: the shipped table_transport.ssp)")
+    p.add_argument("--scenario", required=True,
+                   help="shipped scenario name (phri-cosim list scenarios) or TOML file")
+    p.add_argument("--controller", required=True,
+                   help="SIC, VIC, SIC+IFC or VIC+IFC; with --study planar the strategy: "
+                        "per-axis, caster or classifier")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (plant.seed), default 0")
+    p.add_argument("--study", choices=["1d", "planar"], default="1d",
+                   help="the table along a line (default) or in the plane (docs/planar.md: "
+                        "the shipped planar system, its planar scenarios and strategies)")
+    add_simulation_flags(p)
+    p.add_argument("--in-process", action="store_true",
+                   help="step the pure-Python cores directly (the reference runner), no FMI")
+    p.add_argument("--check", action="store_true", help="only run the pre-flight check")
+    p.add_argument("--export-ssp", metavar="PATH", help="write the configured system as an .ssp")
+    p.add_argument("--save-partial", action="store_true",
+                   help="on a failed run, keep the rows recorded before the failure as "
+                        "timeseries.partial.csv")
+    p.add_argument("--out", metavar="DIR",
+                   help="output directory (required unless --check or --export-ssp)")
+    p.set_defaults(handler=main)
+    return p
+
+
+def main(args):
+    from ..engine.integration import parse_integration
+    from ..engine.simulate import parse_fmu_overrides, parse_record
+    from ..study import api
+    from ..study.inprocess import check_supported
+    from ..study.metrics import METRIC_UNITS
+    from ..study.parameters import parse_params
 
     params = parse_params(args.param)
     fmus = parse_fmu_overrides(args.fmu)
@@ -89,8 +120,8 @@ PLANAR_REFUSES = {
 
 
 def _run_planar(args, params, fmus):
-    from .planar.metrics import PLANAR_METRIC_UNITS
-    from .planar.run import run_planar
+    from ..study.planar.metrics import PLANAR_METRIC_UNITS
+    from ..study.planar.run import run_planar
 
     given = {"--system": args.system, "--algorithm": args.algorithm != "gauss-seidel",
              "--step": args.step, "--start-time": args.start_time,

@@ -8,7 +8,6 @@ experiment.
 """
 
 import contextlib
-import json
 from pathlib import Path
 
 from .errors import ConfigError
@@ -142,13 +141,3 @@ def _table(rows):
     widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
     return ["  " + "  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
             for r in rows]
-
-
-def info_command(args):
-    for i, path in enumerate(args.paths):
-        info = describe(path)
-        if args.format == "json":
-            print(json.dumps(info, indent=2, default=str))
-        else:
-            print(("\n" if i else "") + format_info(info))
-    return 0

@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 from .errors import ConfigError
-from .integration import master_kwargs, parse_integration, preflight_kwargs
+from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
 from .ssp import Parameter, read_system
@@ -191,41 +191,3 @@ def parse_record(items):
     if not items:
         return None
     return [name.strip() for item in items for name in item.split(",") if name.strip()]
-
-
-def simulate_command(args):
-    """CLI handler of ``phri-cosim simulate SYSTEM``."""
-    import json
-    from pathlib import Path
-
-    from .recording import write_timeseries
-
-    common = {"fmus": parse_fmu_overrides(args.fmu), "params": parse_assignments(args.param,
-                                                                                 "--param"),
-              "algorithm": args.algorithm, "step": args.step, "start_time": args.start_time,
-              "stop_time": args.stop_time,
-              "integration": parse_integration(args.interface, args.solver, args.solver_option)}
-    if args.check:
-        sys_ = load_system(args.system, common["fmus"])
-        user = bind_parameters(sys_, common["params"])
-        h, t0, t1 = experiment_times(sys_, args.step, args.start_time, args.stop_time)
-        report = check_system(sys_, h, t0, t1, args.algorithm, user, common["integration"])
-        print(report.table())
-        report.raise_for_errors()
-        return 0
-    if args.out is None:
-        raise ConfigError("phri-cosim simulate needs --out DIR (or --check)")
-    sim = simulate(args.system, record=parse_record(args.record),
-                   output_interval=args.output_interval, **common)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = write_timeseries(sim.timeseries, out) if sim.complete else []
-    record = {"status": "ok" if sim.complete else str(sim.error), "complete": sim.complete,
-              "rows": len(sim.timeseries), "config": sim.config, "fmus": sim.fmus,
-              "preflight": sim.preflight, "units": dict(sim.timeseries.attrs.get("units", {})),
-              "elapsed_s": sim.elapsed_s, "files": files + ["run.json"]}
-    (out / "run.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
-    if sim.error is not None:
-        raise sim.error
-    print(f"ok: {len(sim.timeseries)} rows -> {out}")
-    return 0

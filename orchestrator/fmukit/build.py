@@ -231,17 +231,14 @@ def build_fmus(out_dir="fmus"):
     """Build the FMUs into ``out_dir``; returns {'plant': path, 'controller': path} plus
     'plant_native' and 'controller_native' when a C compiler was found (see the module
     docstring)."""
-    paths, notes = _build(out_dir)
+    paths, notes = build_fmus_with_notes(out_dir)
     for note in notes:
         log.warning("%s", note)
     return paths
 
 
-def build_command(args):
-    """CLI handler of ``phri-cosim build [--out DIR]``."""
-    paths, notes = _build(args.out)
-    for role, path in paths.items():
-        print(f"{role}: {path}")
-    for note in notes:
-        print(f"note: {note}", file=sys.stderr)
-    return 0
+def build_fmus_with_notes(out_dir="fmus"):
+    """Build the FMUs into ``out_dir``; ``(paths, notes)``: the paths as :func:`build_fmus`
+    returns them, and a note for each optional step that did not run (no C compiler, not
+    linux64) for the caller to show (``phri-cosim build`` prints them)."""
+    return _build(out_dir)

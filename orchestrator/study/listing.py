@@ -37,11 +37,3 @@ def rows(topic):
                             unit, RULES.get(rule, rule), description + note))
         return out
     raise ValueError(topic)
-
-
-def list_command(args):
-    table = rows(args.topic)
-    widths = [max(len(r[i]) for r in table) for i in range(len(table[0]))]
-    for r in table:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-    return 0

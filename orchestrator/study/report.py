@@ -514,10 +514,3 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
             f"{everywhere} of {total}.", "",
             _claims_table(claims), ""]
     return "\n".join(out)
-
-
-def report_command(args):
-    """CLI handler of ``phri-cosim report DIR --out DIR``."""
-    path = write_report(args.dir, args.out)
-    print(path)
-    return 0

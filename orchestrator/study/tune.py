@@ -311,10 +311,3 @@ def heldout_check(spec, out_dir, best, workers=None, dask_local=False, echo=prin
     with open(os.path.join(out_dir, "heldout.json"), "w", encoding="utf-8") as fh:
         json.dump({"chosen": chosen, "trial": best.number, "summary": summary}, fh, indent=2)
     return path
-
-
-def tune_command(args):
-    """CLI handler of ``phri-cosim tune SPEC.toml --out DIR``."""
-    path = tune(args.spec, args.out, workers=args.workers, dask_local=args.dask_local)
-    print(path)
-    return 0

@@ -26,7 +26,6 @@ object with ``run(cfg) -> DataFrame`` (the time series of ``docs/interfaces.md``
 """
 
 from .cluster import DASK_MAX_CHUNK, dask_chunk_size, dask_pool
-from .command import batch_command
 from .hosts import RunHost, RunnerInitError, local_pool
 from .run import BatchOutcome, run_batch, runner_spec
 from .runners import FMURunner, execute_run, make_runner, one_line
@@ -36,6 +35,6 @@ from .summary import batch_summary, format_summary, summarize
 
 __all__ = ["DASK_MAX_CHUNK", "BatchOutcome", "BatchSpec", "BatchSpecError", "FMURunner",
            "MetricStore", "RunConfig", "RunHost", "RunnerInitError", "atomic_write",
-           "batch_command", "batch_summary", "dask_chunk_size", "dask_pool", "execute_run",
+           "batch_summary", "dask_chunk_size", "dask_pool", "execute_run",
            "format_summary", "load_metrics", "load_spec", "local_pool", "make_runner",
            "one_line", "resolve_spec_path", "run_batch", "runner_spec", "summarize"]

@@ -1,0 +1,37 @@
+"""The flag groups several verbs share: one place for each flag's name, default and help."""
+
+
+def add_simulation_flags(p):
+    """Flags shared by ``run`` and ``simulate``."""
+    p.add_argument("--param", action="append", default=[], metavar="C.V=VALUE",
+                   help="set a parameter, e.g. controller.b0=15 (repeatable)")
+    p.add_argument("--fmu", action="append", default=[], metavar="ROLE=PATH",
+                   help="replace a component's FMU, e.g. plant=my_plant.fmu (repeatable)")
+    p.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"], default="gauss-seidel",
+                   help="master algorithm (default gauss-seidel; docs/master.md)")
+    p.add_argument("--step", type=float, default=None, metavar="H",
+                   help="communication step h in s (default: the system's, 0.01 s for ours)")
+    p.add_argument("--start-time", type=float, default=None, metavar="T0",
+                   help="start time in s (default: the system's DefaultExperiment, else 0)")
+    p.add_argument("--stop-time", type=float, default=None, metavar="T1",
+                   help="stop time in s (default: the scenario's end, else the system's)")
+    p.add_argument("--record", action="append", default=None, metavar="C.V[,C.V...]",
+                   help="record only these variables (repeatable or comma-separated; "
+                        "default: every numeric output)")
+    p.add_argument("--output-interval", type=float, default=None, metavar="S",
+                   help="keep one row every S seconds, a multiple of the step (default: "
+                        "every communication point)")
+    add_integration_flags(p)
+
+
+def add_integration_flags(p):
+    """The FMI interface and Model Exchange solver flags of ``run``, ``simulate``, ``batch``."""
+    p.add_argument("--interface", action="append", default=[], metavar="COMPONENT=CS|ME",
+                   help="run COMPONENT through its FMU's Co-Simulation (CS or CoSimulation) or "
+                        "Model Exchange (ME or ModelExchange) interface (repeatable; default "
+                        "CS when the FMU has it, else ME)")
+    p.add_argument("--solver", default=None, metavar="{CVode,RK4}",
+                   help="solver of the Model Exchange components (default CVode)")
+    p.add_argument("--solver-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="a solver option, repeatable: rtol (CVode, default 1e-6), max_step "
+                        "(CVode, s, default the step), rk4_step (RK4, s, default step/10)")
