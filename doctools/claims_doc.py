@@ -1,6 +1,6 @@
 """Regenerate the generated sections of docs/claims.md from the code.
 
-    python -m orchestrator.study.claims_doc docs/claims.md [--seeds 10]
+    python -m doctools.claims_doc docs/claims.md [--seeds 10]
 
 Runs the default batch (the four controllers x scenario1, scenario2 x 10 seeds)
 through the batch engine with the in-process runner, checks the claim catalogue
@@ -16,8 +16,8 @@ import re
 import sys
 import tempfile
 
-from . import claims
-from .tune import run_and_check
+from orchestrator.study import claims
+from orchestrator.study.tune import run_and_check
 
 SCENARIOS = ("scenario1", "scenario2")
 
@@ -35,13 +35,13 @@ def verdict_section(seeds=10, params=None, out_dir=None):
         results, _ = run_and_check(out_dir or os.path.join(tmp, "batch"), SCENARIOS, seeds,
                                    params or {}, workers=1)
     held, on_mean, total = claims.summary_counts(results)
-    return (f"Default batch, {seeds} seeds (`python -m orchestrator.study.claims_doc "
+    return (f"Default batch, {seeds} seeds (`python -m doctools.claims_doc "
             f"docs/claims.md`): {on_mean} of {total} results hold on the mean, {held} on the "
             "mean and on every seed.\n\n" + claims.markdown(results) + "\n")
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m orchestrator.study.claims_doc")
+    parser = argparse.ArgumentParser(prog="python -m doctools.claims_doc")
     parser.add_argument("page")
     parser.add_argument("--seeds", type=int, default=10)
     args = parser.parse_args(argv)

@@ -1,4 +1,4 @@
-"""Figures behind docs/parameters.md: ``python -m orchestrator.study.docfigures docs/figures``.
+"""Figures behind docs/parameters.md: ``python -m doctools.docfigures docs/figures``.
 
 Each function takes nothing but its parameters, runs the in-process reference
 runner and returns a matplotlib Figure; ``main`` writes them as PNG files.
@@ -13,8 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from controller_fmu.core import ControllerParams, KalmanObserver  # noqa: E402
-
-from .inprocess import run_in_process  # noqa: E402
+from orchestrator.study.inprocess import run_in_process  # noqa: E402
 
 # R_v = 1 mm read as 1e-3 (m/s)^2 and R_w / R_v = 100: the thesis's numbers taken literally in SI
 THESIS_LITERAL = {"controller.R_v": 1e-3, "controller.R_w": 0.1}

@@ -5,8 +5,8 @@ on. Every quoted default is written ```name` = VALUE UNIT`` (``name`` a controll
 parameter, or ``plant.name`` / a plant-only name), and this module rewrites VALUE
 and UNIT from ``PARAMETERS``, so the page cannot drift from the code:
 
-    python -m orchestrator.study.docvalues docs/thesis-reading.md          # check
-    python -m orchestrator.study.docvalues --write docs/thesis-reading.md  # rewrite
+    python -m doctools.docvalues docs/thesis-reading.md          # check
+    python -m doctools.docvalues --write docs/thesis-reading.md  # rewrite
 
 ``tests/test_docs.py`` runs the check. A parameter name followed by a bare number
 in any other form (``name` (10 ...``, ``name` 5 ...``) is refused, because it
@@ -76,7 +76,7 @@ def quoted(text):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m orchestrator.study.docvalues")
+    parser = argparse.ArgumentParser(prog="python -m doctools.docvalues")
     parser.add_argument("paths", nargs="+")
     parser.add_argument("--write", action="store_true", help="rewrite the files in place")
     args = parser.parse_args(argv)

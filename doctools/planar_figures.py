@@ -1,6 +1,6 @@
 """The planar study's figures and metric table, from in-process runs of the planar cores.
 
-``python -m orchestrator.study.planar.figures --out docs/figures/planar [--seeds 10]``
+``python -m doctools.planar_figures --out docs/figures/planar [--seeds 10]``
 runs every strategy on every planar scenario for ``--seeds`` noise seeds, writes
 ``metrics.csv`` (one row per run) and ``summary.csv`` (mean and standard deviation
 per strategy and scenario), and draws, for seed 0 of each run: the top view (the
@@ -21,9 +21,11 @@ import pandas as pd  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from controller_fmu.core.planar import STRATEGIES  # noqa: E402
-
-from .inprocess import run_planar_in_process  # noqa: E402
-from .metrics import PLANAR_METRIC_COLUMNS, planar_metrics_from_timeseries  # noqa: E402
+from orchestrator.study.planar.inprocess import run_planar_in_process  # noqa: E402
+from orchestrator.study.planar.metrics import (  # noqa: E402
+    PLANAR_METRIC_COLUMNS,
+    planar_metrics_from_timeseries,
+)
 
 SCENARIOS = ("straight", "lateral", "rotate", "corridor", "pivot")
 L_TABLE, W_TABLE = 2.0, 1.0  # the default table

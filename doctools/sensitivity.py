@@ -1,4 +1,4 @@
-"""How robust the Chapter 4 orderings are: ``python -m orchestrator.study.sensitivity``.
+"""How robust the Chapter 4 orderings are: ``python -m doctools.sensitivity``.
 
 The defaults were chosen with a seeded (1 + 1) evolution strategy that maximised
 the smallest relative margin of the Chapter 4 orderings the defaults must
@@ -19,9 +19,9 @@ import sys
 
 import pandas as pd
 
-from .controllers import CONTROLLERS
-from .inprocess import run_in_process
-from .metrics import metrics_from_timeseries
+from orchestrator.study.controllers import CONTROLLERS
+from orchestrator.study.inprocess import run_in_process
+from orchestrator.study.metrics import metrics_from_timeseries
 
 # the hand-chosen first guess the search started from
 START = {"controller.Kp": 1000.0, "controller.b0": 20.0, "controller.K_RRG_low": 10.0,
@@ -122,7 +122,7 @@ def search(iterations, seed=7, seeds=range(8)):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m orchestrator.study.sensitivity")
+    parser = argparse.ArgumentParser(prog="python -m doctools.sensitivity")
     parser.add_argument("--search", type=int, default=0, metavar="N",
                         help="run the parameter search for N iterations instead")
     args = parser.parse_args(argv)

@@ -8,7 +8,7 @@ crash in its teardown is seen as what it is -- a ``IsolatedRunError`` naming the
 signal or exit status and the child's last stderr lines -- instead of taking the
 caller (a test session, a benchmark) down with it.
 
-    from orchestrator.engine.isolated import run_isolated
+    from isolated import run_isolated     # tests/isolated.py, a test helper module
     frame = run_isolated(run_libcosim, args=(ssp, columns, n_steps))
 
 The function must be importable by the child: a module-level function (not a lambda,
@@ -25,7 +25,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .errors import ConfigError, PhriCosimError
+from orchestrator.engine.errors import ConfigError, PhriCosimError
 
 STDERR_TAIL = 12  # lines of the child's stderr quoted in an error
 

@@ -50,17 +50,17 @@ def test_no_documented_parameter_is_unknown():
     assert set(_doc_rows()) <= known, set(_doc_rows()) - known
 
 
-# -- docs/thesis-reading.md quotes defaults through orchestrator.study.docvalues ------------
+# -- docs/thesis-reading.md quotes defaults through doctools.docvalues ------------
 
 READING = DOC.parent / "thesis-reading.md"
 
 
 def test_thesis_reading_quotes_the_code_defaults():
-    from orchestrator.study.docvalues import quoted, sync
+    from doctools.docvalues import quoted, sync
 
     text = READING.read_text(encoding="utf-8")
     assert sync(text) == text, ("docs/thesis-reading.md quotes a default the code no longer "
-                                "has; run python -m orchestrator.study.docvalues --write "
+                                "has; run python -m doctools.docvalues --write "
                                 "docs/thesis-reading.md")
     names = {name for _component, name, _value in quoted(text)}
     # the readings of sections 2-8 rely on these; each must be quoted, hence checked
@@ -71,7 +71,7 @@ def test_thesis_reading_quotes_the_code_defaults():
 
 def test_docvalues_rewrites_stale_values_and_refuses_other_forms():
     from controller_fmu.core import PARAMETERS as C
-    from orchestrator.study.docvalues import sync
+    from doctools.docvalues import sync
 
     assert sync("`dF_scale` = 100 N/s.") == f"`dF_scale` = {C['dF_scale'][0]:g} N/s."
     assert sync("`tau_dF` = 50 ms") == f"`tau_dF` = {C['tau_dF'][0]:g} s"

@@ -8,9 +8,9 @@ import signal
 import sys
 
 import pytest
+from isolated import IsolatedRunError, run_isolated
 
 from orchestrator.engine.errors import ConfigError
-from orchestrator.engine.isolated import IsolatedRunError, run_isolated
 
 
 def pid_and_sum(a, b, scale=1):

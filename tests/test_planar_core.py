@@ -169,7 +169,7 @@ def test_state_rollback_repeats_the_run_bit_for_bit(strategy):
 
 
 def test_the_figures_command_writes_the_study(tmp_path):
-    from orchestrator.study.planar.figures import main
+    from doctools.planar_figures import main
 
     assert main(["--out", str(tmp_path), "--seeds", "1"]) == 0
     import pandas as pd

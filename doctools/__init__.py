@@ -1,0 +1,11 @@
+"""The scripts that write or check generated parts of docs/, run from a source checkout.
+
+Not part of the installed package: ``python -m doctools.NAME`` from the checkout's root.
+
+- ``claims_doc``: the catalogue and verdicts of docs/claims.md.
+- ``docvalues``: the parameter defaults quoted in docs/thesis-reading.md (checked by
+  tests/test_docs.py).
+- ``docfigures``: the observer figure of docs/parameters.md.
+- ``sensitivity``: the margins and the parameter search quoted in docs/parameters.md.
+- ``planar_figures``: the planar study's figures and tables of docs/planar.md.
+"""
