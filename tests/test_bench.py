@@ -7,6 +7,7 @@ must fail these tests, not end the session.
 """
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -141,6 +142,38 @@ def test_cli_flags():
     args = make_parser().parse_args(["bench", "--quick", "--json", "b.json", "--fmus", "d"])
     assert (args.quick, args.json, args.fmus, args.ten_thousand) == (True, "b.json", "d", False)
     assert args.handler is bench_verb.main
+
+
+def test_outside_a_source_checkout_the_bench_is_a_configuration_error(tmp_path, monkeypatch,
+                                                                     capsys):
+    from orchestrator.cli import main
+
+    monkeypatch.setattr(bench_verb, "CHECKOUT", tmp_path)  # as an installed package has it
+    assert main(["bench", "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert "runs from a source checkout" in err and "pip install -e" in err
+    assert "Traceback" not in err
+
+
+def test_the_bench_is_loaded_from_the_checkout_by_file_location(tmp_path):
+    """load_bench imports the benchmarks package of the checkout it is given, not whatever
+    ``benchmarks`` the import path would find (here the real one, on PYTHONPATH)."""
+    fake = tmp_path / "checkout" / "benchmarks"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("")
+    (fake / "bench.py").write_text("from benchmarks.common import FIGURE\n"
+                                   "def bench_command(args):\n    return FIGURE\n")
+    (fake / "common.py").write_text("FIGURE = 42\n")
+    root = Path(__file__).resolve().parent.parent
+    code = ("import sys\nfrom orchestrator.commands.bench import load_bench\n"
+            "before = list(sys.path)\nbench = load_bench(sys.argv[1])\n"
+            "print(bench.bench_command(None), bench.__file__, sys.path == before)\n")
+    env = dict(os.environ, PYTHONPATH=str(root))
+    proc = subprocess.run([sys.executable, "-c", code, str(fake.parent)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    figure, path, path_unchanged = proc.stdout.split()
+    assert (figure, Path(path), path_unchanged) == ("42", fake / "bench.py", "True")
 
 
 def test_unknown_profile_and_section_are_refused():

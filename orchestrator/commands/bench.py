@@ -34,9 +34,11 @@ def add_parser(subparsers):
     return p
 
 
-def load_bench(checkout=CHECKOUT):
+def load_bench(checkout=None):
     """The module ``benchmarks.bench`` of the source checkout ``checkout``; a ConfigError
-    naming the fix when ``checkout`` is not one (an installed, non-editable package)."""
+    naming the fix when ``checkout`` is not one (an installed, non-editable package).
+    Default: :data:`CHECKOUT`, the directory holding this ``orchestrator`` package."""
+    checkout = Path(CHECKOUT if checkout is None else checkout)
     package = checkout / "benchmarks"
     if not (package / "bench.py").is_file() or not (package / "__init__.py").is_file():
         raise ConfigError("phri-cosim bench runs from a source checkout (it needs benchmarks/ "

@@ -18,7 +18,7 @@
 
 An ``.ssp`` or ``.ssd`` (or a directory holding SystemStructure.ssd) is checked as a
 system instead: schema, archive, every FMU, connections, bindings
-(``system``).
+(the module ``system``).
 
 Output: a table (default), ``--format json`` or ``--format junit`` (one testsuite
 per FMU, one testcase per check; a failed ``fmi2-rules`` carries the rule ids).
