@@ -142,6 +142,22 @@ def test_only_the_command_line_imports_argparse():
     assert not bad, "\n".join(bad)
 
 
+def test_every_verb_is_one_module_of_the_commands():
+    """``phri-cosim VERB`` runs ``orchestrator.commands.VERB.main``; every module there but
+    the shared flags is a verb."""
+    import argparse
+
+    from orchestrator.cli import make_parser
+
+    sub = next(a for a in make_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for verb, parser in sub.choices.items():
+        handler = parser.get_default("handler")
+        assert (handler.__module__, handler.__name__) == (f"orchestrator.commands.{verb}",
+                                                          "main"), verb
+    modules = {p.stem for p in (ROOT / "orchestrator" / "commands").glob("*.py")}
+    assert modules - {"__init__", "flags"} == set(sub.choices)
+
+
 def test_the_checker_sees_lazy_relative_and_aliased_imports():
     source = ("import numpy as np\nfrom . import ssp\n"
               "def f():\n    from ..study.api import run\n    import plant_fmu.core\n")
