@@ -62,8 +62,8 @@ def _violations(paths, allowed):
 
 def test_every_package_module_is_under_a_rule():
     ruled = set(_modules("orchestrator/engine/**/*.py", "orchestrator/fmukit/**/*.py",
-                         "orchestrator/study/**/*.py", "controller_fmu/**/*.py",
-                         "plant_fmu/**/*.py"))
+                         "orchestrator/study/**/*.py", "orchestrator/commands/**/*.py",
+                         "controller_fmu/**/*.py", "plant_fmu/**/*.py"))
     loose = {ROOT / "orchestrator" / "__init__.py", ROOT / "orchestrator" / "cli.py"}
     assert set(_modules("orchestrator/**/*.py", "controller_fmu/**/*.py",
                         "plant_fmu/**/*.py")) == ruled | loose
@@ -122,6 +122,42 @@ def test_the_study_does_not_import_the_kit():
     assert not bad, "\n".join(bad)
 
 
+def test_the_commands_import_only_the_wings():
+    """A verb parses its flags and calls the library: the engine, the kit, the study."""
+    allowed = ("orchestrator.commands", "orchestrator.engine", "orchestrator.fmukit",
+               "orchestrator.study")
+    bad = _violations(_modules("orchestrator/commands/**/*.py"), allowed)
+    assert not bad, "\n".join(bad)
+
+
+def test_only_the_command_line_imports_argparse():
+    """The library knows nothing of flags: argparse belongs to ``orchestrator/commands/`` and
+    ``orchestrator/cli.py``, so a verb's flags live in one file."""
+    cli = {ROOT / "orchestrator" / "cli.py", *_modules("orchestrator/commands/**/*.py")}
+    bad = [f"{path.relative_to(ROOT)} imports argparse"
+           for path in _modules("orchestrator/**/*.py", "controller_fmu/**/*.py",
+                                "plant_fmu/**/*.py")
+           if path not in cli and "argparse" in imports_of(path.read_text(),
+                                                           *_module_name(path))]
+    assert not bad, "\n".join(bad)
+
+
+def test_every_verb_is_one_module_of_the_commands():
+    """``phri-cosim VERB`` runs ``orchestrator.commands.VERB.main``; every module there but
+    the shared flags is a verb."""
+    import argparse
+
+    from orchestrator.cli import make_parser
+
+    sub = next(a for a in make_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for verb, parser in sub.choices.items():
+        handler = parser.get_default("handler")
+        assert (handler.__module__, handler.__name__) == (f"orchestrator.commands.{verb}",
+                                                          "main"), verb
+    modules = {p.stem for p in (ROOT / "orchestrator" / "commands").glob("*.py")}
+    assert modules - {"__init__", "flags"} == set(sub.choices)
+
+
 def test_the_checker_sees_lazy_relative_and_aliased_imports():
     source = ("import numpy as np\nfrom . import ssp\n"
               "def f():\n    from ..study.api import run\n    import plant_fmu.core\n")
@@ -150,24 +186,43 @@ def test_the_repository_stands_alone():
 
 # -- no import circles, the study kinds -------------------------------------------------
 
+def _imported_modules(source, name, is_package, modules):
+    """The modules among ``modules`` that ``source`` imports: ``from pkg import sub`` counts
+    as an import of the submodule only (its package is being imported already), and
+    ``pkg.module.name`` as one of ``pkg.module`` (the longest prefix that is a module)."""
+    package = name.split(".") if is_package else name.split(".")[:-1]
+
+    def module_of(target):
+        parts = target.split(".")
+        return next((".".join(parts[:k]) for k in range(len(parts), 0, -1)
+                     if ".".join(parts[:k]) in modules), None)
+
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out.update(module_of(alias.name) for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module
+            for alias in node.names:
+                sub = f"{target}.{alias.name}"
+                out.add(sub if sub in modules else module_of(target))
+    out.discard(None)
+    out.discard(name)
+    return out
+
+
 def import_graph(paths):
-    """{module: {modules it imports}} among ``paths``; ``pkg.module.name`` counts as an
-    import of ``pkg.module`` (the longest prefix that is one of the modules)."""
+    """{module: {modules it imports}} among the modules at ``paths``."""
     names = {}
     for path in paths:
         name, is_package = _module_name(path)
         names[name] = (path, is_package)
-    graph = {}
-    for name, (path, is_package) in names.items():
-        edges = set()
-        for target in imports_of(path.read_text(), name, is_package):
-            parts = target.split(".")
-            module = next((".".join(parts[:k]) for k in range(len(parts), 0, -1)
-                           if ".".join(parts[:k]) in names), None)
-            if module is not None and module != name:
-                edges.add(module)
-        graph[name] = edges
-    return graph
+    return {name: _imported_modules(path.read_text(), name, is_package, names)
+            for name, (path, is_package) in names.items()}
 
 
 def circles(graph):
@@ -204,6 +259,10 @@ def circles(graph):
 def test_the_circle_finder_finds_a_circle_and_only_circles():
     assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert circles({"a": {"b"}, "b": set(), "c": {"b"}}) == []
+    modules = {"p", "p.a", "p.b"}
+    assert _imported_modules("from . import a\nfrom .b import f\n", "p.c", False,
+                             modules) == {"p.a", "p.b"}
+    assert _imported_modules("from . import helper\n", "p.c", False, modules) == {"p"}
 
 
 def test_no_import_circles_between_the_files_of_the_packages():

@@ -1,15 +1,13 @@
 """The planar study's figures and metric table, from in-process runs of the planar cores.
 
-``python -m orchestrator.study.planar.figures --out docs/figures/planar [--seeds 10]``
-runs every strategy on every planar scenario for ``--seeds`` noise seeds, writes
-``metrics.csv`` (one row per run) and ``summary.csv`` (mean and standard deviation
-per strategy and scenario), and draws, for seed 0 of each run: the top view (the
-table's outline at intervals, both grasp points' paths, the reference), the
-force/torque profiles, the metric bars, and one GIF per strategy.
+:func:`make_figures` (``python -m doctools.planar_figures --out docs/figures/planar
+[--seeds 10]`` from a checkout) runs every strategy on every planar scenario for
+``--seeds`` noise seeds, writes ``metrics.csv`` (one row per run) and ``summary.csv``
+(mean and standard deviation per strategy and scenario), and draws, for seed 0 of each
+run: the top view (the table's outline at intervals, both grasp points' paths, the
+reference), the force/torque profiles, the metric bars, and one GIF per strategy.
 """
 
-import argparse
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -202,23 +200,3 @@ def make_figures(out, seeds=10, gif_scenario="corridor"):
         paths.append(animation(runs[(gif_scenario, strategy)], gif, COLOURS[strategy],
                                f"{gif_scenario}: {strategy}"))
     return metrics, summary, paths
-
-
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="directory for the figures and tables")
-    parser.add_argument("--seeds", type=int, default=10, help="noise seeds per run (default 10)")
-    args = parser.parse_args(argv)
-    if args.seeds < 1:
-        parser.error("--seeds must be >= 1")
-    _, summary, paths = make_figures(args.out, args.seeds)
-    table = summary.xs("mean", axis=1, level=1)[["ISE", "ISE_theta", "F_h_avg", "E_h",
-                                                 "efficiency"]]
-    print(table.to_string(float_format=lambda v: f"{v:.3g}"))
-    for path in paths:
-        print(path, file=sys.stderr)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
