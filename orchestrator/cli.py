@@ -128,7 +128,11 @@ def _add_simulation_flags(p):
                         "default: every numeric output)")
     p.add_argument("--output-interval", type=float, default=None, metavar="S",
                    help="keep one row every S seconds, a multiple of the step (default: "
-                        "every communication point)")
+                        "every communication point; for one FMU a finer one is its step)")
+    p.add_argument("--input-file", default=None, metavar="CSV",
+                   help="inputs from a CSV: time, then one column per input (COMPONENT.INPUT, "
+                        "or a bare name unique among the unconnected inputs); continuous Real "
+                        "inputs linear, the others held, a repeated time a jump (docs/master.md)")
     _add_integration_flags(p)
 
 
@@ -180,8 +184,14 @@ def _add_simulate(sub):
                                    "Exchange FMUs with the master: pre-flight, stepping, "
                                    "recording. Writes "
                                    "DIR/timeseries.csv and DIR/run.json.")
-    p.add_argument("system", metavar="SYSTEM", help=".ssp archive, .ssd file or directory")
+    p.add_argument("system", metavar="SYSTEM",
+                   help=".ssp archive, .ssd file or directory, or one FMU (MODEL.fmu, like "
+                        "fmpy simulate: the DefaultExperiment gives the defaults)")
     _add_simulation_flags(p)
+    p.add_argument("--relative-tolerance", type=float, default=None, metavar="RTOL",
+                   help="MODEL.fmu only: CVode's relative tolerance (Model Exchange)")
+    p.add_argument("--output-variables", action="append", default=None, metavar="V[,V...]",
+                   help="MODEL.fmu only: the variables to record (default every output)")
     p.add_argument("--check", action="store_true", help="only run the pre-flight check")
     p.add_argument("--out", metavar="DIR", help="output directory (required unless --check)")
     p.set_defaults(handler=_simulate)

@@ -39,10 +39,10 @@ class Variable:
 
     @property
     def variability(self):
-        """As written, else the default: continuous for Real, discrete otherwise."""
-        if "variability" in self.attrs:
-            return self.attrs["variability"]
-        return "continuous" if self.type == "Real" else "discrete"
+        """As written, else the schema's default, "continuous", for every type
+        (fmiScalarVariable.xsd; so a non-Real variable without the attribute breaks
+        "only Real variables can be continuous", FMI 2.0 section 2.2.7)."""
+        return self.attrs.get("variability", "continuous")
 
     @property
     def initial(self):

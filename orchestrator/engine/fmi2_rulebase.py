@@ -26,6 +26,7 @@ class Finding:
     rule: str      # rule id
     subject: str   # the variable, element or file it is about
     message: str
+    warning: bool = False  # said, but does not fail the check
 
 
 def rule(registry, rule_id, section, title, fix):

@@ -27,6 +27,7 @@ class RulesReport:
     status: str                     # 'passed', 'failed' or 'not-checked'
     findings: list = field(default_factory=list)
     note: str = ""
+    warnings: list = field(default_factory=list)  # Findings that do not fail the check
 
     @property
     def rule_ids(self):
@@ -62,18 +63,24 @@ def check_fmu(path):
         return RulesReport("not-checked",
                            note="Model Exchange-only FMU: not checked by these rules "
                                 "(they cover FMI 2.0 Co-Simulation FMUs)")
-    findings = check_model(model)
+    found = check_model(model)
+    findings = [f for f in found if not f.warning]
+    warnings = [f for f in found if f.warning]
+    said = f", {len(warnings)} warning(s)" if warnings else ""
     if findings:
         ids = sorted({f.rule for f in findings})
         return RulesReport("failed", findings,
-                           f"{len(findings)} violation(s) of {len(ids)} rule(s): {', '.join(ids)}")
-    return RulesReport("passed", note=f"{len(RULES)} rules, 0 violations")
+                           f"{len(findings)} violation(s) of {len(ids)} rule(s): "
+                           f"{', '.join(ids)}{said}", warnings)
+    return RulesReport("passed", note=f"{len(RULES)} rules, 0 violations{said}",
+                       warnings=warnings)
 
 
 def check(path):
     """``validate``'s adapter: (passed, details, rule ids, skipped)."""
     report = check_fmu(path)
-    details = [report.note] + [format_finding(f) for f in report.findings]
+    details = ([report.note] + [format_finding(f) for f in report.findings]
+               + ["warning: " + format_finding(f) for f in report.warnings])
     return report.status != "failed", details, report.rule_ids, report.status == "not-checked"
 
 

@@ -300,11 +300,10 @@ def check_binaries(model):
                     and m.rsplit("/", 1)[1] in {mi + s for s in BINARY_SUFFIXES}]
         sources = model.source_files.get(iface, [])
         missing_sources = [s for s in sources if f"sources/{s}" not in model.members]
-        out += [_f("fmi2-binaries", f"{iface}/SourceFiles/File {s}",
-                   f"listed but sources/{s} is not in the archive") for s in missing_sources]
         if not binaries and not sources:
             out.append(_f("fmi2-binaries", iface,
                           f"no binaries/<platform>/{mi}.so|.dll|.dylib and no SourceFiles"))
+        complete = []  # the binaries that export every function the interface needs
         for member in binaries if model.archive is not None else []:
             data = model.archive(member)
             missing = [fn for fn in required_functions(iface, attrs) if not _exports(data, fn)]
@@ -313,4 +312,13 @@ def check_binaries(model):
                 out.append(_f("fmi2-binaries", member,
                               f"does not export {len(missing)} function(s) {iface} with its "
                               f"declared capabilities needs: {shown}"))
+            else:
+                complete.append(member)
+        # SourceFiles is "only meaningful for source code FMUs" (fmi2ModelExchange.xsd,
+        # fmi2CoSimulation.xsd): beside a complete binary, absent sources are a warning
+        out += [Finding("fmi2-binaries", f"{iface}/SourceFiles/File {s}",
+                        f"listed but sources/{s} is not in the archive"
+                        + (f" (the FMU runs from {complete[0]}; SourceFiles is only "
+                           "meaningful for a source code FMU)" if complete else ""),
+                        warning=bool(complete)) for s in missing_sources]
     return out

@@ -149,7 +149,9 @@ def check_causality_variability(model):
       "give a non-Real variable variability=\"discrete\" (or another non-continuous one)")
 def check_continuous_real(model):
     return [_f("fmi2-continuous-real", v.name,
-               f"a {v.type} variable has variability=\"continuous\"")
+               f"a {v.type} variable has variability=\"continuous\""
+               + ("" if "variability" in v.attrs else
+                  " (no variability attribute: the schema's default is continuous)"))
             for v in model.variables
             if v.type is not None and v.type != "Real" and v.variability == "continuous"]
 
@@ -370,7 +372,8 @@ def check_alias(model):
         if len(starts) > 1:
             out.append(_f("fmi2-alias", subject, "constant aliases with different start values"))
         if base == "Real":
-            units = {effective_attr(model, v, "unit") for v in vs}
+            # a variable without a unit says nothing about it: only two declared units conflict
+            units = {effective_attr(model, v, "unit") for v in vs} - {None}
             if len(units) > 1:
                 shown = ", ".join(f"{v.name}: {effective_attr(model, v, 'unit')}" for v in vs)
                 out.append(_f("fmi2-alias", subject,

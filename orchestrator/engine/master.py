@@ -282,8 +282,12 @@ class Master:
     def __init__(self, system, models, start_values, *, algorithm="gauss-seidel", step=DEFAULT_STEP,
                  start=0.0, stop=None, order=None, record=None, max_init_rounds=None,
                  logging_on=True, instance_factory=None, recorder_factory=None,
-                 interfaces=None, solver=DEFAULT_SOLVER, solver_options=None):
+                 interfaces=None, solver=DEFAULT_SOLVER, solver_options=None, inputs=None,
+                 on_instance=None):
         self.system = system
+        # {component: inputs.InputSignals}: inputs read from a file (``--input-file``)
+        self.input_signals = dict(inputs or {})
+        self.on_instance = on_instance  # callable(name, instance) after each fmi2Instantiate
         self.models = models
         self.start_values = start_values
         self.algorithm = check_algorithm(algorithm)
@@ -476,6 +480,13 @@ class Master:
                 if self.start_values.get(name):
                     inst.time = self.start
                     inst.set_values(self.start_values[name])
+                if self.on_instance is not None:
+                    self.on_instance(name, inst)
+                signals = self.input_signals.get(name)
+                if signals is not None:
+                    signals.apply(inst, self.start)
+                    if isinstance(inst, MEInstance):
+                        inst.use_inputs(signals, connected=bool(self.inputs[name]))
             self._compile(instances)
             rounds = self._initialize(instances)
             data = recorder.data
@@ -570,6 +581,8 @@ class Master:
                     and cls.do_step is FMUInstance.do_step and cls._load is FMUInstance._load):
                 return None, None, (f"component {cc.name!r} is a {cls.__name__}, not a "
                                     "co-simulation FMUInstance")
+        if self.input_signals:
+            return None, None, "inputs are read from a file"
         fn, why = steploop.run_function()
         if fn is None:
             log.info("the Python step loop runs: %s", why)
@@ -597,6 +610,10 @@ class Master:
         take = np.take
         plan = [(cc.inst, cc.ptr, cc.inst.raw("fmi2DoStep"), tuple(cc.sets), tuple(cc.gets))
                 for cc in ordered]
+        # a co-simulation component's inputs from a file: their values at t (the right
+        # limit at a jump) over [t, t + h]; a Model Exchange one applies its own
+        from_file = {id(cc.inst): self.input_signals[cc.name] for cc in ordered
+                     if cc.name in self.input_signals and not isinstance(cc.inst, MEInstance)}
         h, t0 = self.step, self.start
         for k in range(self.n):
             t = t0 + k * h  # drift-free: never a running sum
@@ -608,6 +625,8 @@ class Master:
                     status = f(ptr, vrs, n, buf)
                     if status > 1:
                         raise inst.error(call, status, t)
+                if from_file and id(inst) in from_file:
+                    from_file[id(inst)].apply(inst, t, after_event=True)
                 status = do_step(ptr, t, h, 1)
                 if status > 1:
                     raise inst.error("fmi2DoStep", status, t)

@@ -227,6 +227,18 @@ class MEInstance(FMUInstance):
         self._pz = self._z.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self._next_event = None
         self._has_inputs = bool(model.inputs())
+        self.input_signals = None  # inputs.InputSignals of the inputs read from a file
+        # callable(t, limit) for every event inside the run: limit "left" before the
+        # event's discrete update, "right" after it (the single-FMU runner records both)
+        self.event_sink = None
+
+    def use_inputs(self, signals, connected):
+        """Take some inputs from ``signals`` (``inputs.InputSignals``): continuous ones are
+        set with the time (linear between the file's stamps), discrete ones at the file's
+        input events. ``connected``: whether connections drive other inputs (then every
+        communication point stays an input event, as without a file)."""
+        self.input_signals = signals
+        self._has_inputs = bool(connected)
 
     def _load(self, unzipdir):
         from fmpy.fmi2 import FMU2Model
@@ -240,6 +252,8 @@ class MEInstance(FMUInstance):
 
     def _set_time(self, t):
         self._call("fmi2SetTime", self.component, t)
+        if self.input_signals is not None:  # continuous inputs move with the time
+            self.input_signals.apply(self, t, discrete=False)
 
     def _get_x(self, px, nx):
         self._call("fmi2GetContinuousStates", self.component, px, nx)
@@ -285,19 +299,34 @@ class MEInstance(FMUInstance):
         from fmpy.fmi2 import fmi2EventInfo
 
         info = fmi2EventInfo()
-        info.newDiscreteStatesNeeded = 1
         for _ in range(MAX_EVENT_ITERATIONS):
+            # zeroed before every call, as fmpy does: an FMU that never writes the struct
+            # (some exporters' do not) then needs no more rounds and has no time event
+            ctypes.memset(ctypes.byref(info), 0, ctypes.sizeof(info))
             self._call("fmi2NewDiscreteStates", self.component, ctypes.byref(info))
             if info.terminateSimulation:
                 raise self._terminated(t)
             if not info.newDiscreteStatesNeeded:
                 break
         else:
-            raise self.error("fmi2NewDiscreteStates", 3, t,
-                             f"event iteration did not converge in {MAX_EVENT_ITERATIONS} "
-                             "rounds")
+            raise self._master_error("fmi2NewDiscreteStates", t,
+                                     f"the FMU still set newDiscreteStatesNeeded after "
+                                     f"{MAX_EVENT_ITERATIONS} rounds of the event iteration "
+                                     "(every call returned fmi2OK or fmi2Warning)")
         self._next_event = info.nextEventTime if info.nextEventTimeDefined else None
         return info
+
+    def _master_error(self, call, t, detail):
+        """The ``FMUError`` for a run the master stops though the FMU returned no error
+        status: the message says what the master saw, never a status the FMU did not
+        return."""
+        exc = FMUError(f"FMU {self.name!r} ({self.model.path.name}) at t = {t:.9g} s, in "
+                       f"{call}: {detail}; the master stops the run", component=self.name,
+                       call=call, time=t)
+        exc.status = "stopped by the master"
+        exc.fmu = str(self.model.path)
+        self.state = "error"
+        return exc
 
     def _terminated(self, t):
         exc = FMUError(f"FMU {self.name!r} ({self.model.path.name}) requested termination "
@@ -307,11 +336,18 @@ class MEInstance(FMUInstance):
         exc.fmu = str(self.model.path)
         return exc
 
-    def _event(self, t, kind):
+    def _event(self, t, kind, record=True, file_input=False):
         self.events[kind] += 1
+        sink = self.event_sink if record else None
+        if sink is not None:
+            sink(t, "left")
         self._call("fmi2EnterEventMode", self.component)
+        if file_input:  # the right limit of the file's inputs, in Event Mode
+            self.input_signals.apply(self, t, after_event=True)
         self._event_iteration(t)
         self._call("fmi2EnterContinuousTimeMode", self.component)
+        if sink is not None:
+            sink(t, "right")
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -330,8 +366,9 @@ class MEInstance(FMUInstance):
         close = 1e-12 * max(1.0, abs(t_end))
         self._set_time(t)
         solver = self.solver
+        signals = self.input_signals
         if self._has_inputs:  # the held inputs may jump at t: an input event there
-            self._event(t, "input")
+            self._event(t, "input", record=False, file_input=signals is not None)
             solver.reset(t)
         time = t
         flag = ctypes.c_int(0)
@@ -348,10 +385,15 @@ class MEInstance(FMUInstance):
             if nxt is not None and nxt < t_next - close:
                 t_next = nxt
             time_event = nxt is not None and abs(t_next - nxt) <= close
+            nxt_input = signals.next_event(time) if signals is not None else math.inf
+            if nxt_input < t_next - close:
+                t_next = nxt_input
+            input_event = abs(t_next - nxt_input) <= close
             try:
                 state_event, _, time = solver.step(time, t_next)
             except RuntimeError as exc:  # CVode's failure
-                raise self.error("fmi2DoStep", 3, time, f"{self.solver_name}: {exc}") from None
+                raise self._master_error("the integration", time,
+                                         f"{self.solver_name} failed: {exc}") from None
             if not state_event and abs(time - t_end) <= close:
                 time = t_end
             self._set_time(time)
@@ -362,14 +404,16 @@ class MEInstance(FMUInstance):
                 if terminate.value:
                     raise self._terminated(time)
                 step_event = bool(flag.value)
-            if time_event or state_event or step_event:
-                kind = "state" if state_event else "time" if time_event else "step"
-                self._event(time, kind)
+            input_event = input_event and not state_event
+            if time_event or state_event or step_event or input_event:
+                kind = ("state" if state_event else "time" if time_event else
+                        "input" if input_event else "step")
+                self._event(time, kind, file_input=input_event)
                 solver.reset(time)
         else:
-            raise self.error("fmi2DoStep", 3, time,
-                             f"more than {MAX_EVENTS_PER_STEP} events in one step "
-                             f"[{t:.9g}, {t_end:.9g}] s (chattering?)")
+            raise self._master_error("the integration", time,
+                                     f"more than {MAX_EVENTS_PER_STEP} events in one step "
+                                     f"[{t:.9g}, {t_end:.9g}] s (chattering?)")
         if self.nz:
             self._get_z(self._pz, self.nz)
         self.time = t_end

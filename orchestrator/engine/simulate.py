@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 from .errors import ConfigError
+from .inputs import system_inputs
 from .integration import master_kwargs, parse_integration, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
@@ -89,7 +90,7 @@ class Simulation:
 
 def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=None,
              start_time=None, stop_time=None, record=None, output_interval=None, fmu_dirs=(),
-             logging_on=True, integration=None):
+             logging_on=True, integration=None, input_file=None):
     """Run ``system`` once and return a :class:`Simulation` (never raises for a failing FMU:
     ``error`` holds the FMUError and ``timeseries`` the rows recorded before it).
 
@@ -97,6 +98,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     integer, else a ConfigError naming both).
     ``integration``: an :class:`~orchestrator.engine.integration.Integration` (FMI interface
     per component, Model Exchange solver); None: the master's default.
+    ``input_file``: a CSV of inputs no connection drives (``orchestrator.engine.inputs``).
     """
     check_algorithm(algorithm)
     sys_ = load_system(system, fmus, fmu_dirs)
@@ -105,10 +107,11 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     every = output_every(output_interval, h)
     report = check_system(sys_, h, t0, t1, algorithm, user, integration)
     report.raise_for_errors()
+    signals = system_inputs(input_file, sys_, report.models)
     start = time.perf_counter()
     master = Master(sys_, report.models, report.start_values, algorithm=algorithm, step=h,
                     start=t0, stop=t1, order=report.order, record=record,
-                    logging_on=logging_on, **master_kwargs(integration))
+                    logging_on=logging_on, inputs=signals, **master_kwargs(integration))
     res = master.run()
     df = res.recorder.frame()
     if every > 1:
@@ -119,7 +122,8 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
               "params": dict(params or {}), "algorithm": algorithm, "step": h,
               "start_time": t0, "stop_time": t1, "order": res.order,
               "output_interval": output_interval, "n_steps": res.n_steps,
-              "steps_done": res.steps_done, "loop": res.loop}
+              "steps_done": res.steps_done, "loop": res.loop,
+              "input_file": None if input_file is None else str(input_file)}
     if integration is not None:
         config["integration"] = integration.as_config(report.interfaces)
     return Simulation(df, res.complete, res.error, config, report.as_list(),
@@ -187,18 +191,41 @@ def parse_fmu_overrides(items):
 
 
 def parse_record(items):
-    """--record values (repeatable, comma-separated) -> a list of names, or None."""
+    """--record values (repeatable, comma-separated) -> a list of names, or None. A comma
+    inside brackets or quotes is part of the name (``c.A[1,1]``, ``c.'a,b'``)."""
     if not items:
         return None
-    return [name.strip() for item in items for name in item.split(",") if name.strip()]
+    return [name.strip() for item in items for name in _split_names(item) if name.strip()]
+
+
+def _split_names(text):
+    names, current, depth, quoted = [], [], 0, False
+    for ch in text:
+        if ch == "'":
+            quoted = not quoted
+        elif not quoted and ch == "[":
+            depth += 1
+        elif not quoted and ch == "]":
+            depth = max(0, depth - 1)
+        elif ch == "," and not quoted and depth == 0:
+            names.append("".join(current))
+            current = []
+            continue
+        current.append(ch)
+    names.append("".join(current))
+    return names
 
 
 def simulate_command(args):
-    """CLI handler of ``phri-cosim simulate SYSTEM``."""
+    """CLI handler of ``phri-cosim simulate SYSTEM`` (or ``MODEL.fmu``)."""
     import json
     from pathlib import Path
 
     from .recording import write_timeseries
+    from .single import is_fmu_path, single_command
+
+    if is_fmu_path(args.system):
+        return single_command(args)
 
     common = {"fmus": parse_fmu_overrides(args.fmu), "params": parse_assignments(args.param,
                                                                                  "--param"),
@@ -215,8 +242,14 @@ def simulate_command(args):
         return 0
     if args.out is None:
         raise ConfigError("phri-cosim simulate needs --out DIR (or --check)")
+    if getattr(args, "relative_tolerance", None) is not None or getattr(
+            args, "output_variables", None):
+        raise ConfigError("--relative-tolerance and --output-variables are the flags of one "
+                          "FMU (simulate MODEL.fmu); for a system give --solver-option rtol=... "
+                          "and --record COMPONENT.VARIABLE")
     sim = simulate(args.system, record=parse_record(args.record),
-                   output_interval=args.output_interval, **common)
+                   output_interval=args.output_interval,
+                   input_file=getattr(args, "input_file", None), **common)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     files = write_timeseries(sim.timeseries, out) if sim.complete else []

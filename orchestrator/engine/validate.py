@@ -5,9 +5,12 @@
 2. ``fmutool-check``: ``fmutool -input FMU -check`` (PyPI fmu-manipulation-toolbox),
    a second checker (XSD and the FMI rules the schema cannot express).
 3. ``runtime-smoke``: instantiate, set up and initialise, 10 steps of the
-   DefaultExperiment step size with finite outputs, get/set (and serialise)
-   the FMU state with bit-identical re-steps when the FMU says it can, reset,
-   re-initialise and step, terminate, free. It runs in a child process, so an
+   DefaultExperiment step size with finite outputs, reset, re-initialise and the
+   same 10 steps with bit-identical outputs ("outputs differ after fmi2Reset"
+   otherwise), get/set (and serialise) the FMU state with bit-identical re-steps
+   when the FMU says it can, terminate, free. The modelDescription.xml is read
+   without fmpy's validating reader: its defects are the other checks' to report.
+   It runs in a child process, so an
    FMU that crashes its host fails the check instead of killing the validator.
    A Model Exchange interface (alone or beside Co-Simulation) is simulated for 10
    output intervals with fmpy.
@@ -152,6 +155,15 @@ def validate_fmu(path, only=None):
 
 # -- the runtime smoke test (runs in the child process) -------------------------------
 
+def _reset_difference(outputs, before, after):
+    """The first output that differs between two runs of the same steps, as words, or ""."""
+    for k, (a, b) in enumerate(zip(before, after, strict=True)):
+        for v, x, y in zip(outputs, a, b, strict=True):
+            if x != y and not (math.isnan(x) and math.isnan(y)):
+                return f"{v.name} = {y!r} instead of {x!r} after step {k + 1}"
+    return ""
+
+
 _LOG_SINKS = {}  # instance name -> list of (status, category, message)
 _ROUTER = None
 
@@ -228,16 +240,23 @@ def _smoke_cs(path, md, unzipdir, details):
         details.append(f"instantiated and initialised at t0 = {t0!r} s")
         trajectory = [step(k) for k in range(SMOKE_STEPS)]
         details.append(f"{SMOKE_STEPS} steps of h = {h!r} s, {len(vrs)} Real outputs")
+        fmu.reset()  # FMI 2.0 section 2.1.6: reset is the state after fmi2Instantiate
+        init()
+        differ = _reset_difference(outputs, trajectory, [step(k) for k in range(SMOKE_STEPS)])
+        if differ:
+            problems.append(f"outputs differ after fmi2Reset: the same {SMOKE_STEPS} steps "
+                            f"from the same start gave {differ}")
+        details.append("fmi2Reset, re-initialised: the same outputs" if not differ
+                       else "fmi2Reset: the outputs differ")
         cs = md.coSimulation
         if cs.canGetAndSetFMUstate:
             fmu.reset()
             init()
             half = SMOKE_STEPS // 2
-            first = [step(k) for k in range(half)]
+            for k in range(half):
+                step(k)
             state = fmu.getFMUstate()
             second = [step(k) for k in range(half, SMOKE_STEPS)]
-            if first + second != trajectory:
-                problems.append("after fmi2Reset the same steps gave different outputs")
             fmu.setFMUstate(state)
             again = [step(k) for k in range(half, SMOKE_STEPS)]
             if again != second:
@@ -255,10 +274,6 @@ def _smoke_cs(path, md, unzipdir, details):
                 details.append(f"fmi2SerializeFMUstate: {len(data)} bytes")
                 fmu.freeFMUstate(restored)
             fmu.freeFMUstate(state)
-        fmu.reset()
-        init()
-        step(0)
-        details.append("fmi2Reset, re-initialised and stepped")
         fmu.terminate()
     except Exception as exc:
         problems.append(f"{type(exc).__name__}: {exc}")
@@ -282,7 +297,9 @@ def smoke_test(path):
     refused = screen(path)
     if refused is not None:
         return False, [f"refused: {refused}"]
-    md = read_model_description(path)
+    # not fmpy's validating reader: the XML is fmpy-validate's and fmi2-rules' to judge,
+    # and one defect is reported once, by the check it belongs to
+    md = read_model_description(path, validate=False)
     if md.fmiVersion != "2.0":
         return False, [f"FMI {md.fmiVersion}: the runtime smoke test handles FMI 2.0 only"]
     details = []
@@ -296,7 +313,7 @@ def smoke_test(path):
             h = float(de.stepSize) if de is not None and de.stepSize else DEFAULT_STEP
             try:
                 simulate_fmu(unzipdir, fmi_type="ModelExchange", stop_time=SMOKE_STEPS * h,
-                             output_interval=h)
+                             output_interval=h, validate=False)
                 details.append(f"Model Exchange: simulated {SMOKE_STEPS} intervals of {h!r} s")
             except Exception as exc:
                 problems.append(f"Model Exchange: {type(exc).__name__}: {exc}")
@@ -313,8 +330,8 @@ def format_table(results):
     for r in results:
         lines.append(f"{os.path.basename(r.fmu):<{width}}  {r.check:<14}  "
                      f"{_verdict(r):<6}  {r.seconds:6.2f}s  {r.summary}")
-        if not r.passed:
-            lines.extend(f"{'':<{width}}    - {d}" for d in r.details[1:])
+        lines.extend(f"{'':<{width}}    - {d}" for d in r.details[1:]
+                     if not r.passed or d.startswith("warning: "))
     failed = sum(not r.passed for r in results)
     skipped = sum(r.skipped for r in results)
     lines.append(f"{len(results) - failed - skipped} passed, {failed} failed"

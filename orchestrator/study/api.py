@@ -30,6 +30,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..engine.errors import ConfigError
+from ..engine.inputs import system_inputs
 from ..engine.integration import master_kwargs
 from ..engine.recording import CSV_NAME, PARQUET_NAME, write_timeseries
 from ..engine.simulate import output_every
@@ -313,7 +314,7 @@ def _with_metric_inputs(record, models):
 def run(scenario=None, controller=None, seed=None, params=None, *, system=None, fmus=None,
         algorithm="gauss-seidel", step=None, start_time=None, stop_time=None, order=None,
         record=None, output_interval=None, in_process=False, out=None, export_ssp=None,
-        save_partial=False, fmu_dirs=(), logging_on=True, integration=None):
+        save_partial=False, fmu_dirs=(), logging_on=True, integration=None, input_file=None):
     """Run one co-simulation; returns a ``RunResult`` (see the module docstring).
 
     Parameters
@@ -362,6 +363,9 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         solver="RK4", options={"rk4_step": 1e-3})``: the FMI interface per component and
         the Model Exchange solver; default CoSimulation where the FMU has it, else
         ModelExchange with CVode.
+    input_file : path, optional
+        A CSV of inputs no connection drives (``orchestrator.engine.inputs``: time, then
+        ``COMPONENT.INPUT`` columns); FMU runs only.
 
     Raises
     ------
@@ -383,7 +387,7 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
                                           "Python cores without FMI; drop --in-process or "
                                           "them")
         unsupported = {"start_time": start_time, "stop_time": stop_time, "order": order,
-                       "record": record}
+                       "record": record, "input_file": input_file}
         bad = [k for k, v in unsupported.items() if v is not None]
         if bad:
             raise ConfigError(f"the in-process runner runs the whole scenario and records "
@@ -410,8 +414,11 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         master = Master(cfg.system, models, report.start_values, algorithm=algorithm,
                         step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
                         record=_with_metric_inputs(record, models), logging_on=logging_on,
+                        inputs=system_inputs(input_file, cfg.system, models),
                         **master_kwargs(integration))
         res = master.run()
+        if input_file is not None:
+            cfg.config["input_file"] = str(input_file)
         cfg.config.update(order=res.order, n_steps=res.n_steps, steps_done=res.steps_done,
                           init_rounds=res.init_rounds, output_interval=output_interval,
                           loop=res.loop)

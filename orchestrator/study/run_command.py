@@ -53,7 +53,8 @@ def run_command(args):
         return 0
     if args.in_process:
         check_supported({"--system": args.system, "--fmu": bool(fmus),
-                         "--algorithm": args.algorithm != "gauss-seidel"})
+                         "--algorithm": args.algorithm != "gauss-seidel",
+                         "--input-file": args.input_file})
         result = api.run(args.scenario, args.controller, args.seed, params, step=args.step,
                          in_process=True, out=args.out, output_interval=args.output_interval,
                          record=parse_record(args.record), start_time=args.start_time,
@@ -62,7 +63,7 @@ def run_command(args):
         result = api.run(args.scenario, args.controller, args.seed, params,
                          export_ssp=args.export_ssp, out=args.out, record=parse_record(args.record),
                          output_interval=args.output_interval, save_partial=args.save_partial,
-                         **common)
+                         input_file=args.input_file, **common)
     m, u = result.metrics, METRIC_UNITS
     print(f"{result.status}: {len(result.timeseries)} rows -> {args.out} "
           f"(ISE {m['ISE']:.4g} {u['ISE']}, F_int_avg {m['F_int_avg']:.4g} {u['F_int_avg']}, "
@@ -85,6 +86,7 @@ PLANAR_REFUSES = {
     "--check": "not for a planar run",
     "--export-ssp": "the planar system is orchestrator/study/data/planar_table.ssp",
     "--save-partial": "not for a planar run",
+    "--input-file": "the planar FMUs' inputs are all connected",
 }
 
 
@@ -98,7 +100,7 @@ def _run_planar(args, params, fmus):
              "--output-interval": args.output_interval, "--interface": args.interface,
              "--solver": args.solver, "--solver-option": args.solver_option,
              "--check": args.check, "--export-ssp": args.export_ssp,
-             "--save-partial": args.save_partial}
+             "--save-partial": args.save_partial, "--input-file": args.input_file}
     bad = [flag for flag, value in given.items() if value not in (None, False, [], ())]
     if bad:
         raise ConfigError(f"{bad[0]} does not apply to --study planar: "

@@ -1,0 +1,265 @@
+"""One FMU without an SSP, like ``fmpy simulate``: ``phri-cosim simulate MODEL.fmu``.
+
+The FMU becomes a system of one component (named after the file) and runs through the
+pre-flight check and the master like any system; the columns of the result are the bare
+variable names, as in fmpy's result and the cross-check's reference files.
+
+Defaults come from the FMU's DefaultExperiment: start time (else 0), stop time (else
+start + 1 s, fmpy's default), step (else (stop - start) / 500, fmpy's default output
+interval). The output interval defaults to the step; a finer one becomes the
+communication step (a single FMU exchanges nothing between communication points, so
+for it they are only output points; fmpy steps a Co-Simulation FMU by its output
+interval too), a coarser one must be a whole multiple of the step. ``relative_tolerance``
+is CVode's ``rtol`` (Model Exchange; default 1e-6, fmpy's default 1e-5 does not apply).
+
+A Model Exchange FMU's events inside the run are recorded as extra rows at the event
+instant, the left limit (before the discrete update) then the right limit (after it),
+as fmpy's ``record_events`` and the cross-check's result files do: a state event inside
+a step shows in the result instead of falling between two samples.
+"""
+
+import ctypes
+import math
+import time as _time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import ConfigError
+from .fmu import FMUModel
+from .inputs import bind_columns, read_input_csv
+from .integration import Integration, master_kwargs
+from .master import Master
+from .simulate import Simulation, bind, output_every
+from .ssp import Component, DefaultExperiment, System
+
+FMPY_STEPS = 500  # fmpy's default output interval: (stop - start) / 500
+
+
+def is_fmu_path(path):
+    p = Path(path)
+    return p.suffix.lower() == ".fmu" and p.is_file()
+
+
+def component_name(path):
+    """The component's name: the file's stem, made an identifier."""
+    stem = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in Path(path).stem)
+    return stem if stem and not stem[0].isdigit() else f"m_{stem}"
+
+
+def experiment(model, start_time=None, stop_time=None, step=None, output_interval=None):
+    """(h, t0, t1, every): communication step, start and stop, rows kept per point."""
+    de = model.md.defaultExperiment
+    t0 = float(start_time) if start_time is not None else float(
+        de.startTime if de is not None and de.startTime is not None else 0.0)
+    if stop_time is not None:
+        t1 = float(stop_time)
+    elif de is not None and de.stopTime is not None:
+        t1 = float(de.stopTime)
+    else:
+        t1 = t0 + 1.0
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ConfigError(f"start time {t0!r} s and stop time {t1!r} s: give finite times with "
+                          "stop > start (--start-time, --stop-time)")
+    if step is not None:
+        h = float(step)
+    elif de is not None and de.stepSize is not None:
+        h = float(de.stepSize)
+    else:
+        h = (t1 - t0) / FMPY_STEPS
+    every = 1
+    if output_interval is not None:
+        interval = float(output_interval)
+        if not (math.isfinite(interval) and interval > 0):
+            raise ConfigError(f"--output-interval {output_interval!r}: give a finite number "
+                              "> 0 s")
+        if interval < h:
+            h = interval
+        else:
+            every = output_every(interval, h)
+    return h, t0, t1, every
+
+
+class _EventRows:
+    """The rows recorded at a Model Exchange FMU's events (``MEInstance.event_sink``)."""
+
+    def __init__(self, model, names):
+        self.names = names
+        self.rows = []
+        self.groups = {}
+        for j, name in enumerate(names):
+            v = model.variable(name)
+            kind = {"Real": "Real", "Boolean": "Boolean"}.get(v.type, "Integer")
+            self.groups.setdefault(kind, []).append((j, v.valueReference))
+        self.inst = None
+
+    def attach(self, name, inst):
+        if hasattr(inst, "event_sink"):
+            self.inst = inst
+            inst.event_sink = self.sample
+
+    def sample(self, t, limit):
+        inst = self.inst
+        row = np.empty(1 + len(self.names))
+        row[0] = t
+        for kind, items in self.groups.items():
+            ctype = ctypes.c_double if kind == "Real" else ctypes.c_int
+            n = len(items)
+            vrs = (ctypes.c_uint * n)(*(vr for _, vr in items))
+            buf = (ctype * n)()
+            status = inst.raw(f"fmi2Get{kind}")(inst.component, vrs, n, buf)
+            if status > 1:
+                raise inst.error(f"fmi2Get{kind}", status, t)
+            for k, (j, _) in enumerate(items):
+                row[1 + j] = buf[k]
+        self.rows.append(row)
+
+
+def _merge(df, rows, columns):
+    """The communication points and the event rows, by time; at one instant the event's
+    left and right limits come before the communication point recorded after them."""
+    if not rows:
+        return df
+    events = pd.DataFrame(np.array(rows), columns=columns)
+    # an event at a communication point has that point's time (t + h and t0 + (k + 1) h
+    # may differ in the last bit)
+    grid = df["time"].to_numpy()
+    te = events["time"].to_numpy()
+    i = np.clip(np.searchsorted(grid, te), 1, max(len(grid) - 1, 1))
+    for j in (i - 1, i):
+        j = np.clip(j, 0, len(grid) - 1)
+        near = np.abs(grid[j] - te) <= 1e-12 * np.maximum(1.0, np.abs(te))
+        te = np.where(near, grid[j], te)
+    events["time"] = te
+    key = np.concatenate([np.zeros(len(events)), np.ones(len(df))])
+    merged = pd.concat([events, df[columns]], ignore_index=True)
+    order = np.lexsort((np.arange(len(merged)), key, merged["time"].to_numpy()))
+    out = merged.iloc[order].reset_index(drop=True)
+    # an event at a communication point: its right limit and that point are one row
+    same = (out["time"].diff() == 0) & (out[columns[1:]].diff().abs().sum(axis=1) == 0)
+    return out[~same.to_numpy()].reset_index(drop=True)
+
+
+def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_interval=None,
+                 relative_tolerance=None, input_file=None, output=None, params=None,
+                 interface=None, solver=None, record_events=True, logging_on=True):
+    """Simulate the FMU at ``path`` alone; a :class:`~orchestrator.engine.simulate.Simulation`
+    whose ``timeseries`` has a ``time`` column, then one per variable (bare names).
+
+    ``output``: the variable names to record (default every output); ``params``:
+    ``{variable: value}`` start values; ``interface``: "CS"/"ME" (default CoSimulation when
+    the FMU has it); ``solver``: the Model Exchange solver; ``input_file``: a CSV of the
+    inputs (``orchestrator.engine.inputs``).
+    """
+    from .preflight import preflight
+
+    path = Path(path)
+    name = component_name(path)
+    system = System(name=name, components={name: Component(name, path.name, path=path.resolve())},
+                    connections=[], experiment=DefaultExperiment(), origin=str(path))
+    options = {"rtol": float(relative_tolerance)} if relative_tolerance is not None else {}
+    integration = Integration({name: interface} if interface else {},
+                              solver or "CVode", options)
+    for var, value in dict(params or {}).items():
+        bind(system.components[name], var, value)
+    model = FMUModel.load(path)
+    h, t0, t1, every = experiment(model, start_time, stop_time, step, output_interval)
+    system.experiment = DefaultExperiment(t0, t1, h)
+    report = preflight(system, step=h, start=t0, stop=t1,
+                       user_parameters={f"{name}.{v}" for v in dict(params or {})},
+                       **integration.preflight_kwargs())
+    report.raise_for_errors()
+    record = None
+    if output:
+        missing = [v for v in output if model.variable(v) is None]
+        if missing:
+            raise ConfigError(f"--output-variables {missing[0]!r}: {path.name} has no such "
+                              "variable")
+        record = [f"{name}.{v}" for v in output]
+    signals = None
+    if input_file is not None:
+        signals = bind_columns(read_input_csv(input_file), {name: model})
+    start = _time.perf_counter()
+    master = Master(system, report.models, report.start_values, step=h, start=t0, stop=t1,
+                    order=report.order, record=record, logging_on=logging_on,
+                    inputs=signals, **master_kwargs(integration))
+    names = [a.split(".", 1)[1] for a in master.recorded]
+    events = _EventRows(model, names) if record_events else None
+    if events is not None:
+        master.on_instance = events.attach
+    res = master.run()
+    df = res.recorder.frame()
+    units = {("time" if c == "time" else c.split(".", 1)[1]): u
+             for c, u in df.attrs.get("units", {}).items()}
+    df.columns = ["time"] + names
+    if every > 1:
+        df = df.iloc[::every].reset_index(drop=True)
+    if events is not None:
+        df = _merge(df, events.rows, ["time"] + names)
+    df.attrs["units"] = units
+    config = {"fmu": str(path), "component": name, "step": h, "start_time": t0,
+              "stop_time": t1, "output_interval": output_interval if output_interval
+              is not None else h, "relative_tolerance": relative_tolerance,
+              "input_file": str(input_file) if input_file is not None else None,
+              "interface": report.interfaces.get(name) if hasattr(report, "interfaces")
+              else None, "events": events is not None and len(events.rows) // 2,
+              "n_steps": res.n_steps, "steps_done": res.steps_done, "loop": res.loop,
+              "params": dict(params or {})}
+    return Simulation(df, res.complete, res.error, config, report.as_list(),
+                      {name: model.info()}, _time.perf_counter() - start)
+
+
+def single_command(args):
+    """CLI handler of ``phri-cosim simulate MODEL.fmu`` (the flags of ``fmpy simulate``)."""
+    import json
+
+    from .recording import write_timeseries
+    from .simulate import _split_names, parse_value
+
+    if args.fmu:
+        raise ConfigError("--fmu replaces a component of a system; simulate MODEL.fmu runs "
+                          "that FMU: drop --fmu")
+    if args.check:
+        raise ConfigError("--check is the pre-flight check of a system; simulate MODEL.fmu "
+                          "checks the FMU before it runs it: drop --check")
+    if args.out is None:
+        raise ConfigError("phri-cosim simulate MODEL.fmu needs --out DIR")
+    params = {}
+    for item in args.param or ():
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip():
+            raise ConfigError(f"--param {item!r} must look like VARIABLE=VALUE")
+        params[name.strip()] = parse_value(text)
+    interface = None
+    for item in args.interface or ():
+        interface = item.partition("=")[2] or item  # "ME" or "NAME=ME"
+    options = {}
+    for item in args.solver_option or ():
+        key, _, text = item.partition("=")
+        options[key.strip()] = text
+    if options:
+        from .integration import parse_integration
+
+        parse_integration((), args.solver, args.solver_option)  # checks the options
+    output = [n.strip() for item in (args.output_variables or []) + (args.record or [])
+              for n in _split_names(item) if n.strip()] or None
+    rtol = args.relative_tolerance
+    if "rtol" in options:
+        rtol = float(options["rtol"]) if rtol is None else rtol
+    sim = simulate_fmu(args.system, start_time=args.start_time, stop_time=args.stop_time,
+                       step=args.step, output_interval=args.output_interval,
+                       relative_tolerance=rtol, input_file=args.input_file, output=output,
+                       params=params, interface=interface, solver=args.solver)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = write_timeseries(sim.timeseries, out) if sim.complete else []
+    record = {"status": "ok" if sim.complete else str(sim.error), "complete": sim.complete,
+              "rows": len(sim.timeseries), "config": sim.config, "fmus": sim.fmus,
+              "preflight": sim.preflight, "units": dict(sim.timeseries.attrs.get("units", {})),
+              "elapsed_s": sim.elapsed_s, "files": files + ["run.json"]}
+    (out / "run.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    if sim.error is not None:
+        raise sim.error
+    print(f"ok: {len(sim.timeseries)} rows -> {out}")
+    return 0

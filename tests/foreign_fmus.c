@@ -1,0 +1,189 @@
+/* The FMUs of tests/foreign_fmus.py: small models that behave the way FMUs exported by
+   other tools do. One model per build; every build exports every FMI 2.0 function of
+   both interfaces (what the modelDescription declares decides which are used).
+
+   -DMODEL_COUNTER  Co-Simulation. Inputs u (Real, start 1), n (Integer), sw (Boolean); outputs
+                    x (x += u h per step, u as set at the step's start), F = force.f = 2 u
+                    (one value reference), count (steps done), m = n, swo = sw.
+                    -DRESET_LEAKS: fmi2Reset leaves x and count as they are.
+   -DMODEL_SWITCH   Model Exchange. x' = u while mode = 0, x' = -2 u once mode = 1; the
+                    state event z = 0.55 - x (mode 0) switches mode when x reaches 0.55.
+                    Input u (Real, start 1), d (Integer); outputs x, mode, yd = d.
+                    -DSILENT_EVENT_INFO: fmi2NewDiscreteStates never writes fmi2EventInfo
+                    (as some exporters' FMUs do). */
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+
+#if defined(MODEL_COUNTER)
+enum { U, X, F, NR };
+enum { N, COUNT, M, NI };
+enum { SW, SWO, NB };
+#define NX 0
+#define NZ 0
+static const double RSTART[NR] = {1.0, 0.0, 0.0};
+#elif defined(MODEL_SWITCH)
+enum { X, DX, MODE, U, NR };
+enum { D, YD, NI };
+enum { NB = 1 };
+#define NX 1
+#define NZ 1
+static const double RSTART[NR] = {0.0, 1.0, 0.0, 1.0};
+#else
+#error "define MODEL_COUNTER or MODEL_SWITCH"
+#endif
+
+typedef struct {
+    double r[NR];
+    int i[NI];
+    int b[NB];
+    double t;
+} Inst;
+
+static void reset(Inst* m) {
+    memcpy(m->r, RSTART, sizeof RSTART);
+    memset(m->i, 0, sizeof m->i);
+    memset(m->b, 0, sizeof m->b);
+    m->t = 0.0;
+}
+
+static void update(Inst* m) {  /* the variables computed from the others */
+    double* r = m->r;
+#if defined(MODEL_COUNTER)
+    r[F] = 2.0 * r[U];
+    m->i[M] = m->i[N];
+    m->b[SWO] = m->b[SW];
+#else
+    r[DX] = r[MODE] == 0.0 ? r[U] : -2.0 * r[U];
+    m->i[YD] = m->i[D];
+#endif
+}
+
+const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char* fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) { return fmi2OK; }
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions* cb, fmi2Boolean vis, fmi2Boolean log) {
+    Inst* m = (Inst*)calloc(1, sizeof(Inst));
+    reset(m);
+    return m;
+}
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0,
+                               fmi2Boolean sd, fmi2Real t1) { ((Inst*)c)->t = t0; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { update((Inst*)c); return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) {
+    Inst* m = (Inst*)c;
+#if defined(RESET_LEAKS)
+    double x = m->r[X];
+    int count = m->i[COUNT];
+    reset(m);
+    m->r[X] = x;
+    m->i[COUNT] = count;
+#else
+    reset(m);
+#endif
+    return fmi2OK;
+}
+
+#define GETSET(NAME, CTYPE, ARR, N)                                                        \
+fmi2Status fmi2Get##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, CTYPE v[]) { \
+    Inst* m = (Inst*)c; update(m);                                                         \
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= N) return fmi2Error; v[k] = m->ARR[vr[k]]; } \
+    return fmi2OK; }                                                                       \
+fmi2Status fmi2Set##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, const CTYPE v[]) { \
+    Inst* m = (Inst*)c;                                                                    \
+    for (size_t k = 0; k < n; k++) { if (vr[k] >= N) return fmi2Error; m->ARR[vr[k]] = v[k]; } \
+    return fmi2OK; }
+GETSET(Real, fmi2Real, r, NR)
+GETSET(Integer, fmi2Integer, i, NI)
+GETSET(Boolean, fmi2Boolean, b, NB)
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) { return fmi2Error; }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { return fmi2Error; }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s) { return fmi2Error; }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t* n) { return fmi2Error; }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) { return fmi2Error; }
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s) { return fmi2Error; }
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference a[], size_t na,
+    const fmi2ValueReference b[], size_t nb, const fmi2Real dv[], fmi2Real df[]) { return fmi2Error; }
+
+/* Co-Simulation */
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]) { return fmi2Error; }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]) { return fmi2Error; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean np) {
+    Inst* m = (Inst*)c;
+#if defined(MODEL_COUNTER)
+    m->r[X] += m->r[U] * h;
+    m->i[COUNT] += 1;
+#endif
+    m->t = t + h;
+    return fmi2OK;
+}
+fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* v) { return fmi2Error; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* v) { return fmi2Error; }
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* v) { return fmi2Error; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* v) { return fmi2Error; }
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* v) { return fmi2Error; }
+
+/* Model Exchange */
+fmi2Status fmi2EnterEventMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* info) {
+    Inst* m = (Inst*)c;
+#if defined(MODEL_SWITCH)
+    if (m->r[MODE] == 0.0 && m->r[X] >= 0.55 - 1e-9) m->r[MODE] = 1.0;
+#endif
+    update(m);
+#if !defined(SILENT_EVENT_INFO)
+    memset(info, 0, sizeof *info);
+#else
+    (void)info;  /* never written: the caller's struct keeps whatever it held */
+#endif
+    return fmi2OK;
+}
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean nsp, fmi2Boolean* enter,
+                                       fmi2Boolean* terminate) {
+    *enter = fmi2False; *terminate = fmi2False; return fmi2OK; }
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) { ((Inst*)c)->t = t; return fmi2OK; }
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    if (nx != NX) return fmi2Error;
+#if NX
+    ((Inst*)c)->r[X] = x[0];
+#endif
+    return fmi2OK;
+}
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx) {
+    Inst* m = (Inst*)c;
+    if (nx != NX) return fmi2Error;
+    update(m);
+#if NX
+    dx[0] = m->r[DX];
+#endif
+    return fmi2OK;
+}
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t nz) {
+    if (nz != NZ) return fmi2Error;
+#if NZ
+    Inst* m = (Inst*)c;
+    z[0] = m->r[MODE] == 0.0 ? 0.55 - m->r[X] : -1.0;
+#endif
+    return fmi2OK;
+}
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    if (nx != NX) return fmi2Error;
+#if NX
+    x[0] = ((Inst*)c)->r[X];
+#endif
+    return fmi2OK;
+}
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    for (size_t k = 0; k < nx; k++) x[k] = 1.0;
+    return fmi2OK;
+}
