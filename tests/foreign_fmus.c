@@ -10,7 +10,8 @@
                     state event z = 0.55 - x (mode 0) switches mode when x reaches 0.55.
                     Input u (Real, start 1), d (Integer); outputs x, mode, yd = d.
                     -DSILENT_EVENT_INFO: fmi2NewDiscreteStates never writes fmi2EventInfo
-                    (as some exporters' FMUs do). */
+                    (as some exporters' FMUs do). -DNEEDS_FOREVER: it always asks for
+                    another round (newDiscreteStatesNeeded), returning fmi2OK. */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
@@ -140,7 +141,10 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* info) {
     if (m->r[MODE] == 0.0 && m->r[X] >= 0.55 - 1e-9) m->r[MODE] = 1.0;
 #endif
     update(m);
-#if !defined(SILENT_EVENT_INFO)
+#if defined(NEEDS_FOREVER)
+    memset(info, 0, sizeof *info);
+    info->newDiscreteStatesNeeded = fmi2True;  /* a defect: the iteration never ends */
+#elif !defined(SILENT_EVENT_INFO)
     memset(info, 0, sizeof *info);
 #else
     (void)info;  /* never written: the caller's struct keeps whatever it held */

@@ -11,7 +11,7 @@ system C compiler and fmpy's FMI 2.0 headers (like ``me_fmus``), one per behavio
   ``"reset_leaks"`` (the binary's fmi2Reset keeps the state: outputs differ after it).
 - ``switch_fmu(silent=False)``, Model Exchange: a state event inside a step
   (x' = u, then x' = -2 u from x = 0.55); ``silent=True``: fmi2NewDiscreteStates never
-  writes fmi2EventInfo.
+  writes fmi2EventInfo; ``forever=True``: it always asks for another round.
 """
 
 import functools
@@ -147,7 +147,8 @@ def counter_fmu(variant="clean"):
 
 
 @functools.cache
-def switch_fmu(silent=False):
-    mi = "switch_silent" if silent else "switch"
-    so = _library(mi, "MODEL_SWITCH", *(["SILENT_EVENT_INFO"] if silent else []))
+def switch_fmu(silent=False, forever=False):
+    mi = "switch_forever" if forever else "switch_silent" if silent else "switch"
+    defines = ["NEEDS_FOREVER"] if forever else ["SILENT_EVENT_INFO"] if silent else []
+    so = _library(mi, "MODEL_SWITCH", *defines)
     return _pack(mi, switch_xml(mi), so, mi)
