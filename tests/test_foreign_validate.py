@@ -1,4 +1,4 @@
-"""``phri-cosim validate`` on FMUs with the habits of other tools' exporters (tests/foreign_fmus.py):
+"""``phri-cosim validate`` on FMUs with other exporters' habits (tests/foreign_fmus.py):
 no false alarm where the only "defect" is one FMI 2.0 allows, the false negative of the
 variability default caught, and each defect reported once, by the check it belongs to."""
 
