@@ -123,3 +123,13 @@ def test_validate_json_of_the_reset_defect(capsys):
     assert code == 1
     (result,) = report["results"]
     assert result["details"][1].startswith("outputs differ after fmi2Reset")
+
+
+def test_the_rules_table_of_docs_ci_md_is_the_code():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "ci.md").read_text()
+    block = text.split("<!-- fmi2-rules-list: phri-cosim validate --rules -->\n")[1]
+    block = block.split("\n<!-- end fmi2-rules-list -->")[0]
+    rows = [line for line in block.splitlines()[2:]]
+    assert rows == [f"| `{r.id}` | {r.section} | {r.title} |" for r in fmi2_rules.RULES]

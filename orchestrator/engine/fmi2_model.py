@@ -40,7 +40,7 @@ class Variable:
     @property
     def variability(self):
         """As written, else the schema's default, "continuous", for every type
-        (fmiScalarVariable.xsd; so a non-Real variable without the attribute breaks
+        (fmi2ScalarVariable.xsd; so a non-Real variable without the attribute breaks
         "only Real variables can be continuous", FMI 2.0 section 2.2.7)."""
         return self.attrs.get("variability", "continuous")
 

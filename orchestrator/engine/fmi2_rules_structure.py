@@ -314,8 +314,8 @@ def check_binaries(model):
                               f"declared capabilities needs: {shown}"))
             else:
                 complete.append(member)
-        # SourceFiles is "only meaningful for source code FMUs" (fmi2ModelExchange.xsd,
-        # fmi2CoSimulation.xsd): beside a complete binary, absent sources are a warning
+        # SourceFiles is "only meaningful for source code FMUs" (fmi2ModelDescription.xsd):
+        # beside a complete binary, absent sources are a warning
         out += [Finding("fmi2-binaries", f"{iface}/SourceFiles/File {s}",
                         f"listed but sources/{s} is not in the archive"
                         + (f" (the FMU runs from {complete[0]}; SourceFiles is only "
