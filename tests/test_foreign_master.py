@@ -185,6 +185,32 @@ def test_me_inputs_from_a_csv_match_the_closed_form(tmp_path):
     assert (df["yd"][left], theirs["yd"][left]) == (1.0, 4)
 
 
+def me_inputs_closed_form(t):
+    """x(t) of the switch FMU under ME_INPUTS (see the test above)."""
+    te = 0.6 + 2.0 / 15.0
+
+    def big_u(t):  # the integral of u from 0.6
+        s = t - 0.6
+        return 0.5 * s + 1.875 * s * s
+
+    t = np.asarray(t, dtype=float)
+    return np.select([t <= 0.3, t <= 0.6, t <= te],
+                     [t * t / 0.6, 0.15 + (t - 0.3), 0.45 + big_u(t)],
+                     0.55 - 2.0 * (big_u(t) - big_u(te)))
+
+
+def test_me_inputs_with_rk4_are_exact_through_the_jump(tmp_path):
+    """x is piecewise quadratic, which RK4 integrates exactly: what is left is the right
+    limit of u after the jump at 0.6 (the left limit there cost 2.5e-3 in x)."""
+    csv = write(tmp_path, ME_INPUTS)
+    # 4 x 0.15 is 0.6 to the bit: the jump is a communication point exactly
+    sim = simulate_fmu(ff.switch_fmu(), stop_time=0.9, step=0.15, input_file=csv,
+                       interface="ME", solver="RK4")
+    assert sim.complete, sim.error
+    df = sim.timeseries
+    np.testing.assert_allclose(df["x"], me_inputs_closed_form(df["time"]), rtol=0, atol=1e-9)
+
+
 def test_inputs_in_a_system_by_component_or_unique_bare_name(tmp_path):
     counter = ff.counter_fmu()
     ssd = mf.write_ssd(tmp_path, components={"a": counter, "b": counter},

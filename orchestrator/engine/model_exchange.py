@@ -228,6 +228,7 @@ class MEInstance(FMUInstance):
         self._next_event = None
         self._has_inputs = bool(model.inputs())
         self.input_signals = None  # inputs.InputSignals of the inputs read from a file
+        self._input_event_at = None  # the time of the last input event handled
         # callable(t, limit) for every event inside the run: limit "left" before the
         # event's discrete update, "right" after it (the single-FMU runner records both)
         self.event_sink = None
@@ -253,7 +254,10 @@ class MEInstance(FMUInstance):
     def _set_time(self, t):
         self._call("fmi2SetTime", self.component, t)
         if self.input_signals is not None:  # continuous inputs move with the time
-            self.input_signals.apply(self, t, discrete=False)
+            # at the instant of an input event already handled: the right limit
+            done = self._input_event_at
+            after = done is not None and abs(t - done) <= 1e-12 * max(1.0, abs(t))
+            self.input_signals.apply(self, t, discrete=False, after_event=after)
 
     def _get_x(self, px, nx):
         self._call("fmi2GetContinuousStates", self.component, px, nx)
@@ -344,6 +348,7 @@ class MEInstance(FMUInstance):
         self._call("fmi2EnterEventMode", self.component)
         if file_input:  # the right limit of the file's inputs, in Event Mode
             self.input_signals.apply(self, t, after_event=True)
+            self._input_event_at = t
         self._event_iteration(t)
         self._call("fmi2EnterContinuousTimeMode", self.component)
         if sink is not None:
