@@ -277,3 +277,37 @@ def test_record_keeps_commas_inside_array_names():
     assert parse_record(["c.A[1,1],c.b", "c.'x,y',d.z[2, 3]", "e.f"]) == [
         "c.A[1,1]", "c.b", "c.'x,y'", "d.z[2, 3]", "e.f"]
     assert parse_record(None) is None
+
+
+# -- run and the API ------------------------------------------------------------------------
+
+def test_run_takes_an_input_file(built_fmus, tmp_path, capsys):
+    import orchestrator
+
+    base = orchestrator.run("scenario1", "VIC", 4, fmus=built_fmus, stop_time=0.5)
+    # the shipped system connects every input: a file with no input column changes nothing
+    # but the run id (the file is part of what the run was given)
+    same = orchestrator.run("scenario1", "VIC", 4, fmus=built_fmus, stop_time=0.5,
+                            input_file=write(tmp_path, "time\n0\n"))
+    pd.testing.assert_frame_equal(same.timeseries, base.timeseries)
+    assert same.run_id != base.run_id
+    assert same.config["input_file"].endswith("in.csv")
+    with pytest.raises(ConfigError, match="plant.F_r is driven by a connection"):
+        orchestrator.run("scenario1", "VIC", 4, fmus=built_fmus, stop_time=0.5,
+                         input_file=write(tmp_path, "time,plant.F_r\n0,1\n", "f.csv"))
+    code = cli.main(["run", "--scenario", "scenario1", "--controller", "VIC", "--in-process",
+                     "--input-file", str(tmp_path / "f.csv"), "--out", str(tmp_path / "o")])
+    assert code == 2
+    assert "--input-file" in capsys.readouterr().err
+
+
+def test_simulate_model_fmu_refuses_the_flags_of_a_system(tmp_path, capsys):
+    fmu = str(ff.counter_fmu())
+    for flags, says in ((["--fmu", "a=b.fmu"], "drop --fmu"), (["--check"], "drop --check"),
+                        ([], "needs --out DIR")):
+        assert cli.main(["simulate", fmu, *flags]) == 2
+        assert says in capsys.readouterr().err
+    ssd = mf.write_ssd(tmp_path, components={"a": ff.counter_fmu()}, connections=[])
+    assert cli.main(["simulate", str(ssd), "--relative-tolerance", "1e-8",
+                     "--out", str(tmp_path / "o")]) == 2
+    assert "flags of one FMU" in capsys.readouterr().err

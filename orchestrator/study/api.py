@@ -267,7 +267,8 @@ def check(scenario=None, controller=None, seed=None, params=None, **kwargs):
 
 
 def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=None, step=None,
-            algorithm="gauss-seidel", start_time=None, stop_time=None, integration=None):
+            algorithm="gauss-seidel", start_time=None, stop_time=None, integration=None,
+            input_file=None):
     """The run's id (``orchestrator.study.record``), the same as a batch gives the same run."""
     from plant_fmu.core import ScenarioError, load_scenario
 
@@ -281,7 +282,8 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
         parameters=parameters, step=step, algorithm=algorithm, start_time=start_time,
         stop_time=stop_time, system=file_digest(system) if system is not None else None,
         fmus={role: file_digest(path) for role, path in (fmus or {}).items()},
-        integration=integration.identity() if integration is not None else None)
+        integration=integration.identity() if integration is not None else None,
+        input_file=file_digest(input_file) if input_file is not None else None)
     return run_id(identity)
 
 
@@ -438,7 +440,8 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
                                 cfg.config["seed"], params, system=system, fmus=fmus,
                                 step=step, algorithm=algorithm, start_time=start_time,
-                                stop_time=stop_time, integration=integration)
+                                stop_time=stop_time, integration=integration,
+                                input_file=input_file)
     if not math.isfinite(result.elapsed_s):
         result.elapsed_s = _time.perf_counter() - t_wall
     if out is not None:

@@ -76,8 +76,10 @@ def resolved_parameters(controller, params, shipped_system=True):
 
 def run_identity(*, runner, scenario, controller, seed, parameters, step=None,
                  algorithm="gauss-seidel", start_time=None, stop_time=None, system=None,
-                 fmus=None, integration=None):
-    """What a run_id hashes (see the module docstring); every argument is plain data."""
+                 fmus=None, integration=None, input_file=None):
+    """What a run_id hashes (see the module docstring); every argument is plain data
+    (``input_file``: the digest of the inputs file, hashed only when there is one, so a
+    run without one keeps its id)."""
     identity = {"format": RUN_ID_FORMAT, "runner": runner, "scenario": scenario,
                 "controller": controller, "seed": seed, "parameters": dict(parameters),
                 "step": step, "algorithm": algorithm, "start_time": start_time,
@@ -85,6 +87,8 @@ def run_identity(*, runner, scenario, controller, seed, parameters, step=None,
                 "fmus": dict(sorted((fmus or {}).items()))}
     if integration is not None:
         identity["integration"] = dict(integration)
+    if input_file is not None:
+        identity["input_file"] = input_file
     return identity
 
 
