@@ -183,6 +183,12 @@ def test_me_inputs_from_a_csv_match_the_closed_form(tmp_path):
     same = np.arange(len(df)) != left
     np.testing.assert_array_equal(df["yd"][same], theirs["yd"][same])
     assert (df["yd"][left], theirs["yd"][left]) == (1.0, 4)
+    ours_err = np.abs(df["x"] - me_inputs_closed_form(df["time"])).max()
+    theirs_err = np.abs(theirs["x"] - me_inputs_closed_form(theirs["time"])).max()
+    assert ours_err < 1e-6
+    print(f"\nME inputs from a CSV, max |x - closed form|: ours {ours_err:.2g} (rtol 1e-8), "
+          f"fmpy {fmpy.__version__} {theirs_err:.2g}; state event: ours "
+          f"{df['time'].iloc[event]:.6f} s, fmpy {theirs['time'].iloc[event]:.6f} s")
 
 
 def me_inputs_closed_form(t):
