@@ -317,3 +317,9 @@ def test_simulate_model_fmu_refuses_the_flags_of_a_system(tmp_path, capsys):
     assert cli.main(["simulate", str(ssd), "--relative-tolerance", "1e-8",
                      "--out", str(tmp_path / "o")]) == 2
     assert "flags of one FMU" in capsys.readouterr().err
+    # --check reads the inputs file too, and names a column that fits no input
+    bad = write(tmp_path, "time,a.nothing\n0,1\n")
+    assert cli.main(["simulate", str(ssd), "--check", "--input-file", str(bad)]) == 2
+    assert "column 'a.nothing' names no input" in capsys.readouterr().err
+    good = write(tmp_path, "time,u\n0,1\n", "good.csv")
+    assert cli.main(["simulate", str(ssd), "--check", "--input-file", str(good)]) == 0

@@ -239,6 +239,7 @@ def simulate_command(args):
         report = check_system(sys_, h, t0, t1, args.algorithm, user, common["integration"])
         print(report.table())
         report.raise_for_errors()
+        system_inputs(getattr(args, "input_file", None), sys_, report.models)  # its columns
         return 0
     if args.out is None:
         raise ConfigError("phri-cosim simulate needs --out DIR (or --check)")
