@@ -20,7 +20,11 @@ def add_simulation_flags(p):
                         "default: every numeric output)")
     p.add_argument("--output-interval", type=float, default=None, metavar="S",
                    help="keep one row every S seconds, a multiple of the step (default: "
-                        "every communication point)")
+                        "every communication point; for one FMU a finer one is its step)")
+    p.add_argument("--input-file", default=None, metavar="CSV",
+                   help="inputs from a CSV: time, then one column per input (COMPONENT.INPUT, "
+                        "or a bare name unique among the unconnected inputs); continuous Real "
+                        "inputs linear, the others held, a repeated time a jump (docs/master.md)")
     add_integration_flags(p)
 
 

@@ -62,7 +62,7 @@ def main(args):
              "--output-interval": args.output_interval, "--interface": args.interface,
              "--solver": args.solver, "--solver-option": args.solver_option,
              "--check": args.check, "--export-ssp": args.export_ssp,
-             "--save-partial": args.save_partial}
+             "--save-partial": args.save_partial, "--input-file": args.input_file}
     refused = [flag for flag in kind.refuses if given[flag] not in (None, False, [], ())]
     if refused:
         raise ConfigError(f"{refused[0]} does not apply to --study {kind.name}: "
@@ -75,7 +75,8 @@ def main(args):
         stop_time=args.stop_time, record=parse_record(args.record),
         output_interval=args.output_interval,
         integration=parse_integration(args.interface, args.solver, args.solver_option),
-        check=args.check, export_ssp=args.export_ssp, save_partial=args.save_partial)
+        check=args.check, export_ssp=args.export_ssp, save_partial=args.save_partial,
+        input_file=args.input_file)
     line = kind.run(request)
     if line:
         print(line, file=sys.stdout)

@@ -30,6 +30,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..engine.errors import ConfigError
+from ..engine.inputs import system_inputs
 from ..engine.integration import master_kwargs
 from ..engine.recording import CSV_NAME, PARQUET_NAME, write_timeseries
 from ..engine.simulate import output_every
@@ -266,7 +267,8 @@ def check(scenario=None, controller=None, seed=None, params=None, **kwargs):
 
 
 def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=None, step=None,
-            algorithm="gauss-seidel", start_time=None, stop_time=None, integration=None):
+            algorithm="gauss-seidel", start_time=None, stop_time=None, integration=None,
+            input_file=None):
     """The run's id (``orchestrator.study.record``), the same as a batch gives the same run."""
     from plant_fmu.core import ScenarioError, load_scenario
 
@@ -280,7 +282,8 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
         parameters=parameters, step=step, algorithm=algorithm, start_time=start_time,
         stop_time=stop_time, system=file_digest(system) if system is not None else None,
         fmus={role: file_digest(path) for role, path in (fmus or {}).items()},
-        integration=integration.identity() if integration is not None else None)
+        integration=integration.identity() if integration is not None else None,
+        input_file=file_digest(input_file) if input_file is not None else None)
     return run_id(identity)
 
 
@@ -313,7 +316,7 @@ def _with_metric_inputs(record, models):
 def run(scenario=None, controller=None, seed=None, params=None, *, system=None, fmus=None,
         algorithm="gauss-seidel", step=None, start_time=None, stop_time=None, order=None,
         record=None, output_interval=None, in_process=False, out=None, export_ssp=None,
-        save_partial=False, fmu_dirs=(), logging_on=True, integration=None):
+        save_partial=False, fmu_dirs=(), logging_on=True, integration=None, input_file=None):
     """Run one co-simulation; returns a ``RunResult`` (see the module docstring).
 
     Parameters
@@ -362,6 +365,9 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         solver="RK4", options={"rk4_step": 1e-3})``: the FMI interface per component and
         the Model Exchange solver; default CoSimulation where the FMU has it, else
         ModelExchange with CVode.
+    input_file : path, optional
+        A CSV of inputs no connection drives (``orchestrator.engine.inputs``: time, then
+        ``COMPONENT.INPUT`` columns); FMU runs only.
 
     Raises
     ------
@@ -375,7 +381,7 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
     t_wall = _time.perf_counter()
     if in_process:
         _check_in_process_options(integration, start_time=start_time, stop_time=stop_time,
-                                  order=order, record=record)
+                                  order=order, record=record, input_file=input_file)
         result = _run_in_process(scenario, controller, seed, params, system=system, fmus=fmus,
                                  algorithm=algorithm, step=step, export_ssp=export_ssp)
     else:
@@ -385,11 +391,12 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
                         integration=integration)
         result = _run_fmus(cfg, record=record, output_interval=output_interval,
                            export_ssp=export_ssp, logging_on=logging_on,
-                           integration=integration)
+                           integration=integration, input_file=input_file)
         result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
                                 cfg.config["seed"], params, system=system, fmus=fmus,
                                 step=step, algorithm=algorithm, start_time=start_time,
-                                stop_time=stop_time, integration=integration)
+                                stop_time=stop_time, integration=integration,
+                                input_file=input_file)
     if not math.isfinite(result.elapsed_s):
         result.elapsed_s = _time.perf_counter() - t_wall
     if out is not None:
@@ -416,7 +423,8 @@ def _check_in_process_options(integration, **fmu_only):
                           f"everything: drop {', '.join(bad)} or run the FMUs")
 
 
-def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integration):
+def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integration,
+              input_file):
     """Step a configured system's FMUs with the master; the ``RunResult`` (without its
     run_id), complete or not: a failed run carries its error."""
     from ..engine.master import Master
@@ -434,8 +442,11 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
     master = Master(cfg.system, models, report.start_values, algorithm=cfg.config["algorithm"],
                     step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
                     record=_with_metric_inputs(record, models), logging_on=logging_on,
+                    inputs=system_inputs(input_file, cfg.system, models),
                     **master_kwargs(integration))
     res = master.run()
+    if input_file is not None:
+        cfg.config["input_file"] = str(input_file)
     cfg.config.update(order=res.order, n_steps=res.n_steps, steps_done=res.steps_done,
                       init_rounds=res.init_rounds, output_interval=output_interval,
                       loop=res.loop)

@@ -49,6 +49,7 @@ class RunRequest:
     record: tuple | None = None
     output_interval: float | None = None
     integration: object = None  # orchestrator.engine.integration.Integration
+    input_file: str | None = None  # a CSV of the system's unconnected inputs
     check: bool = False
     export_ssp: str | None = None
     save_partial: bool = False

@@ -60,12 +60,13 @@ def run(request):
               "output_interval": request.output_interval}
     if request.in_process:
         check_supported({"--system": request.system, "--fmu": bool(request.fmus),
-                         "--algorithm": request.algorithm != "gauss-seidel"})
+                         "--algorithm": request.algorithm != "gauss-seidel",
+                         "--input-file": request.input_file})
         result = api.run(*args, step=request.step, in_process=True,
                          start_time=request.start_time, stop_time=request.stop_time, **output)
     else:
         result = api.run(*args, export_ssp=request.export_ssp, save_partial=request.save_partial,
-                         **output, **common)
+                         input_file=request.input_file, **output, **common)
     m, u = result.metrics, METRIC_UNITS
     return (f"{result.status}: {len(result.timeseries)} rows -> {request.out} "
             f"(ISE {m['ISE']:.4g} {u['ISE']}, F_int_avg {m['F_int_avg']:.4g} {u['F_int_avg']}, "

@@ -5,9 +5,12 @@
 2. ``fmutool-check``: ``fmutool -input FMU -check`` (PyPI fmu-manipulation-toolbox),
    a second checker (XSD and the FMI rules the schema cannot express).
 3. ``runtime-smoke``: instantiate, set up and initialise, 10 steps of the
-   DefaultExperiment step size with finite outputs, get/set (and serialise)
-   the FMU state with bit-identical re-steps when the FMU says it can, reset,
-   re-initialise and step, terminate, free. It runs in a child process, so an
+   DefaultExperiment step size with finite outputs, reset, re-initialise and the
+   same 10 steps with bit-identical outputs ("outputs differ after fmi2Reset"
+   otherwise), get/set (and serialise) the FMU state with bit-identical re-steps
+   when the FMU says it can, terminate, free. The modelDescription.xml is read
+   without fmpy's validating reader: its defects are the other checks' to report.
+   It runs in a child process, so an
    FMU that crashes its host fails the check instead of killing the validator.
    A Model Exchange interface (alone or beside Co-Simulation) is simulated for 10
    output intervals with fmpy.

@@ -13,8 +13,8 @@ def format_table(results):
     for r in results:
         lines.append(f"{os.path.basename(r.fmu):<{width}}  {r.check:<14}  "
                      f"{_verdict(r):<6}  {r.seconds:6.2f}s  {r.summary}")
-        if not r.passed:
-            lines.extend(f"{'':<{width}}    - {d}" for d in r.details[1:])
+        lines.extend(f"{'':<{width}}    - {d}" for d in r.details[1:]
+                     if not r.passed or d.startswith("warning: "))
     failed = sum(not r.passed for r in results)
     skipped = sum(r.skipped for r in results)
     lines.append(f"{len(results) - failed - skipped} passed, {failed} failed"

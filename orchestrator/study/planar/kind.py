@@ -30,6 +30,7 @@ REFUSES = {
     "--check": "not for a planar run",
     "--export-ssp": "the planar system is orchestrator/study/data/planar_table.ssp",
     "--save-partial": "not for a planar run",
+    "--input-file": "the planar FMUs' inputs are all connected",
 }
 
 
