@@ -9,10 +9,9 @@ import pytest
 from tools import needs_compiler
 
 from orchestrator import cli
-from orchestrator.engine import fmi2_rules
+from orchestrator.engine.validate import fmi2_rules, validate_fmu
 from orchestrator.engine.validate.fmi2_model import parse_model_description
 from orchestrator.engine.validate.fmi2_rules_structure import check_binaries
-from orchestrator.engine.validate import validate_fmu
 
 pytestmark = needs_compiler  # the FMUs are compiled from C
 
