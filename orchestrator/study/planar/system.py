@@ -9,6 +9,8 @@ agree); :func:`run_planar_fmu` runs it through the engine's master.
 
 from pathlib import Path
 
+from controller_fmu.core.planar import PARAMETERS as CONTROLLER_PARAMETERS
+
 from ...engine.simulate import simulate
 from ..controllers import controller_switches
 from ..data import write_default_archive
@@ -25,6 +27,7 @@ COMMANDS = (("F_r_x", "N"), ("F_r_y", "N"), ("tau_r", "N.m"))
 DESCRIPTION = ("Planar haptic controller and planar table-plus-virtual-human plant in "
                "closed loop")
 FMU_TYPE = "application/x-fmu-sharedlibrary"
+STEP = repr(CONTROLLER_PARAMETERS["Ts"][0])  # s: the system steps at the controller's period
 UNITS = {"N": 'kg="1" m="1" s="-2"', "N.m": 'kg="1" m="2" s="-2"', "m/s": 'm="1" s="-1"',
          "rad": 'rad="1"', "rad/s": 'rad="1" s="-1"'}
 
@@ -69,7 +72,7 @@ def planar_ssd():
     plant = _parameters("plant_parameters", [("scenario", "String", "straight"),
                                              ("seed", "Integer", "0")])
     ctrl = _parameters("controller_parameters", [
-        ("strategy", "String", "per-axis"), ("Ts", "Real", "0.01"),
+        ("strategy", "String", "per-axis"), ("Ts", "Real", STEP),
         ("variable_impedance", "Boolean", "true"), ("internal_force_control", "Boolean", "true")])
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <!-- phri-cosim planar system: a virtual human and a robot carry a table in the plane.
@@ -101,7 +104,7 @@ def planar_ssd():
   <ssd:DefaultExperiment startTime="0.0" stopTime="12.0">
     <ssd:Annotations>
       <ssc:Annotation type="com.opensimulationplatform">
-        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.01"/></osp:Algorithm>
+        <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{STEP}"/></osp:Algorithm>
       </ssc:Annotation>
     </ssd:Annotations>
   </ssd:DefaultExperiment>
