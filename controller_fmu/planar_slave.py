@@ -5,7 +5,7 @@ Built like HapticController.fmu: inside the FMU this file is
 staged copy of the whole 1D core, ``phri_haptic_controller2d_core_<digest>.planar``.
 Sampling as in HapticController.fmu: one sample at every instant t0 + j Ts in
 [t, t + h) on the held inputs, so h = Ts, n Ts or Ts / n; any other h is refused.
-``strategy`` is a String parameter: per-axis, caster or classifier.
+``strategy`` is a String parameter: per-axis, caster, classifier or blend.
 """
 
 import math
@@ -56,6 +56,8 @@ OUTPUT_DESCRIPTIONS = {
     "F_h_n_est": "estimated human lateral force on the centre (translation observer)",
     "tau_h_est": "estimated human wrist torque (translation and rotation observers)",
     "p_rot": "classifier: degree of 'rotate' (0 translate, 1 rotate)",
+    "T_int_est": "blend: robot-responsible internal moment about the centre (2.41)",
+    "T_ifc": "blend: IFC output on the moment about the centre (2.42)",
     "K_HIG": "axial human intention gain (Table 2.1)", "b": "axial damping (2.35)",
     "F_int_est": "axial estimated internal force (2.41)", "F_ifc": "axial IFC output (2.42)",
 }
@@ -81,7 +83,7 @@ class HapticController2DSlave(CoreSlave):
     model_identifier = "HapticController2D"
     description = ("Planar pHRI controller: the thesis's haptic controller along the table and "
                    "a strategy across it (per-axis, caster, or an intention classifier feeding "
-                   "per-primitive VIC and IFC), discrete with period Ts")
+                   "per-primitive VIC and IFC, or a blend of mirror and per-axis driven by it), discrete with period Ts")
     role = "controller"
     parameters = PARAMETERS
     inputs = INPUTS

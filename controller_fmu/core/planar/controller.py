@@ -1,4 +1,4 @@
-"""The planar haptic controller: three answers to the translate-or-rotate ambiguity.
+"""The planar haptic controller: four answers to the translate-or-rotate ambiguity.
 
 The robot measures, in its own frame (e along the table, n across it) at its grasp,
 the grasp velocity (v_e, v_n), the yaw rate omega and its wrist force/torque
@@ -11,8 +11,10 @@ Along e every strategy runs the 1D controller of the thesis (``HapticController`
 observer (2.22), predictor (2.23), fuzzy VIC (Tables 2.1-2.2, (2.35)), IFC (2.45))
 on (v_e, F_e). Across the table they differ:
 
-- ``per-axis``: a second 1D controller on (v_n, F_n): the lateral motion of the
-  robot's grasp is read as a translation; a rotation request is mistaken for one.
+- ``per-axis``: a second 1D controller on (v_n, F_n) with the effective mass across
+  the table at the grasp, m_n = 1 / (1/M + (L/2)^2/I_z), and the nominal damping
+  b0_lat (0: the rotation about the human's grasp, which the lateral damping at the
+  far end drives, is damped by the human's wrist alone).
 - ``caster``: a virtual nonholonomic constraint at the robot's grasp (after Arai,
   Takubo et al.): F_r,n = -B_lat v_n and tau_r = -b_yaw omega, so the grasp rolls
   along e and turns freely about itself like a caster; a lateral push at the
@@ -33,6 +35,16 @@ on (v_e, F_e). Across the table they differ:
 
   and F_r,n = (1 - p_rot) F_translation + p_rot F_rotation. The estimators run in
   every strategy (their decision is an output), only the classifier acts on it.
+- ``blend``: the classifier's degree p_rot blends two modes of the robot's lateral
+  force, and the robot shares the human's wrist torque about the human's grasp:
+
+      F_r,n = (1 - p_rot) k_mirror F_h,n + p_rot F_per-axis + k_wrist tau_h / L
+
+  'translate' mirrors the human's lateral force (the two ends push the same way and
+  their moments about the centre cancel), 'rotate' is the per-axis controller (it
+  reads the motion of its grasp as a push to amplify), and a lateral force tau_h / L
+  at the robot's grasp is a moment tau_h about the human's. With ``moment_ifc`` the
+  IFC (2.41)-(2.43) also acts on the moment about the centre (``wrench``).
 """
 
 import math
@@ -41,6 +53,7 @@ from typing import NamedTuple
 from ..controller import MAX_ABS_FORCE, MAX_ABS_VELOCITY, HapticController
 from ..errors import ControllerInputError, ControllerStateError
 from .params import PlanarControllerParams
+from .wrench import centre_moment, lateral_effective_mass, robot_internal_part
 
 
 class PlanarControllerOutput(NamedTuple):
@@ -53,6 +66,8 @@ class PlanarControllerOutput(NamedTuple):
     F_h_n_est: float
     tau_h_est: float
     p_rot: float
+    T_int_est: float
+    T_ifc: float
     K_HIG: float
     b: float
     F_int_est: float
@@ -61,12 +76,14 @@ class PlanarControllerOutput(NamedTuple):
 
 OUTPUT_UNITS = {"F_r_x": "N", "F_r_y": "N", "tau_r": "N.m", "F_r_e_cmd": "N", "F_r_n_cmd": "N",
                 "F_h_e_est": "N", "F_h_n_est": "N", "tau_h_est": "N.m", "p_rot": "1",
+                "T_int_est": "N.m", "T_ifc": "N.m",
                 "K_HIG": "1", "b": "N.s/m", "F_int_est": "N", "F_ifc": "N"}
 INPUTS = ("theta_meas", "vr_e_meas", "vr_n_meas", "omega_meas", "F_r_e_meas", "F_r_n_meas",
           "tau_r_meas")
 MAX_ABS_ANGLE = 1e4  # rad
 MAX_ABS_RATE = 1e3  # rad/s
-_STATE_KEYS = ("axial", "lateral", "translation", "rotation", "p_rot", "last")
+_STATE_KEYS = ("axial", "lateral", "translation", "rotation", "p_rot", "T_int_prev",
+               "T_ifc_integral", "last")
 _isfinite = math.isfinite
 _cos, _sin = math.cos, math.sin
 
@@ -82,9 +99,12 @@ class PlanarController:
         self.params = p = params if params is not None else PlanarControllerParams()
         self.half = 0.5 * p.L
         self.axial = HapticController(p.axial)
-        self.lateral = HapticController(p.axial)  # per-axis: the 1D controller across
-        self.translation = HapticController(p.axial)
         I_z = p.M * (p.L * p.L + p.W * p.W) / 12.0
+        # per-axis (and blend's 'rotate'): the 1D controller across, at the grasp's
+        # effective mass (the inverse of its lateral mobility)
+        self.lateral = HapticController(p.axial.with_values(
+            M=lateral_effective_mass(p.M, I_z, self.half), b0=p.b0_lat))
+        self.translation = HapticController(p.axial)
         self.rotation = HapticController(p.axial.with_values(M=I_z / (self.half * self.half)))
         self.rate_cls = min(1.0, p.Ts / p.T_cls)
         self.reset()
@@ -93,9 +113,10 @@ class PlanarController:
         for c in (self.axial, self.lateral, self.translation, self.rotation):
             c.reset()
         self.p_rot = 0.5  # no evidence yet
+        self.T_int_prev = self.T_ifc_integral = 0.0
         a = self.axial.last
         self.last = PlanarControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self.p_rot,
-                                           a.K_HIG, a.b, a.F_int_est, a.F_ifc)
+                                           0.0, 0.0, a.K_HIG, a.b, a.F_int_est, a.F_ifc)
 
     def _check_inputs(self, values):
         limits = (MAX_ABS_ANGLE, MAX_ABS_VELOCITY, MAX_ABS_VELOCITY, MAX_ABS_RATE,
@@ -123,9 +144,23 @@ class PlanarController:
         weight = min(1.0, abs(F_h_n) / p.F_cls + abs(tau_h) / p.tau_cls)
         self.p_rot += self.rate_cls * weight * (p_raw - self.p_rot)
 
-        tau_cmd = 0.0
+        tau_cmd = T_int = T_ifc = 0.0
         if p.strategy == "per-axis":
             F_n_cmd = self.lateral.step(v_n, F_n).F_r_cmd
+        elif p.strategy == "blend":
+            F_rot = self.lateral.step(v_n, F_n).F_r_cmd
+            F_n_cmd = ((1.0 - self.p_rot) * p.k_mirror * F_h_n + self.p_rot * F_rot
+                       + p.k_wrist * tau_h / p.L)
+            if p.moment_ifc:  # (2.41) on the moments about the centre, then (2.42)-(2.43)
+                T_h = centre_moment(F_h_n, tau_h, half, at_robot=False)
+                T_int = robot_internal_part(T_h, centre_moment(F_n, tau, half, at_robot=True))
+                if T_int != 0.0 or not p.ifc_reset:
+                    self.T_ifc_integral += 0.5 * p.Ts * (T_int + self.T_int_prev)
+                else:
+                    self.T_ifc_integral = 0.0
+                T_ifc = p.kp_ifc * T_int + p.ki_ifc * self.T_ifc_integral
+                tau_cmd = _clip(T_ifc, p.F_max * half)
+            F_n_cmd = _clip(F_n_cmd, p.F_max)
         elif p.strategy == "caster":
             F_n_cmd = _clip(-p.B_lat * v_n, p.F_max)
             tau_cmd = _clip(-p.b_yaw * omega, p.F_max * half)
@@ -135,7 +170,9 @@ class PlanarController:
         c, s = _cos(theta), _sin(theta)
         self.last = out = PlanarControllerOutput(
             F_e_cmd * c - F_n_cmd * s, F_e_cmd * s + F_n_cmd * c, tau_cmd, F_e_cmd, F_n_cmd,
-            a.F_h_est, F_h_n, tau_h, self.p_rot, a.K_HIG, a.b, a.F_int_est, a.F_ifc)
+            a.F_h_est, F_h_n, tau_h, self.p_rot, T_int, T_ifc, a.K_HIG, a.b, a.F_int_est,
+            a.F_ifc)
+        self.T_int_prev = T_int
         return out
 
     def get_state(self):
@@ -143,6 +180,7 @@ class PlanarController:
         return {"axial": self.axial.get_state(), "lateral": self.lateral.get_state(),
                 "translation": self.translation.get_state(),
                 "rotation": self.rotation.get_state(), "p_rot": self.p_rot,
+                "T_int_prev": self.T_int_prev, "T_ifc_integral": self.T_ifc_integral,
                 "last": list(self.last)}
 
     def set_state(self, state):
@@ -154,4 +192,6 @@ class PlanarController:
         for name in ("axial", "lateral", "translation", "rotation"):
             getattr(self, name).set_state(state[name])
         self.p_rot = float(state["p_rot"])
+        self.T_int_prev = float(state["T_int_prev"])
+        self.T_ifc_integral = float(state["T_ifc_integral"])
         self.last = PlanarControllerOutput(*(float(v) for v in state["last"]))

@@ -3,8 +3,8 @@
 Every 1D parameter keeps its name, unit, default and check; it sets each 1D
 controller the planar one runs (the axial channel always, and the lateral or
 yaw channel as the strategy says). The planar parameters choose the strategy and
-give the table's dimensions (the robot's model of it), the caster's damping and
-the classifier's scales.
+give the table's dimensions (the robot's model of it), the caster's damping, the
+classifier's scales and the blend's shares.
 """
 
 from dataclasses import dataclass, fields, replace
@@ -14,10 +14,10 @@ from ..params import PARAMETERS as PARAMETERS_1D
 from ..params import ControllerParams
 from ..params import _check as _check_1d
 
-STRATEGIES = ("per-axis", "caster", "classifier")
+STRATEGIES = ("per-axis", "caster", "classifier", "blend")
 PARAMETERS = {
     "strategy": ("per-axis", "", "choice",
-                 "planar strategy: per-axis, caster or classifier"),
+                 "planar strategy: per-axis, caster, classifier or blend"),
     **PARAMETERS_1D,
     "L": (2.0, "m", "pos", "table length between the grasps (the robot's model)"),
     "W": (1.0, "m", "pos", "table width (the robot's model of the yaw inertia)"),
@@ -26,6 +26,14 @@ PARAMETERS = {
     "F_cls": (10.0, "N", "pos", "classifier: lateral human force that is full evidence"),
     "tau_cls": (2.0, "N.m", "pos", "classifier: human wrist torque that is full evidence"),
     "T_cls": (0.3, "s", "pos", "classifier: time constant of the decision"),
+    "b0_lat": (0.0, "N.s/m", "real",
+               "per-axis, blend: nominal damping (2.35) of the 1D controller across the table"),
+    "k_mirror": (1.0, "1", "nonneg", "blend: share of the human's lateral force the robot "
+                 "adds in 'translate' (1: equal shares)"),
+    "k_wrist": (1.0, "1", "nonneg", "blend: share of the human's wrist torque the robot adds "
+                "about the human's grasp (1: equal shares)"),
+    "moment_ifc": (False, "", "bool", "blend: the IFC (2.41)-(2.43) on the moment about the "
+                   "centre too"),
 }
 
 
@@ -74,6 +82,10 @@ class PlanarControllerParams:
     F_cls: float = PARAMETERS["F_cls"][0]
     tau_cls: float = PARAMETERS["tau_cls"][0]
     T_cls: float = PARAMETERS["T_cls"][0]
+    b0_lat: float = PARAMETERS["b0_lat"][0]
+    k_mirror: float = PARAMETERS["k_mirror"][0]
+    k_wrist: float = PARAMETERS["k_wrist"][0]
+    moment_ifc: bool = PARAMETERS["moment_ifc"][0]
 
     def __post_init__(self):
         missing = sorted(set(PARAMETERS) - {f.name for f in fields(self)})
