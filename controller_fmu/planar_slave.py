@@ -83,7 +83,8 @@ class HapticController2DSlave(CoreSlave):
     model_identifier = "HapticController2D"
     description = ("Planar pHRI controller: the thesis's haptic controller along the table and "
                    "a strategy across it (per-axis, caster, or an intention classifier feeding "
-                   "per-primitive VIC and IFC, or a blend of mirror and per-axis driven by it), discrete with period Ts")
+                   "per-primitive VIC and IFC, or a blend of mirror and per-axis driven by it), "
+                   "discrete with period Ts")
     role = "controller"
     parameters = PARAMETERS
     inputs = INPUTS

@@ -43,7 +43,8 @@ on (v_e, F_e). Across the table they differ:
   'translate' mirrors the human's lateral force (the two ends push the same way and
   their moments about the centre cancel), 'rotate' is the per-axis controller (it
   reads the motion of its grasp as a push to amplify), and a lateral force tau_h / L
-  at the robot's grasp is a moment tau_h about the human's. With ``moment_ifc`` the
+  at the robot's grasp is a moment tau_h about the human's; 'translate' also damps the
+  yaw, tau_r = -(1 - p_rot) b_rot omega (the heading is to be kept). With ``moment_ifc`` the
   IFC (2.41)-(2.43) also acts on the moment about the centre (``wrench``).
 """
 
@@ -102,8 +103,8 @@ class PlanarController:
         I_z = p.M * (p.L * p.L + p.W * p.W) / 12.0
         # per-axis (and blend's 'rotate'): the 1D controller across, at the grasp's
         # effective mass (the inverse of its lateral mobility)
-        self.lateral = HapticController(p.axial.with_values(
-            M=lateral_effective_mass(p.M, I_z, self.half), b0=p.b0_lat))
+        self.m_lat = lateral_effective_mass(p.M, I_z, self.half)
+        self.lateral = HapticController(p.axial.with_values(M=self.m_lat, b0=p.b0_lat))
         self.translation = HapticController(p.axial)
         self.rotation = HapticController(p.axial.with_values(M=I_z / (self.half * self.half)))
         self.rate_cls = min(1.0, p.Ts / p.T_cls)
@@ -134,7 +135,9 @@ class PlanarController:
         half = self.half
         a = self.axial.step(v_e, F_e)  # the thesis's controller along the table
         # the two primitives' observers, VIC and IFC (acted on by the classifier only)
-        tr = self.translation.step(v_n - half * omega, F_n)
+        # across the turning table d(v . n)/dt = a . n - omega v . e: the frame's
+        # transport acceleration enters each lateral channel as a known force
+        tr = self.translation.step(v_n - half * omega, F_n - p.M * omega * v_e)
         ro = self.rotation.step(half * omega, F_n + tau / half)
         F_h_n = tr.F_h_est
         tau_h = half * (ro.F_h_est + F_h_n)
@@ -146,9 +149,9 @@ class PlanarController:
 
         tau_cmd = T_int = T_ifc = 0.0
         if p.strategy == "per-axis":
-            F_n_cmd = self.lateral.step(v_n, F_n).F_r_cmd
+            F_n_cmd = self.lateral.step(v_n, F_n - self.m_lat * omega * v_e).F_r_cmd
         elif p.strategy == "blend":
-            F_rot = self.lateral.step(v_n, F_n).F_r_cmd
+            F_rot = self.lateral.step(v_n, F_n - self.m_lat * omega * v_e).F_r_cmd
             F_n_cmd = ((1.0 - self.p_rot) * p.k_mirror * F_h_n + self.p_rot * F_rot
                        + p.k_wrist * tau_h / p.L)
             if p.moment_ifc:  # (2.41) on the moments about the centre, then (2.42)-(2.43)
@@ -161,6 +164,7 @@ class PlanarController:
                 T_ifc = p.kp_ifc * T_int + p.ki_ifc * self.T_ifc_integral
                 tau_cmd = _clip(T_ifc, p.F_max * half)
             F_n_cmd = _clip(F_n_cmd, p.F_max)
+            tau_cmd -= (1.0 - self.p_rot) * p.b_rot * omega  # 'translate' holds the heading
         elif p.strategy == "caster":
             F_n_cmd = _clip(-p.B_lat * v_n, p.F_max)
             tau_cmd = _clip(-p.b_yaw * omega, p.F_max * half)

@@ -32,6 +32,8 @@ PARAMETERS = {
                  "adds in 'translate' (1: equal shares)"),
     "k_wrist": (1.0, "1", "nonneg", "blend: share of the human's wrist torque the robot adds "
                 "about the human's grasp (1: equal shares)"),
+    "b_rot": (20.0, "N.m.s/rad", "nonneg", "blend: yaw damping in 'translate' (the thesis's "
+              "b0 at the half-length lever, b0 (L/2)^2)"),
     "moment_ifc": (False, "", "bool", "blend: the IFC (2.41)-(2.43) on the moment about the "
                    "centre too"),
 }
@@ -85,6 +87,7 @@ class PlanarControllerParams:
     b0_lat: float = PARAMETERS["b0_lat"][0]
     k_mirror: float = PARAMETERS["k_mirror"][0]
     k_wrist: float = PARAMETERS["k_wrist"][0]
+    b_rot: float = PARAMETERS["b_rot"][0]
     moment_ifc: bool = PARAMETERS["moment_ifc"][0]
 
     def __post_init__(self):

@@ -3,7 +3,7 @@
 A planar spec is a batch spec (``docs/batch.md``) with ``study = "planar"``::
 
     study = "planar"
-    scenarios = ["straight", "lateral"]              # planar or 1D names, or files
+    scenarios = ["straight", "lateral", "random:7"]  # planar or 1D names, random:SEED, files
     strategies = ["per-axis", "caster", "classifier"]
     seeds = 10
     [fixed]                                          # optional, planar parameters
@@ -30,6 +30,7 @@ from controller_fmu.core.planar import PARAMETERS as CONTROLLER_PARAMETERS
 from controller_fmu.core.planar import STRATEGIES
 from plant_fmu.core.errors import ScenarioError
 from plant_fmu.core.planar import PARAMETERS as PLANT_PARAMETERS
+from plant_fmu.core.planar.generate import PREFIX as RANDOM_PREFIX
 from plant_fmu.core.planar.scenario import load_planar_scenario, shipped_planar_scenarios
 from plant_fmu.core.scenario import shipped_scenarios
 
@@ -46,12 +47,13 @@ UNSUPPORTED = {
     "system": "a planar batch runs the shipped planar system; swap its FMUs with [fmus]",
     "step": "the planar cores step at the controller period controller.Ts",
     "algorithm": "a planar batch runs Gauss-Seidel, controller first",
-    "controllers": "a planar spec lists 'strategies' (per-axis, caster, classifier); every "
+    "controllers": "a planar spec lists 'strategies' (per-axis, caster, classifier, blend); every "
                    "channel runs VIC+IFC unless [fixed] sets controller.variable_impedance / "
                    "controller.internal_force_control",
 }
 SUMMARY_METRICS = ("ISE", "ISE_theta", "F_h_avg", "tau_h_avg", "F_int_avg", "tau_int_avg",
-                   "E_h", "E_r", "efficiency")
+                   "E_h", "E_r", "efficiency", "final_pos_err", "final_theta_err", "path_dev",
+                   "diverged", "success")
 BASE_COLUMNS = ("run_id", "scenario", "controller", "seed", *PLANAR_METRIC_COLUMNS, "status")
 
 
@@ -65,8 +67,8 @@ def scenario_content(scenario):
 
 def _resolve_planar_scenario(entry, base_dir, where):
     shipped = set(shipped_planar_scenarios()) | set(shipped_scenarios())
-    if entry in shipped:
-        source = entry
+    if entry in shipped or entry.startswith(RANDOM_PREFIX):
+        source = entry  # a shipped name or a seeded random task, random:SEED
     else:
         path = entry if os.path.isabs(entry) else os.path.join(base_dir, entry)
         if not os.path.isfile(path) and os.path.isfile(entry):
@@ -148,9 +150,14 @@ def table_length(cfg):
     return float(cfg.params.get("plant.L", PLANT_PARAMETERS["L"][0]))
 
 
+def table_width(cfg):
+    """The plant's table width W of a run (m): the corners of the success measures."""
+    return float(cfg.params.get("plant.W", PLANT_PARAMETERS["W"][0]))
+
+
 def planar_run_metrics(df, cfg):
     """The planar metrics of one batch run's time series."""
-    return planar_metrics_from_timeseries(df, table_length(cfg))
+    return planar_metrics_from_timeseries(df, table_length(cfg), W=table_width(cfg))
 
 
 class PlanarInProcessRunner:

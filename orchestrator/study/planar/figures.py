@@ -23,12 +23,18 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from controller_fmu.core.planar import STRATEGIES  # noqa: E402
 
 from .inprocess import run_planar_in_process  # noqa: E402
-from .metrics import PLANAR_METRIC_COLUMNS, planar_metrics_from_timeseries  # noqa: E402
+from .metrics import (  # noqa: E402
+    PLANAR_METRIC_COLUMNS,
+    SUCCESS,
+    planar_metrics_from_timeseries,
+)
 
-SCENARIOS = ("straight", "lateral", "rotate", "corridor", "pivot")
+SCENARIOS = ("straight", "lateral", "rotate", "corridor", "pivot", "diagonal_turn", "turn180",
+             "slalom", "stop_reverse")  # the shipped planar scenarios, in display order
 L_TABLE, W_TABLE = 2.0, 1.0  # the default table
-COLOURS = {"per-axis": "tab:red", "caster": "tab:blue", "classifier": "tab:green"}
-BARS = ("ISE", "ISE_theta", "F_h_avg", "tau_int_avg", "E_h", "efficiency")
+COLOURS = {"per-axis": "tab:red", "caster": "tab:blue", "classifier": "tab:green",
+           "blend": "tab:purple"}
+BARS = ("path_dev", "final_pos_err", "F_h_avg", "tau_int_avg", "E_h", "efficiency")
 
 
 def outline(x, y, theta, L=L_TABLE, W=W_TABLE):
@@ -100,7 +106,7 @@ def top_views(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
 
 def profiles(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
     """Human force magnitude, robot lateral force and the heading error over time."""
-    fig, axes = plt.subplots(3, len(scenarios), figsize=(3.4 * len(scenarios), 7.5),
+    fig, axes = plt.subplots(3, len(scenarios), figsize=(2.9 * len(scenarios), 7.5),
                              sharex="col", squeeze=False)
     for j, scenario in enumerate(scenarios):
         for strategy in strategies:
@@ -132,7 +138,7 @@ def profiles(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
 
 def metric_bars(summary, out, scenarios=SCENARIOS, strategies=STRATEGIES):
     """Mean +- standard deviation over the seeds of the main metrics (log scale where wide)."""
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    fig, axes = plt.subplots(2, 3, figsize=(16, 7))
     width = 0.8 / len(strategies)
     x = np.arange(len(scenarios))
     for ax, metric in zip(axes.flat, BARS, strict=True):
@@ -143,6 +149,8 @@ def metric_bars(summary, out, scenarios=SCENARIOS, strategies=STRATEGIES):
             ax.bar(x + i * width, mean, width, yerr=std, color=COLOURS[strategy], label=strategy)
         ax.set_xticks(x + width * (len(strategies) - 1) / 2, scenarios, rotation=20)
         ax.set_title(metric)
+        if metric in ("path_dev", "final_pos_err"):
+            ax.axhline(SUCCESS[metric], color="k", lw=0.8, ls="--")
         if metric not in ("efficiency",):
             ax.set_yscale("log")
         ax.grid(alpha=0.3, axis="y")
@@ -213,7 +221,8 @@ def main(argv=None):
         parser.error("--seeds must be >= 1")
     _, summary, paths = make_figures(args.out, args.seeds)
     table = summary.xs("mean", axis=1, level=1)[["ISE", "ISE_theta", "F_h_avg", "E_h",
-                                                 "efficiency"]]
+                                                 "efficiency", "path_dev", "final_pos_err",
+                                                 "final_theta_err", "success"]]
     print(table.to_string(float_format=lambda v: f"{v:.3g}"))
     for path in paths:
         print(path, file=sys.stderr)

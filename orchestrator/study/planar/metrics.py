@@ -26,6 +26,20 @@ cos theta), the half-length L/2 and the partners' moments about the table's cent
 
 Along the axis (theta = y = 0, no torques) each reduces to its 1D definition and
 the rotational ones are zero.
+
+Success (``docs/planar.md``, "What success means"): with the table's corners
+k_1..k_4 (an L x W rectangle) at the pose and at the reference pose,
+
+- ``final_pos_err``/``final_theta_err``: |c_des - c| and |theta_des - theta| at the end;
+- ``peak_pos_err``/``peak_theta_err``: their largest values over the run;
+- ``path_dev``: the peak deviation from the human's intended path, time left out:
+  max_t min_s max_k |k_i(pose(t)) - k_i(pose_des(s))|, how far the table's footprint
+  strays from every pose the reference passes through (lagging along the path costs
+  nothing, cutting a corner does);
+- ``diverged``: 1 when the centre was ever more than L/2 off the reference or the
+  heading more than pi/2 (no carrier carries on), else 0;
+- ``success``: 1 when final_pos_err <= 0.10 m, final_theta_err <= 0.10 rad,
+  path_dev <= 0.25 m and the run did not diverge (``SUCCESS``).
 """
 
 import numpy as np
@@ -38,7 +52,12 @@ PLANAR_METRIC_UNITS = {
     "F_int_avg": "N", "tau_int_avg": "N.m",
     "E_r": "J", "E_h": "J", "E_r_trans": "J", "E_r_rot": "J", "E_h_trans": "J", "E_h_rot": "J",
     "efficiency": "1", "relative_effort": "1",
+    "final_pos_err": "m", "final_theta_err": "rad", "peak_pos_err": "m", "peak_theta_err": "rad",
+    "path_dev": "m", "diverged": "1", "success": "1",
 }
+# the success criteria (docs/planar.md, "What success means"): largest values
+SUCCESS = {"final_pos_err": 0.10, "final_theta_err": 0.10, "path_dev": 0.25}
+DEFAULT_WIDTH = 1.0  # m, the plant's default table width W
 PLANAR_METRIC_COLUMNS = tuple(PLANAR_METRIC_UNITS)
 PLANAR_METRIC_INPUTS = ("x", "y", "theta", "vx", "vy", "omega", "x_des", "y_des", "theta_des",
                         "F_h_x", "F_h_y", "tau_h", "F_r_act_x", "F_r_act_y", "tau_r_act")
@@ -59,9 +78,43 @@ def _power_ends(fx, fy, vx, vy):
     return before, fx * vx + fy * vy
 
 
-def planar_metrics(time, series, L):
+def corners(x, y, theta, L, W):
+    """The table's four corners at the poses (arrays): shape (n, 4, 2)."""
+    local = np.array([[0.5 * L, 0.5 * W], [-0.5 * L, 0.5 * W], [-0.5 * L, -0.5 * W],
+                      [0.5 * L, -0.5 * W]])
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    return np.stack((x[:, None] + c * local[:, 0] - s * local[:, 1],
+                     y[:, None] + s * local[:, 0] + c * local[:, 1]), axis=-1)
+
+
+def path_deviation(actual, reference, chunk=256):
+    """max_t min_s max_k |actual[t, k] - reference[s, k]| for corner arrays (n, 4, 2)."""
+    worst = 0.0
+    for i in range(0, len(actual), chunk):
+        a = actual[i:i + chunk]
+        d = np.sqrt(((a[:, None, :, :] - reference[None, :, :, :]) ** 2).sum(-1)).max(-1)
+        worst = max(worst, float(d.min(axis=1).max()))
+    return worst
+
+
+def success_metrics(s, L, W):
+    """The success measures (module docstring) from the pose and reference arrays."""
+    pos = np.hypot(s["x_des"] - s["x"], s["y_des"] - s["y"])
+    th = np.abs(s["theta_des"] - s["theta"])
+    dev = path_deviation(corners(s["x"], s["y"], s["theta"], L, W),
+                         corners(s["x_des"], s["y_des"], s["theta_des"], L, W))
+    diverged = bool(pos.max() > 0.5 * L or th.max() > 0.5 * np.pi)
+    out = {"final_pos_err": float(pos[-1]), "final_theta_err": float(th[-1]),
+           "peak_pos_err": float(pos.max()), "peak_theta_err": float(th.max()),
+           "path_dev": dev, "diverged": float(diverged)}
+    ok = not diverged and all(out[k] <= limit for k, limit in SUCCESS.items())
+    out["success"] = float(ok)
+    return out
+
+
+def planar_metrics(time, series, L, W=DEFAULT_WIDTH):
     """The planar metrics (keys ``PLANAR_METRIC_COLUMNS``) from arrays named as
-    ``PLANAR_METRIC_INPUTS`` in ``series`` and the table length L (m)."""
+    ``PLANAR_METRIC_INPUTS`` in ``series``, the table length L and width W (m)."""
     t = np.asarray(time, dtype=float)
     if t.ndim != 1 or len(t) < 2:
         raise ValueError("metrics need at least two recorded time points")
@@ -99,9 +152,11 @@ def planar_metrics(time, series, L):
         "E_h_trans": E_h_trans, "E_h_rot": E_h_rot,
         "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),
         "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
+        **success_metrics(s, float(L), float(W)),
     }
 
 
-def planar_metrics_from_timeseries(df, L, plant="plant"):
+def planar_metrics_from_timeseries(df, L, plant="plant", W=DEFAULT_WIDTH):
     """Planar metrics from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns."""
-    return planar_metrics(df["time"], {k: df[f"{plant}.{k}"] for k in PLANAR_METRIC_INPUTS}, L)
+    return planar_metrics(df["time"], {k: df[f"{plant}.{k}"] for k in PLANAR_METRIC_INPUTS},
+                          L, W)

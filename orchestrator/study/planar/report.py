@@ -36,7 +36,8 @@ TIMESERIES_COLUMNS = ("time", "plant.x", "plant.y", "plant.theta", "plant.x_des"
                       "plant.y_des", "plant.theta_des", "plant.xh", "plant.yh", "plant.xr",
                       "plant.yr", "plant.F_h_x", "plant.F_h_y", "controller.F_r_n_cmd")
 TABLE = ("ISE", "ISE_theta", "F_h_avg", "tau_h_avg", "F_int_avg", "tau_int_avg", "E_h",
-         "efficiency")
+         "efficiency", "final_pos_err", "final_theta_err", "path_dev", "success")
+RANDOM = "random-"  # the label prefix of the generated tasks (random:SEED)
 GIF_SCENARIO = "corridor"  # the scenario with both a translation and a turn
 
 
@@ -136,15 +137,17 @@ def write_planar_report(batch_dir, out_dir, metrics):
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     present = list(dict.fromkeys(runs["scenario"]))
+    randoms = sorted((s for s in present if str(s).startswith(RANDOM)),
+                     key=lambda s: int(s[len(RANDOM):]) if s[len(RANDOM):].isdigit() else -1)
     scenarios = [s for s in figures.SCENARIOS if s in present] + [
-        s for s in present if s not in figures.SCENARIOS]
+        s for s in present if s not in figures.SCENARIOS and s not in randoms]
     names = set(runs["controller"])
     strategies = [c for c in STRATEGIES if c in names]
     if not strategies:
         raise ConfigError(f"{batch_dir!r}: the ok runs name no planar strategy "
                           f"({', '.join(STRATEGIES)}) in their 'controller' column")
     runs = runs[runs["controller"].isin(strategies)]
-    summary = summarise(runs, scenarios, strategies)
+    summary = summarise(runs, scenarios + randoms, strategies)
     summary.to_csv(out / "summary.csv")
     series, provenance = collect_series(batch_dir, metrics, scenarios, strategies)
 
@@ -160,9 +163,10 @@ def write_planar_report(batch_dir, out_dir, metrics):
         drawn.append(("Force and heading profiles", path.name,
                       "|F_h| of the human, the robot's lateral force command and the heading "
                       "error over time, one run per strategy."))
-    path = figures.metric_bars(summary, out, scenarios, strategies)
-    drawn.append(("Metrics", path.name, "Mean ± standard deviation over the seeds "
-                  "(log scale except the efficiency)."))
+    if scenarios:
+        path = figures.metric_bars(summary, out, scenarios, strategies)
+        drawn.append(("Metrics", path.name, "Mean ± standard deviation over the seeds "
+                      "(log scale except the efficiency; dashed: the success limits)."))
     gif_scenario = GIF_SCENARIO if GIF_SCENARIO in tops else (tops[0] if tops else None)
     gifs = []
     for strategy in strategies:
@@ -173,9 +177,67 @@ def write_planar_report(batch_dir, out_dir, metrics):
             gifs.append(gif.name)
 
     text = _page(batch_dir, metrics, summary, scenarios, strategies, drawn, gifs, provenance)
+    text += _success_page(runs, scenarios, randoms, strategies)
     index = out / "index.md"
     index.write_text(text, encoding="utf-8")
     return str(index)
+
+
+def effort_comparison(runs, scenarios, strategies):
+    """Per scenario and strategy: (success rate, mean F_h_avg, the lowest mean F_h_avg among
+    the other strategies that succeed on every run of the scenario, or NaN)."""
+    table = runs.groupby(["scenario", "controller"])[["success", "F_h_avg"]].mean()
+    out = {}
+    for s in scenarios:
+        for c in strategies:
+            if (s, c) not in table.index:
+                continue
+            rate, effort = table.loc[(s, c)]
+            others = [table.loc[(s, o), "F_h_avg"] for o in strategies
+                      if o != c and (s, o) in table.index and table.loc[(s, o), "success"] == 1.0]
+            out[(s, c)] = (float(rate), float(effort), min(others) if others else float("nan"))
+    return out
+
+
+def _success_page(runs, scenarios, randoms, strategies):
+    """The success section: criteria, per strategy x scenario, and the random tasks."""
+    lines = ["", "## Success", "",
+             "A run succeeds when the final pose error is at most 0.10 m and 0.10 rad, the "
+             "peak deviation from the intended path (`path_dev`, docs/planar.md) at most "
+             "0.25 m, and it did not diverge. Human effort is F_h_avg (3.4); 'best other' is "
+             "the lowest mean F_h_avg among the other strategies that succeed on every run of "
+             "the scenario.", ""]
+    if scenarios:
+        lines += ["| scenario | strategy | success rate | path_dev (m) | final (m, rad) | "
+                  "F_h_avg (N) | best other F_h_avg (N) |", "| --- | --- | --- | --- | --- | "
+                  "--- | --- |"]
+        compare = effort_comparison(runs, scenarios, strategies)
+        means = runs.groupby(["scenario", "controller"])[
+            ["path_dev", "final_pos_err", "final_theta_err"]].mean()
+        for (s, c), (rate, effort, best) in compare.items():
+            m = means.loc[(s, c)]
+            lines.append(f"| {s} | {c} | {rate:.0%} | {m['path_dev']:.3g} | "
+                         f"{m['final_pos_err']:.3g}, {m['final_theta_err']:.3g} | {effort:.3g} | "
+                         f"{'-' if not np.isfinite(best) else f'{best:.3g}'} |")
+    if randoms:
+        rand = runs[runs["scenario"].isin(randoms)]
+        lines += ["", f"### Random tasks ({len(randoms)} generated, `random:SEED`)", "",
+                  "| strategy | runs | success | diverged | path_dev median (m) | "
+                  "path_dev max (m) | F_h_avg mean (N) | failing tasks |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for c in strategies:
+            r = rand[rand["controller"] == c]
+            if r.empty:
+                continue
+            failing = sorted(set(r.loc[r["success"] != 1.0, "scenario"]),
+                             key=lambda s: int(s[len(RANDOM):]) if s[len(RANDOM):].isdigit()
+                             else -1)
+            shown = ", ".join(failing[:12]) + (" ..." if len(failing) > 12 else "")
+            lines.append(f"| {c} | {len(r)} | {r['success'].mean():.0%} | "
+                         f"{int(r['diverged'].sum())} | {r['path_dev'].median():.3g} | "
+                         f"{r['path_dev'].max():.3g} | {r['F_h_avg'].mean():.3g} | "
+                         f"{shown or '-'} |")
+    return "\n".join(lines) + "\n"
 
 
 def _page(batch_dir, metrics, summary, scenarios, strategies, drawn, gifs, provenance):

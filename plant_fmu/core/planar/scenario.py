@@ -7,8 +7,9 @@ polynomial, ``plant_fmu.core.scenario``): the reference is three 1D scenarios on
 the same times. A 1D scenario (``[[t, x], ...]``: a shipped name such as
 ``scenario1``, a file or inline JSON) is the axial case, y = theta = 0.
 
-Sources: a shipped planar name (``straight``, ``lateral``, ``rotate``, ``corridor``,
-``pivot``), a shipped 1D name, a path to a TOML file, TOML text, or inline JSON.
+Sources: a shipped planar name (``shipped_planar_scenarios()``), a shipped 1D name,
+``random:SEED`` (a seeded random task, ``generate``), a path to a TOML file, TOML text,
+or inline JSON.
 """
 
 import json
@@ -27,6 +28,7 @@ from ..scenario import (
     scenario_fields,
     shipped_scenarios,
 )
+from .generate import MAX_SEED, PREFIX, random_scenario_data
 
 PLANAR_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "scenarios")
 MAX_ABS_ANGLE = 100.0  # rad; about 16 turns
@@ -125,6 +127,14 @@ def _parse_waypoints(raw, where):
     return tuple(points)
 
 
+def _random(text):
+    raw = text[len(PREFIX):]
+    if not raw.isdigit() or int(raw) > MAX_SEED:
+        raise ScenarioError(f"random scenario {text!r}: give random:SEED with SEED an integer "
+                            f"in [0, {MAX_SEED}], e.g. random:7")
+    return PlanarScenario.from_dict(random_scenario_data(int(raw)), text)
+
+
 def _from_toml_text(text, where):
     try:
         data = tomllib.loads(text)
@@ -149,6 +159,8 @@ def load_planar_scenario(spec, core_dir=None):
         except ValueError as exc:
             raise ScenarioError(f"inline scenario waypoints are not valid JSON: {exc}") from None
         return PlanarScenario.from_dict({"name": "inline", "waypoints": waypoints}, "<inline>")
+    if text.startswith(PREFIX):
+        return _random(text)
     planar_dir, dir_1d = scenario_dirs(core_dir)
     if text in shipped_planar_scenarios(planar_dir):
         with open(os.path.join(planar_dir, text + ".toml"), encoding="utf-8") as fh:
