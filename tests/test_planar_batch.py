@@ -120,13 +120,17 @@ def test_fmu_runner_planar_batch_equals_in_process(tmp_path, planar_fmus):
 def test_shipped_planar_spec():
     spec = load_spec("planar")
     assert isinstance(spec, PlanarBatchSpec)
-    assert spec.controllers == ("per-axis", "caster", "classifier")
+    assert spec.controllers == ("per-axis", "caster", "classifier", "blend")
     assert len(spec.seeds) >= 10
-    assert set(spec.scenarios) == {"straight", "lateral", "rotate", "corridor", "pivot"}
+    assert set(spec.scenarios) == {"straight", "lateral", "rotate", "corridor", "pivot",
+                                   "diagonal_turn", "turn180", "slalom", "stop_reverse"}
     runs = spec.runs("planar-fmu")
-    assert len(runs) == spec.n_runs == 15 * len(spec.seeds)
+    assert len(runs) == spec.n_runs == 9 * 4 * len(spec.seeds)
     assert len({r.run_id for r in runs}) == len(runs)
     assert {r.study for r in runs} == {"planar"}
+    generated = load_spec("planar_random")
+    assert generated.scenarios == tuple(f"random:{i}" for i in range(100))
+    assert generated.controllers == spec.controllers and len(generated.seeds) == 1
 
 
 def test_planar_run_ids_hash_the_planar_parameters(tmp_path):

@@ -32,7 +32,10 @@ def test_the_shipped_planar_system_is_generated():
 
 
 @pytest.mark.parametrize("scenario, strategy, seed", [("corridor", "classifier", 4),
-                                                       ("lateral", "caster", 1)])
+                                                       ("lateral", "caster", 1),
+                                                       ("slalom", "blend", 2),
+                                                       ("random:3", "blend", 0),
+                                                       ("turn180", "per-axis", 1)])
 def test_the_master_runs_the_fmus_like_the_in_process_loop(planar_fmus, scenario, strategy,
                                                            seed):
     fmu = run_planar_fmu(scenario, strategy, seed, fmus=planar_fmus)

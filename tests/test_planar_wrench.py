@@ -119,7 +119,7 @@ def test_the_effective_lateral_mass_is_the_grasp_mobility():
     a_grasp = plant.outputs.vry / h  # the grasp's lateral acceleration over a short step
     assert a_grasp == pytest.approx(10.0 / m, rel=1e-3)
     ctrl = PlanarController(PlanarControllerParams(strategy="per-axis"))
-    assert ctrl.lateral.params.M == pytest.approx(m, rel=1e-12)
+    assert pytest.approx(m, rel=1e-12) == ctrl.lateral.params.M
     assert ctrl.lateral.params.b0 == 0.0  # b0_lat
 
 
