@@ -134,8 +134,8 @@ class PlanarController:
         p = self.params
         half = self.half
         a = self.axial.step(v_e, F_e)  # the thesis's controller along the table
-        # the two primitives' observers, VIC and IFC (acted on by the classifier only)
-        # across the turning table d(v . n)/dt = a . n - omega v . e: the frame's
+        # the two primitives' observers, VIC and IFC (their commands act in the classifier
+        # only; their estimates are the evidence of the classifier and the blend); across the turning table d(v . n)/dt = a . n - omega v . e: the frame's
         # transport acceleration enters each lateral channel as a known force
         tr = self.translation.step(v_n - half * omega, F_n - p.M * omega * v_e)
         ro = self.rotation.step(half * omega, F_n + tau / half)
@@ -164,7 +164,8 @@ class PlanarController:
                 T_ifc = p.kp_ifc * T_int + p.ki_ifc * self.T_ifc_integral
                 tau_cmd = _clip(T_ifc, p.F_max * half)
             F_n_cmd = _clip(F_n_cmd, p.F_max)
-            tau_cmd -= (1.0 - self.p_rot) * p.b_rot * omega  # 'translate' holds the heading
+            # 'translate' holds the heading: yaw damping
+            tau_cmd = _clip(tau_cmd - (1.0 - self.p_rot) * p.b_rot * omega, p.F_max * half)
         elif p.strategy == "caster":
             F_n_cmd = _clip(-p.B_lat * v_n, p.F_max)
             tau_cmd = _clip(-p.b_yaw * omega, p.F_max * half)
