@@ -135,7 +135,8 @@ class PlanarController:
         half = self.half
         a = self.axial.step(v_e, F_e)  # the thesis's controller along the table
         # the two primitives' observers, VIC and IFC (their commands act in the classifier
-        # only; their estimates are the evidence of the classifier and the blend); across the turning table d(v . n)/dt = a . n - omega v . e: the frame's
+        # only; their estimates are the evidence of the classifier and the blend); across
+        # the turning table d(v . n)/dt = a . n - omega v . e: the frame's
         # transport acceleration enters each lateral channel as a known force
         tr = self.translation.step(v_n - half * omega, F_n - p.M * omega * v_e)
         ro = self.rotation.step(half * omega, F_n + tau / half)
