@@ -1,6 +1,7 @@
 """The planar study's figures and metric table, from in-process runs of the planar cores.
 
 ``python -m orchestrator.study.planar.figures --out docs/figures/planar [--seeds 10]``
+(``--sensitivity`` prints the blend's parameter table of ``docs/planar.md`` instead)
 runs every strategy on every planar scenario for ``--seeds`` noise seeds, writes
 ``metrics.csv`` (one row per run) and ``summary.csv`` (mean and standard deviation
 per strategy and scenario), and draws, for seed 0 of each run: the top view (the
@@ -197,6 +198,30 @@ def summarise(metrics):
         ["mean", "std"])
 
 
+BLEND_VARIANTS = {  # the blend's parameters one at a time (docs/planar.md, "Results")
+    "as shipped": {}, "k_mirror = 0.5": {"controller.k_mirror": 0.5},
+    "k_mirror = 1.5": {"controller.k_mirror": 1.5}, "k_wrist = 0": {"controller.k_wrist": 0.0},
+    "k_wrist = 3": {"controller.k_wrist": 3.0}, "b_rot = 0": {"controller.b_rot": 0.0},
+    "b_rot = 50": {"controller.b_rot": 50.0}, "moment_ifc": {"controller.moment_ifc": True},
+}
+
+
+def blend_sensitivity(seeds=2, scenarios=SCENARIOS):
+    """A markdown table: per variant of the blend's parameters, the runs that succeed, the
+    median and largest path deviation and the mean human force over scenarios x seeds."""
+    lines = ["| blend variant | success | path_dev median (m) | path_dev max (m) | "
+             "F_h_avg mean (N) |", "| --- | --- | --- | --- | --- |"]
+    for name, params in BLEND_VARIANTS.items():
+        rows = [planar_metrics_from_timeseries(
+            run_planar_in_process(s, "blend", seed, params), L_TABLE)
+            for s in scenarios for seed in range(seeds)]
+        dev = [r["path_dev"] for r in rows]
+        lines.append(f"| {name} | {int(sum(r['success'] for r in rows))}/{len(rows)} | "
+                     f"{np.median(dev):.3g} | {max(dev):.3g} | "
+                     f"{np.mean([r['F_h_avg'] for r in rows]):.3g} |")
+    return "\n".join(lines)
+
+
 def make_figures(out, seeds=10, gif_scenario="corridor"):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -214,11 +239,18 @@ def make_figures(out, seeds=10, gif_scenario="corridor"):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="directory for the figures and tables")
+    parser.add_argument("--out", help="directory for the figures and tables")
     parser.add_argument("--seeds", type=int, default=10, help="noise seeds per run (default 10)")
+    parser.add_argument("--sensitivity", action="store_true",
+                        help="print the blend's parameter table instead (seeds 0 and 1)")
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error("--seeds must be >= 1")
+    if args.sensitivity:
+        print(blend_sensitivity())
+        return 0
+    if args.out is None:
+        parser.error("--out DIR is required (except with --sensitivity)")
     _, summary, paths = make_figures(args.out, args.seeds)
     table = summary.xs("mean", axis=1, level=1)[["ISE", "ISE_theta", "F_h_avg", "E_h",
                                                  "efficiency", "path_dev", "final_pos_err",
