@@ -1,7 +1,8 @@
 """The planar study's figures and metric table, from in-process runs of the planar cores.
 
 :func:`make_figures` (``python -m doctools.planar_figures --out docs/figures/planar
-[--seeds 10]`` from a checkout) runs every strategy on every planar scenario for
+[--seeds 10]`` from a checkout; ``--sensitivity`` prints the blend's parameter table of
+``docs/planar.md`` instead) runs every strategy on every planar scenario for
 ``--seeds`` noise seeds, writes ``metrics.csv`` (one row per run) and ``summary.csv``
 (mean and standard deviation per strategy and scenario), and draws, for seed 0 of each
 run: the top view (the table's outline at intervals, both grasp points' paths, the
@@ -21,12 +22,18 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from controller_fmu.core.planar import STRATEGIES  # noqa: E402
 
 from .inprocess import run_planar_in_process  # noqa: E402
-from .metrics import PLANAR_METRIC_COLUMNS, planar_metrics_from_timeseries  # noqa: E402
+from .metrics import (  # noqa: E402
+    PLANAR_METRIC_COLUMNS,
+    SUCCESS,
+    planar_metrics_from_timeseries,
+)
 
-SCENARIOS = ("straight", "lateral", "rotate", "corridor", "pivot")
+SCENARIOS = ("straight", "lateral", "rotate", "corridor", "pivot", "diagonal_turn", "turn180",
+             "slalom", "stop_reverse")  # the shipped planar scenarios, in display order
 L_TABLE, W_TABLE = 2.0, 1.0  # the default table
-COLOURS = {"per-axis": "tab:red", "caster": "tab:blue", "classifier": "tab:green"}
-BARS = ("ISE", "ISE_theta", "F_h_avg", "tau_int_avg", "E_h", "efficiency")
+COLOURS = {"per-axis": "tab:red", "caster": "tab:blue", "classifier": "tab:green",
+           "blend": "tab:purple"}
+BARS = ("path_dev", "final_pos_err", "F_h_avg", "tau_int_avg", "E_h", "efficiency")
 
 
 def outline(x, y, theta, L=L_TABLE, W=W_TABLE):
@@ -98,7 +105,7 @@ def top_views(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
 
 def profiles(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
     """Human force magnitude, robot lateral force and the heading error over time."""
-    fig, axes = plt.subplots(3, len(scenarios), figsize=(3.4 * len(scenarios), 7.5),
+    fig, axes = plt.subplots(3, len(scenarios), figsize=(2.9 * len(scenarios), 7.5),
                              sharex="col", squeeze=False)
     for j, scenario in enumerate(scenarios):
         for strategy in strategies:
@@ -130,7 +137,7 @@ def profiles(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
 
 def metric_bars(summary, out, scenarios=SCENARIOS, strategies=STRATEGIES):
     """Mean +- standard deviation over the seeds of the main metrics (log scale where wide)."""
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    fig, axes = plt.subplots(2, 3, figsize=(16, 7))
     width = 0.8 / len(strategies)
     x = np.arange(len(scenarios))
     for ax, metric in zip(axes.flat, BARS, strict=True):
@@ -141,6 +148,8 @@ def metric_bars(summary, out, scenarios=SCENARIOS, strategies=STRATEGIES):
             ax.bar(x + i * width, mean, width, yerr=std, color=COLOURS[strategy], label=strategy)
         ax.set_xticks(x + width * (len(strategies) - 1) / 2, scenarios, rotation=20)
         ax.set_title(metric)
+        if metric in ("path_dev", "final_pos_err"):
+            ax.axhline(SUCCESS[metric], color="k", lw=0.8, ls="--")
         if metric not in ("efficiency",):
             ax.set_yscale("log")
         ax.grid(alpha=0.3, axis="y")
@@ -185,6 +194,30 @@ def summarise(metrics):
     """Mean and standard deviation per (strategy, scenario)."""
     return metrics.groupby(["strategy", "scenario"])[list(PLANAR_METRIC_COLUMNS)].agg(
         ["mean", "std"])
+
+
+BLEND_VARIANTS = {  # the blend's parameters one at a time (docs/planar.md, "Results")
+    "as shipped": {}, "k_mirror = 0.5": {"controller.k_mirror": 0.5},
+    "k_mirror = 1.5": {"controller.k_mirror": 1.5}, "k_wrist = 0": {"controller.k_wrist": 0.0},
+    "k_wrist = 3": {"controller.k_wrist": 3.0}, "b_rot = 0": {"controller.b_rot": 0.0},
+    "b_rot = 50": {"controller.b_rot": 50.0}, "moment_ifc": {"controller.moment_ifc": True},
+}
+
+
+def blend_sensitivity(seeds=2, scenarios=SCENARIOS):
+    """A markdown table: per variant of the blend's parameters, the runs that succeed, the
+    median and largest path deviation and the mean human force over scenarios x seeds."""
+    lines = ["| blend variant | success | path_dev median (m) | path_dev max (m) | "
+             "F_h_avg mean (N) |", "| --- | --- | --- | --- | --- |"]
+    for name, params in BLEND_VARIANTS.items():
+        rows = [planar_metrics_from_timeseries(
+            run_planar_in_process(s, "blend", seed, params), L_TABLE)
+            for s in scenarios for seed in range(seeds)]
+        dev = [r["path_dev"] for r in rows]
+        lines.append(f"| {name} | {int(sum(r['success'] for r in rows))}/{len(rows)} | "
+                     f"{np.median(dev):.3g} | {max(dev):.3g} | "
+                     f"{np.mean([r['F_h_avg'] for r in rows]):.3g} |")
+    return "\n".join(lines)
 
 
 def make_figures(out, seeds=10, gif_scenario="corridor"):
