@@ -403,6 +403,12 @@ def write_report(batch_dir, out_dir):
                     "a) average internal force; b) the same normalised by SIC's mean in the "
                     "same scenario (SIC = 1)."))
 
+    lead_pairs = [(s, c) for s in ts_scenarios for c in controllers]
+    more = [pair for pair in lead_pairs if pair not in series]
+    extra, extra_provenance = collect_timeseries(batch_dir, ts_runs, more) if more else ({}, [])
+    leading = leadership_section({**series, **extra}, ts_scenarios, controllers, ts_note,
+                                 extra_provenance)
+
     run_ids = {p["run_id"]: key for key in series for p in provenance
                if (p["scenario"], p["controller"]) == key}
     series_by_id = {rid: series[key] for rid, key in run_ids.items()}
@@ -412,7 +418,8 @@ def write_report(batch_dir, out_dir):
     else:
         results = evaluate_claims(runs, speeds, series_by_id)
     text = _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures,
-                 provenance, results, grid_lines=grid.grid_section(swept, points, ts_note))
+                 provenance, results, grid_lines=grid.grid_section(swept, points, ts_note),
+                 leading=leading)
     path = os.path.join(out_dir, "index.md")
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(text)
@@ -448,8 +455,47 @@ def _seeds(provenance):
     return ", ".join(map(str, seeds)) if seeds else "–"
 
 
+def leadership_section(series, scenarios, controllers, note="", provenance=()):
+    """Markdown lines: each partner's driving and braking work and the table's lead per phase
+    (``orchestrator.study.leadership``), one run per scenario x controller."""
+    from .leadership import leadership_from_timeseries
+
+    head = ["scenario", "controller", "W_h drive", "W_h brake", "W_r drive", "W_r brake",
+            "min human net per transport", "lead acc", "lead dec", "lead hold",
+            "mean lead acc", "mean lead dec", "mean lead hold"]
+    lines = ["## Who leads: work split and lead per phase", "",
+             "One run per scenario x controller (the runs listed above"
+             + (f"; {note}" if note else "") + "). Driving (braking) work: the sum of a "
+             "partner's positive (negative) work F v over the steps, J. The human leads by "
+             "the energy condition of docs/who-leads.md when its net work is positive in "
+             "every transport (a move and the hold after it). Lead: d (x - x_des), d the "
+             "move's direction, in m; positive means the table is ahead of the human's "
+             "reference. Largest and mean lead in the accelerate, decelerate and hold phases.",
+             ""]
+    if provenance:
+        lines += ["Runs not listed above, for this table only:", ""]
+        lines += [f"- {plots.scenario_label(p['scenario'])} {p['controller']} seed {p['seed']} "
+                  f"`{p['run_id']}`: {p['source']}" + (f" ({p['note']})" if p["note"] else "")
+                  for p in provenance]
+        lines.append("")
+    lines += ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for s in scenarios:
+        for c in controllers:
+            if (s, c) not in series:
+                continue
+            m = leadership_from_timeseries(series[(s, c)])
+            cells = [f"{m[k]:.1f}" for k in ("W_h_drive", "W_h_brake", "W_r_drive",
+                                              "W_r_brake")]
+            cells.append(f"{m['W_h_net_min']:+.1f}")
+            cells += [f"{m[k]:+.3f}" for k in ("lead_acc", "lead_dec", "lead_hold",
+                                                "lead_acc_mean", "lead_dec_mean",
+                                                "lead_hold_mean")]
+            lines.append(f"| {plots.scenario_label(s)} | {c} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, provenance,
-          claims, grid_lines=()):
+          claims, grid_lines=(), leading=()):
     n_failed = len(metrics) - len(runs)
     out = ["# phri-cosim report", "",
            f"Batch: `{os.path.abspath(batch_dir)}` — {len(metrics)} run(s), {len(runs)} ok, "
@@ -501,6 +547,7 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
             metric_table(summary, scenarios, controllers), "",
             "Units: ISE m²·s, ITSE m²·s², forces N, energies J; relative_effort = E_h / E_r "
             "and efficiency (3.8) are ratios.", ""]
+    out += list(leading)
     from .claims import summary_counts
 
     everywhere, on_mean, total = summary_counts(claims)

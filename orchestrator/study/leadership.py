@@ -1,0 +1,143 @@
+"""Who leads the table: each partner's driving and braking work, and the table's lead or lag.
+
+Section 2 of the thesis, after (2.40): "the human operator is the leader and the robot is
+the follower. Also, the robot always complies with the human operator." These measures
+say, from a run's time series, whether the simulation does that (docs/who-leads.md).
+
+Work. With the project's integration convention (orchestrator.study.metrics: the force
+recorded at t_k is held over [t_(k-1), t_k], the velocity is linear over the step), the
+work of a force F over step k is w_k = F_k (v_(k-1) + v_k) / 2 h_k. A partner's
+*driving* work is the sum of its positive w_k, its *braking* work minus the sum of its
+negative ones; driving minus braking is its net work (``metrics.net_work``). On the
+frictionless table of (2.5) the two partners' net works add up to the change of kinetic
+energy, zero over a rest-to-rest move: a robot that puts in net energy makes the human
+a net brake.
+
+Moves and phases, from the reference x_des alone. Step k *moves* when x_des changes over
+it; a *move* is a maximal run of consecutive moving steps in one direction (a reversal
+without a pause starts a new move). Its *accelerate* phase is the points up to the step
+of largest |dx_des| (the peak reference speed; the middle of a minimum-jerk segment),
+its *decelerate* phase the rest of the move, its *hold* the points after it until the
+next move starts. A *transport* is a move with its hold: the steps from the move's first point to
+the next move's first point (the last one to the end of the run). The time before the
+first move belongs to no transport.
+
+Lead. The signed lead of the table is d (x - x_des), d = +1 for a move towards larger x,
+-1 otherwise, and the hold keeps the direction of its move: positive when the table is
+ahead of the human's reference, negative when it lags. Per phase: the largest lead over
+every move (``lead_acc``, ``lead_dec``, ``lead_hold``, m) and the mean lead over the
+phase's points (``lead_acc_mean``, ...).
+"""
+
+import numpy as np
+
+WORK_COLUMNS = ("W_h_drive", "W_h_brake", "W_r_drive", "W_r_brake", "W_h_net_min")
+PHASES = ("acc", "dec", "hold")
+LEAD_COLUMNS = tuple(f"lead_{p}" for p in PHASES) + tuple(f"lead_{p}_mean" for p in PHASES)
+LEADERSHIP_COLUMNS = WORK_COLUMNS + LEAD_COLUMNS
+UNITS = {**{c: "J" for c in WORK_COLUMNS}, **{c: "m" for c in LEAD_COLUMNS}}
+
+
+def step_work(time, v, F):
+    """w_k = F_k (v_(k-1) + v_k) / 2 h_k for k = 1..n (the work of the held force per step)."""
+    t = np.asarray(time, dtype=float)
+    v = np.asarray(v, dtype=float)
+    F = np.asarray(F, dtype=float)
+    return F[1:] * 0.5 * (v[:-1] + v[1:]) * np.diff(t)
+
+
+def moves(x_des):
+    """The moves of a reference: a list of (first point, last point, direction, peak step).
+
+    Points are indices into x_des; step k joins point k-1 to point k. ``peak step`` is
+    the step of largest |dx_des| within the move.
+    """
+    x_des = np.asarray(x_des, dtype=float)
+    dx = np.diff(x_des)
+    sign = np.sign(dx)
+    out = []
+    k, n = 0, len(dx)
+    while k < n:
+        if sign[k] == 0.0:
+            k += 1
+            continue
+        j = k
+        while j + 1 < n and sign[j + 1] == sign[k]:
+            j += 1
+        # steps k..j move in one direction: points k..j+1
+        peak = k + int(np.argmax(np.abs(dx[k:j + 1])))
+        out.append((k, j + 1, float(sign[k]), peak + 1))
+        k = j + 1
+    return out
+
+
+def transports(x_des):
+    """[(first point, end point exclusive)] of each move with its hold (see the module)."""
+    found = moves(x_des)
+    starts = [m[0] for m in found]
+    return list(zip(starts, starts[1:] + [len(x_des)], strict=True)) if starts else []
+
+
+def work_split(time, x_des, v, F_h, F_r):
+    """{W_h_drive, W_h_brake, W_r_drive, W_r_brake, W_h_net_min} in J.
+
+    ``W_h_net_min``: the smallest net work of the human over the run's transports
+    (0 when the reference never moves); non-negative means the human put at least as
+    much energy in as it took out in every transport.
+    """
+    w_h = step_work(time, v, F_h)
+    w_r = step_work(time, v, F_r)
+    nets = []
+    for first, end in transports(x_des):
+        # steps first+1 .. end (step k is w_h[k - 1]): the transports' steps partition the run's
+        # steps from the first move on
+        nets.append(float(np.sum(w_h[first:end])))
+    return {"W_h_drive": float(np.sum(w_h[w_h > 0.0])),
+            "W_h_brake": float(-np.sum(w_h[w_h < 0.0])),
+            "W_r_drive": float(np.sum(w_r[w_r > 0.0])),
+            "W_r_brake": float(-np.sum(w_r[w_r < 0.0])),
+            "W_h_net_min": min(nets) if nets else 0.0}
+
+
+def phase_points(x_des):
+    """{"acc": [(indices, direction)], "dec": [...], "hold": [...]} of the reference's moves."""
+    found = moves(x_des)
+    n = len(x_des)
+    out = {p: [] for p in PHASES}
+    for i, (first, last, d, peak) in enumerate(found):
+        out["acc"].append((np.arange(first, peak), d))
+        out["dec"].append((np.arange(peak, last + 1), d))
+        nxt = found[i + 1][0] if i + 1 < len(found) else n
+        if nxt > last + 1:
+            out["hold"].append((np.arange(last + 1, nxt), d))
+    return out
+
+
+def lead_lag(x, x_des):
+    """{lead_acc, lead_dec, lead_hold, lead_acc_mean, ...} in m (0 for a phase that never occurs).
+
+    ``lead_P``: the largest signed lead d (x - x_des) over the points of phase P of every
+    move; ``lead_P_mean``: its mean over those points.
+    """
+    x = np.asarray(x, dtype=float)
+    x_des = np.asarray(x_des, dtype=float)
+    out = {}
+    for phase, parts in phase_points(x_des).items():
+        leads = np.concatenate([d * (x[idx] - x_des[idx]) for idx, d in parts if len(idx)]
+                               or [np.zeros(0)])
+        out[f"lead_{phase}"] = float(np.max(leads)) if len(leads) else 0.0
+        out[f"lead_{phase}_mean"] = float(np.mean(leads)) if len(leads) else 0.0
+    return {c: out[c] for c in LEAD_COLUMNS}
+
+
+def leadership(time, x, x_des, v, F_h, F_r):
+    """Every measure of this module for one run (keys ``LEADERSHIP_COLUMNS``)."""
+    return {**work_split(time, x_des, v, F_h, F_r), **lead_lag(x, x_des)}
+
+
+def leadership_from_timeseries(df, plant="plant"):
+    """``leadership`` from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns."""
+    col = {n: df[f"{plant}.{n}"].to_numpy(dtype=float)
+           for n in ("x", "x_des", "v", "F_h", "F_r_act")}
+    return leadership(df["time"].to_numpy(dtype=float), col["x"], col["x_des"], col["v"],
+                      col["F_h"], col["F_r_act"])

@@ -1,0 +1,175 @@
+"""Who leads the table, measured: the tables of docs/who-leads.md.
+
+    python -m orchestrator.study.who_leads [--seed 0] [--scenario scenario1 ...]
+
+Prints, as markdown, (1) each partner's driving and braking work and the table's lead
+per phase (``orchestrator.study.leadership``) for every controller at the defaults, (2)
+the controlled experiments: one thing switched at a time, and (3) the verdicts of the
+definition of "the human leads" (docs/who-leads.md) at the defaults and with a passive
+nominal damping. In-process runs (``orchestrator.study.inprocess``); a seed changes only
+the sensor noise.
+"""
+
+import argparse
+import sys
+
+from plant_fmu.core import PlantParams, TableHumanPlant
+
+from .claims import timeseries_metrics
+from .controllers import CONTROLLERS
+from .inprocess import n_steps, run_in_process
+from .leadership import leadership, leadership_from_timeseries
+from .parameters import by_component
+
+SCENARIOS = ("scenario1", "scenario2")
+
+# One switch at a time; each entry: (label, what it removes or changes, C.V parameters).
+EXPERIMENTS = (
+    ("defaults", "", {}),
+    ("b0 = 0", "no nominal damping: the robot's b v term only as the intention asks (VIC)",
+     {"controller.b0": 0.0}),
+    ("Kp = 0", "no predictor term: the robot's force is b v alone", {"controller.Kp": 0.0}),
+    ("Kp = 600", "half the predictor's share of the inertia", {"controller.Kp": 600.0}),
+    ("no actuator delay", "act_delay = act_tau = 0",
+     {"plant.act_delay": 0.0, "plant.act_tau": 0.0}),
+    ("no human delay", "human_delay = 0", {"plant.human_delay": 0.0}),
+    ("no noise", "v_noise = F_noise = 0", {"plant.v_noise": 0.0, "plant.F_noise": 0.0}),
+    ("b0 = -20", "a passive nominal damping (the robot resists motion by 20 N.s/m)",
+     {"controller.b0": -20.0}),
+)
+PASSIVE = {"controller.b0": -20.0}
+
+
+def human_alone(scenario, seed=0, params=None):
+    """The leadership measures of the virtual human carrying the table alone (F_r = 0).
+
+    The same plant parameters as the closed loop (``params``' plant entries), stepped at
+    the controller's default period with the robot's command held at zero.
+    """
+    from controller_fmu.core import ControllerParams
+
+    plant_values = {"scenario": scenario, "seed": seed, **by_component(params)["plant"]}
+    plant = TableHumanPlant(PlantParams.from_mapping(plant_values))
+    h = ControllerParams().Ts
+    n = n_steps(plant.scenario.duration, h)
+    rows = [plant.outputs]
+    for k in range(n):
+        rows.append(plant.step(k * h, h, 0.0))
+    t = [k * h for k in range(n + 1)]
+    return leadership(t, [r.x for r in rows], [r.x_des for r in rows], [r.v for r in rows],
+                      [r.F_h for r in rows], [r.F_r_act for r in rows])
+
+
+def verdicts(measures, alone, force_lag):
+    """The three conditions of "the human leads" (docs/who-leads.md) for one run.
+
+    H1: in every transport the human's driving work exceeds its braking work
+    (W_h_net_min > 0). H2: the robot's force follows the human's (force_lag > 0).
+    H3: in the accelerate phase the table runs ahead of the reference no further than
+    the human alone takes it (lead_acc <= the human alone's lead_acc + LEAD_TOL).
+    """
+    return {"H1": measures["W_h_net_min"] > 0.0, "H2": force_lag > 0.0,
+            "H3": measures["lead_acc"] <= alone["lead_acc"] + LEAD_TOL}
+
+
+LEAD_TOL = 0.005  # m; 5 mm, a tenth of the smallest scenario's peak error scale
+
+
+def measure(scenario, controller, seed=0, params=None):
+    """(leadership measures, force_lag) of one in-process run."""
+    df = run_in_process(scenario, controller, seed, params)
+    return leadership_from_timeseries(df), timeseries_metrics(df)["force_lag"]
+
+
+def _row(cells):
+    return "| " + " | ".join(cells) + " |"
+
+
+def work_table(scenarios, seed, params=None):
+    head = ["scenario", "controller", "W_h drive", "W_h brake", "W_r drive", "W_r brake",
+            "min human net per transport", "lead acc", "lead dec", "lead hold",
+            "mean lead acc", "mean lead dec"]
+    lines = [_row(head), "|" + " --- |" * len(head)]
+    for s in scenarios:
+        alone = human_alone(s, seed, params)
+        lines.append(_row([s, "human alone", f"{alone['W_h_drive']:.1f}",
+                           f"{alone['W_h_brake']:.1f}", "0", "0",
+                           f"{alone['W_h_net_min']:+.1f}", f"{alone['lead_acc']:+.3f}",
+                           f"{alone['lead_dec']:+.3f}", f"{alone['lead_hold']:+.3f}",
+                           f"{alone['lead_acc_mean']:+.3f}", f"{alone['lead_dec_mean']:+.3f}"]))
+        for c in CONTROLLERS:
+            m, _ = measure(s, c, seed, params)
+            lines.append(_row([s, c, f"{m['W_h_drive']:.1f}", f"{m['W_h_brake']:.1f}",
+                               f"{m['W_r_drive']:.1f}", f"{m['W_r_brake']:.1f}",
+                               f"{m['W_h_net_min']:+.1f}", f"{m['lead_acc']:+.3f}",
+                               f"{m['lead_dec']:+.3f}", f"{m['lead_hold']:+.3f}",
+                               f"{m['lead_acc_mean']:+.3f}", f"{m['lead_dec_mean']:+.3f}"]))
+    return "\n".join(lines)
+
+
+def experiment_table(scenarios, seed):
+    head = ["experiment", "scenario"] + [f"{c}: human drive/brake J, lead acc m"
+                                         for c in CONTROLLERS]
+    lines = [_row(head), "|" + " --- |" * len(head)]
+    for label, _, params in EXPERIMENTS:
+        for s in scenarios:
+            cells = []
+            for c in CONTROLLERS:
+                m, _ = measure(s, c, seed, params)
+                cells.append(f"{m['W_h_drive']:.1f} / {m['W_h_brake']:.1f}, "
+                             f"{m['lead_acc']:+.3f}")
+            lines.append(_row([label, s, *cells]))
+    return "\n".join(lines)
+
+
+def verdict_table(scenarios, seed, params=None):
+    head = ["scenario", "controller", "H1 (min net J)", "H2 (force lag s)",
+            "H3 (lead acc m, human alone)"]
+    lines = [_row(head), "|" + " --- |" * len(head)]
+    held = total = 0
+    for s in scenarios:
+        alone = human_alone(s, seed, params)
+        for c in CONTROLLERS:
+            m, lag = measure(s, c, seed, params)
+            v = verdicts(m, alone, lag)
+            held += sum(v.values())
+            total += len(v)
+
+            def word(ok):
+                return "holds" if ok else "**fails**"
+            lines.append(_row([s, c, f"{word(v['H1'])} ({m['W_h_net_min']:+.1f})",
+                               f"{word(v['H2'])} ({lag:+.2f})",
+                               f"{word(v['H3'])} ({m['lead_acc']:+.3f}, "
+                               f"{alone['lead_acc']:+.3f})"]))
+    lines.append("")
+    lines.append(f"{held} of {total} conditions hold.")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m orchestrator.study.who_leads")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scenario", action="append", default=None,
+                        help="a scenario name or file (repeatable; default: the shipped two)")
+    args = parser.parse_args(argv)
+    scenarios = tuple(args.scenario) if args.scenario else SCENARIOS
+    print(f"## Work and lead at the defaults (seed {args.seed})\n")
+    print(work_table(scenarios, args.seed))
+    print(f"\n## One switch at a time (seed {args.seed})\n")
+    for label, what, _ in EXPERIMENTS:
+        if what:
+            print(f"- {label}: {what}")
+    print()
+    print(experiment_table(scenarios, args.seed))
+    print(f"\n## Does the human lead? Defaults (seed {args.seed})\n")
+    print(verdict_table(scenarios, args.seed))
+    print(f"\n## Does the human lead? Passive nominal damping, b0 = -20 N.s/m (seed {args.seed})"
+          "\n")
+    print(verdict_table(scenarios, args.seed, PASSIVE))
+    print(f"\n## Work and lead with b0 = -20 N.s/m (seed {args.seed})\n")
+    print(work_table(scenarios, args.seed, PASSIVE))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
