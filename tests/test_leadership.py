@@ -35,6 +35,7 @@ def test_constant_force_and_velocity_hand_values():
     assert m["W_r_drive"] == 0.0
     assert m["W_r_brake"] == pytest.approx(10.0 * 0.2 * 1.0, rel=1e-12)  # 2 J
     assert m["W_h_net_min"] == pytest.approx(6.0, rel=1e-12)
+    assert m["W_r_net_max"] == pytest.approx(-2.0, rel=1e-12)
 
 
 def test_force_recorded_at_t0_does_no_work():
@@ -125,6 +126,7 @@ def test_closed_loop_work_split_against_a_plain_loop(scenario, controller):
     F_r = df["plant.F_r_act"].to_numpy()
     drive_h = brake_h = drive_r = brake_r = 0.0
     nets = {w: 0.0 for w in _windows(scenario)}
+    robot = dict(nets)
     for k in range(1, len(t)):
         wh = F_h[k] * (v[k - 1] + v[k]) / 2.0 * (t[k] - t[k - 1])
         wr = F_r[k] * (v[k - 1] + v[k]) / 2.0 * (t[k] - t[k - 1])
@@ -133,11 +135,13 @@ def test_closed_loop_work_split_against_a_plain_loop(scenario, controller):
         for a, b in nets:
             if a < t[k] - 1e-9 and t[k] <= b + 1e-9:
                 nets[(a, b)] += wh
+                robot[(a, b)] += wr
     assert m["W_h_drive"] == pytest.approx(drive_h, rel=1e-9)
     assert m["W_h_brake"] == pytest.approx(brake_h, rel=1e-9)
     assert m["W_r_drive"] == pytest.approx(drive_r, rel=1e-9)
     assert m["W_r_brake"] == pytest.approx(brake_r, rel=1e-9)
     assert m["W_h_net_min"] == pytest.approx(min(nets.values()), rel=1e-9, abs=1e-9)
+    assert m["W_r_net_max"] == pytest.approx(max(robot.values()), rel=1e-9, abs=1e-9)
     # (2.5): the two partners' net works add to the change of kinetic energy
     dke = 0.5 * 44.0 * (v[-1] ** 2 - v[0] ** 2)
     net = m["W_h_drive"] - m["W_h_brake"] + m["W_r_drive"] - m["W_r_brake"]

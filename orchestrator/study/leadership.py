@@ -31,7 +31,7 @@ phase's points (``lead_acc_mean``, ...).
 
 import numpy as np
 
-WORK_COLUMNS = ("W_h_drive", "W_h_brake", "W_r_drive", "W_r_brake", "W_h_net_min")
+WORK_COLUMNS = ("W_h_drive", "W_h_brake", "W_r_drive", "W_r_brake", "W_h_net_min", "W_r_net_max")
 PHASES = ("acc", "dec", "hold")
 LEAD_COLUMNS = tuple(f"lead_{p}" for p in PHASES) + tuple(f"lead_{p}_mean" for p in PHASES)
 LEADERSHIP_COLUMNS = WORK_COLUMNS + LEAD_COLUMNS
@@ -79,24 +79,29 @@ def transports(x_des):
 
 
 def work_split(time, x_des, v, F_h, F_r):
-    """{W_h_drive, W_h_brake, W_r_drive, W_r_brake, W_h_net_min} in J.
+    """{W_h_drive, W_h_brake, W_r_drive, W_r_brake, W_h_net_min, W_r_net_max} in J.
 
-    ``W_h_net_min``: the smallest net work of the human over the run's transports
-    (0 when the reference never moves); non-negative means the human put at least as
-    much energy in as it took out in every transport.
+    ``W_h_net_min``: the smallest net work of the human over the run's transports;
+    positive means the human put more energy in than it took out in every transport.
+    ``W_r_net_max``: the largest net work of the robot over the transports; zero or
+    negative means the robot never put net energy into a transport. (The two differ by
+    the change of kinetic energy over a transport, zero for a move that ends at rest.)
+    Both are 0 when the reference never moves.
     """
     w_h = step_work(time, v, F_h)
     w_r = step_work(time, v, F_r)
-    nets = []
+    nets, robot = [], []
     for first, end in transports(x_des):
         # steps first+1 .. end (step k is w_h[k - 1]): the transports' steps partition the run's
         # steps from the first move on
         nets.append(float(np.sum(w_h[first:end])))
+        robot.append(float(np.sum(w_r[first:end])))
     return {"W_h_drive": float(np.sum(w_h[w_h > 0.0])),
             "W_h_brake": float(-np.sum(w_h[w_h < 0.0])),
             "W_r_drive": float(np.sum(w_r[w_r > 0.0])),
             "W_r_brake": float(-np.sum(w_r[w_r < 0.0])),
-            "W_h_net_min": min(nets) if nets else 0.0}
+            "W_h_net_min": min(nets) if nets else 0.0,
+            "W_r_net_max": max(robot) if robot else 0.0}
 
 
 def phase_points(x_des):

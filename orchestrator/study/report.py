@@ -461,14 +461,14 @@ def leadership_section(series, scenarios, controllers, note="", provenance=()):
     from .leadership import leadership_from_timeseries
 
     head = ["scenario", "controller", "W_h drive", "W_h brake", "W_r drive", "W_r brake",
-            "min human net per transport", "lead acc", "lead dec", "lead hold",
-            "mean lead acc", "mean lead dec", "mean lead hold"]
+            "min human net per transport", "max robot net per transport", "lead acc",
+            "lead dec", "lead hold", "mean lead acc", "mean lead dec", "mean lead hold"]
     lines = ["## Who leads: work split and lead per phase", "",
              "One run per scenario x controller (the runs listed above"
              + (f"; {note}" if note else "") + "). Driving (braking) work: the sum of a "
              "partner's positive (negative) work F v over the steps, J. The human leads by "
-             "the energy condition of docs/who-leads.md when its net work is positive in "
-             "every transport (a move and the hold after it). Lead: d (x - x_des), d the "
+             "the energy condition of docs/who-leads.md when the robot's net work is at most "
+             "zero in every transport (a move and the hold after it). Lead: d (x - x_des), d the "
              "move's direction, in m; positive means the table is ahead of the human's "
              "reference. Largest and mean lead in the accelerate, decelerate and hold phases.",
              ""]
@@ -486,7 +486,7 @@ def leadership_section(series, scenarios, controllers, note="", provenance=()):
             m = leadership_from_timeseries(series[(s, c)])
             cells = [f"{m[k]:.1f}" for k in ("W_h_drive", "W_h_brake", "W_r_drive",
                                               "W_r_brake")]
-            cells.append(f"{m['W_h_net_min']:+.1f}")
+            cells += [f"{m['W_h_net_min']:+.1f}", f"{m['W_r_net_max']:+.1f}"]
             cells += [f"{m[k]:+.3f}" for k in ("lead_acc", "lead_dec", "lead_hold",
                                                 "lead_acc_mean", "lead_dec_mean",
                                                 "lead_hold_mean")]

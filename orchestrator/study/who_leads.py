@@ -63,12 +63,12 @@ def human_alone(scenario, seed=0, params=None):
 def verdicts(measures, alone, force_lag):
     """The three conditions of "the human leads" (docs/who-leads.md) for one run.
 
-    H1: in every transport the human's driving work exceeds its braking work
-    (W_h_net_min > 0). H2: the robot's force follows the human's (force_lag > 0).
+    H1: the robot puts no net energy into any transport (W_r_net_max <= 0): the energy
+    that moves the table is the human's. H2: the robot's force follows the human's (force_lag > 0).
     H3: in the accelerate phase the table runs ahead of the reference no further than
     the human alone takes it (lead_acc <= the human alone's lead_acc + LEAD_TOL).
     """
-    return {"H1": measures["W_h_net_min"] > 0.0, "H2": force_lag > 0.0,
+    return {"H1": measures["W_r_net_max"] <= 0.0, "H2": force_lag > 0.0,
             "H3": measures["lead_acc"] <= alone["lead_acc"] + LEAD_TOL}
 
 
@@ -87,21 +87,22 @@ def _row(cells):
 
 def work_table(scenarios, seed, params=None):
     head = ["scenario", "controller", "W_h drive", "W_h brake", "W_r drive", "W_r brake",
-            "min human net per transport", "lead acc", "lead dec", "lead hold",
-            "mean lead acc", "mean lead dec"]
+            "min human net per transport", "max robot net per transport", "lead acc",
+            "lead dec", "lead hold", "mean lead acc", "mean lead dec"]
     lines = [_row(head), "|" + " --- |" * len(head)]
     for s in scenarios:
         alone = human_alone(s, seed, params)
         lines.append(_row([s, "human alone", f"{alone['W_h_drive']:.1f}",
                            f"{alone['W_h_brake']:.1f}", "0", "0",
-                           f"{alone['W_h_net_min']:+.1f}", f"{alone['lead_acc']:+.3f}",
+                           f"{alone['W_h_net_min']:+.1f}", "0", f"{alone['lead_acc']:+.3f}",
                            f"{alone['lead_dec']:+.3f}", f"{alone['lead_hold']:+.3f}",
                            f"{alone['lead_acc_mean']:+.3f}", f"{alone['lead_dec_mean']:+.3f}"]))
         for c in CONTROLLERS:
             m, _ = measure(s, c, seed, params)
             lines.append(_row([s, c, f"{m['W_h_drive']:.1f}", f"{m['W_h_brake']:.1f}",
                                f"{m['W_r_drive']:.1f}", f"{m['W_r_brake']:.1f}",
-                               f"{m['W_h_net_min']:+.1f}", f"{m['lead_acc']:+.3f}",
+                               f"{m['W_h_net_min']:+.1f}", f"{m['W_r_net_max']:+.1f}",
+                               f"{m['lead_acc']:+.3f}",
                                f"{m['lead_dec']:+.3f}", f"{m['lead_hold']:+.3f}",
                                f"{m['lead_acc_mean']:+.3f}", f"{m['lead_dec_mean']:+.3f}"]))
     return "\n".join(lines)
@@ -123,8 +124,8 @@ def experiment_table(scenarios, seed):
 
 
 def verdict_table(scenarios, seed, params=None):
-    head = ["scenario", "controller", "H1 (min net J)", "H2 (force lag s)",
-            "H3 (lead acc m, human alone)"]
+    head = ["scenario", "controller", "H1 (robot's largest net work per transport, J)",
+            "H2 (force lag s)", "H3 (lead acc m, human alone)"]
     lines = [_row(head), "|" + " --- |" * len(head)]
     held = total = 0
     for s in scenarios:
@@ -137,7 +138,7 @@ def verdict_table(scenarios, seed, params=None):
 
             def word(ok):
                 return "holds" if ok else "**fails**"
-            lines.append(_row([s, c, f"{word(v['H1'])} ({m['W_h_net_min']:+.1f})",
+            lines.append(_row([s, c, f"{word(v['H1'])} ({m['W_r_net_max']:+.1f})",
                                f"{word(v['H2'])} ({lag:+.2f})",
                                f"{word(v['H3'])} ({m['lead_acc']:+.3f}, "
                                f"{alone['lead_acc']:+.3f})"]))
