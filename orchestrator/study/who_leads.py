@@ -1,6 +1,8 @@
 """Who leads the table, measured: the tables of docs/who-leads.md.
 
     python -m orchestrator.study.who_leads [--seed 0] [--scenario scenario1 ...]
+    python -m orchestrator.study.who_leads --search 40      # seeded random search, SEARCH_BOX
+    python -m orchestrator.study.who_leads --claims 2       # the claims at defaults and b0 = -20
 
 Prints, as markdown, (1) each partner's driving and braking work and the table's lead
 per phase (``orchestrator.study.leadership``) for every controller at the defaults, (2)
@@ -34,10 +36,18 @@ EXPERIMENTS = (
      {"plant.act_delay": 0.0, "plant.act_tau": 0.0}),
     ("no human delay", "human_delay = 0", {"plant.human_delay": 0.0}),
     ("no noise", "v_noise = F_noise = 0", {"plant.v_noise": 0.0, "plant.F_noise": 0.0}),
+    ("b0 = 0, no actuator delay", "the remaining driving without the actuator's delay and lag",
+     {"controller.b0": 0.0, "plant.act_delay": 0.0, "plant.act_tau": 0.0}),
+    ("b0 = 0, no delays", "as above, and human_delay = 0",
+     {"controller.b0": 0.0, "plant.act_delay": 0.0, "plant.act_tau": 0.0,
+      "plant.human_delay": 0.0}),
     ("b0 = -20", "a passive nominal damping (the robot resists motion by 20 N.s/m)",
      {"controller.b0": -20.0}),
 )
 PASSIVE = {"controller.b0": -20.0}
+# the box of --search: the controller parameters that set who puts energy in
+SEARCH_BOX = {"controller.b0": (-20.0, 10.0), "controller.Kp": (0.0, 2400.0),
+              "controller.K_RRG_low": (0.5, 10.0), "controller.K_RRG_high": (10.0, 100.0)}
 
 
 def human_alone(scenario, seed=0, params=None):
@@ -109,8 +119,9 @@ def work_table(scenarios, seed, params=None):
 
 
 def experiment_table(scenarios, seed):
-    head = ["experiment", "scenario"] + [f"{c}: human drive/brake J, lead acc m"
-                                         for c in CONTROLLERS]
+    head = ["experiment", "scenario"] + [
+        f"{c}: human drive / brake, robot's max net per transport (J); lead acc (m)"
+        for c in CONTROLLERS]
     lines = [_row(head), "|" + " --- |" * len(head)]
     for label, _, params in EXPERIMENTS:
         for s in scenarios:
@@ -118,7 +129,7 @@ def experiment_table(scenarios, seed):
             for c in CONTROLLERS:
                 m, _ = measure(s, c, seed, params)
                 cells.append(f"{m['W_h_drive']:.1f} / {m['W_h_brake']:.1f}, "
-                             f"{m['lead_acc']:+.3f}")
+                             f"{m['W_r_net_max']:+.1f}; {m['lead_acc']:+.3f}")
             lines.append(_row([label, s, *cells]))
     return "\n".join(lines)
 
@@ -147,13 +158,77 @@ def verdict_table(scenarios, seed, params=None):
     return "\n".join(lines)
 
 
+def count_held(scenarios, seed, params=None):
+    """(conditions held, of how many, the failing (scenario, controller, condition))."""
+    held, failing = 0, []
+    for s in scenarios:
+        alone = human_alone(s, seed, params)
+        for c in CONTROLLERS:
+            m, lag = measure(s, c, seed, params)
+            for name, ok in verdicts(m, alone, lag).items():
+                held += ok
+                if not ok:
+                    failing.append((s, c, name))
+    return held, 3 * len(scenarios) * len(CONTROLLERS), failing
+
+
+def search(scenarios, trials, seed=0, rng_seed=0):
+    """A seeded random search of SEARCH_BOX for a point where the human leads everywhere."""
+    import random
+
+    rng = random.Random(rng_seed)
+    lines = ["| trial | " + " | ".join(SEARCH_BOX) + " | held | failing |",
+             "|" + " --- |" * (len(SEARCH_BOX) + 3)]
+    best = None
+    for k in range(trials):
+        params = {name: round(rng.uniform(lo, hi), 1) for name, (lo, hi) in SEARCH_BOX.items()}
+        held, total, failing = count_held(scenarios, seed, params)
+        kinds = sorted({f for _, _, f in failing})
+        lines.append(f"| {k} | " + " | ".join(f"{v:g}" for v in params.values())
+                     + f" | {held}/{total} | {', '.join(kinds) or '-'} |")
+        if best is None or held > best[0]:
+            best = (held, total, params)
+    lines += ["", f"Best: {best[0]} of {best[1]} conditions, at {best[2]}."]
+    return "\n".join(lines)
+
+
+def claims_counts(seeds, params_sets):
+    """The claim catalogue's (every seed, mean, total) at each parameter set."""
+    import os
+    import tempfile
+
+    from . import claims
+    from .tune import run_and_check
+
+    lines = ["| parameters | held on the mean and every seed | held on the mean | of |",
+             "| --- | --- | --- | --- |"]
+    for label, params in params_sets:
+        with tempfile.TemporaryDirectory() as tmp:
+            results, _ = run_and_check(os.path.join(tmp, "batch"), SCENARIOS, seeds, params,
+                                       workers=1)
+        everywhere, on_mean, total = claims.summary_counts(results)
+        lines.append(f"| {label} | {everywhere} | {on_mean} | {total} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m orchestrator.study.who_leads")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--scenario", action="append", default=None,
                         help="a scenario name or file (repeatable; default: the shipped two)")
+    parser.add_argument("--search", type=int, default=0, metavar="TRIALS",
+                        help="random search of SEARCH_BOX instead of the tables")
+    parser.add_argument("--claims", type=int, default=0, metavar="SEEDS",
+                        help="the claim counts at the defaults and b0 = -20 instead of the tables")
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario) if args.scenario else SCENARIOS
+    if args.search:
+        print(search(scenarios, args.search, args.seed))
+        return 0
+    if args.claims:
+        print(claims_counts(args.claims, [("defaults", {}), ("b0 = 0", {"controller.b0": 0.0}),
+                                          ("b0 = -20", PASSIVE)]))
+        return 0
     print(f"## Work and lead at the defaults (seed {args.seed})\n")
     print(work_table(scenarios, args.seed))
     print(f"\n## One switch at a time (seed {args.seed})\n")
@@ -164,6 +239,8 @@ def main(argv=None):
     print(experiment_table(scenarios, args.seed))
     print(f"\n## Does the human lead? Defaults (seed {args.seed})\n")
     print(verdict_table(scenarios, args.seed))
+    print(f"\n## Does the human lead? No nominal damping, b0 = 0 (seed {args.seed})\n")
+    print(verdict_table(scenarios, args.seed, {"controller.b0": 0.0}))
     print(f"\n## Does the human lead? Passive nominal damping, b0 = -20 N.s/m (seed {args.seed})"
           "\n")
     print(verdict_table(scenarios, args.seed, PASSIVE))
