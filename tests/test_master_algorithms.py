@@ -177,7 +177,8 @@ def test_written_files_round_trip(tmp_path, built_fmus):
     metrics = pd.read_csv(tmp_path / "metrics.csv")
     assert list(metrics.columns) == ["run_id", "scenario", "controller", "seed", "ISE", "ITSE",
                                      "F_r_avg", "F_h_avg", "F_int_avg", "E_r", "E_h",
-                                     "efficiency", "relative_effort", "status", "controller.b0"]
+                                     "efficiency", "relative_effort", "F_int_avg_241", "status",
+                                     "controller.b0"]
     row = metrics.iloc[0]
     assert (row["scenario"], row["controller"], row["seed"], row["status"],
             row["controller.b0"]) == ("scenario2", "VIC+IFC", 3, "ok", 22)

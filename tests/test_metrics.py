@@ -15,6 +15,7 @@ from orchestrator.study.metrics import (
     METRIC_COLUMNS,
     compute_metrics,
     internal_force,
+    internal_force_241,
     metrics_from_timeseries,
     net_work,
 )
@@ -160,6 +161,26 @@ def test_internal_force_average_mixed_phases():
     assert m["F_int_avg"] == pytest.approx(40.0 / 3.0, abs=0.011)
 
 
+def test_internal_force_241_all_cases():
+    """(2.41): the robot is responsible for every disagreement, F_int = -F_r when F_h F_r <= 0."""
+    F_h = np.array([10.0, 50.0, 10.0, -5.0, 0.0, 7.0])
+    F_r = np.array([-30.0, -30.0, 20.0, 20.0, 4.0, 0.0])
+    assert internal_force_241(F_h, F_r).tolist() == [30.0, 30.0, 0.0, -20.0, -4.0, 0.0]
+    # (2.40) differs where the human's force is the smaller: 10 against 30 N
+    assert internal_force(F_h, F_r).tolist()[:2] == [10.0, 30.0]
+
+
+def test_internal_force_241_average_mixed_phases():
+    """The phases of test_internal_force_average_mixed_phases under (2.41): 30, 30, 0 -> 20."""
+    tt = np.linspace(0.0, 3.0, 3001)
+    F_h = np.select([tt < 1.0, tt < 2.0], [10.0, 50.0], 10.0)
+    F_r = np.select([tt < 1.0, tt < 2.0], [-30.0, -30.0], 20.0)
+    m = compute_metrics(tt, np.zeros_like(tt), np.zeros_like(tt), np.full_like(tt, 0.1),
+                        F_h, F_r)
+    assert m["F_int_avg_241"] == pytest.approx(20.0, abs=0.011)
+    assert m["F_int_avg"] == pytest.approx(40.0 / 3.0, abs=0.011)
+
+
 def test_itse_time_origin_is_the_first_sample():
     """(3.2) integrates t from the task start: the recorded start, not an absolute clock."""
     a = compute_metrics(**series(err=0.3))
@@ -280,7 +301,9 @@ def test_every_metric_with_forces_and_velocity_changing_sign():
     m = compute_metrics(**sign_changing_series())
     expected = {"ISE": 0.30, "ITSE": 0.01 * 0.5 + 0.04 * 1.5 + 0.09 * 2.5 + 0.16 * 3.5,
                 "F_r_avg": 22.5, "F_h_avg": 21.25, "F_int_avg": 11.25, "E_r": 45.0,
-                "E_h": 28.0, "efficiency": 41.0 / 73.0, "relative_effort": 28.0 / 45.0}
+                "E_h": 28.0, "efficiency": 41.0 / 73.0, "relative_effort": 28.0 / 45.0,
+                # (3.5) with (2.41): |F_int| = |F_r| whenever F_h F_r <= 0: (30 + 30 + 0 + 20) / 4
+                "F_int_avg_241": 20.0}
     assert set(expected) == set(METRIC_COLUMNS)
     for name, value in expected.items():
         assert m[name] == pytest.approx(value, rel=1e-12, abs=1e-12), name

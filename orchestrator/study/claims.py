@@ -5,15 +5,21 @@ code checks: a metric, a comparison, and for the hedged words of the text a
 number (``SLIGHT``, ``SAME``, ``SIGNIFICANT``, ``MUCH``, ``SMALL_SHARE`` below).
 :func:`evaluate` checks every claim on a metric table of runs, for any scenario
 names: per-scenario claims in each scenario, cross-scenario claims (Figure 4.7)
-on every pair of scenarios ordered by peak reference speed (the slower one plays
-the thesis's scenario 1, the faster one its scenario 2), each on the means and
-seed by seed (runs of the same seed, and grid point, paired). A claim that does
-not hold stays in the results with its numbers.
+on every pair of scenarios ordered by the complexity of the reference
+(:func:`jerk_cost`, the Flash and Hogan cost the thesis cites for its trajectories;
+the less complex one plays the thesis's scenario 1, the more complex one its
+scenario 2), each on the means and seed by seed (runs of the same seed, and grid
+point, paired). A claim that does not hold stays in the results with its numbers.
 
-Two claims need the time series, not the metric CSV: the overshoot of Figure 4.1
-and the lag of the robot's force behind the human's of Figure 4.4
-(:func:`timeseries_metrics`). They are checked on the runs whose time series the
-caller has added as columns ``overshoot`` and ``force_lag``; otherwise "n/a".
+Every internal-force claim reads ``F_int_avg_241``, (3.5) with the internal force of
+(2.41) (the thesis: "the internal force in our approach is calculated as (2.41)");
+``catalogue(F_INT_240)`` gives the same claims on the symmetric (2.40), ``F_int_avg``.
+
+Three claims need the time series, not the metric CSV (:func:`timeseries_metrics`):
+the overshoot of Figure 4.1, the lag of the robot's force behind the human's of
+Figure 4.4, and the share of the moving time in agreement (Chapter 4's "in agreement
+most of the time"). They are checked on the runs whose time series the caller has
+added as these columns; otherwise "n/a".
 
 ``python -m orchestrator.study.claims --write docs/claims.md`` runs the default
 batch (in process) and rewrites the verdict section of docs/claims.md.
@@ -32,8 +38,11 @@ SIGNIFICANT = 0.10  # "significantly lower": lower by at least 10 %
 MUCH = 1.5  # "much higher reduction": at least 1.5 times the other reduction
 SMALL_SHARE = 0.5  # "its contribution to VIC is small": less than half of that to SIC
 
-TS_METRICS = ("overshoot", "force_lag")
+F_INT = "F_int_avg_241"  # the internal force the claims read: (3.5) with F_int of (2.41)
+F_INT_240 = "F_int_avg"  # (3.5) with the symmetric (2.40), the second reading (docs/claims.md)
+TS_METRICS = ("overshoot", "force_lag", "agreement")
 MAX_LAG = 1.0  # s; the search range of force_lag
+MOST = 0.5  # "most of the time": more than half
 
 
 @dataclass(frozen=True)
@@ -131,13 +140,34 @@ def _below(metric, c, limit):
     return (metric,), check, detail, f"{metric}: {c} below {limit:g}"
 
 
+def _above(metric, c, limit, word=None):
+    def check(g):
+        return g(c, metric) > limit
+
+    def detail(g):
+        return f"{c} {g(c, metric):.4g}"
+    return ((metric,), check, detail,
+            f"{metric}: {c} above {limit:g}" + (f" ({word})" if word else ""))
+
+
+def _much_higher_when_more_complex(metric, c):
+    def check(slow, fast):
+        return fast(c, metric) >= MUCH * slow(c, metric)
+
+    def detail(slow, fast):
+        return (f"{c} {slow(c, metric):.4g} -> {fast(c, metric):.4g} "
+                f"(x{fast(c, metric) / slow(c, metric):.2f})")
+    return ((metric,), check, detail, f"{metric} under {c}: more complex scenario at least "
+            f"{MUCH:g} x the less complex (much higher)")
+
+
 def _higher_when_faster(metric, c):
     def check(slow, fast):
         return fast(c, metric) > slow(c, metric)
 
     def detail(slow, fast):
         return f"{c} {slow(c, metric):.4g} -> {fast(c, metric):.4g}"
-    return (metric,), check, detail, f"{metric} under {c}: faster scenario > slower"
+    return (metric,), check, detail, f"{metric} under {c}: more complex scenario > less complex"
 
 
 def _ratio_higher_when_faster(metric, num, den):
@@ -147,8 +177,8 @@ def _ratio_higher_when_faster(metric, num, den):
     def detail(slow, fast):
         return (f"{num}/{den} {slow(num, metric) / slow(den, metric):.3f} -> "
                 f"{fast(num, metric) / fast(den, metric):.3f}")
-    return ((metric,), check, detail, f"{metric}: {num}/{den} (normalised by {den}) faster "
-            "scenario > slower")
+    return ((metric,), check, detail, f"{metric}: {num}/{den} (normalised by {den}) more "
+            "complex scenario > less complex")
 
 
 def _reduction_larger_when_faster(metric, base):
@@ -161,7 +191,7 @@ def _reduction_larger_when_faster(metric, base):
         return (f"{_reduction(slow, metric, base, ifc):.1%} -> "
                 f"{_reduction(fast, metric, base, ifc):.1%}")
     return ((metric,), check, detail, f"{metric}: IFC's relative reduction of {base}'s, "
-            "faster scenario > slower")
+            "more complex scenario > less complex")
 
 
 def _claim(id, figure, quote, made, cross=False):
@@ -169,110 +199,135 @@ def _claim(id, figure, quote, made, cross=False):
     return Claim(id, figure, quote, statement, metrics, check, detail, cross)
 
 
-CLAIMS = (
-    _claim("4.1-overshoot", "4.1", "the overshoot amplitudes are higher under SIC compared to "
-           "that of VIC", _lt("overshoot", "VIC", "SIC")),
-    _claim("4.2-ise-vic", "4.2", "the positional errors under SIC are significantly higher "
-           "than that of VIC", _lt("ISE", "VIC", "SIC", SIGNIFICANT, "significantly")),
-    _claim("4.2-itse-vic", "4.2", "the positional errors under SIC are significantly higher "
-           "than that of VIC", _lt("ITSE", "VIC", "SIC", SIGNIFICANT, "significantly")),
-    _claim("4.2-ise-ifc-sic", "4.2", "IFC also contributes to the reduction of ISE and ITSE",
-           _lt("ISE", "SIC+IFC", "SIC")),
-    _claim("4.2-itse-ifc-sic", "4.2", "IFC also contributes to the reduction of ISE and ITSE",
-           _lt("ITSE", "SIC+IFC", "SIC")),
-    _claim("4.2-ise-ifc-vic", "4.2", "IFC also contributes to the reduction of ISE and ITSE",
-           _lt("ISE", "VIC+IFC", "VIC")),
-    _claim("4.2-itse-ifc-vic", "4.2", "IFC also contributes to the reduction of ISE and ITSE",
-           _lt("ITSE", "VIC+IFC", "VIC")),
-    _claim("4.2-ise-ifc-small", "4.2", "but its contribution to VIC is small",
-           _small_ifc_gain("ISE")),
-    _claim("4.2-itse-ifc-small", "4.2", "but its contribution to VIC is small",
-           _small_ifc_gain("ITSE")),
-    _claim("4.2-itse-best", "4.2", "among the 4 controllers, the performance of VIC+IFC is the "
-           "best in terms of ITSE", _extreme("ITSE", "VIC+IFC", "min")),
-    _claim("4.3-fh-vic", "4.3", "the average forces of both the human operator and the robot "
-           "are reduced under VIC compared to SIC", _lt("F_h_avg", "VIC", "SIC")),
-    _claim("4.3-fr-vic", "4.3", "the average forces of both the human operator and the robot "
-           "are reduced under VIC compared to SIC", _lt("F_r_avg", "VIC", "SIC")),
-    _claim("4.3-fh-vic-significant", "4.3", "the average forces applied by the collaborating "
-           "partners are reduced significantly under VIC",
-           _lt("F_h_avg", "VIC", "SIC", SIGNIFICANT, "significantly")),
-    _claim("4.3-fr-vic-significant", "4.3", "the average forces applied by the collaborating "
-           "partners are reduced significantly under VIC",
-           _lt("F_r_avg", "VIC", "SIC", SIGNIFICANT, "significantly")),
-    _claim("4.3-fh-ifc-sic", "4.3", "SIC+IFC reduces the average forces applied by the "
-           "partners on the table when compared to using SIC alone",
-           _lt("F_h_avg", "SIC+IFC", "SIC")),
-    _claim("4.3-fr-ifc-sic", "4.3", "SIC+IFC reduces the average forces applied by the "
-           "partners on the table when compared to using SIC alone",
-           _lt("F_r_avg", "SIC+IFC", "SIC")),
-    _claim("4.3-fh-vic-ifc-same", "4.3", "there is not much change in the average forces of the "
-           "human operator and the robot when the controller is changed from the VIC to "
-           "VIC+IFC", _about_same("F_h_avg", "VIC+IFC", "VIC")),
-    _claim("4.3-fr-vic-ifc-same", "4.3", "there is not much change in the average forces of the "
-           "human operator and the robot when the controller is changed from the VIC to "
-           "VIC+IFC", _about_same("F_r_avg", "VIC+IFC", "VIC")),
-    _claim("4.3-fint-highest-sic", "4.3", "The amount of disagreement between the human "
-           "operator and the robot is the highest under SIC", _extreme("F_int_avg", "SIC", "max")),
-    _claim("4.3-fint-ifc-sic", "4.3", "IFC reduces the disagreement to some extent",
-           _lt("F_int_avg", "SIC+IFC", "SIC")),
-    _claim("4.3-fint-vic-below-sic-ifc", "4.3", "Moreover, VIC further reduces the "
-           "disagreement", _lt("F_int_avg", "VIC", "SIC+IFC")),
-    _claim("4.3-fint-lowest-vic-ifc", "4.3", "the least disagreement between the collaborating "
-           "partners is observed under VIC+IFC", _extreme("F_int_avg", "VIC+IFC", "min")),
-    _claim("4.4-lag", "4.4", "the forces applied by the robot to the table under SIC are "
-           "delayed", _lt("force_lag", "VIC", "SIC")),
-    _claim("4.4-fint-vic-significant", "4.4", "the average internal force ... under VIC is "
-           "significantly less than that of SIC",
-           _lt("F_int_avg", "VIC", "SIC", SIGNIFICANT, "significantly")),
-    _claim("4.4-fint-ifc-vic", "4.4", "the addition of IFC further reduces the disagreements "
-           "(conflicts)", _lt("F_int_avg", "VIC+IFC", "VIC")),
-    _claim("4.5-eh-highest-sic", "4.5", "the energies spent by the human operator and the robot "
-           "are highest under SIC", _extreme("E_h", "SIC", "max")),
-    _claim("4.5-er-highest-sic", "4.5", "the energies spent by the human operator and the robot "
-           "are highest under SIC", _extreme("E_r", "SIC", "max")),
-    _claim("4.5-eh-ifc-sic", "4.5", "The addition of IFC to SIC (i.e. SIC+IFC) reduces the "
-           "energy spent by the partners", _lt("E_h", "SIC+IFC", "SIC")),
-    _claim("4.5-er-ifc-sic", "4.5", "The addition of IFC to SIC (i.e. SIC+IFC) reduces the "
-           "energy spent by the partners", _lt("E_r", "SIC+IFC", "SIC")),
-    _claim("4.5-eh-vic-much", "4.5", "but using VIC leads to much higher reduction",
-           _much_larger_reduction("E_h")),
-    _claim("4.5-er-vic-much", "4.5", "but using VIC leads to much higher reduction",
-           _much_larger_reduction("E_r")),
-    _claim("4.5-eh-vic-below-sic-ifc", "4.5", "but using VIC leads to much higher reduction",
-           _lt("E_h", "VIC", "SIC+IFC")),
-    _claim("4.5-er-vic-below-sic-ifc", "4.5", "but using VIC leads to much higher reduction",
-           _lt("E_r", "VIC", "SIC+IFC")),
-    _claim("4.5-eh-vic-ifc-slightly", "4.5", "the addition of IFC to VIC (i.e. VIC+IFC) slightly "
-           "increases the effort made by the human operator and the robot",
-           _slightly_higher("E_h", "VIC+IFC", "VIC")),
-    _claim("4.5-er-vic-ifc-slightly", "4.5", "the addition of IFC to VIC (i.e. VIC+IFC) slightly "
-           "increases the effort made by the human operator and the robot",
-           _slightly_higher("E_r", "VIC+IFC", "VIC")),
-    _claim("4.6a-relative-lowest", "4.6a", "the relative effort made by the human operator is "
-           "the lowest under VIC+IFC", _extreme("relative_effort", "VIC+IFC", "min")),
-    _claim("4.6a-human-less-work", "4.6a", "the human operator performs less work compared to "
-           "the robot under VIC+IFC", _below("relative_effort", "VIC+IFC", 1.0)),
-    _claim("4.6b-efficiency-best", "4.6b", "VIC+IFC scheme has the highest task efficiency",
-           _extreme("efficiency", "VIC+IFC", "max")),
-    *(_claim(f"4.7-fint-harder-{c}", "4.7", "As the task gets more complex, ... the conflict "
-             "between the robot and the human operator tends to increase",
-             _higher_when_faster("F_int_avg", c), cross=True)
-      for c in ("SIC", "VIC", "SIC+IFC", "VIC+IFC")),
-    _claim("4.7-vic-copes-less", "4.7", "VIC itself cannot handle these conflicts by itself "
-           "alone as efficiently as the previous scenario",
-           _ratio_higher_when_faster("F_int_avg", "VIC", "SIC"), cross=True),
-    _claim("4.7-ifc-more-significant", "4.7", "as the task gets more complicated, the "
-           "contribution of IFC in the reduction of internal forces become more significant "
-           "under VIC+IFC", _reduction_larger_when_faster("F_int_avg", "VIC"), cross=True),
-    _claim("5-total-effort-slightly", "5", "this scheme (VIC + IFC) increases the total effort "
-           "made by the collaborating partners slightly",
-           _slightly_higher("E_total", "VIC+IFC", "VIC")),
-    _claim("5-conflicts", "5", "it further reduces the conflicts",
-           _lt("F_int_avg", "VIC+IFC", "VIC")),
-    _claim("5-efficiency", "5", "and improves the task efficiency",
-           _lt("efficiency", "VIC", "VIC+IFC")),
-)
+def catalogue(f_int=F_INT):
+    """The claims, with the internal-force claims on ``f_int`` (F_INT, or F_INT_240 for the
+    symmetric (2.40) reading that docs/claims.md shows beside it)."""
+    return (
+        _claim("4.1-overshoot", "4.1", "the overshoot amplitudes are higher under SIC compared to "
+               "that of VIC", _lt("overshoot", "VIC", "SIC")),
+        _claim("4.2-ise-vic", "4.2", "the positional errors under SIC are significantly higher "
+               "than that of VIC", _lt("ISE", "VIC", "SIC", SIGNIFICANT, "significantly")),
+        _claim("4.2-itse-vic", "4.2", "the positional errors under SIC are significantly higher "
+               "than that of VIC", _lt("ITSE", "VIC", "SIC", SIGNIFICANT, "significantly")),
+        _claim("4.2-ise-ifc-sic", "4.2", "IFC also contributes to the reduction of ISE and ITSE",
+               _lt("ISE", "SIC+IFC", "SIC")),
+        _claim("4.2-itse-ifc-sic", "4.2", "IFC also contributes to the reduction of ISE and ITSE",
+               _lt("ITSE", "SIC+IFC", "SIC")),
+        _claim("4.2-ise-ifc-vic", "4.2", "IFC also contributes to the reduction of ISE and ITSE",
+               _lt("ISE", "VIC+IFC", "VIC")),
+        _claim("4.2-itse-ifc-vic", "4.2", "IFC also contributes to the reduction of ISE and ITSE",
+               _lt("ITSE", "VIC+IFC", "VIC")),
+        _claim("4.2-ise-ifc-small", "4.2", "but its contribution to VIC is small",
+               _small_ifc_gain("ISE")),
+        _claim("4.2-itse-ifc-small", "4.2", "but its contribution to VIC is small",
+               _small_ifc_gain("ITSE")),
+        _claim("4.2-itse-best", "4.2", "among the 4 controllers, the performance of VIC+IFC is the "
+               "best in terms of ITSE", _extreme("ITSE", "VIC+IFC", "min")),
+        _claim("4.3-fh-vic", "4.3", "the average forces of both the human operator and the robot "
+               "are reduced under VIC compared to SIC", _lt("F_h_avg", "VIC", "SIC")),
+        _claim("4.3-fr-vic", "4.3", "the average forces of both the human operator and the robot "
+               "are reduced under VIC compared to SIC", _lt("F_r_avg", "VIC", "SIC")),
+        _claim("4.3-fh-vic-significant", "4.3", "the average forces applied by the collaborating "
+               "partners are reduced significantly under VIC",
+               _lt("F_h_avg", "VIC", "SIC", SIGNIFICANT, "significantly")),
+        _claim("4.3-fr-vic-significant", "4.3", "the average forces applied by the collaborating "
+               "partners are reduced significantly under VIC",
+               _lt("F_r_avg", "VIC", "SIC", SIGNIFICANT, "significantly")),
+        _claim("4.3-fh-ifc-sic", "4.3", "SIC+IFC reduces the average forces applied by the "
+               "partners on the table when compared to using SIC alone",
+               _lt("F_h_avg", "SIC+IFC", "SIC")),
+        _claim("4.3-fr-ifc-sic", "4.3", "SIC+IFC reduces the average forces applied by the "
+               "partners on the table when compared to using SIC alone",
+               _lt("F_r_avg", "SIC+IFC", "SIC")),
+        _claim("4.3-fh-vic-ifc-same", "4.3", "there is not much change in the average forces "
+               "of the "
+               "human operator and the robot when the controller is changed from the VIC to "
+               "VIC+IFC", _about_same("F_h_avg", "VIC+IFC", "VIC")),
+        _claim("4.3-fr-vic-ifc-same", "4.3", "there is not much change in the average forces "
+               "of the "
+               "human operator and the robot when the controller is changed from the VIC to "
+               "VIC+IFC", _about_same("F_r_avg", "VIC+IFC", "VIC")),
+        _claim("4.3-fint-highest-sic", "4.3", "The amount of disagreement between the human "
+               "operator and the robot is the highest under SIC", _extreme(f_int, "SIC", "max")),
+        _claim("4.3-fint-ifc-sic", "4.3", "IFC reduces the disagreement to some extent",
+               _lt(f_int, "SIC+IFC", "SIC")),
+        _claim("4.3-fint-vic-below-sic-ifc", "4.3", "Moreover, VIC further reduces the "
+               "disagreement", _lt(f_int, "VIC", "SIC+IFC")),
+        _claim("4.3-fint-lowest-vic-ifc", "4.3", "the least disagreement between the collaborating "
+               "partners is observed under VIC+IFC", _extreme(f_int, "VIC+IFC", "min")),
+        _claim("4.4-lag", "4.4", "the forces applied by the robot to the table under SIC are "
+               "delayed", _lt("force_lag", "VIC", "SIC")),
+        _claim("4.4-fint-vic-significant", "4.4", "the average internal force ... under VIC is "
+               "significantly less than that of SIC",
+               _lt(f_int, "VIC", "SIC", SIGNIFICANT, "significantly")),
+        _claim("4.4-fint-ifc-vic", "4.4", "the addition of IFC further reduces the disagreements "
+               "(conflicts)", _lt(f_int, "VIC+IFC", "VIC")),
+        _claim("4.5-eh-highest-sic", "4.5", "the energies spent by the human operator and the "
+               "robot "
+               "are highest under SIC", _extreme("E_h", "SIC", "max")),
+        _claim("4.5-er-highest-sic", "4.5", "the energies spent by the human operator and the "
+               "robot "
+               "are highest under SIC", _extreme("E_r", "SIC", "max")),
+        _claim("4.5-eh-ifc-sic", "4.5", "The addition of IFC to SIC (i.e. SIC+IFC) reduces the "
+               "energy spent by the partners", _lt("E_h", "SIC+IFC", "SIC")),
+        _claim("4.5-er-ifc-sic", "4.5", "The addition of IFC to SIC (i.e. SIC+IFC) reduces the "
+               "energy spent by the partners", _lt("E_r", "SIC+IFC", "SIC")),
+        _claim("4.5-eh-vic-much", "4.5", "but using VIC leads to much higher reduction",
+               _much_larger_reduction("E_h")),
+        _claim("4.5-er-vic-much", "4.5", "but using VIC leads to much higher reduction",
+               _much_larger_reduction("E_r")),
+        _claim("4.5-eh-vic-below-sic-ifc", "4.5", "but using VIC leads to much higher reduction",
+               _lt("E_h", "VIC", "SIC+IFC")),
+        _claim("4.5-er-vic-below-sic-ifc", "4.5", "but using VIC leads to much higher reduction",
+               _lt("E_r", "VIC", "SIC+IFC")),
+        _claim("4.5-eh-vic-ifc-slightly", "4.5", "the addition of IFC to VIC (i.e. VIC+IFC) "
+               "slightly "
+               "increases the effort made by the human operator and the robot",
+               _slightly_higher("E_h", "VIC+IFC", "VIC")),
+        _claim("4.5-er-vic-ifc-slightly", "4.5", "the addition of IFC to VIC (i.e. VIC+IFC) "
+               "slightly "
+               "increases the effort made by the human operator and the robot",
+               _slightly_higher("E_r", "VIC+IFC", "VIC")),
+        _claim("4.6a-relative-lowest", "4.6a", "the relative effort made by the human operator is "
+               "the lowest under VIC+IFC", _extreme("relative_effort", "VIC+IFC", "min")),
+        _claim("4.6a-human-less-work", "4.6a", "the human operator performs less work compared to "
+               "the robot under VIC+IFC", _below("relative_effort", "VIC+IFC", 1.0)),
+        _claim("4.6b-efficiency-best", "4.6b", "VIC+IFC scheme has the highest task efficiency",
+               _extreme("efficiency", "VIC+IFC", "max")),
+        *(_claim(f"4.7-fint-harder-{c}", "4.7", "As the task gets more complex, ... the conflict "
+                 "between the robot and the human operator tends to increase",
+                 _higher_when_faster(f_int, c), cross=True)
+          for c in ("SIC", "VIC", "SIC+IFC", "VIC+IFC")),
+        _claim("4.7-vic-copes-less", "4.7", "VIC itself cannot handle these conflicts by itself "
+               "alone as efficiently as the previous scenario",
+               _ratio_higher_when_faster(f_int, "VIC", "SIC"), cross=True),
+        _claim("4.7-ifc-more-significant", "4.7", "as the task gets more complicated, the "
+               "contribution of IFC in the reduction of internal forces become more significant "
+               "under VIC+IFC", _reduction_larger_when_faster(f_int, "VIC"), cross=True),
+        _claim("5-total-effort-slightly", "5", "this scheme (VIC + IFC) increases the total effort "
+               "made by the collaborating partners slightly",
+               _slightly_higher("E_total", "VIC+IFC", "VIC")),
+        _claim("5-conflicts", "5", "it further reduces the conflicts",
+               _lt(f_int, "VIC+IFC", "VIC")),
+        _claim("5-efficiency", "5", "and improves the task efficiency",
+               _lt("efficiency", "VIC", "VIC+IFC")),
+        _claim("4-agreement-vic", "4", "In VIC, since the human intention is estimated at each "
+               "time step during the task execution, the partners are in agreement most of "
+               "the time", _above("agreement", "VIC", MOST, "most of the time")),
+        *(_claim(f"4.7-vic-better-{m}", "4.7", "Up to now, VIC seems to perform better than SIC "
+                 "and SIC+IFC", _lt(m, "VIC", "SIC+IFC"))
+          for m in ("ISE", "ITSE", "F_h_avg", "F_r_avg")),
+        _claim("4.7-vic-better-efficiency-sic", "4.7", "Up to now, VIC seems to perform better "
+               "than SIC and SIC+IFC", _lt("efficiency", "SIC", "VIC")),
+        _claim("4.7-vic-better-efficiency-sic-ifc", "4.7", "Up to now, VIC seems to perform "
+               "better than SIC and SIC+IFC", _lt("efficiency", "SIC+IFC", "VIC")),
+        *(_claim(f"4.7-conflicts-much-higher-{c}", "4.7", "since the conflicts are much higher "
+                 "in the second scenario", _much_higher_when_more_complex(f_int, c), cross=True)
+          for c in ("SIC", "VIC", "SIC+IFC", "VIC+IFC")),
+    )
+
+
+CLAIMS = catalogue()
 BY_ID = {c.id: c for c in CLAIMS}
 assert len(BY_ID) == len(CLAIMS)
 
@@ -281,13 +336,15 @@ assert len(BY_ID) == len(CLAIMS)
 # metrics from the time series
 
 def timeseries_metrics(df):
-    """{"overshoot": m, "force_lag": s} of one run's time series.
+    """{"overshoot": m, "force_lag": s, "agreement": 1} of one run's time series.
 
     overshoot: the mean, over the reference's moves, of the largest excursion of x
-    beyond the move's end point in the direction of the move, from the end of the
-    move to the start of the next (0 when x stops short). force_lag: the shift
+    beyond the move's end point in the direction of the move, over the whole move: from
+    its start to the start of the next (0 when x stops short). force_lag: the shift
     tau in [-MAX_LAG, MAX_LAG] that maximises the correlation of F_h(t) with the
     robot's actual force F_r(t + tau) (positive: the robot follows the human).
+    agreement: the share of the moving time (the samples where v_des != 0, each force
+    held over the step that ends there) in which F_h F_r > 0.
     """
     t = df["time"].to_numpy(dtype=float)
     x = df["plant.x"].to_numpy(dtype=float)
@@ -305,7 +362,7 @@ def timeseries_metrics(df):
         e = later[0]
         nxt = starts[k + 1] if k + 1 < len(starts) else len(t)
         direction = math.copysign(1.0, x_des[e] - x_des[s])
-        overshoots.append(max(0.0, float(np.max(direction * (x[e:nxt] - x_des[e])))))
+        overshoots.append(max(0.0, float(np.max(direction * (x[s:nxt] - x_des[e])))))
     F_h = df["plant.F_h"].to_numpy(dtype=float)[1:]
     F_r = df["plant.F_r_act"].to_numpy(dtype=float)[1:]
     h = float(np.median(np.diff(t)))
@@ -318,8 +375,11 @@ def timeseries_metrics(df):
         c = float(np.corrcoef(a, b)[0, 1])
         if c > best:
             best, lag = c, k * h
+    in_move = moving[1:]
+    agree = (F_h * F_r > 0.0)[in_move]
     return {"overshoot": float(np.mean(overshoots)) if overshoots else float("nan"),
-            "force_lag": lag}
+            "force_lag": lag,
+            "agreement": float(np.mean(agree)) if len(agree) else float("nan")}
 
 
 # ---------------------------------------------------------------------------
@@ -381,9 +441,26 @@ def _pivot(runs, scenario, metrics):
 
 
 def order_by_speed(scenarios, speeds):
-    """Scenario pairs (slower, faster) by peak reference speed; equal speeds are no pair."""
+    """Scenario pairs (lower, higher) by a number per scenario (``speeds``: {scenario: value},
+    the complexity ``jerk_cost`` or any other measure); equal values are no pair."""
     known = sorted((s for s in scenarios if s in speeds), key=lambda s: speeds[s])
     return [(a, b) for i, a in enumerate(known) for b in known[i + 1:] if speeds[b] > speeds[a]]
+
+
+def jerk_cost(source):
+    """The complexity of a scenario's reference: its integrated squared jerk, m^2/s^5.
+
+    Flash and Hogan's measure of smoothness, which the thesis cites for its minimum-jerk
+    trajectories: a minimum-jerk segment of length D and duration T costs 720 D^2 / T^5
+    (the integral of (D/T^3 (60 - 360 s + 360 s^2))^2 over the segment), and the cost of a
+    scenario is the sum over its segments. It grows with the number of moves and
+    reversals as well as with their speed: scenario1 3.25, scenario2 150 (docs/claims.md).
+    """
+    from plant_fmu.core.scenario import load_scenario
+
+    wp = load_scenario(str(source)).waypoints
+    return float(sum(720.0 * (b[1] - a[1]) ** 2 / (b[0] - a[0]) ** 5
+                     for a, b in zip(wp[:-1], wp[1:], strict=True)))
 
 
 def peak_speed(source, n=4001):
@@ -398,9 +475,10 @@ def evaluate(runs, speeds=None, claims=CLAIMS):
     """Check every claim; returns a list of result dicts.
 
     ``runs``: rows with scenario, controller, seed and metric columns (and, for the
-    time-series claims, ``overshoot``/``force_lag``). ``speeds``: {scenario: peak
-    reference speed} for the cross-scenario claims (missing: those are skipped).
-    A result: id, figure, quote, statement, scenario (a name, or "SLOW -> FAST"),
+    time-series claims, the ``TS_METRICS`` columns). ``speeds``: {scenario: the measure
+    that orders scenarios for the cross-scenario claims} (the callers give ``jerk_cost``;
+    missing: those claims are skipped).
+    A result: id, figure, quote, statement, scenario (a name, or "LESS -> MORE"),
     mean (True/False/None), held and total (seeds where it holds / is decidable),
     detail (numbers on the means).
     """
@@ -462,7 +540,7 @@ def markdown(results):
                 for s in scenarios]
         lines.append("| " + " | ".join(row) + " |")
     if cross:
-        lines += ["", "| claim | figure | statement | slower -> faster | verdict |",
+        lines += ["", "| claim | figure | statement | less -> more complex | verdict |",
                   "| --- | --- | --- | --- | --- |"]
         lines += [f"| `{r['id']}` | {r['figure']} | {r['statement']} | {r['scenario']} | "
                   f"{verdict(r)}: {r['detail']} |" for r in cross]

@@ -32,12 +32,22 @@ def _replace(text, name, body):
 
 def verdict_section(seeds=10, params=None, out_dir=None):
     with tempfile.TemporaryDirectory() as tmp:
-        results, _ = run_and_check(out_dir or os.path.join(tmp, "batch"), SCENARIOS, seeds,
-                                   params or {}, workers=1)
+        results, runs = run_and_check(out_dir or os.path.join(tmp, "batch"), SCENARIOS, seeds,
+                                      params or {}, workers=1)
     held, on_mean, total = claims.summary_counts(results)
+    order = {s: claims.jerk_cost(s) for s in SCENARIOS}
+    symmetric = claims.evaluate(runs, order, claims.catalogue(claims.F_INT_240))
+    held_240, on_mean_240, total_240 = claims.summary_counts(symmetric)
+    changed = [f"`{a['id']}` ({a['scenario']}): {claims.verdict(a)} with (2.41), "
+               f"{claims.verdict(b)} with (2.40), {b['detail']}"
+               for a, b in zip(results, symmetric, strict=True) if a["mean"] != b["mean"]]
+    second = (f"With the symmetric (2.40) in place of (2.41) for the internal force "
+              f"(`{claims.F_INT_240}`, the metric CSV's column): {on_mean_240} of {total_240} "
+              f"hold on the mean, {held_240} on the mean and on every seed. The verdicts "
+              "that differ:\n\n" + "\n".join(f"- {c}" for c in changed or ["none"]) + "\n")
     return (f"Default batch, {seeds} seeds (`python -m orchestrator.study.claims_doc "
             f"docs/claims.md`): {on_mean} of {total} results hold on the mean, {held} on the "
-            "mean and on every seed.\n\n" + claims.markdown(results) + "\n")
+            "mean and on every seed.\n\n" + claims.markdown(results) + "\n\n" + second)
 
 
 def main(argv=None):

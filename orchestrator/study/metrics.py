@@ -14,15 +14,19 @@ recorded communication points t_0 < t_1 < ... < t_n:
   energy M (v_n^2 - v_0^2)/2 to rounding (``net_work``; tests/test_metrics.py).
 - The position error (3.1)-(3.2) uses the trapezoidal rule over the points.
 
-The internal force follows (2.40) on the true forces (the human's and the
-robot's actual force on the table), not the controller's estimate (2.41).
+Two internal-force columns, both on the true forces (the human's and the robot's actual
+force on the table): ``F_int_avg_241`` follows (2.41), as the thesis computes it ("the
+internal force in our approach is calculated as (2.41)": the robot is the one
+responsible for a disagreement, F_int = -F_r whenever F_h F_r <= 0), and the claim
+catalogue reads it; ``F_int_avg`` follows the symmetric (2.40), the smaller of two
+opposing forces, kept as the second reading (docs/claims.md).
 """
 
 import numpy as np
 
 METRIC_UNITS = {  # the metrics.csv columns and their units, in column order
     "ISE": "m2.s", "ITSE": "m2.s2", "F_r_avg": "N", "F_h_avg": "N", "F_int_avg": "N",
-    "E_r": "J", "E_h": "J", "efficiency": "1", "relative_effort": "1",
+    "E_r": "J", "E_h": "J", "efficiency": "1", "relative_effort": "1", "F_int_avg_241": "N",
 }
 METRIC_COLUMNS = tuple(METRIC_UNITS)
 METRIC_INPUTS = ("x", "x_des", "v", "F_h", "F_r_act")  # the plant outputs the metrics read
@@ -35,6 +39,13 @@ def internal_force(F_h, F_r):
     opposing = F_h * F_r <= 0.0
     human_smaller = np.abs(F_h) <= np.abs(F_r)
     return np.where(opposing, np.where(human_smaller, F_h, -F_r), 0.0)
+
+
+def internal_force_241(F_h, F_r):
+    """Internal force of (2.41): -F_r whenever the partners disagree (F_h F_r <= 0), else 0."""
+    F_h = np.asarray(F_h, dtype=float)
+    F_r = np.asarray(F_r, dtype=float)
+    return np.where(F_h * F_r <= 0.0, -F_r, 0.0)
 
 
 def _integral(y, t):
@@ -73,7 +84,8 @@ def net_work(time, v, F):
 def compute_metrics(time, x, x_des, v, F_h, F_r):
     """The metrics of (3.1)-(3.8) as a dict (keys ``METRIC_COLUMNS``).
 
-    ``relative_effort`` = E_h / E_r (Figure 4.6a).
+    ``relative_effort`` = E_h / E_r (Figure 4.6a); ``F_int_avg`` is (3.5) with (2.40),
+    ``F_int_avg_241`` (3.5) with (2.41).
     """
     t = np.asarray(time, dtype=float)
     x = np.asarray(x, dtype=float)
@@ -98,6 +110,7 @@ def compute_metrics(time, x, x_des, v, F_h, F_r):
         "E_h": E_h,
         "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
         "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
+        "F_int_avg_241": _held_average(np.abs(internal_force_241(F_h, F_r)), t),  # (3.5), (2.41)
     }
 
 

@@ -41,7 +41,7 @@ log = logging.getLogger(__name__)
 ID_COLUMNS = ("run_id", "scenario", "controller", "seed", "status")
 REQUIRED_METRICS = ("ISE", "ITSE", "F_r_avg", "F_h_avg", "F_int_avg", "E_r", "E_h", "efficiency")
 PARAM_PREFIXES = ("plant.", "controller.")
-TIMESERIES_COLUMNS = ("time", "plant.x", "plant.x_des", "plant.v_des", "plant.F_h",
+TIMESERIES_COLUMNS = ("time", "plant.x", "plant.x_des", "plant.v", "plant.v_des", "plant.F_h",
                       "plant.F_r_act")
 TABLE_COLUMNS = ("ISE", "ITSE", "F_h_avg", "F_r_avg", "F_int_avg", "E_h", "E_r",
                  "relative_effort", "efficiency")
@@ -189,6 +189,21 @@ def read_timeseries(batch_dir, run_id):
     return None
 
 
+def saved_timeseries(batch_dir, metrics, skip=()):
+    """{run_id: time series} of every ok run whose series the batch saved (not in ``skip``):
+    the time-series claims are then checked on every seed, not only on the figures' runs."""
+    out = {}
+    if not os.path.isdir(os.path.join(batch_dir, "timeseries")):
+        return out
+    for run_id in plots.ok_runs(metrics)["run_id"].astype(str):
+        if run_id in skip:
+            continue
+        df = read_timeseries(batch_dir, run_id)
+        if df is not None:
+            out[run_id] = df
+    return out
+
+
 def regenerate_timeseries(row, fixed=None, scenario_source=None):
     """Recompute one batch run's time series in process: THE ONE PLACE THE REPORT SIMULATES.
 
@@ -240,14 +255,15 @@ def collect_timeseries(batch_dir, metrics, pairs, seed=0):
 # the claim catalogue (orchestrator/study/claims.py)
 
 def scenario_speeds(batch_dir, scenarios):
-    """{scenario: peak reference speed} for those the report can load (cross claims)."""
-    from .claims import peak_speed
+    """{scenario: complexity of its reference (``claims.jerk_cost``)} for those the report can
+    load; the cross-scenario claims order scenarios by it."""
+    from .claims import jerk_cost
 
     sources = scenario_sources(batch_dir)
     speeds = {}
     for s in scenarios:
         try:
-            speeds[s] = peak_speed(sources.get(s, s))
+            speeds[s] = jerk_cost(sources.get(s, s))
         except (ValueError, OSError):
             log.warning("scenario %s cannot be loaded: its cross-scenario claims are skipped", s)
     return speeds
@@ -267,7 +283,7 @@ def evaluate_claims(metrics, speeds=None, series_by_run_id=None):
         speeds = {}
         for s in plots.scenarios_in(runs):
             try:
-                speeds[s] = claims.peak_speed(s)
+                speeds[s] = claims.jerk_cost(s)
             except (ValueError, OSError):
                 continue
     return claims.evaluate(runs, speeds)
@@ -412,6 +428,7 @@ def write_report(batch_dir, out_dir):
     run_ids = {p["run_id"]: key for key in series for p in provenance
                if (p["scenario"], p["controller"]) == key}
     series_by_id = {rid: series[key] for rid, key in run_ids.items()}
+    series_by_id.update(saved_timeseries(batch_dir, unfaceted, skip=series_by_id))
     speeds = scenario_speeds(batch_dir, plots.scenarios_in(unfaceted))
     if swept:
         results = _grid_claims(unfaceted, points, speeds, series_by_id)
@@ -555,8 +572,10 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
             "Every claim of the catalogue (`orchestrator/study/claims.py`, docs/claims.md), "
             "checked on the means and, in brackets, seed by seed (runs of the same seed "
             "paired). Cross-scenario claims (Figure 4.7) compare each pair of scenarios, the "
-            "slower by peak reference speed first. The time-series claims (overshoot, force "
-            "lag) use the runs whose time series the report has (see above). "
+            "less complex first (the integrated squared jerk of the reference, "
+            "docs/claims.md). The time-series claims (overshoot, force lag, agreement and the "
+            "internal force of (2.41)) use every run whose time series the batch saved, and "
+            "the runs listed above. "
             f"Holding on the mean: {on_mean} of {total}; on the mean and every seed: "
             f"{everywhere} of {total}.", "",
             _claims_table(claims), ""]

@@ -139,7 +139,7 @@ def run_and_check(out_dir, scenarios, seeds, params, runner="in-process", worker
     runs = claims_mod.add_timeseries_metrics(ok, series)
     speeds = {}
     for label, source in _labels(scenarios).items():
-        speeds[label] = claims_mod.peak_speed(source)
+        speeds[label] = claims_mod.jerk_cost(source)
     return claims_mod.evaluate(runs, speeds), runs
 
 

@@ -192,7 +192,7 @@ def search(scenarios, trials, seed=0, rng_seed=0):
     return "\n".join(lines)
 
 
-def claims_counts(seeds, params_sets):
+def claims_counts(seeds, params_sets, scenarios=SCENARIOS):
     """The claim catalogue's (every seed, mean, total) at each parameter set."""
     import os
     import tempfile
@@ -202,13 +202,16 @@ def claims_counts(seeds, params_sets):
 
     lines = ["| parameters | held on the mean and every seed | held on the mean | of |",
              "| --- | --- | --- | --- |"]
+    failing = []
     for label, params in params_sets:
         with tempfile.TemporaryDirectory() as tmp:
-            results, _ = run_and_check(os.path.join(tmp, "batch"), SCENARIOS, seeds, params,
-                                       workers=1)
+            results, _ = run_and_check(os.path.join(tmp, "batch"), list(scenarios), seeds,
+                                       params, workers=1)
         everywhere, on_mean, total = claims.summary_counts(results)
         lines.append(f"| {label} | {everywhere} | {on_mean} | {total} |")
-    return "\n".join(lines)
+        bad = [f"{r['id']} ({r['scenario']})" for r in results if r["mean"] is False]
+        failing.append(f"- {label}, failing on the mean: {', '.join(bad) or 'none'}")
+    return "\n".join(lines + [""] + failing)
 
 
 def main(argv=None):
@@ -227,7 +230,7 @@ def main(argv=None):
         return 0
     if args.claims:
         print(claims_counts(args.claims, [("defaults", {}), ("b0 = 0", {"controller.b0": 0.0}),
-                                          ("b0 = -20", PASSIVE)]))
+                                          ("b0 = -20", PASSIVE)], scenarios))
         return 0
     print(f"## Work and lead at the defaults (seed {args.seed})\n")
     print(work_table(scenarios, args.seed))
