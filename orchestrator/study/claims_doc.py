@@ -6,8 +6,10 @@ Runs the default batch (the four controllers x scenario1, scenario2 x 10 seeds)
 through the batch engine with the in-process runner, checks the claim catalogue
 (``orchestrator.study.claims``), and rewrites what lies between the markers
 ``<!-- catalogue:begin -->`` / ``<!-- catalogue:end -->`` (the catalogue) and
-``<!-- verdicts:begin -->`` / ``<!-- verdicts:end -->`` (the verdicts). The
-prose around them is written by hand.
+``<!-- verdicts:begin -->`` / ``<!-- verdicts:end -->`` (the verdicts with the nominal
+human) and ``<!-- population:begin -->`` / ``<!-- population:end -->`` (the verdicts
+with a virtual human drawn per seed, ``orchestrator.study.population``). The prose
+around them is written by hand.
 """
 
 import argparse
@@ -16,7 +18,7 @@ import re
 import sys
 import tempfile
 
-from . import claims
+from . import claims, population
 from .tune import run_and_check
 
 SCENARIOS = ("scenario1", "scenario2")
@@ -50,6 +52,23 @@ def verdict_section(seeds=10, params=None, out_dir=None):
             "mean and on every seed.\n\n" + claims.markdown(results) + "\n\n" + second)
 
 
+def population_section(seeds=10):
+    """The ranges of the population and the catalogue's verdicts with one human per seed."""
+    with tempfile.TemporaryDirectory() as tmp:
+        results, _ = run_and_check(os.path.join(tmp, "batch"), SCENARIOS, seeds, {},
+                                   workers=1, population=True)
+    held, on_mean, total = claims.summary_counts(results)
+    humans = ["| seed | " + " | ".join(population.DRAWN) + " |",
+              "|" + " --- |" * (len(population.DRAWN) + 1)]
+    humans += [f"| {k} | " + " | ".join(f"{v:g}" for v in population.draw_human(k).values())
+               + " |" for k in range(seeds)]
+    return (population.ranges_markdown() + "\n\nThe humans drawn:\n\n" + "\n".join(humans)
+            + f"\n\nPopulation batch (`orchestrator/study/data/population_batch.toml`: the "
+            f"default batch with `human_population = true`, {seeds} seeds = {seeds} humans): "
+            f"{on_mean} of {total} results hold on the mean, {held} on the mean and for every "
+            "human.\n\n" + claims.markdown(results) + "\n")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m orchestrator.study.claims_doc")
     parser.add_argument("page")
@@ -59,6 +78,7 @@ def main(argv=None):
         text = fh.read()
     text = _replace(text, "catalogue", claims.catalogue_markdown())
     text = _replace(text, "verdicts", verdict_section(args.seeds))
+    text = _replace(text, "population", population_section(args.seeds))
     with open(args.page, "w", encoding="utf-8") as fh:
         fh.write(text)
     print(args.page)

@@ -204,22 +204,27 @@ def saved_timeseries(batch_dir, metrics, skip=()):
     return out
 
 
-def regenerate_timeseries(row, fixed=None, scenario_source=None):
+def regenerate_timeseries(row, fixed=None, scenario_source=None, population=False):
     """Recompute one batch run's time series in process: THE ONE PLACE THE REPORT SIMULATES.
 
     Used only for the few runs the time-series figures need when the batch kept
     no time series. Runs ``orchestrator.study.inprocess.run_in_process`` with the
     run's scenario (``scenario_source`` when the CSV's label is not loadable by
     itself), controller, seed and parameters (``fixed`` from batch.json
-    overridden by the row's parameter columns). The in-process runner is the
+    overridden by the row's parameter columns, and the seed's virtual human when the
+    batch drew one per seed, ``human_population``). The in-process runner is the
     reference implementation the FMU loop is tested against, so the curves match
     the batch's runs up to the FMU-vs-in-process tolerance.
     """
     from .inprocess import run_in_process
 
     scenario = scenario_source or str(row["scenario"])
-    return run_in_process(scenario, str(row["controller"]), int(row["seed"]),
-                          run_params(row, fixed))
+    params = run_params(row, fixed)
+    if population:  # the batch drew a virtual human per seed: draw the same one again
+        from .population import with_human
+
+        params = with_human(params, int(row["seed"]))
+    return run_in_process(scenario, str(row["controller"]), int(row["seed"]), params)
 
 
 def collect_timeseries(batch_dir, metrics, pairs, seed=0):
@@ -230,6 +235,7 @@ def collect_timeseries(batch_dir, metrics, pairs, seed=0):
     "failed"}, note).
     """
     fixed = _batch_fixed(batch_dir)
+    population = bool(_batch_spec(batch_dir).get("human_population"))
     sources = scenario_sources(batch_dir)
     series, provenance = {}, []
     for key, row in representative_runs(metrics, pairs, seed).items():
@@ -240,7 +246,7 @@ def collect_timeseries(batch_dir, metrics, pairs, seed=0):
             entry["source"] = "saved"
         else:
             try:
-                df = regenerate_timeseries(row, fixed, sources.get(key[0]))
+                df = regenerate_timeseries(row, fixed, sources.get(key[0]), population)
                 entry["source"] = "recomputed"
             except (ValueError, RuntimeError) as exc:  # ConfigError, core parameter errors
                 entry["source"], entry["note"] = "failed", str(exc).splitlines()[0]

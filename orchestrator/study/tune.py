@@ -102,10 +102,12 @@ def _toml_value(v):
     return repr(float(v)) if isinstance(v, float) else repr(v)
 
 
-def write_batch_spec(path, scenarios, seeds, params):
+def write_batch_spec(path, scenarios, seeds, params, population=False):
     lines = [f"scenarios = {json.dumps(list(scenarios))}",
-             f"controllers = {json.dumps(list(CONTROLLERS))}", f"seeds = {int(seeds)}", "",
-             "[fixed]"]
+             f"controllers = {json.dumps(list(CONTROLLERS))}", f"seeds = {int(seeds)}"]
+    if population:
+        lines.append("human_population = true")
+    lines += ["", "[fixed]"]
     lines += [f"{json.dumps(k)} = {_toml_value(v)}" for k, v in sorted(params.items())]
     with open(path, "w", encoding="utf-8") as fh:
         fh.write("\n".join(lines) + "\n")
@@ -117,14 +119,16 @@ def params_key(params):
 
 
 def run_and_check(out_dir, scenarios, seeds, params, runner="in-process", workers=None,
-                  dask_local=False):
-    """Run one batch (resumable) and check the catalogue; returns (results, metrics rows)."""
+                  dask_local=False, population=False):
+    """Run one batch (resumable) and check the catalogue; returns (results, metrics rows).
+
+    ``population``: draw a virtual human per seed (``human_population``)."""
     from .batch import load_metrics, run_batch
     from .report import read_timeseries
 
     os.makedirs(out_dir, exist_ok=True)
     spec_path = os.path.join(out_dir, "spec.toml")
-    write_batch_spec(spec_path, scenarios, seeds, params)
+    write_batch_spec(spec_path, scenarios, seeds, params, population)
     run_batch(spec_path, out_dir, runner=runner, workers=workers, dask_local=dask_local,
               save_timeseries=True, progress=False)
     metrics = load_metrics(out_dir)

@@ -26,6 +26,7 @@ from ...engine.master import ALGORITHMS
 from ..controllers import CONTROLLERS
 from ..metrics import METRIC_COLUMNS, METRIC_UNITS
 from ..parameters import COMPONENTS, SET_BY, split_address
+from ..population import DRAWN, with_human
 from ..record import (
     BASE_COLUMNS,
     KNOWN_PARAMETERS,
@@ -38,7 +39,7 @@ from .summary import SUMMARY_METRICS
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 SPEC_KEYS = ("scenarios", "controllers", "seeds", "grid", "fixed", "system", "step", "algorithm",
-             "fmus", "integration", "study")
+             "fmus", "integration", "study", "human_population")
 STUDIES = ("1d", "planar")  # a spec's `study`: the 1D table study (default) or the planar one
 REQUIRED_KEYS = ("scenarios", "controllers", "seeds")
 RUNNERS = ("fmu", "in-process")
@@ -223,6 +224,7 @@ class BatchSpec:
     scenario_refs: tuple = ()
     fmus: tuple = ()  # ((component, absolute path), ...): FMUs that replace the system's
     integration: Integration | None = None  # [integration]: interfaces and the ME solver
+    human_population: bool = False  # draw a virtual human per seed (orchestrator.study.population)
 
     @classmethod
     def from_dict(cls, data, where="<batch spec>", base_dir=None):
@@ -319,6 +321,16 @@ class BatchSpec:
 
         fmus = _fmu_table(data.get("fmus", {}), base_dir, where)
         integration = _integration_table(data.get("integration"), where)
+        population = data.get("human_population", False)
+        if not isinstance(population, bool):
+            raise BatchSpecError(f"{where}: 'human_population' must be true or false, got "
+                                 f"{population!r}")
+        if population:
+            taken = [a for a in DRAWN if a in grid_raw or a in fixed_raw]
+            if taken:
+                raise BatchSpecError(f"{where}: human_population = true draws "
+                                     f"{', '.join(taken)} per seed; remove it from [grid] and "
+                                     "[fixed], or set human_population = false")
 
         n = len(scenarios) * len(controllers) * len(seeds) * math.prod(len(v) for _, v in grid)
         if n > MAX_RUNS:
@@ -326,7 +338,8 @@ class BatchSpec:
                                  "split it into several batches")
         return cls(scenarios=scenarios, controllers=controllers, seeds=seeds, grid=tuple(grid),
                    fixed=tuple(fixed), system=system, step=step, algorithm=algorithm,
-                   scenario_refs=refs, fmus=fmus, integration=integration)
+                   scenario_refs=refs, fmus=fmus, integration=integration,
+                   human_population=population)
 
     example_scenario: ClassVar[str] = "scenario1"
 
@@ -375,6 +388,8 @@ class BatchSpec:
             out["fmus"] = dict(self.fmus)
         if self.integration is not None:
             out["integration"] = self.integration.as_config()
+        if self.human_population:
+            out["human_population"] = True
         return out
 
     def with_fmus(self, fmus, base_dir=None):
@@ -398,6 +413,11 @@ class BatchSpec:
                     resolved = self.resolved_parameters(controller, params,
                                                         shipped_system=self.system is None)
                     for seed in self.seeds:
+                        run_params = params
+                        if self.human_population:  # the seed's human joins its parameters
+                            run_params = with_human(params, seed)
+                            resolved = self.resolved_parameters(
+                                controller, run_params, shipped_system=self.system is None)
                         identity = run_identity(
                             runner=runner, scenario=ref.content, controller=controller,
                             seed=seed, parameters=resolved, step=self.step,
@@ -406,7 +426,7 @@ class BatchSpec:
                         out.append(RunConfig(
                             run_id=run_id(identity), scenario=ref.label,
                             scenario_source=ref.source, controller=controller, seed=seed,
-                            params=dict(params), step=self.step, algorithm=self.algorithm,
+                            params=dict(run_params), step=self.step, algorithm=self.algorithm,
                             system=self.system, study=self.study,
                             integration=self.integration))
         return out

@@ -50,6 +50,8 @@ UNSUPPORTED = {
     "controllers": "a planar spec lists 'strategies' (per-axis, caster, classifier); every "
                    "channel runs VIC+IFC unless [fixed] sets controller.variable_impedance / "
                    "controller.internal_force_control",
+    "human_population": "the population of virtual humans is drawn for the 1D table study; "
+                        "a planar spec keeps the planar human's own parameters",
 }
 SUMMARY_METRICS = ("ISE", "ISE_theta", "F_h_avg", "tau_h_avg", "F_int_avg", "tau_int_avg",
                    "E_h", "E_r", "efficiency")
