@@ -278,7 +278,7 @@ def scenario_speeds(batch_dir, scenarios):
 def evaluate_claims(metrics, speeds=None, series_by_run_id=None):
     """Every claim of the catalogue on the ok runs (see ``claims.evaluate``).
 
-    ``series_by_run_id``: time series the report has, for the two time-series claims.
+    ``series_by_run_id``: time series the report has, for the time-series claims.
     """
     from . import claims
 
