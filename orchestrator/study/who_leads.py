@@ -3,6 +3,7 @@
     python -m orchestrator.study.who_leads [--seed 0] [--scenario scenario1 ...]
     python -m orchestrator.study.who_leads --search 40      # seeded random search, SEARCH_BOX
     python -m orchestrator.study.who_leads --claims 2       # the claims at defaults and b0 = -20
+    python -m orchestrator.study.who_leads --param controller.b0=5 ...  # the verdicts there
 
 Prints, as markdown, (1) each partner's driving and braking work and the table's lead
 per phase (``orchestrator.study.leadership``) for every controller at the defaults, (2)
@@ -223,8 +224,24 @@ def main(argv=None):
                         help="random search of SEARCH_BOX instead of the tables")
     parser.add_argument("--claims", type=int, default=0, metavar="SEEDS",
                         help="the claim counts at the defaults and b0 = -20 instead of the tables")
+    parser.add_argument("--param", action="append", default=[], metavar="C.V=VALUE",
+                        help="the verdicts and the work table at these parameters only")
     args = parser.parse_args(argv)
     scenarios = tuple(args.scenario) if args.scenario else SCENARIOS
+    if args.param:
+        from .parameters import parse_value
+
+        params = {}
+        for item in args.param:
+            address, sep, value = item.partition("=")
+            if not sep:
+                parser.error(f"--param {item!r}: expected COMPONENT.VARIABLE=VALUE")
+            params[address.strip()] = parse_value(value.strip())
+        print(f"## Does the human lead? At {params} (seed {args.seed})\n")
+        print(verdict_table(scenarios, args.seed, params))
+        print(f"\n## Work and lead there (seed {args.seed})\n")
+        print(work_table(scenarios, args.seed, params))
+        return 0
     if args.search:
         print(search(scenarios, args.search, args.seed))
         return 0
