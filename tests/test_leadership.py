@@ -174,3 +174,27 @@ def test_report_section_has_one_row_per_run():
     assert len(rows) == 2
     m = leadership_from_timeseries(series[("scenario1", "VIC")])
     assert f"| {m['W_h_drive']:.1f} | {m['W_h_brake']:.1f} |" in rows[1]
+
+
+def test_human_alone_equals_a_closed_loop_whose_robot_commands_nothing():
+    # SIC with Kp = b0 = 0 commands F_r = 0 at every step, so the table moves as under the
+    # virtual human alone
+    from orchestrator.study.who_leads import human_alone
+
+    for scenario in ("scenario1", "scenario2"):
+        alone = human_alone(scenario)
+        idle = leadership_from_timeseries(run_in_process(
+            scenario, "SIC", 0, {"controller.Kp": 0.0, "controller.b0": 0.0}))
+        assert alone == pytest.approx(idle, rel=1e-12, abs=1e-12)
+        assert alone["W_r_drive"] == alone["W_r_brake"] == 0.0
+
+
+def test_who_leads_verdicts_hand_cases():
+    from orchestrator.study.who_leads import LEAD_TOL, verdicts
+
+    alone = {"lead_acc": 0.02}
+    base = {"W_r_net_max": 0.0, "lead_acc": 0.02 + LEAD_TOL}
+    assert verdicts(base, alone, 0.1) == {"H1": True, "H2": True, "H3": True}
+    assert verdicts({**base, "W_r_net_max": 1e-6}, alone, 0.1)["H1"] is False
+    assert verdicts(base, alone, 0.0)["H2"] is False
+    assert verdicts({**base, "lead_acc": 0.0251}, alone, 0.1)["H3"] is False
