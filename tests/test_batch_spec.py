@@ -129,7 +129,8 @@ def test_bad_toml_and_shipped_default_spec(tmp_path):
     bad.write_text("scenarios = [\n")
     with pytest.raises(BatchSpecError, match="is not valid TOML"):
         load_spec(str(bad))
-    with pytest.raises(BatchSpecError, match=r"not a file, nor a shipped spec \(default, planar\)"):
+    with pytest.raises(BatchSpecError,
+                       match=r"not a file, nor a shipped spec \(default, planar, population\)"):
         load_spec("nonexistent")
     default = load_spec("default")
     assert resolve_spec_path("default").endswith(os.path.join("data", "default_batch.toml"))
