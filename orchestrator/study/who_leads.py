@@ -92,6 +92,28 @@ def measure(scenario, controller, seed=0, params=None):
     return leadership_from_timeseries(df), timeseries_metrics(df)["force_lag"]
 
 
+def reference_table(scenarios, n=20001):
+    """Per scenario: the integrals of a_des^2 and v_des^2 over the reference, their ratio
+    (what a damper must outweigh, below) and the jerk cost of docs/claims.md."""
+    import numpy as np
+
+    from plant_fmu.core.scenario import load_scenario
+
+    from .claims import jerk_cost
+
+    lines = [_row(["scenario", "int a_des^2 dt (m2/s3)", "int v_des^2 dt (m2/s)",
+                   "ratio (1/s2)", "jerk cost (m2/s5)"]), "|" + " --- |" * 5]
+    for s in scenarios:
+        sc = load_scenario(str(s))
+        t = np.linspace(0.0, sc.duration, n)
+        ref = np.array([sc.reference(x) for x in t])
+        a2 = float(np.trapezoid(ref[:, 2] ** 2, t))
+        v2 = float(np.trapezoid(ref[:, 1] ** 2, t))
+        lines.append(_row([str(s), f"{a2:.3f}", f"{v2:.3f}", f"{a2 / v2:.2f}",
+                           f"{jerk_cost(s):.3g}"]))
+    return "\n".join(lines)
+
+
 def _row(cells):
     return "| " + " | ".join(cells) + " |"
 
@@ -266,6 +288,8 @@ def main(argv=None):
     print(verdict_table(scenarios, args.seed, PASSIVE))
     print(f"\n## Work and lead with b0 = -20 N.s/m (seed {args.seed})\n")
     print(work_table(scenarios, args.seed, PASSIVE))
+    print("\n## The references\n")
+    print(reference_table(scenarios))
     return 0
 
 
