@@ -30,14 +30,14 @@ the rotational ones are zero.
 
 import numpy as np
 
-from ..metrics import _held_average, _integral, internal_force
+from ..metrics import _held_average, _integral, internal_force, internal_force_241
 
 PLANAR_METRIC_UNITS = {
     "ISE": "m2.s", "ITSE": "m2.s2", "ISE_theta": "rad2.s", "ITSE_theta": "rad2.s2",
     "F_r_avg": "N", "F_h_avg": "N", "tau_r_avg": "N.m", "tau_h_avg": "N.m",
     "F_int_avg": "N", "tau_int_avg": "N.m",
     "E_r": "J", "E_h": "J", "E_r_trans": "J", "E_r_rot": "J", "E_h_trans": "J", "E_h_rot": "J",
-    "efficiency": "1", "relative_effort": "1",
+    "efficiency": "1", "relative_effort": "1", "F_int_avg_241": "N",
 }
 PLANAR_METRIC_COLUMNS = tuple(PLANAR_METRIC_UNITS)
 PLANAR_METRIC_INPUTS = ("x", "y", "theta", "vx", "vy", "omega", "x_des", "y_des", "theta_des",
@@ -99,6 +99,7 @@ def planar_metrics(time, series, L):
         "E_h_trans": E_h_trans, "E_h_rot": E_h_rot,
         "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),
         "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
+        "F_int_avg_241": _held_average(np.abs(internal_force_241(f_h_e, f_r_e)), t),  # (2.41)
     }
 
 
