@@ -8,4 +8,5 @@ Not part of the installed package: ``python -m doctools.NAME`` from the checkout
 - ``docfigures``: the observer figure of docs/parameters.md.
 - ``sensitivity``: the margins and the parameter search quoted in docs/parameters.md.
 - ``planar_figures``: the planar study's figures and tables of docs/planar.md.
+- ``who_leads``: the measurements of docs/who-leads.md (who drives and who brakes the table).
 """

@@ -41,7 +41,7 @@ log = logging.getLogger(__name__)
 ID_COLUMNS = ("run_id", "scenario", "controller", "seed", "status")
 REQUIRED_METRICS = ("ISE", "ITSE", "F_r_avg", "F_h_avg", "F_int_avg", "E_r", "E_h", "efficiency")
 PARAM_PREFIXES = ("plant.", "controller.")
-TIMESERIES_COLUMNS = ("time", "plant.x", "plant.x_des", "plant.v_des", "plant.F_h",
+TIMESERIES_COLUMNS = ("time", "plant.x", "plant.x_des", "plant.v", "plant.v_des", "plant.F_h",
                       "plant.F_r_act")
 TABLE_COLUMNS = ("ISE", "ITSE", "F_h_avg", "F_r_avg", "F_int_avg", "E_h", "E_r",
                  "relative_effort", "efficiency")
@@ -189,22 +189,42 @@ def read_timeseries(batch_dir, run_id):
     return None
 
 
-def regenerate_timeseries(row, fixed=None, scenario_source=None):
+def saved_timeseries(batch_dir, metrics, skip=()):
+    """{run_id: time series} of every ok run whose series the batch saved (not in ``skip``):
+    the time-series claims are then checked on every seed, not only on the figures' runs."""
+    out = {}
+    if not os.path.isdir(os.path.join(batch_dir, "timeseries")):
+        return out
+    for run_id in plots.ok_runs(metrics)["run_id"].astype(str):
+        if run_id in skip:
+            continue
+        df = read_timeseries(batch_dir, run_id)
+        if df is not None:
+            out[run_id] = df
+    return out
+
+
+def regenerate_timeseries(row, fixed=None, scenario_source=None, population=False):
     """Recompute one batch run's time series in process: THE ONE PLACE THE REPORT SIMULATES.
 
     Used only for the few runs the time-series figures need when the batch kept
     no time series. Runs ``orchestrator.study.inprocess.run_in_process`` with the
     run's scenario (``scenario_source`` when the CSV's label is not loadable by
     itself), controller, seed and parameters (``fixed`` from batch.json
-    overridden by the row's parameter columns). The in-process runner is the
+    overridden by the row's parameter columns, and the seed's virtual human when the
+    batch drew one per seed, ``human_population``). The in-process runner is the
     reference implementation the FMU loop is tested against, so the curves match
     the batch's runs up to the FMU-vs-in-process tolerance.
     """
     from .inprocess import run_in_process
 
     scenario = scenario_source or str(row["scenario"])
-    return run_in_process(scenario, str(row["controller"]), int(row["seed"]),
-                          run_params(row, fixed))
+    params = run_params(row, fixed)
+    if population:  # the batch drew a virtual human per seed: draw the same one again
+        from .population import with_human
+
+        params = with_human(params, int(row["seed"]))
+    return run_in_process(scenario, str(row["controller"]), int(row["seed"]), params)
 
 
 def collect_timeseries(batch_dir, metrics, pairs, seed=0):
@@ -215,6 +235,7 @@ def collect_timeseries(batch_dir, metrics, pairs, seed=0):
     "failed"}, note).
     """
     fixed = _batch_fixed(batch_dir)
+    population = bool(_batch_spec(batch_dir).get("human_population"))
     sources = scenario_sources(batch_dir)
     series, provenance = {}, []
     for key, row in representative_runs(metrics, pairs, seed).items():
@@ -225,7 +246,7 @@ def collect_timeseries(batch_dir, metrics, pairs, seed=0):
             entry["source"] = "saved"
         else:
             try:
-                df = regenerate_timeseries(row, fixed, sources.get(key[0]))
+                df = regenerate_timeseries(row, fixed, sources.get(key[0]), population)
                 entry["source"] = "recomputed"
             except (ValueError, RuntimeError) as exc:  # ConfigError, core parameter errors
                 entry["source"], entry["note"] = "failed", str(exc).splitlines()[0]
@@ -240,14 +261,15 @@ def collect_timeseries(batch_dir, metrics, pairs, seed=0):
 # the claim catalogue (orchestrator/study/claims.py)
 
 def scenario_speeds(batch_dir, scenarios):
-    """{scenario: peak reference speed} for those the report can load (cross claims)."""
-    from .claims import peak_speed
+    """{scenario: complexity of its reference (``claims.jerk_cost``)} for those the report can
+    load; the cross-scenario claims order scenarios by it."""
+    from .claims import jerk_cost
 
     sources = scenario_sources(batch_dir)
     speeds = {}
     for s in scenarios:
         try:
-            speeds[s] = peak_speed(sources.get(s, s))
+            speeds[s] = jerk_cost(sources.get(s, s))
         except (ValueError, OSError):
             log.warning("scenario %s cannot be loaded: its cross-scenario claims are skipped", s)
     return speeds
@@ -256,7 +278,7 @@ def scenario_speeds(batch_dir, scenarios):
 def evaluate_claims(metrics, speeds=None, series_by_run_id=None):
     """Every claim of the catalogue on the ok runs (see ``claims.evaluate``).
 
-    ``series_by_run_id``: time series the report has, for the two time-series claims.
+    ``series_by_run_id``: time series the report has, for the time-series claims.
     """
     from . import claims
 
@@ -267,7 +289,7 @@ def evaluate_claims(metrics, speeds=None, series_by_run_id=None):
         speeds = {}
         for s in plots.scenarios_in(runs):
             try:
-                speeds[s] = claims.peak_speed(s)
+                speeds[s] = claims.jerk_cost(s)
             except (ValueError, OSError):
                 continue
     return claims.evaluate(runs, speeds)
@@ -408,16 +430,24 @@ def write_line_report(batch_dir, out_dir, metrics):
                     "a) average internal force; b) the same normalised by SIC's mean in the "
                     "same scenario (SIC = 1)."))
 
+    lead_pairs = [(s, c) for s in ts_scenarios for c in controllers]
+    more = [pair for pair in lead_pairs if pair not in series]
+    extra, extra_provenance = collect_timeseries(batch_dir, ts_runs, more) if more else ({}, [])
+    leading = leadership_section({**series, **extra}, ts_scenarios, controllers, ts_note,
+                                 extra_provenance)
+
     run_ids = {p["run_id"]: key for key in series for p in provenance
                if (p["scenario"], p["controller"]) == key}
     series_by_id = {rid: series[key] for rid, key in run_ids.items()}
+    series_by_id.update(saved_timeseries(batch_dir, unfaceted, skip=series_by_id))
     speeds = scenario_speeds(batch_dir, plots.scenarios_in(unfaceted))
     if swept:
         results = _grid_claims(unfaceted, points, speeds, series_by_id)
     else:
         results = evaluate_claims(runs, speeds, series_by_id)
     text = _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures,
-                 provenance, results, grid_lines=grid.grid_section(swept, points, ts_note))
+                 provenance, results, grid_lines=grid.grid_section(swept, points, ts_note),
+                 leading=leading)
     path = os.path.join(out_dir, "index.md")
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(text)
@@ -453,8 +483,47 @@ def _seeds(provenance):
     return ", ".join(map(str, seeds)) if seeds else "–"
 
 
+def leadership_section(series, scenarios, controllers, note="", provenance=()):
+    """Markdown lines: each partner's driving and braking work and the table's lead per phase
+    (``orchestrator.study.leadership``), one run per scenario x controller."""
+    from .leadership import leadership_from_timeseries
+
+    head = ["scenario", "controller", "W_h drive", "W_h brake", "W_r drive", "W_r brake",
+            "min human net per transport", "max robot net per transport", "lead acc",
+            "lead dec", "lead hold", "mean lead acc", "mean lead dec", "mean lead hold"]
+    lines = ["## Who leads: work split and lead per phase", "",
+             "One run per scenario x controller (the runs listed above"
+             + (f"; {note}" if note else "") + "). Driving (braking) work: the sum of a "
+             "partner's positive (negative) work F v over the steps, J. The human leads by "
+             "the energy condition of docs/who-leads.md when the robot's net work is at most "
+             "zero in every transport (a move and the hold after it). Lead: d (x - x_des), d the "
+             "move's direction, in m; positive means the table is ahead of the human's "
+             "reference. Largest and mean lead in the accelerate, decelerate and hold phases.",
+             ""]
+    if provenance:
+        lines += ["Runs not listed above, for this table only:", ""]
+        lines += [f"- {plots.scenario_label(p['scenario'])} {p['controller']} seed {p['seed']} "
+                  f"`{p['run_id']}`: {p['source']}" + (f" ({p['note']})" if p["note"] else "")
+                  for p in provenance]
+        lines.append("")
+    lines += ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for s in scenarios:
+        for c in controllers:
+            if (s, c) not in series:
+                continue
+            m = leadership_from_timeseries(series[(s, c)])
+            cells = [f"{m[k]:.1f}" for k in ("W_h_drive", "W_h_brake", "W_r_drive",
+                                              "W_r_brake")]
+            cells += [f"{m['W_h_net_min']:+.1f}", f"{m['W_r_net_max']:+.1f}"]
+            cells += [f"{m[k]:+.3f}" for k in ("lead_acc", "lead_dec", "lead_hold",
+                                                "lead_acc_mean", "lead_dec_mean",
+                                                "lead_hold_mean")]
+            lines.append(f"| {plots.scenario_label(s)} | {c} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, provenance,
-          claims, grid_lines=()):
+          claims, grid_lines=(), leading=()):
     n_failed = len(metrics) - len(runs)
     out = ["# phri-cosim report", "",
            f"Batch: `{os.path.abspath(batch_dir)}` — {len(metrics)} run(s), {len(runs)} ok, "
@@ -506,6 +575,7 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
             metric_table(summary, scenarios, controllers), "",
             "Units: ISE m²·s, ITSE m²·s², forces N, energies J; relative_effort = E_h / E_r "
             "and efficiency (3.8) are ratios.", ""]
+    out += list(leading)
     from .claims import summary_counts
 
     everywhere, on_mean, total = summary_counts(claims)
@@ -513,8 +583,10 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
             "Every claim of the catalogue (`orchestrator/study/claims.py`, docs/claims.md), "
             "checked on the means and, in brackets, seed by seed (runs of the same seed "
             "paired). Cross-scenario claims (Figure 4.7) compare each pair of scenarios, the "
-            "slower by peak reference speed first. The time-series claims (overshoot, force "
-            "lag) use the runs whose time series the report has (see above). "
+            "less complex first (the integrated squared jerk of the reference, "
+            "docs/claims.md). The time-series claims (overshoot, force lag, agreement and the "
+            "internal force of (2.41)) use every run whose time series the batch saved, and "
+            "the runs listed above. "
             f"Holding on the mean: {on_mean} of {total}; on the mean and every seed: "
             f"{everywhere} of {total}.", "",
             _claims_table(claims), ""]

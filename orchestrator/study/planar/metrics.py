@@ -44,7 +44,7 @@ k_1..k_4 (an L x W rectangle) at the pose and at the reference pose,
 
 import numpy as np
 
-from ..metrics import _held_average, _integral, internal_force
+from ..metrics import _held_average, _integral, internal_force, internal_force_241
 
 PLANAR_METRIC_UNITS = {
     "ISE": "m2.s", "ITSE": "m2.s2", "ISE_theta": "rad2.s", "ITSE_theta": "rad2.s2",
@@ -53,7 +53,7 @@ PLANAR_METRIC_UNITS = {
     "E_r": "J", "E_h": "J", "E_r_trans": "J", "E_r_rot": "J", "E_h_trans": "J", "E_h_rot": "J",
     "efficiency": "1", "relative_effort": "1",
     "final_pos_err": "m", "final_theta_err": "rad", "peak_pos_err": "m", "peak_theta_err": "rad",
-    "path_dev": "m", "diverged": "1", "success": "1",
+    "path_dev": "m", "diverged": "1", "success": "1", "F_int_avg_241": "N",
 }
 # the success criteria (docs/planar.md, "What success means"): largest values
 SUCCESS = {"final_pos_err": 0.10, "final_theta_err": 0.10, "path_dev": 0.25}
@@ -153,6 +153,7 @@ def planar_metrics(time, series, L, W=DEFAULT_WIDTH):
         "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),
         "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
         **success_metrics(s, float(L), float(W)),
+        "F_int_avg_241": _held_average(np.abs(internal_force_241(f_h_e, f_r_e)), t),  # (2.41)
     }
 
 
