@@ -52,10 +52,26 @@ def _rel(a, b):
     return a / b - 1.0
 
 
+def _at_most(a, b, r):
+    """a / b - 1 <= r, decided on a against b (1 + r): clean numbers on the boundary
+    (11 against 10 for r = 10 %) decide as the words say, not by the rounding of a / b."""
+    if b == 0.0:
+        raise ZeroDivisionError("relative change of a zero base")
+    return a <= b * (1.0 + r) if b > 0.0 else a >= b * (1.0 + r)
+
+
+def _at_least(a, b, r):
+    """a / b - 1 >= r (see ``_at_most``)."""
+    if b == 0.0:
+        raise ZeroDivisionError("relative change of a zero base")
+    return a >= b * (1.0 + r) if b > 0.0 else a <= b * (1.0 + r)
+
+
 def _lt(metric, a, b, by=0.0, word=None):
-    """a's metric below b's (by at least ``by`` relative)."""
+    """a's metric below b's (by at least ``by`` relative: on the boundary it holds)."""
     def check(g):
-        return g(a, metric) < g(b, metric) * (1.0 - by)
+        va, vb = g(a, metric), g(b, metric)
+        return _at_most(va, vb, -by) if by else va < vb
 
     def detail(g):
         va, vb = g(a, metric), g(b, metric)
@@ -69,7 +85,9 @@ def _extreme(metric, c, pick):
         values = g.all(metric)
         if len(values) < 2 or c not in values:
             return None
-        return (min if pick == "min" else max)(values, key=values.get) == c
+        others = [v for k, v in values.items() if k != c]  # a tie is no "lowest"
+        return all(values[c] < v for v in others) if pick == "min" else all(
+            values[c] > v for v in others)
 
     def detail(g):
         values = g.all(metric)
@@ -80,8 +98,8 @@ def _extreme(metric, c, pick):
 
 def _slightly_higher(metric, a, b):
     def check(g):
-        r = _rel(g(a, metric), g(b, metric))
-        return 0.0 < r <= SLIGHT
+        va, vb = g(a, metric), g(b, metric)
+        return _rel(va, vb) > 0.0 and _at_most(va, vb, SLIGHT)
     _, _, detail, _ = _lt(metric, a, b)
     return ((metric,), check, detail,
             f"{metric}: {a} above {b} by more than 0 and at most {SLIGHT:.0%}")
@@ -89,7 +107,8 @@ def _slightly_higher(metric, a, b):
 
 def _about_same(metric, a, b):
     def check(g):
-        return abs(_rel(g(a, metric), g(b, metric))) <= SAME
+        va, vb = g(a, metric), g(b, metric)
+        return _at_least(va, vb, -SAME) and _at_most(va, vb, SAME)
     _, _, detail, _ = _lt(metric, a, b)
     return (metric,), check, detail, f"{metric}: {a} within +-{SAME:.0%} of {b}"
 
