@@ -1,0 +1,517 @@
+"""The claim engine (orchestrator.study.claims) tested by construction.
+
+Every shipped claim has a row in ``READINGS``: the thesis quote and the measurable
+statement it is read as (a predicate kind, the metric, the controllers and the
+threshold, written out here as numbers, not taken from claims.py). For each row the
+shipped claim is evaluated on synthetic metric tables whose answer the row decides:
+on both sides of the threshold and on the boundary itself. A claim added to
+claims.py without a row here, a row without a claim, a quote changed on one side
+only, or a threshold or comparison changed in claims.py fails a test by name.
+"""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from orchestrator.study import claims
+
+CONTROLLERS = ("SIC", "VIC", "SIC+IFC", "VIC+IFC")
+NUDGE = 1e-9  # relative: "just past" / "just short of" a threshold
+
+# -- the readings: thesis quote -> measurable statement ---------------------------------
+#
+# (kind, arguments), kinds:
+#   lower m a b by        a's m below b's by at least `by` (by = 0: strictly below)
+#   slightly m a b s      a's m above b's by more than 0 and at most s (relative)
+#   same m a b s          a's m within +-s (relative) of b's
+#   small_gain m share    IFC's relative reduction of m on VIC < share x its reduction on SIC
+#   much m k              SIC -> VIC reduction of m at least k x the SIC -> SIC+IFC one (> 0)
+#   lowest / highest m c  c's m strictly below / above every other controller's
+#   below m c limit       c's m strictly below limit
+#   faster m c            (cross) c's m higher in the faster scenario
+#   faster_ratio m n d    (cross) n's m / d's m higher in the faster scenario
+#   faster_reduction m b  (cross) IFC's relative reduction of b's m larger in the faster one
+
+Q42_SIG = "the positional errors under SIC are significantly higher than that of VIC"
+Q42_IFC = "IFC also contributes to the reduction of ISE and ITSE"
+Q42_SMALL = "but its contribution to VIC is small"
+Q43_VIC = ("the average forces of both the human operator and the robot are reduced under VIC "
+           "compared to SIC")
+Q43_SIG = "the average forces applied by the collaborating partners are reduced significantly " \
+          "under VIC"
+Q43_IFC = ("SIC+IFC reduces the average forces applied by the partners on the table when "
+           "compared to using SIC alone")
+Q43_SAME = ("there is not much change in the average forces of the human operator and the robot "
+            "when the controller is changed from the VIC to VIC+IFC")
+Q45_HIGH = "the energies spent by the human operator and the robot are highest under SIC"
+Q45_IFC = "The addition of IFC to SIC (i.e. SIC+IFC) reduces the energy spent by the partners"
+Q45_MUCH = "but using VIC leads to much higher reduction"
+Q45_SLIGHT = ("the addition of IFC to VIC (i.e. VIC+IFC) slightly increases the effort made by "
+              "the human operator and the robot")
+Q47_HARDER = ("As the task gets more complex, ... the conflict between the robot and the human "
+              "operator tends to increase")
+
+READINGS = {
+    "4.1-overshoot": ("the overshoot amplitudes are higher under SIC compared to that of VIC",
+                      ("lower", "overshoot", "VIC", "SIC", 0.0)),
+    "4.2-ise-vic": (Q42_SIG, ("lower", "ISE", "VIC", "SIC", 0.10)),
+    "4.2-itse-vic": (Q42_SIG, ("lower", "ITSE", "VIC", "SIC", 0.10)),
+    "4.2-ise-ifc-sic": (Q42_IFC, ("lower", "ISE", "SIC+IFC", "SIC", 0.0)),
+    "4.2-itse-ifc-sic": (Q42_IFC, ("lower", "ITSE", "SIC+IFC", "SIC", 0.0)),
+    "4.2-ise-ifc-vic": (Q42_IFC, ("lower", "ISE", "VIC+IFC", "VIC", 0.0)),
+    "4.2-itse-ifc-vic": (Q42_IFC, ("lower", "ITSE", "VIC+IFC", "VIC", 0.0)),
+    "4.2-ise-ifc-small": (Q42_SMALL, ("small_gain", "ISE", 0.5)),
+    "4.2-itse-ifc-small": (Q42_SMALL, ("small_gain", "ITSE", 0.5)),
+    "4.2-itse-best": ("among the 4 controllers, the performance of VIC+IFC is the best in terms "
+                      "of ITSE", ("lowest", "ITSE", "VIC+IFC")),
+    "4.3-fh-vic": (Q43_VIC, ("lower", "F_h_avg", "VIC", "SIC", 0.0)),
+    "4.3-fr-vic": (Q43_VIC, ("lower", "F_r_avg", "VIC", "SIC", 0.0)),
+    "4.3-fh-vic-significant": (Q43_SIG, ("lower", "F_h_avg", "VIC", "SIC", 0.10)),
+    "4.3-fr-vic-significant": (Q43_SIG, ("lower", "F_r_avg", "VIC", "SIC", 0.10)),
+    "4.3-fh-ifc-sic": (Q43_IFC, ("lower", "F_h_avg", "SIC+IFC", "SIC", 0.0)),
+    "4.3-fr-ifc-sic": (Q43_IFC, ("lower", "F_r_avg", "SIC+IFC", "SIC", 0.0)),
+    "4.3-fh-vic-ifc-same": (Q43_SAME, ("same", "F_h_avg", "VIC+IFC", "VIC", 0.10)),
+    "4.3-fr-vic-ifc-same": (Q43_SAME, ("same", "F_r_avg", "VIC+IFC", "VIC", 0.10)),
+    "4.3-fint-highest-sic": ("The amount of disagreement between the human operator and the "
+                             "robot is the highest under SIC", ("highest", "F_int_avg", "SIC")),
+    "4.3-fint-ifc-sic": ("IFC reduces the disagreement to some extent",
+                         ("lower", "F_int_avg", "SIC+IFC", "SIC", 0.0)),
+    "4.3-fint-vic-below-sic-ifc": ("Moreover, VIC further reduces the disagreement",
+                                   ("lower", "F_int_avg", "VIC", "SIC+IFC", 0.0)),
+    "4.3-fint-lowest-vic-ifc": ("the least disagreement between the collaborating partners is "
+                                "observed under VIC+IFC", ("lowest", "F_int_avg", "VIC+IFC")),
+    "4.4-lag": ("the forces applied by the robot to the table under SIC are delayed",
+                ("lower", "force_lag", "VIC", "SIC", 0.0)),
+    "4.4-fint-vic-significant": ("the average internal force ... under VIC is significantly "
+                                 "less than that of SIC",
+                                 ("lower", "F_int_avg", "VIC", "SIC", 0.10)),
+    "4.4-fint-ifc-vic": ("the addition of IFC further reduces the disagreements (conflicts)",
+                         ("lower", "F_int_avg", "VIC+IFC", "VIC", 0.0)),
+    "4.5-eh-highest-sic": (Q45_HIGH, ("highest", "E_h", "SIC")),
+    "4.5-er-highest-sic": (Q45_HIGH, ("highest", "E_r", "SIC")),
+    "4.5-eh-ifc-sic": (Q45_IFC, ("lower", "E_h", "SIC+IFC", "SIC", 0.0)),
+    "4.5-er-ifc-sic": (Q45_IFC, ("lower", "E_r", "SIC+IFC", "SIC", 0.0)),
+    "4.5-eh-vic-much": (Q45_MUCH, ("much", "E_h", 1.5)),
+    "4.5-er-vic-much": (Q45_MUCH, ("much", "E_r", 1.5)),
+    "4.5-eh-vic-below-sic-ifc": (Q45_MUCH, ("lower", "E_h", "VIC", "SIC+IFC", 0.0)),
+    "4.5-er-vic-below-sic-ifc": (Q45_MUCH, ("lower", "E_r", "VIC", "SIC+IFC", 0.0)),
+    "4.5-eh-vic-ifc-slightly": (Q45_SLIGHT, ("slightly", "E_h", "VIC+IFC", "VIC", 0.10)),
+    "4.5-er-vic-ifc-slightly": (Q45_SLIGHT, ("slightly", "E_r", "VIC+IFC", "VIC", 0.10)),
+    "4.6a-relative-lowest": ("the relative effort made by the human operator is the lowest "
+                             "under VIC+IFC", ("lowest", "relative_effort", "VIC+IFC")),
+    "4.6a-human-less-work": ("the human operator performs less work compared to the robot "
+                             "under VIC+IFC", ("below", "relative_effort", "VIC+IFC", 1.0)),
+    "4.6b-efficiency-best": ("VIC+IFC scheme has the highest task efficiency",
+                             ("highest", "efficiency", "VIC+IFC")),
+    **{f"4.7-fint-harder-{c}": (Q47_HARDER, ("faster", "F_int_avg", c)) for c in CONTROLLERS},
+    "4.7-vic-copes-less": ("VIC itself cannot handle these conflicts by itself alone as "
+                           "efficiently as the previous scenario",
+                           ("faster_ratio", "F_int_avg", "VIC", "SIC")),
+    "4.7-ifc-more-significant": ("as the task gets more complicated, the contribution of IFC in "
+                                 "the reduction of internal forces become more significant "
+                                 "under VIC+IFC", ("faster_reduction", "F_int_avg", "VIC")),
+    "5-total-effort-slightly": ("this scheme (VIC + IFC) increases the total effort made by the "
+                                "collaborating partners slightly",
+                                ("slightly", "E_total", "VIC+IFC", "VIC", 0.10)),
+    "5-conflicts": ("it further reduces the conflicts",
+                    ("lower", "F_int_avg", "VIC+IFC", "VIC", 0.0)),
+    "5-efficiency": ("and improves the task efficiency",
+                     ("lower", "efficiency", "VIC", "VIC+IFC", 0.0)),
+}
+CROSS_KINDS = ("faster", "faster_ratio", "faster_reduction")
+
+# hedge words of a quote and the readings they allow
+HEDGES = {
+    "significantly": lambda k, a: k == "lower" and a[-1] == 0.10,
+    "slightly": lambda k, a: k == "slightly",
+    "not much change": lambda k, a: k == "same",
+    "highest": lambda k, a: k == "highest",
+    "lowest": lambda k, a: k == "lowest",
+    "the least": lambda k, a: k == "lowest",
+    "the best": lambda k, a: k == "lowest",
+    "much higher reduction": lambda k, a: k in ("much", "lower"),
+    "more complex": lambda k, a: k in CROSS_KINDS,
+    "more complicated": lambda k, a: k in CROSS_KINDS,
+}
+
+
+# -- the cases each reading decides ------------------------------------------------------
+
+def _lower_cases(m, a, b, by):
+    vb = 10.0
+    edge = vb * (1.0 - by)
+    cases = [("just past the threshold", {a: edge * (1 - NUDGE), b: vb}, True),
+             ("just short of the threshold", {a: edge * (1 + NUDGE), b: vb}, False),
+             ("half", {a: 0.5 * vb, b: vb}, True),
+             ("higher", {a: 2.0 * vb, b: vb}, False)]
+    if by:
+        cases += [("exactly at the threshold: 'at least'", {a: edge, b: vb}, True),
+                  ("clean numbers on the threshold", {a: 9.0, b: 10.0}, True),
+                  ("lower, by less than the threshold", {a: 9.5, b: 10.0}, False),
+                  ("higher by the threshold", {a: 11.0, b: 10.0}, False)]
+    else:
+        cases += [("equal is not lower", {a: vb, b: vb}, False)]
+    return cases
+
+
+def _slightly_cases(m, a, b, s):
+    vb = 10.0
+    edge = vb * (1.0 + s)
+    return [("exactly at the threshold: 'at most'", {a: edge, b: vb}, True),
+            ("clean numbers on the threshold", {a: 11.0, b: 10.0}, True),
+            ("just past the threshold", {a: edge * (1 + NUDGE), b: vb}, False),
+            ("just above equal", {a: vb * (1 + NUDGE), b: vb}, True),
+            ("equal is not higher", {a: vb, b: vb}, False),
+            ("lower", {a: 9.0, b: vb}, False),
+            ("much higher", {a: 20.0, b: vb}, False)]
+
+
+def _same_cases(m, a, b, s):
+    vb = 10.0
+    return [("equal", {a: vb, b: vb}, True),
+            ("exactly s above", {a: vb * (1 + s), b: vb}, True),
+            ("exactly s below", {a: vb * (1 - s), b: vb}, True),
+            ("clean numbers above", {a: 11.0, b: 10.0}, True),
+            ("clean numbers below", {a: 9.0, b: 10.0}, True),
+            ("just past above", {a: vb * (1 + s) * (1 + NUDGE), b: vb}, False),
+            ("just past below", {a: vb * (1 - s) * (1 - NUDGE), b: vb}, False),
+            ("double", {a: 2 * vb, b: vb}, False)]
+
+
+def _small_gain_cases(m, share):
+    # SIC 8 -> SIC+IFC 6 is a 25 % reduction; VIC 8 -> VIC+IFC 8 (1 - r) a reduction r
+    def table(vic_ifc, sic_ifc=6.0):
+        return {"SIC": 8.0, "SIC+IFC": sic_ifc, "VIC": 8.0, "VIC+IFC": vic_ifc}
+    edge = 8.0 * (1.0 - share * 0.25)
+    return [("exactly share x: not 'small'", table(edge), False),
+            ("clean numbers, exactly half", {"SIC": 10.0, "SIC+IFC": 8.0, "VIC": 10.0,
+                                             "VIC+IFC": 9.0}, False),
+            ("just below share x", table(edge * (1 + NUDGE)), True),
+            ("just above share x", table(edge * (1 - NUDGE)), False),
+            ("IFC raises VIC's", table(9.0), True),
+            ("IFC lowers VIC's as much as SIC's", table(6.0), False)]
+
+
+def _much_cases(m, k):
+    def table(vic, sic_ifc=8.0):
+        return {"SIC": 10.0, "SIC+IFC": sic_ifc, "VIC": vic, "VIC+IFC": 5.0}
+    edge = 10.0 - k * 2.0
+    return [("exactly k x: 'at least'", table(edge), True),
+            ("just short of k x", table(edge + 1e-6), False),
+            ("far beyond k x", table(1.0), True),
+            ("IFC reduces nothing", table(1.0, sic_ifc=10.0), False),
+            ("IFC raises it", table(1.0, sic_ifc=11.0), False),
+            ("VIC raises it", table(12.0), False)]
+
+
+def _extreme_cases(m, c, pick):
+    sign = 1.0 if pick == "lowest" else -1.0
+    others = [x for x in CONTROLLERS if x != c]
+
+    def table(best, rest):
+        return {c: 10.0 + sign * best, **{o: 10.0 + sign * r for o, r in zip(others, rest,
+                                                                               strict=True)}}
+    return [("strictly the best", table(-1.0, (0.0, 1.0, 2.0)), True),
+            ("the best by a hair", table(-NUDGE, (0.0, 1.0, 2.0)), True),
+            ("tied with another", table(0.0, (0.0, 1.0, 2.0)), False),
+            ("tied with the last one in the table", table(0.0, (2.0, 1.0, 0.0)), False),
+            ("second", table(0.5, (0.0, 1.0, 2.0)), False),
+            ("the worst", table(3.0, (0.0, 1.0, 2.0)), False),
+            ("alone: nothing to compare with", {c: 10.0}, None)]
+
+
+def _below_cases(m, c, limit):
+    return [("at the limit", {c: limit}, False),
+            ("just below", {c: limit * (1 - NUDGE)}, True),
+            ("just above", {c: limit * (1 + NUDGE)}, False),
+            ("far below", {c: 0.5 * limit}, True)]
+
+
+def _faster_cases(m, c):
+    return [("equal", ({c: 10.0}, {c: 10.0}), False),
+            ("just higher", ({c: 10.0}, {c: 10.0 * (1 + NUDGE)}), True),
+            ("lower", ({c: 10.0}, {c: 9.0}), False)]
+
+
+def _faster_ratio_cases(m, num, den):
+    slow = {num: 4.0, den: 8.0}  # ratio 0.5
+    return [("same ratio", (slow, {num: 5.0, den: 10.0}), False),
+            ("ratio just higher", (slow, {num: 5.0 * (1 + NUDGE), den: 10.0}), True),
+            ("ratio higher, the numerator lower", (slow, {num: 3.0, den: 5.0}), True),
+            ("ratio lower, both higher", (slow, {num: 5.0, den: 12.0}), False)]
+
+
+def _faster_reduction_cases(m, base):
+    ifc = base + "+IFC"
+    slow = {base: 8.0, ifc: 6.0}  # 25 %
+    return [("same reduction", (slow, {base: 8.0, ifc: 6.0}), False),
+            ("same reduction, other scale", (slow, {base: 16.0, ifc: 12.0}), False),
+            ("just larger", (slow, {base: 8.0, ifc: 6.0 * (1 - NUDGE)}), True),
+            ("smaller", (slow, {base: 8.0, ifc: 6.5}), False),
+            ("larger, absolute drop smaller", (slow, {base: 2.0, ifc: 1.0}), True)]
+
+
+CASES = {"lower": _lower_cases, "slightly": _slightly_cases, "same": _same_cases,
+         "small_gain": _small_gain_cases, "much": _much_cases,
+         "lowest": lambda m, c: _extreme_cases(m, c, "lowest"),
+         "highest": lambda m, c: _extreme_cases(m, c, "highest"),
+         "below": _below_cases, "faster": _faster_cases, "faster_ratio": _faster_ratio_cases,
+         "faster_reduction": _faster_reduction_cases}
+
+
+# -- synthetic metric tables ---------------------------------------------------------------
+
+def runs_table(metric, per_scenario, seeds=(0, 1)):
+    """A metric table: {scenario: {controller: value}}, the same value for every seed."""
+    rows = []
+    for scenario, values in per_scenario.items():
+        for controller, value in values.items():
+            for seed in seeds:
+                row = {"scenario": scenario, "controller": controller, "seed": seed,
+                       "status": "ok", "E_h": 1.0, "E_r": 1.0}
+                if metric == "E_total":  # E_total = E_h + E_r (claims.prepare)
+                    row["E_h"] = row["E_r"] = value / 2.0
+                else:
+                    row[metric] = value
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def judge(claim, values):
+    """(mean verdict, held, total) of one claim on a synthetic table."""
+    if claim.cross:
+        slow, fast = values
+        runs = runs_table(claim.metrics[0], {"slow": slow, "fast": fast})
+        results = claims.evaluate(runs, speeds={"slow": 0.5, "fast": 1.0}, claims=(claim,))
+    else:
+        runs = runs_table(claim.metrics[0], {"s": values})
+        results = claims.evaluate(runs, claims=(claim,))
+    (r,) = results
+    return r["mean"], r["held"], r["total"]
+
+
+def reading_cases():
+    for cid, (_, (kind, *args)) in READINGS.items():
+        for label, values, expected in CASES[kind](*args):
+            yield pytest.param(cid, values, expected, id=f"{cid}: {label}")
+
+
+# -- the tests -------------------------------------------------------------------------------
+
+def test_every_claim_has_a_reading_and_every_reading_a_claim():
+    shipped = [c.id for c in claims.CLAIMS]
+    missing = [cid for cid in shipped if cid not in READINGS]
+    assert not missing, (f"claims without a reading in tests/test_claims_engine.py READINGS: "
+                         f"{missing}; add a row (quote, measurable statement) for each")
+    stale = sorted(set(READINGS) - set(shipped))
+    assert not stale, f"READINGS rows for claims no longer in claims.py: {stale}"
+
+
+@pytest.mark.parametrize("cid", sorted(READINGS))
+def test_reading_matches_the_claim(cid):
+    """The row's quote, metric, kind and cross flag are the claim's."""
+    if cid not in claims.BY_ID:
+        pytest.fail(f"{cid} is no longer a claim: drop its READINGS row")
+    claim = claims.BY_ID[cid]
+    quote, (kind, metric, *_) = READINGS[cid]
+    assert claim.quote == quote, f"{cid}: the quote changed; update its READINGS row"
+    assert claim.metrics == (metric,)
+    assert claim.cross == (kind in CROSS_KINDS)
+    assert claim.statement.startswith(metric)
+
+
+@pytest.mark.parametrize("cid", sorted(READINGS))
+def test_hedge_words_are_read_as_their_predicate(cid):
+    quote, (kind, *args) = READINGS[cid]
+    for word, allowed in HEDGES.items():
+        if word in quote.lower() and not (word == "significantly" and kind != "lower"):
+            assert allowed(kind, args), f"{cid}: {word!r} in the quote but read as {kind} {args}"
+    if kind == "lower" and args[-1]:
+        assert "significantly" in quote, f"{cid}: a 10 % margin the quote does not ask for"
+
+
+@pytest.mark.parametrize(("cid", "values", "expected"), list(reading_cases()))
+def test_shipped_claim_decides_as_its_reading(cid, values, expected):
+    if cid not in claims.BY_ID:
+        pytest.fail(f"{cid} is no longer a claim: drop its READINGS row")
+    mean, held, total = judge(claims.BY_ID[cid], values)
+    assert mean is expected
+    if expected is None:
+        assert total == 0
+    else:  # every seed carries the same table: each seed decides as the mean
+        assert (held, total) == ((2 if expected else 0), 2)
+
+
+@pytest.mark.parametrize("kind", sorted(CASES))
+def test_every_predicate_kind_is_exercised(kind):
+    """Each kind has cases on both answers (and is the reading of a shipped claim)."""
+    rows = [args for _, (k, *args) in READINGS.values() if k == kind]
+    assert rows, f"no shipped claim reads as {kind}"
+    answers = {expected for _, _, expected in CASES[kind](*rows[0])}
+    assert {True, False} <= answers
+
+
+def test_the_hedge_constants_are_the_readings():
+    """The statements print the thresholds the readings use."""
+    assert (claims.SLIGHT, claims.SAME, claims.SIGNIFICANT, claims.MUCH,
+            claims.SMALL_SHARE) == (0.10, 0.10, 0.10, 1.5, 0.5)
+    assert claims.BY_ID["4.2-ise-vic"].statement == \
+        "ISE: VIC < SIC by at least 10% (significantly)"
+
+
+# -- the engine around the predicates --------------------------------------------------------
+
+def test_seeds_are_judged_one_by_one_and_the_mean_on_the_means():
+    claim = claims.BY_ID["4.3-fh-vic"]  # F_h_avg: VIC < SIC
+    rows = []
+    for seed, (vic, sic) in enumerate(((1.0, 2.0), (3.0, 2.0), (1.0, 2.0))):
+        for controller, value in (("VIC", vic), ("SIC", sic)):
+            rows.append({"scenario": "s", "controller": controller, "seed": seed,
+                         "status": "ok", "E_h": 1.0, "E_r": 1.0, "F_h_avg": value})
+    (r,) = claims.evaluate(pd.DataFrame(rows), claims=(claim,))
+    assert (r["mean"], r["held"], r["total"]) == (True, 2, 3)  # means 5/3 < 2
+    assert claims.verdict(r) == "holds (2/3 seeds)"
+    assert not claims.held_everywhere(r)
+    assert claims.summary_counts([r]) == (0, 1, 1)
+    rows[2]["F_h_avg"] = 100.0  # seed 1's VIC now drags the mean above SIC
+    (r,) = claims.evaluate(pd.DataFrame(rows), claims=(claim,))
+    assert (r["mean"], r["held"], r["total"]) == (False, 2, 3)
+    assert claims.verdict(r) == "**does not hold** (2/3 seeds)"
+
+
+def test_failed_runs_do_not_count():
+    claim = claims.BY_ID["4.3-fh-vic"]
+    runs = runs_table("F_h_avg", {"s": {"VIC": 1.0, "SIC": 2.0}})
+    bad = runs.iloc[[0]].assign(status="failed", F_h_avg=1e9, seed=7)
+    (r,) = claims.evaluate(pd.concat([runs, bad]), claims=(claim,))
+    assert (r["mean"], r["held"], r["total"]) == (True, 2, 2)
+
+
+def test_a_missing_metric_is_not_applicable_not_false():
+    claim = claims.BY_ID["4.3-fh-vic"]
+    runs = runs_table("F_h_avg", {"s": {"VIC": 1.0}})  # no SIC run
+    (r,) = claims.evaluate(runs, claims=(claim,))
+    assert (r["mean"], r["total"], r["detail"]) == (None, 0, "n/a")
+    assert claims.verdict(r) == "n/a"
+    runs = runs_table("F_h_avg", {"s": {"VIC": 1.0, "SIC": float("nan")}})
+    (r,) = claims.evaluate(runs, claims=(claim,))
+    assert r["mean"] is None
+    assert claims.summary_counts([r]) == (0, 0, 0)
+
+
+def test_a_zero_base_is_not_applicable():
+    claim = claims.BY_ID["4.5-eh-vic-ifc-slightly"]  # E_h relative to VIC's
+    (r,) = claims.evaluate(runs_table("E_h", {"s": {"VIC+IFC": 1.0, "VIC": 0.0}}),
+                           claims=(claim,))
+    assert r["mean"] is None and r["detail"] == "n/a"
+
+
+def test_cross_claims_pair_scenarios_by_peak_speed_not_by_name():
+    claim = claims.BY_ID["4.7-fint-harder-SIC"]
+    runs = runs_table("F_int_avg", {"b": {"SIC": 1.0}, "a": {"SIC": 2.0}})
+    (r,) = claims.evaluate(runs, speeds={"a": 2.0, "b": 1.0}, claims=(claim,))
+    assert r["scenario"] == "b -> a" and r["mean"] is True
+    (r,) = claims.evaluate(runs, speeds={"a": 1.0, "b": 2.0}, claims=(claim,))
+    assert r["scenario"] == "a -> b" and r["mean"] is False
+    assert claims.evaluate(runs, speeds={"a": 1.0, "b": 1.0}, claims=(claim,)) == []
+    assert claims.evaluate(runs, claims=(claim,)) == []  # no speeds: skipped
+    assert claims.order_by_speed(["x", "y", "z", "w"], {"x": 3, "y": 1, "z": 2}) == [
+        ("y", "z"), ("y", "x"), ("z", "x")]
+
+
+def test_cross_claims_pair_runs_seed_by_seed():
+    claim = claims.BY_ID["4.7-fint-harder-VIC"]
+    rows = []
+    for scenario, values in (("slow", (1.0, 5.0)), ("fast", (2.0, 4.0))):
+        for seed, v in enumerate(values):
+            rows.append({"scenario": scenario, "controller": "VIC", "seed": seed,
+                         "status": "ok", "E_h": 1.0, "E_r": 1.0, "F_int_avg": v})
+    (r,) = claims.evaluate(pd.DataFrame(rows), speeds={"slow": 1.0, "fast": 2.0},
+                           claims=(claim,))
+    assert (r["mean"], r["held"], r["total"]) == (False, 1, 2)  # means 3 -> 3; seed 0 up
+
+
+def test_prepare_derives_total_and_relative_effort():
+    runs = claims.prepare(pd.DataFrame({"E_h": [1.0, 3.0], "E_r": [4.0, 2.0]}))
+    assert runs["E_total"].tolist() == [5.0, 5.0]
+    assert runs["relative_effort"].tolist() == [0.25, 1.5]
+    given = claims.prepare(pd.DataFrame({"E_h": [1.0], "E_r": [4.0], "relative_effort": [9.0]}))
+    assert given["relative_effort"].tolist() == [9.0]
+
+
+def test_markdown_lists_every_result_in_its_table():
+    claim, cross = claims.BY_ID["4.3-fh-vic"], claims.BY_ID["4.7-fint-harder-SIC"]
+    runs = pd.concat([runs_table("F_h_avg", {"s1": {"VIC": 1.0, "SIC": 2.0},
+                                            "s2": {"VIC": 3.0, "SIC": 2.0}}),
+                      runs_table("F_int_avg", {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}})])
+    results = claims.evaluate(runs, speeds={"s1": 1.0, "s2": 2.0}, claims=(claim, cross))
+    text = claims.markdown(results)
+    assert ("| `4.3-fh-vic` | 4.3 | F_h_avg: VIC < SIC | holds (2/2 seeds): VIC 1 vs SIC 2 "
+            "(-50.0%) | **does not hold** (0/2 seeds): VIC 3 vs SIC 2 (+50.0%) |") in text
+    assert ("| `4.7-fint-harder-SIC` | 4.7 | F_int_avg under SIC: faster scenario > slower | "
+            "s1 -> s2 | holds (2/2 seeds): SIC 1 -> 2 |") in text
+    catalogue = claims.catalogue_markdown()
+    assert all(f"| `{c.id}` | {c.figure} | \"{c.quote}\" |" in catalogue for c in claims.CLAIMS)
+
+
+# -- the time-series claims -------------------------------------------------------------------
+
+H = 0.01
+
+
+def _series(overshoots, lag_steps, n=1200, seed=3):
+    """A run's series: moves of x_des with x going beyond each end by a known amount, and
+    F_r the human's force ``lag_steps`` samples later."""
+    t = np.arange(n + 1) * H
+    x_des = np.zeros_like(t)
+    v_des = np.zeros_like(t)
+    x = np.zeros_like(t)
+    moves = [(1.0, 2.0, 0.0, 1.0), (5.0, 6.0, 1.0, 0.2), (8.0, 9.0, 0.2, 0.7)]
+    for t0, t1, a, b in moves:
+        inside = (t >= t0) & (t < t1)
+        s = (t[inside] - t0) / (t1 - t0)
+        x_des[inside] = a + (b - a) * s
+        v_des[inside] = (b - a) / (t1 - t0)
+        x_des[t >= t1] = b
+    x[:] = x_des
+    for (_, t1, a, b), beyond in zip(moves, overshoots, strict=True):
+        after = (t >= t1) & (t < t1 + 2.0)
+        x[after] += beyond * math.copysign(1.0, b - a) * np.sin(np.pi * (t[after] - t1) / 2.0)
+    rng = np.random.default_rng(seed)
+    smooth = np.convolve(rng.normal(size=n + 400), np.ones(25) / 25, mode="same")[200:]
+    F_h = smooth[:n + 1]
+    F_r = np.roll(smooth, lag_steps)[:n + 1] * 2.0 + 0.3
+    return pd.DataFrame({"time": t, "plant.x": x, "plant.x_des": x_des, "plant.v_des": v_des,
+                         "plant.F_h": F_h, "plant.F_r_act": F_r})
+
+
+@pytest.mark.parametrize("lag_steps", [0, 7, 23, -5])
+def test_timeseries_metrics_measure_the_known_overshoot_and_lag(lag_steps):
+    m = claims.timeseries_metrics(_series((0.05, 0.02, 0.0), lag_steps))
+    assert m["overshoot"] == pytest.approx((0.05 + 0.02 + 0.0) / 3, abs=1e-4)
+    assert m["force_lag"] == pytest.approx(lag_steps * H, abs=1e-12)
+
+
+def test_stopping_short_is_no_overshoot():
+    m = claims.timeseries_metrics(_series((-0.05, -0.02, -0.1), 0))
+    assert m["overshoot"] == 0.0
+
+
+def test_timeseries_claims_on_added_columns():
+    series = {"r-vic": _series((0.01, 0.01, 0.01), 3), "r-sic": _series((0.04, 0.03, 0.05), 9)}
+    runs = pd.DataFrame([
+        {"run_id": "r-vic", "scenario": "s", "controller": "VIC", "seed": 0, "status": "ok",
+         "E_h": 1.0, "E_r": 1.0},
+        {"run_id": "r-sic", "scenario": "s", "controller": "SIC", "seed": 0, "status": "ok",
+         "E_h": 1.0, "E_r": 1.0}])
+    with_ts = claims.add_timeseries_metrics(runs, series)
+    assert with_ts["force_lag"].tolist() == pytest.approx([0.03, 0.09], abs=1e-12)
+    by = {r["id"]: r for r in claims.evaluate(
+        with_ts, claims=(claims.BY_ID["4.1-overshoot"], claims.BY_ID["4.4-lag"]))}
+    assert (by["4.1-overshoot"]["mean"], by["4.4-lag"]["mean"]) == (True, True)
+    series["r-vic"] = _series((0.01, 0.01, 0.01), 12)  # VIC's robot now lags more
+    with_ts = claims.add_timeseries_metrics(runs, series)
+    (lag,) = claims.evaluate(with_ts, claims=(claims.BY_ID["4.4-lag"],))
+    assert lag["mean"] is False
