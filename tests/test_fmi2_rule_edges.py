@@ -1,0 +1,258 @@
+"""Every static FMI 2.0 rule at its edge: a case on the boundary that passes and the
+nearest one that fails (start == min is legal, start a hair below it is not; strictly
+ascending dependencies pass, a repeated index does not; ...).
+
+Each case edits the good, rich modelDescription of tests/fmi2_corpus.py (``RICH_XML``,
+flagged by no rule) in one place and checks which rules flag it: none for the
+passing side, exactly the rule for the failing side. Pure Python, no FMU is built.
+"""
+
+import fmi2_corpus
+import pytest
+
+from orchestrator.engine import fmi2_rules
+from orchestrator.engine.fmi2_model import parse_model_description
+from orchestrator.engine.fmi2_rules_structure import COMMON_FUNCTIONS, INTERFACE_FUNCTIONS
+
+BINARY = "binaries/linux64/faulty.so"
+
+
+def edit(*pairs):
+    """RICH_XML with each (old, new) replaced; each ``old`` must occur exactly once."""
+    xml = fmi2_corpus.RICH_XML
+    for old, new in pairs:
+        assert xml.count(old) == 1, old
+        xml = xml.replace(old, new)
+    return xml
+
+
+def exports(functions):
+    """The bytes of a fake shared library naming ``functions`` as NUL-terminated symbols."""
+    return b"\x7fELF...." + b"".join(f.encode() + b"\0" for f in functions)
+
+
+CS_FUNCTIONS = list(COMMON_FUNCTIONS) + list(INTERFACE_FUNCTIONS["CoSimulation"])
+
+
+def model_of(case):
+    xml, binary = case if isinstance(case, tuple) else (case, exports(CS_FUNCTIONS))
+    model = parse_model_description(xml)
+    model.members = ["modelDescription.xml", BINARY]
+    model.archive = {BINARY: binary}.get
+    return model
+
+
+def rules_of(case):
+    return sorted({f.rule for f in fmi2_rules.check_model(model_of(case))})
+
+
+E = '<Real start="0.7" min="0.5" max="1"/>'  # parameter e
+G = '<Real declaredType="Acceleration" start="9.81" max="100"/>'  # g; the type has min="0"
+BOUNCES = ('<Unknown index="10" dependencies="9" dependenciesKind="dependent"/>\n    '
+           '</Outputs>')
+CS = '<CoSimulation modelIdentifier="faulty" canHandleVariableCommunicationStepSize="true"/>'
+DE = '<DefaultExperiment startTime="0" stopTime="3" tolerance="1e-6" stepSize="0.01"/>'
+
+# rule: [(what, passing case), ...], [(what, failing case), ...]
+EDGES = {
+    "fmi2-guid": (
+        [("a one-character guid", edit(('guid="{3f1d2f8e-52c4-4c1e-9d53-6c2b1f0e0a11}"',
+                                        'guid="x"')))],
+        [("a guid of blanks", edit(('guid="{3f1d2f8e-52c4-4c1e-9d53-6c2b1f0e0a11}"',
+                                    'guid="   "')))]),
+    "fmi2-default-experiment": (
+        [("stopTime == startTime", edit((DE, '<DefaultExperiment startTime="1" stopTime="1" '
+                                             'tolerance="1e-6" stepSize="0.01"/>'))),
+         ("the smallest positive tolerance and step", edit((DE, '<DefaultExperiment '
+                                                               'startTime="0" stopTime="3" '
+                                                               'tolerance="5e-324" '
+                                                               'stepSize="5e-324"/>')))],
+        [("stopTime a hair before startTime", edit((DE, '<DefaultExperiment startTime="1" '
+                                                        'stopTime="0.9999999999" '
+                                                        'tolerance="1e-6" stepSize="0.01"/>'))),
+         ("tolerance 0", edit(('tolerance="1e-6"', 'tolerance="0"'))),
+         ("stepSize 0", edit(('stepSize="0.01"', 'stepSize="0"'))),
+         ("stopTime inf", edit(('stopTime="3"', 'stopTime="inf"')))]),
+    "fmi2-name-unique": (
+        [("names that differ only in case", edit(('name="e" ', 'name="G" ')))],
+        [("a name repeated", edit(('name="e" ', 'name="g" ')))]),
+    "fmi2-naming": (
+        [("der(name, order)", edit(('name="der(body.v)"', 'name="der(body.h,2)"'))),
+         ("several array indices", edit(('name="wheel[1].angle"', 'name="wheel[1,2].angle"'))),
+         ("any name under flat", edit(('variableNamingConvention="structured"',
+                                       'variableNamingConvention="flat"'),
+                                      ('name="wheel[1].angle"', 'name="2 wheels!"')))],
+        [("empty indices", edit(('name="wheel[1].angle"', 'name="wheel[].angle"'))),
+         ("an empty part", edit(('name="wheel[1].angle"', 'name="wheel..angle"'))),
+         ("an unknown convention", edit(('variableNamingConvention="structured"',
+                                         'variableNamingConvention="Structured"')))]),
+    "fmi2-value-reference": (
+        [("the largest unsigned 32-bit value", edit(('name="e" valueReference="6"',
+                                                     'name="e" valueReference="4294967295"')))],
+        [("one more", edit(('name="e" valueReference="6"',
+                            'name="e" valueReference="4294967296"'))),
+         ("a signed one", edit(('name="e" valueReference="6"', 'name="e" valueReference="-6"')))]),
+    "fmi2-causality-variability": (
+        [("a fixed parameter", edit(('causality="parameter" variability="tunable"',
+                                     'causality="parameter" variability="fixed"')))],
+        [("a discrete parameter", edit(('causality="parameter" variability="tunable"',
+                                        'causality="parameter" variability="discrete"')))]),
+    "fmi2-continuous-real": (
+        [("a discrete Integer", fmi2_corpus.RICH_XML)],
+        [("a continuous Integer", edit(('variability="discrete"><Integer/>',
+                                        'variability="continuous"><Integer/>')))]),
+    "fmi2-independent": (
+        [("one independent Real", fmi2_corpus.RICH_XML)],
+        [("a second one", edit(('</ModelVariables>',
+                                '<ScalarVariable name="t2" valueReference="90" '
+                                'causality="independent" variability="continuous"><Real/>'
+                                '</ScalarVariable></ModelVariables>')))]),
+    "fmi2-initial": (
+        [("a calculatedParameter with initial=approx", edit(
+            ('causality="calculatedParameter"\n      variability="fixed"><Real '
+             'declaredType="Acceleration"/>',
+             'causality="calculatedParameter"\n      variability="fixed" initial="approx"><Real '
+             'declaredType="Acceleration" start="9.81"/>')))],
+        [("a calculatedParameter with initial=exact", edit(
+            ('causality="calculatedParameter"\n      variability="fixed">',
+             'causality="calculatedParameter"\n      variability="fixed" initial="exact">')))]),
+    "fmi2-start": (
+        [("initial=approx with a start", fmi2_corpus.RICH_XML)],
+        [("initial=approx without one", edit(('initial="approx"><Real start="0"/>',
+                                              'initial="approx"><Real/>'))),
+         ("a calculated output with one", edit(('variability="discrete"><Integer/>',
+                                                'variability="discrete"><Integer start="0"/>'
+                                                )))]),
+    "fmi2-min-max": (
+        [("min == max (start on both)", edit((E, '<Real start="0.7" min="0.7" max="0.7"/>')))],
+        [("min a hair above max", edit((E, '<Real start="0.7" min="0.7000000001" '
+                                           'max="0.7"/>'))),
+         ("max below the declared type's min", edit((G, '<Real declaredType="Acceleration" '
+                                                        'start="9.81" max="-1"/>')))]),
+    "fmi2-start-range": (
+        [("start == min", edit((E, '<Real start="0.5" min="0.5" max="1"/>'))),
+         ("start == max", edit((E, '<Real start="1" min="0.5" max="1"/>'))),
+         ("start == the declared type's min", edit((G, '<Real declaredType="Acceleration" '
+                                                       'start="0" max="100"/>')))],
+        [("start a hair below min", edit((E, '<Real start="0.4999999999" min="0.5" max="1"/>'))),
+         ("start a hair above max", edit((E, '<Real start="1.0000000001" min="0.5" max="1"/>'))),
+         ("start below the declared type's min", edit((G, '<Real declaredType="Acceleration" '
+                                                          'start="-1e-9" max="100"/>')))]),
+    "fmi2-nominal": (
+        [("the smallest positive nominal", edit((E, '<Real start="0.7" min="0.5" max="1" '
+                                                    'nominal="5e-324"/>')))],
+        [("nominal -0", edit((E, '<Real start="0.7" min="0.5" max="1" nominal="-0.0"/>'))),
+         ("nominal inf", edit((E, '<Real start="0.7" min="0.5" max="1" nominal="inf"/>'))),
+         ("a type's nominal 0", edit(('nominal="10"', 'nominal="0"')))]),
+    "fmi2-unit": (
+        [("a defined unit", edit((E, '<Real start="0.7" min="0.5" max="1" unit="s"/>')))],
+        [("the unit in another case", edit((E, '<Real start="0.7" min="0.5" max="1" '
+                                               'unit="S"/>')))]),
+    "fmi2-display-unit": (
+        [("a defined display unit", fmi2_corpus.RICH_XML)],
+        [("the display unit in another case", edit(('displayUnit="mm"', 'displayUnit="MM"'))),
+         ("a display unit without a unit", edit((E, '<Real start="0.7" min="0.5" max="1" '
+                                                    'displayUnit="mm"/>')))]),
+    "fmi2-declared-type": (
+        [("an Enumeration of an Enumeration type", fmi2_corpus.RICH_XML)],
+        [("a Real of an Enumeration type", edit((E, '<Real start="0.7" min="0.5" max="1" '
+                                                    'declaredType="Mode"/>')))]),
+    "fmi2-vr-unique": (
+        [("one variable with a start in an alias set", fmi2_corpus.RICH_XML),
+         ("the same valueReference in two base types", edit(
+             ('name="bounces" valueReference="1"', 'name="bounces" valueReference="6"')))],
+        [("two with a start", edit(('name="wheel[1].angle" valueReference="7"',
+                                    'name="wheel[1].angle" valueReference="6"')))]),
+    "fmi2-alias": (
+        [("aliases of one unit", fmi2_corpus.RICH_XML)],
+        [("aliases of two units", edit(('causality="output">\n      <Real unit="m"/>',
+                                        'causality="output">\n      <Real unit="m/s"/>')))]),
+    "fmi2-outputs": (
+        [("every output once", fmi2_corpus.RICH_XML)],
+        [("an output twice", edit((BOUNCES, BOUNCES.replace(
+            '</Outputs>', '<Unknown index="10"/></Outputs>'))))]),
+    "fmi2-initial-unknowns": (
+        [("ascending", fmi2_corpus.RICH_XML)],
+        [("two swapped", edit(('<Unknown index="3" dependencies="4"/>\n      '
+                               '<Unknown index="5" dependencies="6"/>',
+                               '<Unknown index="5" dependencies="6"/>\n      '
+                               '<Unknown index="3" dependencies="4"/>'))),
+         ("one listed twice", edit(('<Unknown index="13" dependencies="6"/>',
+                                    '<Unknown index="13" dependencies="6"/>'
+                                    '<Unknown index="13" dependencies="6"/>')))]),
+    "fmi2-dependencies": (
+        [("strictly ascending Knowns (time, a state, an input)", edit(
+            (BOUNCES, '<Unknown index="10" dependencies="1 2 9"/>\n    </Outputs>'))),
+         ("none", edit((BOUNCES, '<Unknown index="10" dependencies=""/>\n    </Outputs>')))],
+        [("a repeated index", edit((BOUNCES, '<Unknown index="10" dependencies="2 9 9"/>\n    '
+                                             '</Outputs>'))),
+         ("descending", edit((BOUNCES, '<Unknown index="10" dependencies="9 2"/>\n    '
+                                       '</Outputs>'))),
+         ("one past the last index", edit((BOUNCES, '<Unknown index="10" dependencies="14"/>'
+                                                    '\n    </Outputs>'))),
+         ("index 0", edit((BOUNCES, '<Unknown index="10" dependencies="0"/>\n    </Outputs>'))),
+         ("itself", edit((BOUNCES, '<Unknown index="10" dependencies="10"/>\n    </Outputs>')))]),
+    "fmi2-dependencies-kind": (
+        [("one kind per dependency", edit((BOUNCES, '<Unknown index="10" dependencies="2 9" '
+                                                    'dependenciesKind="fixed dependent"/>'
+                                                    '\n    </Outputs>')))],
+        [("one kind fewer", edit((BOUNCES, '<Unknown index="10" dependencies="2 9" '
+                                           'dependenciesKind="fixed"/>\n    </Outputs>'))),
+         ("an unknown kind", edit(('dependenciesKind="dependent"',
+                                   'dependenciesKind="Dependent"')))]),
+    "fmi2-derivative": (
+        [("a state's derivative", fmi2_corpus.RICH_XML)],
+        [("one past the last index", edit(('derivative="2"', 'derivative="14"'))),
+         ("index 0", edit(('derivative="2"', 'derivative="0"'))),
+         ("its own derivative", edit(('derivative="2"', 'derivative="3"')))]),
+    "fmi2-capabilities": (
+        [("booleans as 1/0", edit((CS, '<CoSimulation modelIdentifier="faulty" '
+                                       'canHandleVariableCommunicationStepSize="1" '
+                                       'canInterpolateInputs="0"/>'))),
+         ("no event indicators", edit(('variableNamingConvention="structured"',
+                                       'variableNamingConvention="structured" '
+                                       'numberOfEventIndicators="0"')))],
+        [("a boolean as yes", edit(('canHandleVariableCommunicationStepSize="true"',
+                                    'canHandleVariableCommunicationStepSize="yes"'))),
+         ("-1 event indicators", edit(('variableNamingConvention="structured"',
+                                       'variableNamingConvention="structured" '
+                                       'numberOfEventIndicators="-1"'))),
+         ("a modelIdentifier starting with a digit", (
+             edit(('modelIdentifier="faulty"', 'modelIdentifier="1faulty"')),
+             exports(CS_FUNCTIONS)))]),
+    "fmi2-binaries": (
+        [("every function exported", (fmi2_corpus.RICH_XML, exports(CS_FUNCTIONS))),
+         ("Mach-O names with a leading underscore", (
+             fmi2_corpus.RICH_XML, exports("_" + f for f in CS_FUNCTIONS)))],
+        [("one function missing", (fmi2_corpus.RICH_XML, exports(CS_FUNCTIONS[:-1]))),
+         ("a function only as the prefix of a longer name", (
+             fmi2_corpus.RICH_XML,
+             exports(CS_FUNCTIONS[:-1]) + CS_FUNCTIONS[-1].encode() + b"X\0"))]),
+}
+
+
+def test_every_rule_has_an_edge_on_both_sides():
+    assert set(EDGES) == set(fmi2_rules.RULES_BY_ID)
+    assert all(passing and failing for passing, failing in EDGES.values())
+
+
+def test_the_rich_model_is_clean():
+    assert rules_of(fmi2_corpus.RICH_XML) == []
+
+
+@pytest.mark.parametrize(("rule", "case"), [
+    pytest.param(rule, case, id=f"{rule}: {what}")
+    for rule, (passing, _) in EDGES.items() for what, case in passing])
+def test_edge_that_passes(rule, case):
+    assert rules_of(case) == []
+
+
+@pytest.mark.parametrize(("rule", "case"), [
+    pytest.param(rule, case, id=f"{rule}: {what}")
+    for rule, (_, failing) in EDGES.items() for what, case in failing])
+def test_edge_that_fails(rule, case):
+    found = rules_of(case)
+    if rule == "fmi2-capabilities" and "1faulty" in str(case):
+        assert rule in found  # the binary is named after it too: fmi2-binaries also fails
+    else:
+        assert found == [rule]
