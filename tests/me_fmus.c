@@ -3,6 +3,10 @@
    -DMODEL_PULSE   x' = rate; rate = 1, then -1 from the time event t = t_switch; a step
                    event (fmi2CompletedIntegratorStep) latches passed = 1 once x > 0.2
    -DMODEL_MASS    x' = v, v' = (F - d v) / m with input F (no direct feedthrough)
+   -DMODEL_COS     a time-dependent right-hand side: x1' = cos t, x2' = cos t - x2
+                   (x1 = sin t, x2 = (cos t + sin t + e^-t) / 2 from x1 = 0, x2 = 1); state
+                   event z = x1 - 1/2, the time of the last crossing latched in t_event
+                   and the crossings counted in n_events
    All Reals live in r[], addressed by value reference. */
 #include <math.h>
 #include <stdlib.h>
@@ -27,8 +31,14 @@ enum { X, DX, V, DV, F, M, D, NR };
 #define NZ 0
 static const int STATE[NX] = {X, V}, DER[NX] = {DX, DV};
 static const double START[NR] = {1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.5};
+#elif defined(MODEL_COS)
+enum { X1, DX1, X2, DX2, TEV, NEV, SIDE, NR };  /* SIDE: the sign of z at the last event */
+#define NX 2
+#define NZ 1
+static const int STATE[NX] = {X1, X2}, DER[NX] = {DX1, DX2};
+static const double START[NR] = {0.0, 1.0, 1.0, 0.0, -1.0, 0.0, -1.0};
 #else
-#error "define MODEL_BOUNCE, MODEL_PULSE or MODEL_MASS"
+#error "define MODEL_BOUNCE, MODEL_PULSE, MODEL_MASS or MODEL_COS"
 #endif
 
 typedef struct {
@@ -43,6 +53,9 @@ static void derivatives(Inst* m) {
     r[DV] = -r[G];
 #elif defined(MODEL_PULSE)
     r[DX] = r[RATE];
+#elif defined(MODEL_COS)
+    r[DX1] = cos(m->t);
+    r[DX2] = cos(m->t) - r[X2];
 #else
     r[DX] = r[V];
     r[DV] = (r[F] - r[D] * r[V]) / r[M];
@@ -52,6 +65,8 @@ static void derivatives(Inst* m) {
 static void indicators(Inst* m, double z[]) {
 #if defined(MODEL_BOUNCE)
     z[0] = m->r[H];
+#elif defined(MODEL_COS)
+    z[0] = m->r[X1] - 0.5;
 #else
     (void)m; (void)z;
 #endif
@@ -72,6 +87,13 @@ static void event_update(Inst* m, fmi2EventInfo* info) {
     if (m->t < r[TSW] - 1e-12) {
         info->nextEventTimeDefined = fmi2True;
         info->nextEventTime = r[TSW];
+    }
+#elif defined(MODEL_COS)
+    double side = r[X1] - 0.5 > 0.0 ? 1.0 : -1.0;
+    if (side != r[SIDE]) {
+        r[SIDE] = side;
+        r[TEV] = m->t;
+        r[NEV] += 1.0;
     }
 #endif
     derivatives(m);

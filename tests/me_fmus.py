@@ -1,6 +1,6 @@
 """Model Exchange test FMUs, compiled from ``me_fmus.c`` with the system C compiler and
 fmpy's FMI 2.0 headers (like ``master_fmus.faulty_fmu``): ``bounce_fmu()``,
-``pulse_fmu()``, ``mass_fmu()`` (see the C file for the equations)."""
+``pulse_fmu()``, ``mass_fmu()``, ``cos_fmu()`` (see the C file for the equations)."""
 
 import functools
 import hashlib
@@ -58,6 +58,14 @@ MODELS = {
         _real("m", 5, "parameter", "fixed", start=1.0, unit="kg"),
         _real("d", 6, "parameter", "fixed", start=0.5, unit="N.s/m"),
     ], {"outputs": [1, 3], "derivatives": [2, 4]}),
+    "me_cos": ("MODEL_COS", 1, [
+        _real("x1", 0, "output", start=0.0, initial="exact"),
+        _real("der(x1)", 1, derivative=1),
+        _real("x2", 2, "output", start=1.0, initial="exact"),
+        _real("der(x2)", 3, derivative=3),
+        _real("t_event", 4, "output", "discrete", start=-1.0, initial="exact", unit="s"),
+        _real("n_events", 5, "output", "discrete", start=0.0, initial="exact"),
+    ], {"outputs": [1, 3, 5, 6], "derivatives": [2, 4]}),
 }
 
 
@@ -121,3 +129,7 @@ def pulse_fmu():
 
 def mass_fmu():
     return me_fmu("me_mass")
+
+
+def cos_fmu():
+    return me_fmu("me_cos")
