@@ -393,7 +393,7 @@ def _pivot(runs, scenario, metrics):
     means = sub.groupby("controller")[metrics].mean()
     mean_values = {(m, c): means.loc[c, m] for c in means.index for m in metrics}
     per = {}
-    for key, rows in sub.groupby(["seed", *grid]):
+    for key, rows in sub.groupby(["seed", *grid], dropna=False):  # an unset value pairs too
         g = rows.groupby("controller")[metrics].mean()
         per[key] = _Getter({(m, c): g.loc[c, m] for c in g.index for m in metrics})
     return _Getter(mean_values), per
