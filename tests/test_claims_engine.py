@@ -515,3 +515,320 @@ def test_timeseries_claims_on_added_columns():
     with_ts = claims.add_timeseries_metrics(runs, series)
     (lag,) = claims.evaluate(with_ts, claims=(claims.BY_ID["4.4-lag"],))
     assert lag["mean"] is False
+
+
+# -- the readings built through the catalogue's own factories --------------------------------
+
+FACTORIES = {
+    "lower": lambda m, a, b, by: claims._lt(m, a, b, by, "significantly" if by else None),
+    "slightly": lambda m, a, b, s: claims._slightly_higher(m, a, b),
+    "same": lambda m, a, b, s: claims._about_same(m, a, b),
+    "small_gain": lambda m, share: claims._small_ifc_gain(m),
+    "much": lambda m, k: claims._much_larger_reduction(m),
+    "lowest": lambda m, c: claims._extreme(m, c, "min"),
+    "highest": lambda m, c: claims._extreme(m, c, "max"),
+    "below": claims._below,
+    "faster": claims._higher_when_faster,
+    "faster_ratio": claims._ratio_higher_when_faster,
+    "faster_reduction": claims._reduction_larger_when_faster,
+}
+
+
+def built_from_reading(cid):
+    quote, (kind, *args) = READINGS[cid]
+    return claims._claim(cid, cid.split("-")[0], quote, FACTORIES[kind](*args),
+                         cross=kind in CROSS_KINDS)
+
+
+@pytest.mark.parametrize("cid", sorted(READINGS))
+def test_the_reading_built_now_is_the_shipped_claim(cid):
+    """The reading's predicate and threshold, built through claims.py's factories at test
+    time, print the shipped claim's statement: the same comparison, the same numbers."""
+    if cid not in claims.BY_ID:
+        pytest.fail(f"{cid} is no longer a claim: drop its READINGS row")
+    built, shipped = built_from_reading(cid), claims.BY_ID[cid]
+    assert (built.statement, built.metrics, built.cross) == (
+        shipped.statement, shipped.metrics, shipped.cross)
+
+
+def representative_cases():
+    """The cases of one claim per distinct predicate and threshold (kind and numbers)."""
+    seen = set()
+    for param in reading_cases():
+        cid = param.values[0]
+        kind, *args = READINGS[cid][1]
+        key = (kind, *[a for a in args if not isinstance(a, str)])
+        if key in seen and seen_cid.get(key) != cid:
+            continue
+        seen.add(key)
+        seen_cid.setdefault(key, cid)
+        yield param
+
+
+seen_cid = {}
+
+
+@pytest.mark.parametrize(("cid", "values", "expected"), list(representative_cases()))
+def test_the_reading_built_now_decides_as_written(cid, values, expected):
+    mean, held, total = judge(built_from_reading(cid), values)
+    assert mean is expected
+    assert (held, total) == ((2 if expected else 0, 2) if expected is not None else (0, 0))
+
+
+def _table_for(claim, values):
+    if claim.cross:
+        slow, fast = values
+        return (runs_table(claim.metrics[0], {"slow": slow, "fast": fast}),
+                {"slow": 0.5, "fast": 1.0}, (claim,))
+    return runs_table(claim.metrics[0], {"s": values}), None, (claim,)
+
+
+def test_details_show_the_numbers():
+    def detail(claim, values):
+        (r,) = claims.evaluate(*_table_for(claim, values))
+        return r["detail"]
+
+    lt = claims._claim("x", "x", "q", claims._lt("ISE", "VIC", "SIC", 0.1, "significantly"))
+    assert lt.statement == "ISE: VIC < SIC by at least 10% (significantly)"
+    assert detail(lt, {"VIC": 8.0, "SIC": 10.0}) == "VIC 8 vs SIC 10 (-20.0%)"
+    ext = claims._claim("x", "x", "q", claims._extreme("ITSE", "VIC", "min"))
+    assert detail(ext, {"SIC": 3.0, "VIC": 1.0, "VIC+IFC": 2.0}) == "VIC 1, VIC+IFC 2, SIC 3"
+    assert claims._claim("x", "x", "q", claims._extreme("E_h", "SIC", "max")).statement == \
+        "E_h: highest under SIC of the controllers run"
+    small = claims._claim("x", "x", "q", claims._small_ifc_gain("ISE"))
+    assert detail(small, {"SIC": 8.0, "SIC+IFC": 6.0, "VIC": 8.0, "VIC+IFC": 7.0}) == \
+        "IFC lowers VIC's by 12.5%, SIC's by 25.0%"
+    much = claims._claim("x", "x", "q", claims._much_larger_reduction("E_h"))
+    assert detail(much, {"SIC": 10.0, "SIC+IFC": 8.0, "VIC": 7.0, "VIC+IFC": 5.0}) == \
+        "SIC -> VIC -3, SIC -> SIC+IFC -2"
+    below = claims._claim("x", "x", "q", claims._below("relative_effort", "VIC+IFC", 1.0))
+    assert detail(below, {"VIC+IFC": 0.25}) == "VIC+IFC 0.25"
+    assert below.statement == "relative_effort: VIC+IFC below 1"
+    faster = claims._claim("x", "x", "q", claims._higher_when_faster("F_int_avg", "SIC"), True)
+    assert detail(faster, ({"SIC": 1.5}, {"SIC": 2.5})) == "SIC 1.5 -> 2.5"
+    ratio = claims._claim("x", "x", "q",
+                          claims._ratio_higher_when_faster("F_int_avg", "VIC", "SIC"), True)
+    assert detail(ratio, ({"VIC": 1.0, "SIC": 4.0}, {"VIC": 3.0, "SIC": 4.0})) == \
+        "VIC/SIC 0.250 -> 0.750"
+    red = claims._claim("x", "x", "q", claims._reduction_larger_when_faster("F_int_avg", "VIC"),
+                        True)
+    assert detail(red, ({"VIC": 8.0, "VIC+IFC": 6.0}, {"VIC": 8.0, "VIC+IFC": 4.0})) == \
+        "25.0% -> 50.0%"
+    same = claims._claim("x", "x", "q", claims._about_same("F_h_avg", "VIC+IFC", "VIC"))
+    assert same.statement == "F_h_avg: VIC+IFC within +-10% of VIC"
+    assert detail(same, {"VIC+IFC": 10.5, "VIC": 10.0}) == "VIC+IFC 10.5 vs VIC 10 (+5.0%)"
+    slightly = claims._claim("x", "x", "q", claims._slightly_higher("E_h", "VIC+IFC", "VIC"))
+    assert slightly.statement == "E_h: VIC+IFC above VIC by more than 0 and at most 10%"
+
+
+# -- the engine's text and bookkeeping, exactly --------------------------------------------------
+
+def test_held_everywhere_needs_the_mean_and_every_decided_seed():
+    r = {"mean": True, "held": 1, "total": 1}
+    assert claims.held_everywhere(r)
+    assert not claims.held_everywhere({**r, "held": 0})
+    assert not claims.held_everywhere({**r, "mean": False})
+    assert not claims.held_everywhere({"mean": True, "held": 0, "total": 0})  # nothing decided
+    assert claims.summary_counts([r, {"mean": None, "held": 0, "total": 0},
+                                  {"mean": False, "held": 1, "total": 1}]) == (1, 1, 2)
+
+
+@pytest.mark.parametrize(("a", "b", "r", "at_most", "at_least"), [
+    (11.0, 10.0, 0.1, True, True), (9.0, 10.0, -0.1, True, True),
+    (-11.0, -10.0, 0.1, True, True),  # a / b - 1 = +10 % on a negative base
+    (-12.0, -10.0, 0.1, False, True), (-10.5, -10.0, 0.1, True, False),
+    (-9.0, -10.0, 0.1, True, False), (1.05, 1.0, 0.1, True, False),
+    (1.2, 1.0, 0.1, False, True), (-8.0, -10.0, -0.1, True, False),
+])
+def test_relative_comparisons_on_either_sign_of_base(a, b, r, at_most, at_least):
+    assert claims._at_most(a, b, r) is at_most
+    assert claims._at_least(a, b, r) is at_least
+    assert (claims._rel(a, b) <= r + 1e-12) is at_most
+
+
+def test_a_zero_base_has_no_relative_change():
+    for f in (claims._at_most, claims._at_least):
+        with pytest.raises(ZeroDivisionError):
+            f(1.0, 0.0, 0.1)
+        assert f(1.0, 1.0, 0.0) is True  # a base of one is an ordinary base
+
+
+def test_the_getter_keeps_one_metric_and_only_finite_values():
+    g = claims._Getter({("ITSE", "VIC"): 1.0, ("ITSE", "SIC"): float("nan"),
+                        ("ISE", "SIC"): 0.5, ("ISE", "VIC+IFC"): float("inf")})
+    assert g.all("ITSE") == {"VIC": 1.0}
+    assert g.all("ISE") == {"SIC": 0.5}
+    assert g("VIC", "ITSE") == 1.0
+    for key in (("SIC", "ITSE"), ("VIC+IFC", "ISE"), ("VIC", "nope")):
+        with pytest.raises(KeyError):
+            g(*key)
+
+
+def test_extremes_look_at_their_own_metric_only():
+    """Two claims on two metrics in one evaluation: the getter holds both."""
+    best, other = claims.BY_ID["4.2-itse-best"], claims.BY_ID["4.3-fh-vic"]
+    rows = []
+    for controller, itse, fh in (("VIC+IFC", 1.0, 9.0), ("SIC", 2.0, 0.1), ("VIC", 3.0, 0.2)):
+        rows.append({"scenario": "s", "controller": controller, "seed": 0, "status": "ok",
+                     "E_h": 1.0, "E_r": 1.0, "ITSE": itse, "F_h_avg": fh})
+    by = {r["id"]: r for r in claims.evaluate(pd.DataFrame(rows), claims=(best, other))}
+    assert by["4.2-itse-best"]["mean"] is True
+    assert by["4.2-itse-best"]["detail"] == "VIC+IFC 1, SIC 2, VIC 3"
+
+
+def _grid_rows(values):
+    """Rows of F_h_avg over seeds 0, 1 and a grid column plant.M (and a constant
+    controller.Ts, an all-NaN plant.note and plant.seed = seed)."""
+    rows = []
+    for seed in (0, 1):
+        for M, (vic, sic) in values.items():
+            for controller, v in (("VIC", vic), ("SIC", sic)):
+                rows.append({"scenario": "s", "controller": controller, "seed": seed,
+                             "status": "ok", "E_h": 1.0, "E_r": 1.0, "F_h_avg": v,
+                             "plant.M": M, "plant.seed": seed, "controller.Ts": 0.01,
+                             "plant.note": float("nan")})
+    return pd.DataFrame(rows)
+
+
+def test_grid_points_are_paired_like_seeds():
+    claim = claims.BY_ID["4.3-fh-vic"]
+    (r,) = claims.evaluate(_grid_rows({40.0: (1.0, 2.0), 50.0: (3.0, 2.0)}), claims=(claim,))
+    assert (r["held"], r["total"]) == (2, 4)  # (seed, M) pairs: holds at M = 40 only
+    runs = _grid_rows({40.0: (1.0, 2.0), float("nan"): (3.0, 2.0)})
+    (r,) = claims.evaluate(runs, claims=(claim,))
+    assert (r["held"], r["total"]) == (2, 4)  # an unset grid value is a grid point too
+    runs = _grid_rows({40.0: (1.0, 2.0), 50.0: (3.0, 2.0)})
+    runs = runs.rename(columns={"plant.M": "controller.Kp"})
+    (r,) = claims.evaluate(runs, claims=(claim,))
+    assert (r["held"], r["total"]) == (2, 4)
+    runs = _grid_rows({40.0: (1.0, 2.0), 50.0: (3.0, 2.0)}).drop(columns="plant.M")
+    runs["plant.seed"] = runs["seed"] + 100
+    (r,) = claims.evaluate(runs, claims=(claim,))
+    assert (r["held"], r["total"]) == (0, 2)  # plant.seed is the seed, not a grid axis
+
+
+def test_markdown_is_the_documented_table():
+    claim, cross = claims.BY_ID["4.3-fh-vic"], claims.BY_ID["4.7-fint-harder-SIC"]
+    runs = pd.concat([runs_table("F_h_avg", {"s1": {"VIC": 1.0, "SIC": 2.0}}),
+                      runs_table("F_int_avg", {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}})])
+    results = claims.evaluate(runs, speeds={"s1": 1.0, "s2": 2.0}, claims=(claim, cross))
+    assert claims.markdown(results) == "\n".join([
+        "| claim | figure | statement | s1 | s2 |",
+        "| --- | --- | --- | --- | --- |",
+        "| `4.3-fh-vic` | 4.3 | F_h_avg: VIC < SIC | holds (2/2 seeds): VIC 1 vs SIC 2 (-50.0%) | "
+        "n/a: n/a |",
+        "",
+        "| claim | figure | statement | slower -> faster | verdict |",
+        "| --- | --- | --- | --- | --- |",
+        "| `4.7-fint-harder-SIC` | 4.7 | F_int_avg under SIC: faster scenario > slower | "
+        "s1 -> s2 | holds (2/2 seeds): SIC 1 -> 2 |"])
+    per_only = [r for r in results if "->" not in r["scenario"] and r["scenario"] == "s1"]
+    assert claims.markdown(per_only) == "\n".join([
+        "| claim | figure | statement | s1 |", "| --- | --- | --- | --- |",
+        "| `4.3-fh-vic` | 4.3 | F_h_avg: VIC < SIC | holds (2/2 seeds): VIC 1 vs SIC 2 (-50.0%) |"])
+    assert claims.markdown(per_only[:0] + [{**per_only[0], "scenario": "s9"}, *per_only]) \
+        .splitlines()[2].endswith("| holds (2/2 seeds): VIC 1 vs SIC 2 (-50.0%) | "
+                                  "holds (2/2 seeds): VIC 1 vs SIC 2 (-50.0%) |")
+    other = {**per_only[0], "id": "other", "scenario": "s2"}
+    assert claims.markdown([per_only[0], other]).splitlines()[3].endswith("| n/a | " + (
+        "holds (2/2 seeds): VIC 1 vs SIC 2 (-50.0%) |"))
+
+
+def test_the_catalogue_table_is_exact():
+    picked = (claims.BY_ID["4.6a-human-less-work"], claims.BY_ID["4.7-vic-copes-less"])
+    assert claims.catalogue_markdown(picked) == "\n".join([
+        "| claim | figure | quote | measurable statement |", "| --- | --- | --- | --- |",
+        '| `4.6a-human-less-work` | 4.6a | "the human operator performs less work compared to '
+        'the robot under VIC+IFC" | relative_effort: VIC+IFC below 1 |',
+        '| `4.7-vic-copes-less` | 4.7 | "VIC itself cannot handle these conflicts by itself '
+        'alone as efficiently as the previous scenario" | F_int_avg: VIC/SIC (normalised by '
+        'SIC) faster scenario > slower (cross-scenario) |'])
+
+
+def test_added_timeseries_columns_are_float_nan_where_no_series():
+    runs = pd.DataFrame([{"run_id": 1, "scenario": "s", "controller": "VIC", "seed": 0},
+                         {"run_id": 2, "scenario": "s", "controller": "SIC", "seed": 0}])
+    out = claims.add_timeseries_metrics(runs, {"1": _series((0.01, 0.0, 0.0), 4)})
+    assert out["force_lag"].dtype == float and out["overshoot"].dtype == float
+    assert out["force_lag"].iloc[0] == pytest.approx(0.04, abs=1e-12)
+    assert np.isnan(out["force_lag"].iloc[1]) and np.isnan(out["overshoot"].iloc[1])
+    assert "force_lag" not in runs  # the input is not changed
+
+
+def _ts(x_des, x, F_h=None, F_r=None, v_des=None):
+    n = len(x_des)
+    t = np.arange(n) * H
+    if v_des is None:
+        v_des = np.r_[np.diff(x_des) / H, 0.0]
+    F_h = np.zeros(n) if F_h is None else F_h
+    F_r = np.zeros(n) if F_r is None else F_r
+    return pd.DataFrame({"time": t, "plant.x": x, "plant.x_des": x_des, "plant.v_des": v_des,
+                         "plant.F_h": F_h, "plant.F_r_act": F_r})
+
+
+def test_overshoot_windows_end_at_the_next_move():
+    """Two moves up, each overshot by a known amount at its first still sample; the first
+    move's window must stop where the second begins (x goes on up there)."""
+    x_des = np.r_[np.zeros(5), np.linspace(0, 1, 11)[1:], np.ones(10), np.linspace(1, 2, 11)[1:],
+                  2 * np.ones(10)]
+    x = x_des.copy()
+    x[15] += 0.03  # the first still sample after move 1
+    x[35] += 0.01
+    m = claims.timeseries_metrics(_ts(x_des, x))
+    assert m["overshoot"] == pytest.approx(0.02, abs=1e-12)
+
+
+def test_overshoot_of_a_run_that_starts_moving_or_ends_moving():
+    x_des = np.r_[np.linspace(0, 1, 11), np.ones(10), np.linspace(1, 0.5, 11)[1:]]
+    x = x_des.copy()
+    x[11] += 0.04
+    v_des = np.r_[np.diff(x_des) / H, -0.05 / H]  # moving from sample 0; the last move runs on
+    m = claims.timeseries_metrics(_ts(x_des, x, v_des=v_des))
+    assert m["overshoot"] == pytest.approx(0.04, abs=1e-12)
+    x_des = np.r_[0.0, np.linspace(0, 1, 11)[1:], np.ones(10), np.linspace(1, 3, 11)[1:],
+                  3 * np.ones(10)]
+    x = x_des.copy()
+    x[11] += 0.05  # moving from sample 1
+    x[31] += 0.01
+    m = claims.timeseries_metrics(_ts(x_des, x))
+    assert m["overshoot"] == pytest.approx(0.03, abs=1e-12)
+
+
+def test_no_move_is_no_overshoot_and_no_lag():
+    m = claims.timeseries_metrics(_ts(np.zeros(50), np.zeros(50)))
+    assert np.isnan(m["overshoot"])
+    assert m["force_lag"] == 0.0  # constant forces: no shift correlates better
+
+
+def test_speed_threshold_of_a_move():
+    v = np.zeros(40)
+    v[10:20] = 1e-9  # at the threshold: not moving
+    x_des = np.zeros(40)
+    m = claims.timeseries_metrics(_ts(x_des, x_des + 0.1, v_des=v))
+    assert np.isnan(m["overshoot"])
+
+
+@pytest.mark.parametrize("lag_steps", [100, -100])
+def test_the_lag_search_reaches_max_lag_and_not_beyond(lag_steps):
+    n = 600
+    rng = np.random.default_rng(4)
+    smooth = np.convolve(rng.normal(size=n + 300), np.ones(9) / 9, mode="same")
+    F_h = smooth[150:150 + n]
+    F_r = smooth[150 - lag_steps:150 - lag_steps + n]
+    m = claims.timeseries_metrics(_ts(np.zeros(n), np.zeros(n), F_h=F_h, F_r=F_r))
+    assert m["force_lag"] == pytest.approx(lag_steps * H, abs=1e-12)
+    shift = lag_steps + (1 if lag_steps > 0 else -1)  # 1.01 s: beyond the search range
+    F_r = smooth[150 - shift:150 - shift + n]
+    m = claims.timeseries_metrics(_ts(np.zeros(n), np.zeros(n), F_h=F_h, F_r=F_r))
+    assert abs(m["force_lag"]) <= claims.MAX_LAG + 1e-9
+
+
+def test_a_constant_stretch_of_force_does_not_end_the_lag_search():
+    """F_h still after its first 0.5 s: at the longest negative shifts the human's window is
+    constant (skipped); the search goes on and finds the true lag."""
+    n = 300
+    rng = np.random.default_rng(8)
+    F_h = np.r_[np.convolve(rng.normal(size=60), np.ones(5) / 5, mode="same"), np.zeros(n - 60)]
+    F_r = np.r_[np.zeros(7), F_h[:-7]]
+    m = claims.timeseries_metrics(_ts(np.zeros(n), np.zeros(n), F_h=F_h, F_r=F_r))
+    assert m["force_lag"] == pytest.approx(0.07, abs=1e-12)
