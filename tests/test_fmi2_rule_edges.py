@@ -256,3 +256,97 @@ def test_edge_that_fails(rule, case):
         assert rule in found  # the binary is named after it too: fmi2-binaries also fails
     else:
         assert found == [rule]
+
+
+# -- what the findings say, and the helpers the rules share -----------------------------------
+
+@pytest.mark.parametrize(("rule", "case"), [
+    pytest.param(rule, case, id=f"{rule}: {what}")
+    for rule, (_, failing) in EDGES.items() for what, case in failing])
+def test_every_finding_names_its_subject_and_says_what_is_wrong(rule, case):
+    for f in fmi2_rules.check_model(model_of(case)):
+        assert f.rule in fmi2_rules.RULES_BY_ID
+        assert isinstance(f.subject, str) and f.subject.strip()
+        assert isinstance(f.message, str) and len(f.message) > 8
+        assert fmi2_rules.format_finding(f).startswith(f"{f.subject}: {f.message} [{f.rule}, ")
+
+
+def test_dependency_findings_name_the_list():
+    model = model_of(edit((BOUNCES, '<Unknown index="10" dependencies="9 9"/>\n    </Outputs>'),
+                          ('<Unknown index="3" dependencies="4" dependenciesKind="constant"/>',
+                           '<Unknown index="3" dependencies="4 4"/>'),
+                          ('<Unknown index="10" dependencies="9"/>\n      <Unknown index="13"',
+                           '<Unknown index="10" dependencies="9 9"/>\n      <Unknown index="13"'
+                           )))
+    subjects = sorted(f.subject for f in fmi2_rules.check_model(model)
+                      if f.rule == "fmi2-dependencies")
+    assert subjects == ["bounces (InitialUnknowns)", "bounces (Outputs)",
+                        "der(body.h) (Derivatives)"]
+
+
+@pytest.mark.parametrize(("causality", "words"), [
+    ("parameter", "parameters are fixed or tunable by definition"),
+    ("calculatedParameter", "parameters are fixed or tunable by definition"),
+    ("input", "an input must be able to change during the simulation (a fixed or tunable "
+              "value is a parameter)"),
+    ("output", "a fixed or tunable output is a calculatedParameter"),
+    ("independent", "the independent variable (time) is continuous"),
+    ("local", "not a cell of the table"),
+])
+def test_the_reason_a_cell_is_not_allowed(causality, words):
+    from orchestrator.engine.fmi2_rulebase import invalid_cell_reason
+
+    assert invalid_cell_reason(causality, "constant") == words
+
+
+def test_flags_are_true_only_as_true_or_1():
+    from orchestrator.engine.fmi2_rules_structure import _true
+
+    for value, expected in (("true", True), ("1", True), ("false", False), ("0", False),
+                            ("TRUE", False), ("yes", False)):
+        assert _true({"canGetAndSetFMUstate": value}, "canGetAndSetFMUstate") is expected
+        assert _true({"other": "true"}, "canGetAndSetFMUstate") is False  # absent: false
+
+
+def test_the_functions_a_declaration_needs():
+    from orchestrator.engine.fmi2_rules_structure import (
+        CAPABILITY_FUNCTIONS,
+        required_functions,
+    )
+
+    base = list(COMMON_FUNCTIONS) + list(INTERFACE_FUNCTIONS["CoSimulation"])
+    assert required_functions("CoSimulation", {}) == base
+    assert required_functions("CoSimulation", {"maxOutputDerivativeOrder": "0"}) == base
+    assert required_functions("CoSimulation", {"maxOutputDerivativeOrder": " "}) == base
+    assert required_functions("CoSimulation", {"maxOutputDerivativeOrder": "2"}) == [
+        *base, "fmi2GetRealOutputDerivatives"]
+    for flag, functions in CAPABILITY_FUNCTIONS.items():
+        for on in ("true", "1"):
+            assert required_functions("CoSimulation", {flag: on}) == [*base, *functions]
+        assert required_functions("CoSimulation", {flag: "false"}) == base
+    me = required_functions("ModelExchange", {"maxOutputDerivativeOrder": "2"})
+    assert me == list(COMMON_FUNCTIONS) + list(INTERFACE_FUNCTIONS["ModelExchange"])
+    both = required_functions("CoSimulation", {"canGetAndSetFMUstate": "true",
+                                               "canSerializeFMUstate": "true"})
+    assert len(both) == len(set(both)) == len(base) + 6
+
+
+@pytest.mark.parametrize(("where", "old", "new", "required"), [
+    ("the rich model", None, None, {3, 5, 8, 10, 13}),
+    ("an output with initial=exact is known", 'name="h_out" valueReference="1" '
+     'causality="output">', 'name="h_out" valueReference="1" causality="output" '
+     'initial="exact">', {3, 5, 10, 13}),
+    ("an output with initial=approx is not", 'name="bounces" valueReference="1" '
+     'causality="output"', 'name="bounces" valueReference="1" causality="output" '
+     'initial="approx"', {3, 5, 8, 10, 13}),
+    ("a state with initial=approx is an unknown", 'name="body.h" valueReference="1" '
+     'causality="output" initial="exact"', 'name="body.h" valueReference="1" '
+     'causality="output" initial="approx"', {2, 3, 5, 8, 10, 13}),
+    ("a derivative with initial=exact is known", 'name="der(body.v)" valueReference="4">',
+     'name="der(body.v)" valueReference="4" initial="exact">', {3, 8, 10, 13}),
+])
+def test_which_variables_are_initial_unknowns(where, old, new, required):
+    from orchestrator.engine.fmi2_rules_structure import required_initial_unknowns
+
+    xml = fmi2_corpus.RICH_XML if old is None else edit((old, new))
+    assert required_initial_unknowns(parse_model_description(xml)) == required
