@@ -350,3 +350,73 @@ def test_which_variables_are_initial_unknowns(where, old, new, required):
 
     xml = fmi2_corpus.RICH_XML if old is None else edit((old, new))
     assert required_initial_unknowns(parse_model_description(xml)) == required
+
+
+# -- the checker on an archive (a zip written here: the rules read the binary as bytes) ------
+
+def archive(tmp_path, xml=fmi2_corpus.RICH_XML, binary=None, name="rich.fmu"):
+    import zipfile
+
+    path = tmp_path / name
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", xml)
+        zf.writestr(BINARY, exports(CS_FUNCTIONS) if binary is None else binary)
+    return str(path)
+
+
+def test_check_fmu_passes_a_clean_archive_and_says_how_many_rules(tmp_path):
+    report = fmi2_rules.check_fmu(archive(tmp_path))
+    assert (report.status, report.findings, report.rule_ids) == ("passed", [], [])
+    assert report.note == f"{len(fmi2_rules.RULES)} rules, 0 violations"
+    assert fmi2_rules.check(archive(tmp_path)) == (True, [report.note], [], False)
+
+
+def test_check_fmu_counts_violations_and_rules(tmp_path):
+    xml = edit((E, '<Real start="2" min="0.5" max="1"/>'), ('name="e" ', 'name="g" '))
+    path = archive(tmp_path, xml, exports(CS_FUNCTIONS[:-1]))
+    report = fmi2_rules.check_fmu(path)
+    assert report.status == "failed"
+    assert report.rule_ids == ["fmi2-binaries", "fmi2-name-unique", "fmi2-start-range"]
+    assert report.note == ("3 violation(s) of 3 rule(s): fmi2-binaries, fmi2-name-unique, "
+                           "fmi2-start-range")
+    passed, details, ids, skipped = fmi2_rules.check(path)
+    assert (passed, ids, skipped) == (False, report.rule_ids, False)
+    assert details[0] == report.note
+    assert details[1:] == [fmi2_rules.format_finding(f) for f in report.findings]
+    (binaries,) = [f for f in report.findings if f.rule == "fmi2-binaries"]
+    assert binaries.subject == BINARY
+    assert binaries.message == (f"does not export 1 function(s) CoSimulation with its declared "
+                                f"capabilities needs: {CS_FUNCTIONS[-1]}")
+
+
+@pytest.mark.parametrize(("old", "new", "note"), [
+    ('fmiVersion="2.0"', 'fmiVersion="3.0"', "FMI 3.0: not checked by these rules (they are "
+     "the FMI 2.0 rules)"),
+    ('<CoSimulation modelIdentifier="faulty"', '<ModelExchange modelIdentifier="faulty"',
+     "Model Exchange-only FMU: not checked by these rules (they cover FMI 2.0 Co-Simulation "
+     "FMUs)"),
+])
+def test_other_versions_and_model_exchange_only_are_not_checked(tmp_path, old, new, note):
+    report = fmi2_rules.check_fmu(archive(tmp_path, edit((old, new))))
+    assert (report.status, report.findings, report.note) == ("not-checked", [], note)
+    assert fmi2_rules.check(archive(tmp_path, edit((old, new)))) == (True, [note], [], True)
+
+
+def test_an_unreadable_archive_fails_with_a_note(tmp_path):
+    path = tmp_path / "broken.fmu"
+    path.write_bytes(b"not a zip")
+    report = fmi2_rules.check_fmu(str(path))
+    assert report.status == "failed" and report.findings == []
+    assert report.note.startswith("cannot read the FMU: ")
+    assert fmi2_rules.check(str(path))[0] is False
+
+
+def test_the_rules_table_lists_id_section_title_and_fix():
+    lines = fmi2_rules.rules_table().splitlines()
+    width = max(len(r.id) for r in fmi2_rules.RULES)
+    assert lines[0] == f"{'rule':<{width}}  {'FMI 2.0':<12}  what it checks / fix"
+    first = fmi2_rules.RULES[0]
+    assert lines[1] == f"{first.id:<{width}}  {'§' + first.section:<12}  {first.title}"
+    assert lines[2] == f"{'':<{width}}  {'':<12}  fix: {first.fix}"
+    assert lines[-1] == f"{len(fmi2_rules.RULES)} rules"
+    assert len(lines) == 2 + 2 * len(fmi2_rules.RULES)
