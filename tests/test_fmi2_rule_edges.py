@@ -420,3 +420,65 @@ def test_the_rules_table_lists_id_section_title_and_fix():
     assert lines[2] == f"{'':<{width}}  {'':<12}  fix: {first.fix}"
     assert lines[-1] == f"{len(fmi2_rules.RULES)} rules"
     assert len(lines) == 2 + 2 * len(fmi2_rules.RULES)
+
+
+# -- integers beyond 2^53, missing pieces, and one defect not hiding the next ------------------
+
+BIG = 2**53  # 9007199254740992: the first integer a double cannot tell from its successor
+BOUNCES_VAR = '<ScalarVariable name="bounces" valueReference="1" causality="output"\n' \
+              '      variability="discrete"><Integer/>'
+
+
+def integer_bounds(start, lo=None, hi=None):
+    attrs = f' start="{start}"' + (f' min="{lo}"' if lo is not None else "") + (
+        f' max="{hi}"' if hi is not None else "")
+    return edit((BOUNCES_VAR, BOUNCES_VAR.replace('variability="discrete"><Integer/>',
+                                                  f'variability="discrete" initial="approx">'
+                                                  f'<Integer{attrs}/>')))
+
+
+@pytest.mark.parametrize(("start", "lo", "hi", "found"), [
+    (BIG + 1, BIG + 1, None, []), (BIG + 1, None, BIG + 1, []),
+    (BIG, BIG + 1, None, ["fmi2-start-range"]), (BIG + 2, None, BIG + 1, ["fmi2-start-range"]),
+    (BIG, BIG + 1, BIG, ["fmi2-min-max"]),
+])
+def test_integer_ranges_are_compared_as_integers(start, lo, hi, found):
+    assert rules_of(integer_bounds(start, lo, hi)) == found
+
+
+def test_enumeration_ranges_are_compared_as_integers():
+    xml = edit(('<Enumeration declaredType="Mode" start="1"/>',
+                f'<Enumeration declaredType="Mode" start="{BIG}" min="{BIG + 1}"/>'))
+    assert rules_of(xml) == ["fmi2-start-range"]
+
+
+def test_a_derivatives_entry_that_is_no_variable_is_reported_not_a_crash():
+    xml = edit(('<Unknown index="5" dependencies=""/>\n    </Derivatives>',
+                '<Unknown index="5" dependencies=""/><Unknown index="99"/>\n    </Derivatives>'))
+    assert rules_of(xml) == ["fmi2-derivative"]
+
+
+def test_a_derivative_with_initial_approx_is_an_initial_unknown():
+    from orchestrator.engine.fmi2_rules_structure import required_initial_unknowns
+
+    xml = edit(('name="der(body.v)" valueReference="4"><Real derivative="4" unit="m/s2"/>',
+                'name="der(body.v)" valueReference="4" initial="approx"><Real derivative="4" '
+                'unit="m/s2" start="0"/>'))
+    assert 5 in required_initial_unknowns(parse_model_description(xml))
+    assert rules_of(xml) == []
+
+
+def test_a_variable_without_a_value_reference_or_a_type_is_reported_not_a_crash():
+    xml = edit(('<ScalarVariable name="e" valueReference="6" ', '<ScalarVariable name="e" '))
+    assert rules_of(xml) == ["fmi2-value-reference"]
+    xml = edit(('</ModelVariables>', '<ScalarVariable name="untyped" valueReference="3" '
+                                     'causality="local" variability="discrete"/>'
+                                     '</ModelVariables>'))
+    fmi2_rules.check_model(model_of(xml))  # whatever it finds, it does not fall over
+
+
+def test_a_bad_value_reference_does_not_hide_a_later_alias_defect():
+    xml = edit(('name="e" valueReference="6"', 'name="e" valueReference="-6"'),
+               ('causality="output">\n      <Real unit="m"/>',
+                'causality="output">\n      <Real unit="m/s"/>'))
+    assert rules_of(xml) == ["fmi2-alias", "fmi2-value-reference"]
