@@ -201,6 +201,8 @@ def _much_cases(m, k):
     return [("exactly k x: 'at least'", table(edge), True),
             ("just short of k x", table(edge + 1e-6), False),
             ("far beyond k x", table(1.0), True),
+            ("k x a reduction below one", {"SIC": 10.0, "SIC+IFC": 9.5, "VIC": 10.0 - 0.5 * k,
+                                           "VIC+IFC": 5.0}, True),
             ("IFC reduces nothing", table(1.0, sic_ifc=10.0), False),
             ("IFC raises it", table(1.0, sic_ifc=11.0), False),
             ("VIC raises it", table(12.0), False)]
@@ -219,6 +221,8 @@ def _extreme_cases(m, c, pick):
             ("tied with the last one in the table", table(0.0, (2.0, 1.0, 0.0)), False),
             ("second", table(0.5, (0.0, 1.0, 2.0)), False),
             ("the worst", table(3.0, (0.0, 1.0, 2.0)), False),
+            ("the better of two", {c: 10.0 - sign, others[0]: 10.0}, True),
+            ("the worse of two", {c: 10.0 + sign, others[0]: 10.0}, False),
             ("alone: nothing to compare with", {c: 10.0}, None)]
 
 
@@ -520,7 +524,8 @@ def test_timeseries_claims_on_added_columns():
 # -- the readings built through the catalogue's own factories --------------------------------
 
 FACTORIES = {
-    "lower": lambda m, a, b, by: claims._lt(m, a, b, by, "significantly" if by else None),
+    "lower": lambda m, a, b, by: (claims._lt(m, a, b, by, "significantly") if by
+                                  else claims._lt(m, a, b)),
     "slightly": lambda m, a, b, s: claims._slightly_higher(m, a, b),
     "same": lambda m, a, b, s: claims._about_same(m, a, b),
     "small_gain": lambda m, share: claims._small_ifc_gain(m),
@@ -547,8 +552,9 @@ def test_the_reading_built_now_is_the_shipped_claim(cid):
     if cid not in claims.BY_ID:
         pytest.fail(f"{cid} is no longer a claim: drop its READINGS row")
     built, shipped = built_from_reading(cid), claims.BY_ID[cid]
-    assert (built.statement, built.metrics, built.cross) == (
-        shipped.statement, shipped.metrics, shipped.cross)
+    assert (built.id, built.figure, built.quote, built.statement, built.metrics, built.cross) \
+        == (shipped.id, shipped.figure, shipped.quote, shipped.statement, shipped.metrics,
+            shipped.cross)
 
 
 def representative_cases():
@@ -619,6 +625,7 @@ def test_details_show_the_numbers():
     assert detail(same, {"VIC+IFC": 10.5, "VIC": 10.0}) == "VIC+IFC 10.5 vs VIC 10 (+5.0%)"
     slightly = claims._claim("x", "x", "q", claims._slightly_higher("E_h", "VIC+IFC", "VIC"))
     assert slightly.statement == "E_h: VIC+IFC above VIC by more than 0 and at most 10%"
+    assert detail(slightly, {"VIC+IFC": 10.5, "VIC": 10.0}) == "VIC+IFC 10.5 vs VIC 10 (+5.0%)"
 
 
 # -- the engine's text and bookkeeping, exactly --------------------------------------------------
@@ -772,8 +779,8 @@ def test_overshoot_windows_end_at_the_next_move():
     x_des = np.r_[np.zeros(5), np.linspace(0, 1, 11)[1:], np.ones(10), np.linspace(1, 2, 11)[1:],
                   2 * np.ones(10)]
     x = x_des.copy()
-    x[15] += 0.03  # the first still sample after move 1
-    x[35] += 0.01
+    x[14] += 0.03  # the first still sample after move 1 (x_des there is its end point)
+    x[34] += 0.01
     m = claims.timeseries_metrics(_ts(x_des, x))
     assert m["overshoot"] == pytest.approx(0.02, abs=1e-12)
 
@@ -785,7 +792,7 @@ def test_overshoot_of_a_run_that_starts_moving_or_ends_moving():
     v_des = np.r_[np.diff(x_des) / H, -0.05 / H]  # moving from sample 0; the last move runs on
     m = claims.timeseries_metrics(_ts(x_des, x, v_des=v_des))
     assert m["overshoot"] == pytest.approx(0.04, abs=1e-12)
-    x_des = np.r_[0.0, np.linspace(0, 1, 11)[1:], np.ones(10), np.linspace(1, 3, 11)[1:],
+    x_des = np.r_[0.0, 0.0, np.linspace(0, 1, 11)[1:], np.ones(10), np.linspace(1, 3, 11)[1:],
                   3 * np.ones(10)]
     x = x_des.copy()
     x[11] += 0.05  # moving from sample 1
@@ -832,3 +839,12 @@ def test_a_constant_stretch_of_force_does_not_end_the_lag_search():
     F_r = np.r_[np.zeros(7), F_h[:-7]]
     m = claims.timeseries_metrics(_ts(np.zeros(n), np.zeros(n), F_h=F_h, F_r=F_r))
     assert m["force_lag"] == pytest.approx(0.07, abs=1e-12)
+
+
+def test_an_overshoot_at_the_last_still_sample_before_the_next_move_counts():
+    x_des = np.r_[np.zeros(5), np.linspace(0, 1, 11)[1:], np.ones(10), np.linspace(1, 2, 11)[1:],
+                  2 * np.ones(10)]
+    x = x_des.copy()
+    x[23] += 0.03  # the last still sample of the first move's window (the next starts at 24)
+    m = claims.timeseries_metrics(_ts(x_des, x))
+    assert m["overshoot"] == pytest.approx(0.015, abs=1e-12)  # (0.03 + 0) / 2
