@@ -848,3 +848,21 @@ def test_an_overshoot_at_the_last_still_sample_before_the_next_move_counts():
     x[23] += 0.03  # the last still sample of the first move's window (the next starts at 24)
     m = claims.timeseries_metrics(_ts(x_des, x))
     assert m["overshoot"] == pytest.approx(0.015, abs=1e-12)  # (0.03 + 0) / 2
+
+
+def test_cross_claims_do_not_end_the_evaluation():
+    cross, per = claims.BY_ID["4.7-fint-harder-SIC"], claims.BY_ID["4.3-fh-vic"]
+    runs = pd.concat([runs_table("F_int_avg", {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}}),
+                      runs_table("F_h_avg", {"s1": {"VIC": 1.0, "SIC": 2.0}})])
+    results = claims.evaluate(runs, speeds={"s1": 1.0, "s2": 2.0}, claims=(cross, per))
+    assert [(r["id"], r["scenario"]) for r in results] == [
+        ("4.7-fint-harder-SIC", "s1 -> s2"), ("4.3-fh-vic", "s1"), ("4.3-fh-vic", "s2")]
+    assert list(claims.to_frame(results)["id"]) == [r["id"] for r in results]
+
+
+def test_peak_speed_is_the_minimum_jerk_peak():
+    # 1 m in 2 s: the minimum-jerk peak speed 1.875 x 1 m / 2 s, at the midpoint
+    assert claims.peak_speed("[[0, 0], [2, 1]]") == pytest.approx(0.9375, rel=1e-12)
+    assert claims.peak_speed("[[0, 0], [2, 1]]", n=3) == pytest.approx(0.9375, rel=1e-12)
+    assert claims.peak_speed("[[0, 0], [2, 1]]", n=2) == pytest.approx(0.0, abs=1e-12)
+    assert claims.peak_speed("[[0, 0], [1, -2], [3, -2]]") == pytest.approx(3.75, rel=1e-5)
