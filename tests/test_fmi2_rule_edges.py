@@ -10,9 +10,9 @@ passing side, exactly the rule for the failing side. Pure Python, no FMU is buil
 import fmi2_corpus
 import pytest
 
-from orchestrator.engine import fmi2_rules
-from orchestrator.engine.fmi2_model import parse_model_description
-from orchestrator.engine.fmi2_rules_structure import COMMON_FUNCTIONS, INTERFACE_FUNCTIONS
+from orchestrator.engine.validate import fmi2_rules
+from orchestrator.engine.validate.fmi2_model import parse_model_description
+from orchestrator.engine.validate.fmi2_rules_structure import COMMON_FUNCTIONS, INTERFACE_FUNCTIONS
 
 BINARY = "binaries/linux64/faulty.so"
 
@@ -294,13 +294,13 @@ def test_dependency_findings_name_the_list():
     ("local", "not a cell of the table"),
 ])
 def test_the_reason_a_cell_is_not_allowed(causality, words):
-    from orchestrator.engine.fmi2_rulebase import invalid_cell_reason
+    from orchestrator.engine.validate.fmi2_rulebase import invalid_cell_reason
 
     assert invalid_cell_reason(causality, "constant") == words
 
 
 def test_flags_are_true_only_as_true_or_1():
-    from orchestrator.engine.fmi2_rules_structure import _true
+    from orchestrator.engine.validate.fmi2_rules_structure import _true
 
     for value, expected in (("true", True), ("1", True), ("false", False), ("0", False),
                             ("TRUE", False), ("yes", False)):
@@ -309,7 +309,7 @@ def test_flags_are_true_only_as_true_or_1():
 
 
 def test_the_functions_a_declaration_needs():
-    from orchestrator.engine.fmi2_rules_structure import (
+    from orchestrator.engine.validate.fmi2_rules_structure import (
         CAPABILITY_FUNCTIONS,
         required_functions,
     )
@@ -346,7 +346,7 @@ def test_the_functions_a_declaration_needs():
      'name="der(body.v)" valueReference="4" initial="exact">', {3, 8, 10, 13}),
 ])
 def test_which_variables_are_initial_unknowns(where, old, new, required):
-    from orchestrator.engine.fmi2_rules_structure import required_initial_unknowns
+    from orchestrator.engine.validate.fmi2_rules_structure import required_initial_unknowns
 
     xml = fmi2_corpus.RICH_XML if old is None else edit((old, new))
     assert required_initial_unknowns(parse_model_description(xml)) == required
@@ -459,7 +459,7 @@ def test_a_derivatives_entry_that_is_no_variable_is_reported_not_a_crash():
 
 
 def test_a_derivative_with_initial_approx_is_an_initial_unknown():
-    from orchestrator.engine.fmi2_rules_structure import required_initial_unknowns
+    from orchestrator.engine.validate.fmi2_rules_structure import required_initial_unknowns
 
     xml = edit(('name="der(body.v)" valueReference="4"><Real derivative="4" unit="m/s2"/>',
                 'name="der(body.v)" valueReference="4" initial="approx"><Real derivative="4" '
