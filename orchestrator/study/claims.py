@@ -170,8 +170,8 @@ def _above(metric, c, limit, word=None):
 
 
 def _much_higher_when_more_complex(metric, c):
-    def check(slow, fast):
-        return fast(c, metric) >= MUCH * slow(c, metric)
+    def check(slow, fast):  # a zero in the less complex scenario has no ratio: n/a
+        return _at_least(fast(c, metric), slow(c, metric), MUCH - 1.0)
 
     def detail(slow, fast):
         return (f"{c} {slow(c, metric):.4g} -> {fast(c, metric):.4g} "
