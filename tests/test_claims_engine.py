@@ -30,9 +30,16 @@ NUDGE = 1e-9  # relative: "just past" / "just short of" a threshold
 #   much m k              SIC -> VIC reduction of m at least k x the SIC -> SIC+IFC one (> 0)
 #   lowest / highest m c  c's m strictly below / above every other controller's
 #   below m c limit       c's m strictly below limit
-#   faster m c            (cross) c's m higher in the faster scenario
-#   faster_ratio m n d    (cross) n's m / d's m higher in the faster scenario
-#   faster_reduction m b  (cross) IFC's relative reduction of b's m larger in the faster one
+#   above m c limit       c's m strictly above limit
+#   harder m c            (cross) c's m higher in the more complex scenario
+#   harder_ratio m n d    (cross) n's m / d's m higher in the more complex scenario
+#   harder_reduction m b  (cross) IFC's relative reduction of b's m larger in the more complex
+#   much_harder m c k     (cross) c's m in the more complex scenario at least k x the other's
+#
+# "More complex" is the larger integrated squared jerk of the reference (claims.jerk_cost,
+# docs/claims.md); the internal force is (3.5) with F_int of (2.41), the column FINT.
+
+FINT = "F_int_avg_241"  # (2.41); the symmetric (2.40) is the second column "F_int_avg"
 
 Q42_SIG = "the positional errors under SIC are significantly higher than that of VIC"
 Q42_IFC = "IFC also contributes to the reduction of ISE and ITSE"
@@ -52,6 +59,10 @@ Q45_SLIGHT = ("the addition of IFC to VIC (i.e. VIC+IFC) slightly increases the 
               "the human operator and the robot")
 Q47_HARDER = ("As the task gets more complex, ... the conflict between the robot and the human "
               "operator tends to increase")
+Q4_AGREE = ("In VIC, since the human intention is estimated at each time step during the task "
+            "execution, the partners are in agreement most of the time")
+Q47_BETTER = "Up to now, VIC seems to perform better than SIC and SIC+IFC"
+Q47_MUCH = "since the conflicts are much higher in the second scenario"
 
 READINGS = {
     "4.1-overshoot": ("the overshoot amplitudes are higher under SIC compared to that of VIC",
@@ -75,20 +86,20 @@ READINGS = {
     "4.3-fh-vic-ifc-same": (Q43_SAME, ("same", "F_h_avg", "VIC+IFC", "VIC", 0.10)),
     "4.3-fr-vic-ifc-same": (Q43_SAME, ("same", "F_r_avg", "VIC+IFC", "VIC", 0.10)),
     "4.3-fint-highest-sic": ("The amount of disagreement between the human operator and the "
-                             "robot is the highest under SIC", ("highest", "F_int_avg", "SIC")),
+                             "robot is the highest under SIC", ("highest", FINT, "SIC")),
     "4.3-fint-ifc-sic": ("IFC reduces the disagreement to some extent",
-                         ("lower", "F_int_avg", "SIC+IFC", "SIC", 0.0)),
+                         ("lower", FINT, "SIC+IFC", "SIC", 0.0)),
     "4.3-fint-vic-below-sic-ifc": ("Moreover, VIC further reduces the disagreement",
-                                   ("lower", "F_int_avg", "VIC", "SIC+IFC", 0.0)),
+                                   ("lower", FINT, "VIC", "SIC+IFC", 0.0)),
     "4.3-fint-lowest-vic-ifc": ("the least disagreement between the collaborating partners is "
-                                "observed under VIC+IFC", ("lowest", "F_int_avg", "VIC+IFC")),
+                                "observed under VIC+IFC", ("lowest", FINT, "VIC+IFC")),
     "4.4-lag": ("the forces applied by the robot to the table under SIC are delayed",
                 ("lower", "force_lag", "VIC", "SIC", 0.0)),
     "4.4-fint-vic-significant": ("the average internal force ... under VIC is significantly "
                                  "less than that of SIC",
-                                 ("lower", "F_int_avg", "VIC", "SIC", 0.10)),
+                                 ("lower", FINT, "VIC", "SIC", 0.10)),
     "4.4-fint-ifc-vic": ("the addition of IFC further reduces the disagreements (conflicts)",
-                         ("lower", "F_int_avg", "VIC+IFC", "VIC", 0.0)),
+                         ("lower", FINT, "VIC+IFC", "VIC", 0.0)),
     "4.5-eh-highest-sic": (Q45_HIGH, ("highest", "E_h", "SIC")),
     "4.5-er-highest-sic": (Q45_HIGH, ("highest", "E_r", "SIC")),
     "4.5-eh-ifc-sic": (Q45_IFC, ("lower", "E_h", "SIC+IFC", "SIC", 0.0)),
@@ -105,22 +116,30 @@ READINGS = {
                              "under VIC+IFC", ("below", "relative_effort", "VIC+IFC", 1.0)),
     "4.6b-efficiency-best": ("VIC+IFC scheme has the highest task efficiency",
                              ("highest", "efficiency", "VIC+IFC")),
-    **{f"4.7-fint-harder-{c}": (Q47_HARDER, ("faster", "F_int_avg", c)) for c in CONTROLLERS},
+    **{f"4.7-fint-harder-{c}": (Q47_HARDER, ("harder", FINT, c)) for c in CONTROLLERS},
     "4.7-vic-copes-less": ("VIC itself cannot handle these conflicts by itself alone as "
                            "efficiently as the previous scenario",
-                           ("faster_ratio", "F_int_avg", "VIC", "SIC")),
+                           ("harder_ratio", FINT, "VIC", "SIC")),
     "4.7-ifc-more-significant": ("as the task gets more complicated, the contribution of IFC in "
                                  "the reduction of internal forces become more significant "
-                                 "under VIC+IFC", ("faster_reduction", "F_int_avg", "VIC")),
+                                 "under VIC+IFC", ("harder_reduction", FINT, "VIC")),
     "5-total-effort-slightly": ("this scheme (VIC + IFC) increases the total effort made by the "
                                 "collaborating partners slightly",
                                 ("slightly", "E_total", "VIC+IFC", "VIC", 0.10)),
     "5-conflicts": ("it further reduces the conflicts",
-                    ("lower", "F_int_avg", "VIC+IFC", "VIC", 0.0)),
+                    ("lower", FINT, "VIC+IFC", "VIC", 0.0)),
     "5-efficiency": ("and improves the task efficiency",
                      ("lower", "efficiency", "VIC", "VIC+IFC", 0.0)),
+    "4-agreement-vic": (Q4_AGREE, ("above", "agreement", "VIC", 0.5)),
+    **{f"4.7-vic-better-{m}": (Q47_BETTER, ("lower", m, "VIC", "SIC+IFC", 0.0))
+       for m in ("ISE", "ITSE", "F_h_avg", "F_r_avg")},
+    "4.7-vic-better-efficiency-sic": (Q47_BETTER, ("lower", "efficiency", "SIC", "VIC", 0.0)),
+    "4.7-vic-better-efficiency-sic-ifc": (Q47_BETTER,
+                                          ("lower", "efficiency", "SIC+IFC", "VIC", 0.0)),
+    **{f"4.7-conflicts-much-higher-{c}": (Q47_MUCH, ("much_harder", FINT, c, 1.5))
+       for c in CONTROLLERS},
 }
-CROSS_KINDS = ("faster", "faster_ratio", "faster_reduction")
+CROSS_KINDS = ("harder", "harder_ratio", "harder_reduction", "much_harder")
 
 # hedge words of a quote and the readings they allow
 HEDGES = {
@@ -134,6 +153,9 @@ HEDGES = {
     "much higher reduction": lambda k, a: k in ("much", "lower"),
     "more complex": lambda k, a: k in CROSS_KINDS,
     "more complicated": lambda k, a: k in CROSS_KINDS,
+    "most of the time": lambda k, a: k == "above" and a[-1] == 0.5,
+    "much higher in the second scenario": lambda k, a: k == "much_harder" and a[-1] == 1.5,
+    "perform better than sic and sic+ifc": lambda k, a: k == "lower" and "VIC" in a[1:3],
 }
 
 
@@ -233,36 +255,59 @@ def _below_cases(m, c, limit):
             ("far below", {c: 0.5 * limit}, True)]
 
 
-def _faster_cases(m, c):
+def _above_cases(m, c, limit):
+    return [("at the limit: 'more than'", {c: limit}, False),
+            ("just above", {c: limit * (1 + NUDGE)}, True),
+            ("just below", {c: limit * (1 - NUDGE)}, False),
+            ("all of it", {c: 2.0 * limit}, True),
+            ("none of it", {c: 0.0}, False)]
+
+
+def _harder_cases(m, c):
     return [("equal", ({c: 10.0}, {c: 10.0}), False),
             ("just higher", ({c: 10.0}, {c: 10.0 * (1 + NUDGE)}), True),
             ("lower", ({c: 10.0}, {c: 9.0}), False)]
 
 
-def _faster_ratio_cases(m, num, den):
-    slow = {num: 4.0, den: 8.0}  # ratio 0.5
-    return [("same ratio", (slow, {num: 5.0, den: 10.0}), False),
-            ("ratio just higher", (slow, {num: 5.0 * (1 + NUDGE), den: 10.0}), True),
-            ("ratio higher, the numerator lower", (slow, {num: 3.0, den: 5.0}), True),
-            ("ratio lower, both higher", (slow, {num: 5.0, den: 12.0}), False)]
+def _harder_ratio_cases(m, num, den):
+    less = {num: 4.0, den: 8.0}  # ratio 0.5
+    return [("same ratio", (less, {num: 5.0, den: 10.0}), False),
+            ("ratio just higher", (less, {num: 5.0 * (1 + NUDGE), den: 10.0}), True),
+            ("ratio higher, the numerator lower", (less, {num: 3.0, den: 5.0}), True),
+            ("ratio lower, both higher", (less, {num: 5.0, den: 12.0}), False)]
 
 
-def _faster_reduction_cases(m, base):
+def _harder_reduction_cases(m, base):
     ifc = base + "+IFC"
-    slow = {base: 8.0, ifc: 6.0}  # 25 %
-    return [("same reduction", (slow, {base: 8.0, ifc: 6.0}), False),
-            ("same reduction, other scale", (slow, {base: 16.0, ifc: 12.0}), False),
-            ("just larger", (slow, {base: 8.0, ifc: 6.0 * (1 - NUDGE)}), True),
-            ("smaller", (slow, {base: 8.0, ifc: 6.5}), False),
-            ("larger, absolute drop smaller", (slow, {base: 2.0, ifc: 1.0}), True)]
+    less = {base: 8.0, ifc: 6.0}  # 25 %
+    return [("same reduction", (less, {base: 8.0, ifc: 6.0}), False),
+            ("same reduction, other scale", (less, {base: 16.0, ifc: 12.0}), False),
+            ("just larger", (less, {base: 8.0, ifc: 6.0 * (1 - NUDGE)}), True),
+            ("smaller", (less, {base: 8.0, ifc: 6.5}), False),
+            ("larger, absolute drop smaller", (less, {base: 2.0, ifc: 1.0}), True)]
+
+
+def _much_harder_cases(m, c, k):
+    less = {c: 10.0}
+    edge = 10.0 * k
+    return [("exactly k x: 'at least'", (less, {c: edge}), True),
+            ("clean numbers, exactly k x", ({c: 2.0}, {c: 2.0 * k}), True),
+            ("just short of k x", (less, {c: edge * (1 - NUDGE)}), False),
+            ("just past k x", (less, {c: edge * (1 + NUDGE)}), True),
+            ("higher, but less than k x", (less, {c: 10.0 + 0.5 * (edge - 10.0)}), False),
+            ("equal", (less, {c: 10.0}), False),
+            ("lower", (less, {c: 5.0}), False),
+            ("none in either: no ratio", ({c: 0.0}, {c: 0.0}), None),
+            ("none in the less complex one: no ratio", ({c: 0.0}, {c: 1.0}), None)]
 
 
 CASES = {"lower": _lower_cases, "slightly": _slightly_cases, "same": _same_cases,
          "small_gain": _small_gain_cases, "much": _much_cases,
          "lowest": lambda m, c: _extreme_cases(m, c, "lowest"),
          "highest": lambda m, c: _extreme_cases(m, c, "highest"),
-         "below": _below_cases, "faster": _faster_cases, "faster_ratio": _faster_ratio_cases,
-         "faster_reduction": _faster_reduction_cases}
+         "below": _below_cases, "above": _above_cases, "harder": _harder_cases,
+         "harder_ratio": _harder_ratio_cases, "harder_reduction": _harder_reduction_cases,
+         "much_harder": _much_harder_cases}
 
 
 # -- synthetic metric tables ---------------------------------------------------------------
@@ -283,12 +328,25 @@ def runs_table(metric, per_scenario, seeds=(0, 1)):
     return pd.DataFrame(rows)
 
 
+# Two references whose complexity (claims.jerk_cost, 720 D^2 / T^5 per segment) the cross
+# claims order by: one move of 1 m in 2 s (22.5 m^2/s^5, peak 0.94 m/s), and 0.2 m in 0.5 s
+# (921.6 m^2/s^5, peak only 0.75 m/s: by peak speed it would be the less complex one).
+LESS_COMPLEX = "[[0, 0], [2, 1]]"
+MORE_COMPLEX = "[[0, 0], [0.5, 0.2]]"
+
+
+def complexity(**sources):
+    """{scenario: jerk cost of its reference}, as the report and the tuning study give it."""
+    return {name: claims.jerk_cost(src) for name, src in sources.items()}
+
+
 def judge(claim, values):
     """(mean verdict, held, total) of one claim on a synthetic table."""
     if claim.cross:
-        slow, fast = values
-        runs = runs_table(claim.metrics[0], {"slow": slow, "fast": fast})
-        results = claims.evaluate(runs, speeds={"slow": 0.5, "fast": 1.0}, claims=(claim,))
+        less, more = values
+        runs = runs_table(claim.metrics[0], {"less": less, "more": more})
+        results = claims.evaluate(runs, speeds=complexity(less=LESS_COMPLEX, more=MORE_COMPLEX),
+                                  claims=(claim,))
     else:
         runs = runs_table(claim.metrics[0], {"s": values})
         results = claims.evaluate(runs, claims=(claim,))
@@ -412,13 +470,20 @@ def test_a_zero_base_is_not_applicable():
     assert r["mean"] is None and r["detail"] == "n/a"
 
 
-def test_cross_claims_pair_scenarios_by_peak_speed_not_by_name():
+def test_cross_claims_pair_scenarios_by_jerk_cost_not_by_name_nor_peak_speed():
     claim = claims.BY_ID["4.7-fint-harder-SIC"]
-    runs = runs_table("F_int_avg", {"b": {"SIC": 1.0}, "a": {"SIC": 2.0}})
-    (r,) = claims.evaluate(runs, speeds={"a": 2.0, "b": 1.0}, claims=(claim,))
+    # the two references disagree: by peak speed LESS_COMPLEX would be the harder one
+    assert claims.peak_speed(MORE_COMPLEX) < claims.peak_speed(LESS_COMPLEX)
+    assert claims.jerk_cost(MORE_COMPLEX) > claims.jerk_cost(LESS_COMPLEX)
+    runs = runs_table(FINT, {"b": {"SIC": 1.0}, "a": {"SIC": 2.0}})
+    (r,) = claims.evaluate(runs, speeds=complexity(a=MORE_COMPLEX, b=LESS_COMPLEX),
+                           claims=(claim,))
     assert r["scenario"] == "b -> a" and r["mean"] is True
-    (r,) = claims.evaluate(runs, speeds={"a": 1.0, "b": 2.0}, claims=(claim,))
+    (r,) = claims.evaluate(runs, speeds=complexity(a=LESS_COMPLEX, b=MORE_COMPLEX),
+                           claims=(claim,))
     assert r["scenario"] == "a -> b" and r["mean"] is False
+    (r,) = claims.evaluate(runs, speeds={"a": 2.0, "b": 1.0}, claims=(claim,))
+    assert r["scenario"] == "b -> a" and r["mean"] is True  # by the number given, any measure
     assert claims.evaluate(runs, speeds={"a": 1.0, "b": 1.0}, claims=(claim,)) == []
     assert claims.evaluate(runs, claims=(claim,)) == []  # no speeds: skipped
     assert claims.order_by_speed(["x", "y", "z", "w"], {"x": 3, "y": 1, "z": 2}) == [
@@ -428,11 +493,12 @@ def test_cross_claims_pair_scenarios_by_peak_speed_not_by_name():
 def test_cross_claims_pair_runs_seed_by_seed():
     claim = claims.BY_ID["4.7-fint-harder-VIC"]
     rows = []
-    for scenario, values in (("slow", (1.0, 5.0)), ("fast", (2.0, 4.0))):
+    for scenario, values in (("less", (1.0, 5.0)), ("more", (2.0, 4.0))):
         for seed, v in enumerate(values):
             rows.append({"scenario": scenario, "controller": "VIC", "seed": seed,
-                         "status": "ok", "E_h": 1.0, "E_r": 1.0, "F_int_avg": v})
-    (r,) = claims.evaluate(pd.DataFrame(rows), speeds={"slow": 1.0, "fast": 2.0},
+                         "status": "ok", "E_h": 1.0, "E_r": 1.0, FINT: v})
+    (r,) = claims.evaluate(pd.DataFrame(rows),
+                           speeds=complexity(less=LESS_COMPLEX, more=MORE_COMPLEX),
                            claims=(claim,))
     assert (r["mean"], r["held"], r["total"]) == (False, 1, 2)  # means 3 -> 3; seed 0 up
 
@@ -449,13 +515,13 @@ def test_markdown_lists_every_result_in_its_table():
     claim, cross = claims.BY_ID["4.3-fh-vic"], claims.BY_ID["4.7-fint-harder-SIC"]
     runs = pd.concat([runs_table("F_h_avg", {"s1": {"VIC": 1.0, "SIC": 2.0},
                                             "s2": {"VIC": 3.0, "SIC": 2.0}}),
-                      runs_table("F_int_avg", {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}})])
+                      runs_table(FINT, {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}})])
     results = claims.evaluate(runs, speeds={"s1": 1.0, "s2": 2.0}, claims=(claim, cross))
     text = claims.markdown(results)
     assert ("| `4.3-fh-vic` | 4.3 | F_h_avg: VIC < SIC | holds (2/2 seeds): VIC 1 vs SIC 2 "
             "(-50.0%) | **does not hold** (0/2 seeds): VIC 3 vs SIC 2 (+50.0%) |") in text
-    assert ("| `4.7-fint-harder-SIC` | 4.7 | F_int_avg under SIC: faster scenario > slower | "
-            "s1 -> s2 | holds (2/2 seeds): SIC 1 -> 2 |") in text
+    assert ("| `4.7-fint-harder-SIC` | 4.7 | F_int_avg_241 under SIC: more complex scenario > "
+            "less complex | s1 -> s2 | holds (2/2 seeds): SIC 1 -> 2 |") in text
     catalogue = claims.catalogue_markdown()
     assert all(f"| `{c.id}` | {c.figure} | \"{c.quote}\" |" in catalogue for c in claims.CLAIMS)
 
@@ -533,9 +599,11 @@ FACTORIES = {
     "lowest": lambda m, c: claims._extreme(m, c, "min"),
     "highest": lambda m, c: claims._extreme(m, c, "max"),
     "below": claims._below,
-    "faster": claims._higher_when_faster,
-    "faster_ratio": claims._ratio_higher_when_faster,
-    "faster_reduction": claims._reduction_larger_when_faster,
+    "above": lambda m, c, limit: claims._above(m, c, limit, "most of the time"),
+    "harder": claims._higher_when_faster,
+    "harder_ratio": claims._ratio_higher_when_faster,
+    "harder_reduction": claims._reduction_larger_when_faster,
+    "much_harder": lambda m, c, k: claims._much_higher_when_more_complex(m, c),
 }
 
 
@@ -583,9 +651,9 @@ def test_the_reading_built_now_decides_as_written(cid, values, expected):
 
 def _table_for(claim, values):
     if claim.cross:
-        slow, fast = values
-        return (runs_table(claim.metrics[0], {"slow": slow, "fast": fast}),
-                {"slow": 0.5, "fast": 1.0}, (claim,))
+        less, more = values
+        return (runs_table(claim.metrics[0], {"less": less, "more": more}),
+                complexity(less=LESS_COMPLEX, more=MORE_COMPLEX), (claim,))
     return runs_table(claim.metrics[0], {"s": values}), None, (claim,)
 
 
@@ -717,7 +785,7 @@ def test_grid_points_are_paired_like_seeds():
 def test_markdown_is_the_documented_table():
     claim, cross = claims.BY_ID["4.3-fh-vic"], claims.BY_ID["4.7-fint-harder-SIC"]
     runs = pd.concat([runs_table("F_h_avg", {"s1": {"VIC": 1.0, "SIC": 2.0}}),
-                      runs_table("F_int_avg", {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}})])
+                      runs_table(FINT, {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}})])
     results = claims.evaluate(runs, speeds={"s1": 1.0, "s2": 2.0}, claims=(claim, cross))
     assert claims.markdown(results) == "\n".join([
         "| claim | figure | statement | s1 | s2 |",
@@ -725,10 +793,10 @@ def test_markdown_is_the_documented_table():
         "| `4.3-fh-vic` | 4.3 | F_h_avg: VIC < SIC | holds (2/2 seeds): VIC 1 vs SIC 2 (-50.0%) | "
         "n/a: n/a |",
         "",
-        "| claim | figure | statement | slower -> faster | verdict |",
+        "| claim | figure | statement | less -> more complex | verdict |",
         "| --- | --- | --- | --- | --- |",
-        "| `4.7-fint-harder-SIC` | 4.7 | F_int_avg under SIC: faster scenario > slower | "
-        "s1 -> s2 | holds (2/2 seeds): SIC 1 -> 2 |"])
+        "| `4.7-fint-harder-SIC` | 4.7 | F_int_avg_241 under SIC: more complex scenario > less "
+        "complex | s1 -> s2 | holds (2/2 seeds): SIC 1 -> 2 |"])
     per_only = [r for r in results if "->" not in r["scenario"] and r["scenario"] == "s1"]
     assert claims.markdown(per_only) == "\n".join([
         "| claim | figure | statement | s1 |", "| --- | --- | --- | --- |",
@@ -748,8 +816,8 @@ def test_the_catalogue_table_is_exact():
         '| `4.6a-human-less-work` | 4.6a | "the human operator performs less work compared to '
         'the robot under VIC+IFC" | relative_effort: VIC+IFC below 1 |',
         '| `4.7-vic-copes-less` | 4.7 | "VIC itself cannot handle these conflicts by itself '
-        'alone as efficiently as the previous scenario" | F_int_avg: VIC/SIC (normalised by '
-        'SIC) faster scenario > slower (cross-scenario) |'])
+        'alone as efficiently as the previous scenario" | F_int_avg_241: VIC/SIC (normalised '
+        'by SIC) more complex scenario > less complex (cross-scenario) |'])
 
 
 def test_added_timeseries_columns_are_float_nan_where_no_series():
@@ -852,7 +920,7 @@ def test_an_overshoot_at_the_last_still_sample_before_the_next_move_counts():
 
 def test_cross_claims_do_not_end_the_evaluation():
     cross, per = claims.BY_ID["4.7-fint-harder-SIC"], claims.BY_ID["4.3-fh-vic"]
-    runs = pd.concat([runs_table("F_int_avg", {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}}),
+    runs = pd.concat([runs_table(FINT, {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}}),
                       runs_table("F_h_avg", {"s1": {"VIC": 1.0, "SIC": 2.0}})])
     results = claims.evaluate(runs, speeds={"s1": 1.0, "s2": 2.0}, claims=(cross, per))
     assert [(r["id"], r["scenario"]) for r in results] == [
@@ -866,3 +934,100 @@ def test_peak_speed_is_the_minimum_jerk_peak():
     assert claims.peak_speed("[[0, 0], [2, 1]]", n=3) == pytest.approx(0.9375, rel=1e-12)
     assert claims.peak_speed("[[0, 0], [2, 1]]", n=2) == pytest.approx(0.0, abs=1e-12)
     assert claims.peak_speed("[[0, 0], [1, -2], [3, -2]]") == pytest.approx(3.75, rel=1e-5)
+
+
+# -- the agreement share, the jerk cost, the second internal-force reading ----------------------
+
+def _agreement_series(n_agree, n_moving=10, n=21, first=5):
+    """Moving (v_des != 0) at samples first .. first + n_moving - 1; F_h = 1 throughout and
+    F_r = +1 on the first n_agree moving samples, -1 on the rest, +1 while still."""
+    v_des = np.zeros(n)
+    v_des[first:first + n_moving] = 0.1
+    F_r = np.ones(n)
+    F_r[first + n_agree:first + n_moving] = -1.0
+    return _ts(np.zeros(n), np.zeros(n), F_h=np.ones(n), F_r=F_r, v_des=v_des)
+
+
+def test_agreement_is_the_share_of_the_moving_time_with_forces_of_one_sign():
+    assert claims.timeseries_metrics(_agreement_series(6))["agreement"] == pytest.approx(0.6)
+    assert claims.timeseries_metrics(_agreement_series(0))["agreement"] == 0.0
+    df = _agreement_series(10)
+    df.loc[7, "plant.F_r_act"] = 0.0  # a zero force is no agreement (F_h F_r > 0)
+    assert claims.timeseries_metrics(df)["agreement"] == pytest.approx(0.9)
+    df = _agreement_series(10, first=0)  # sample 0 ends no step: the share is over 9
+    df.loc[0, "plant.F_r_act"] = -1.0
+    assert claims.timeseries_metrics(df)["agreement"] == pytest.approx(1.0)
+    assert np.isnan(claims.timeseries_metrics(_ts(np.zeros(30), np.zeros(30)))["agreement"])
+
+
+@pytest.mark.parametrize(("n_agree", "expected"), [(6, True), (5, False), (4, False)])
+def test_the_agreement_claim_on_added_columns(n_agree, expected):
+    """'most of the time': more than half; exactly half does not hold."""
+    runs = pd.DataFrame([{"run_id": "r", "scenario": "s", "controller": "VIC", "seed": 0,
+                          "status": "ok", "E_h": 1.0, "E_r": 1.0}])
+    with_ts = claims.add_timeseries_metrics(runs, {"r": _agreement_series(n_agree)})
+    (r,) = claims.evaluate(with_ts, claims=(claims.BY_ID["4-agreement-vic"],))
+    assert (r["mean"], r["held"], r["total"]) == (expected, int(expected), 1)
+    assert r["detail"] == f"VIC {n_agree / 10:.4g}"
+
+
+def test_jerk_cost_is_the_integrated_squared_jerk_of_the_reference():
+    assert claims.jerk_cost(LESS_COMPLEX) == pytest.approx(720.0 * 1.0 / 2.0 ** 5, rel=1e-12)
+    assert claims.jerk_cost("[[0, 0], [1, 1], [2, 0]]") == pytest.approx(1440.0, rel=1e-12)
+    assert claims.jerk_cost("[[0, 0], [1, 0], [2, 1]]") == pytest.approx(720.0, rel=1e-12)
+    from plant_fmu.core.scenario import load_scenario
+
+    for src in (MORE_COMPLEX, "[[0, 0], [1, 1], [3, -0.5], [3.5, -0.5], [4, 0]]"):
+        sc = load_scenario(src)  # the jerk by differencing the reference's acceleration
+        t = np.linspace(0.0, sc.duration, 40001)
+        a = np.array([sc.reference(ti)[2] for ti in t])
+        jerk = np.diff(a) / np.diff(t)
+        assert claims.jerk_cost(src) == pytest.approx(float(np.sum(jerk ** 2 * np.diff(t))),
+                                                      rel=1e-5)
+
+
+def test_the_shipped_scenarios_rank_as_documented():
+    """docs/claims.md: scenario1 3.25, scenario2 150; scenario2 the more complex."""
+    assert claims.jerk_cost("scenario1") == pytest.approx(3.25, abs=0.005)
+    assert claims.jerk_cost("scenario2") == pytest.approx(150.0, abs=0.5)
+    assert claims.order_by_speed(["scenario2", "scenario1"], complexity(
+        scenario1="scenario1", scenario2="scenario2")) == [("scenario1", "scenario2")]
+
+
+def test_the_report_orders_scenarios_by_jerk_cost():
+    """Without given measures the report computes jerk_cost of each scenario it can load."""
+    from orchestrator.study import report
+
+    cross = claims.BY_ID["4.7-fint-harder-SIC"]
+    runs = runs_table(FINT, {LESS_COMPLEX: {"SIC": 1.0}, MORE_COMPLEX: {"SIC": 2.0}})
+    by = [r for r in report.evaluate_claims(runs) if r["id"] == cross.id]
+    assert [(r["scenario"], r["mean"]) for r in by] == [
+        (f"{LESS_COMPLEX} -> {MORE_COMPLEX}", True)]
+
+
+def test_the_240_catalogue_is_the_same_claims_on_the_second_column():
+    old = claims.catalogue(claims.F_INT_240)
+    assert (claims.F_INT, claims.F_INT_240) == (FINT, "F_int_avg")
+    assert [c.id for c in old] == [c.id for c in claims.CLAIMS]
+    on_fint = 0
+    for new, was in zip(claims.CLAIMS, old, strict=True):
+        assert (was.figure, was.quote, was.cross) == (new.figure, new.quote, new.cross)
+        if new.metrics == (FINT,):
+            on_fint += 1
+            assert was.metrics == ("F_int_avg",)
+            assert was.statement == "F_int_avg" + new.statement[len(FINT):]
+        else:
+            assert (was.metrics, was.statement) == (new.metrics, new.statement)
+    assert on_fint == sum(r[1][1] == FINT for r in READINGS.values())
+
+
+def test_a_table_with_only_the_240_column_decides_only_the_240_reading():
+    """A table without F_int_avg_241 leaves the (2.41) claims n/a (not false); the (2.40)
+    catalogue decides the same claim on the F_int_avg column."""
+    runs = runs_table("F_int_avg", {"s1": {"SIC": 1.0}, "s2": {"SIC": 2.0}})
+    (r,) = claims.evaluate(runs, speeds={"s1": 1.0, "s2": 2.0},
+                           claims=(claims.BY_ID["4.7-fint-harder-SIC"],))
+    assert (r["mean"], r["total"], r["detail"]) == (None, 0, "n/a")
+    old = {c.id: c for c in claims.catalogue(claims.F_INT_240)}["4.7-fint-harder-SIC"]
+    (r,) = claims.evaluate(runs, speeds={"s1": 1.0, "s2": 2.0}, claims=(old,))
+    assert (r["mean"], r["held"], r["total"], r["detail"]) == (True, 2, 2, "SIC 1 -> 2")
