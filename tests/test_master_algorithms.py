@@ -166,7 +166,7 @@ def test_record_selection_and_units(tmp_path, built_fmus):
 
 def test_written_files_round_trip(tmp_path, built_fmus):
     res = orchestrator.run("scenario2", "VIC+IFC", 3, {"controller.b0": 22}, fmus=built_fmus,
-                           out=tmp_path)
+                           out=tmp_path, parquet=True)  # Parquet is opt-in
     csv = pd.read_csv(tmp_path / "timeseries.csv")
     assert list(csv.columns) == COLUMNS
     assert np.array_equal(csv.to_numpy(), res.timeseries.to_numpy())  # full precision

@@ -191,7 +191,7 @@ def test_one_planar_run_is_a_one_run_batch(tmp_path, planar_fmus, capsys):
     common = ["run", "--study", "planar", "--scenario", "rotate", "--controller",
               "classifier", "--seed", "1", "--param", "plant.tau_h_max=12.0"]
     assert main([*common, "--in-process", "--out", str(tmp_path / "in")]) == 0
-    assert main([*common, *fmu_flags, "--out", str(tmp_path / "fmu")]) == 0
+    assert main([*common, *fmu_flags, "--parquet", "--out", str(tmp_path / "fmu")]) == 0
     assert "ok: " in capsys.readouterr().out
     batch = tmp_path / "batch"
     spec = spec_file(tmp_path, 'study = "planar"\nscenarios = ["rotate"]\nstrategies = '

@@ -4,8 +4,9 @@ Without ``--in-process`` the FMUs of the system (default: the shipped
 ``table_transport.ssp``) are stepped by the master; ``--check`` only prints the
 pre-flight table; ``--export-ssp PATH`` writes the configured system (FMUs
 included) and, without ``--out``, stops there. ``--out DIR`` receives
-``timeseries.csv`` (+ ``timeseries.parquet`` with pyarrow), ``metrics.csv`` and
-``run.json``. A failing FMU leaves ``DIR/FAILED`` (the error) and ``run.json``
+``timeseries.csv`` (written as the run goes, a chunk of rows at a time; with
+``--parquet`` also ``timeseries.parquet``), ``metrics.csv`` and ``run.json``. A
+failing FMU leaves ``DIR/FAILED`` (the error) and ``run.json``
 (``"complete": false``), the rows recorded before the failure only with
 ``--save-partial`` (``timeseries.partial.csv``), and exits with status 3.
 """
@@ -41,6 +42,9 @@ def add_parser(subparsers):
     p.add_argument("--save-partial", action="store_true",
                    help="on a failed run, keep the rows recorded before the failure as "
                         "timeseries.partial.csv")
+    p.add_argument("--parquet", action="store_true",
+                   help="also write DIR/timeseries.parquet (needs pandas and pyarrow; "
+                        "default: the CSV only)")
     p.add_argument("--out", metavar="DIR",
                    help="output directory (required unless --check or --export-ssp)")
     p.set_defaults(handler=main)
@@ -76,7 +80,7 @@ def main(args):
         output_interval=args.output_interval,
         integration=parse_integration(args.interface, args.solver, args.solver_option),
         check=args.check, export_ssp=args.export_ssp, save_partial=args.save_partial,
-        input_file=args.input_file)
+        input_file=args.input_file, parquet=args.parquet)
     line = kind.run(request)
     if line:
         print(line, file=sys.stdout)

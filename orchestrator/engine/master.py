@@ -465,6 +465,7 @@ class Master:
         error = None
         rounds = 0
         self.loop = None
+        self._nonfinite, self._nonfinite_recorded, self._scanned = None, set(), 0
         t_wall = _time.perf_counter()
         try:
             for name in self.system.components:
@@ -501,40 +502,62 @@ class Master:
         finally:
             for inst in instances.values():
                 inst.close()
-        error = self._check_finite(recorder, error)
+        self._flush(recorder)
+        error = self._check_finite(error)
         steps_done = max(recorder.rows - 1, 0)
         return MasterResult(recorder, steps_done, self.n, error, list(self.order),
                             _time.perf_counter() - t_wall, rounds, self.loop)
 
-    def _check_finite(self, recorder, error):
+    def _flush(self, recorder):
+        """Scan the rows recorded since the last flush for non-finite values; a
+        streaming recorder then writes them out (a whole-table one keeps them)."""
+        base = getattr(recorder, "base", 0)  # the absolute row of data[0]
+        first = base if recorder.streaming else self._scanned
+        if recorder.rows > first:
+            self._scan_finite(recorder, recorder.data[first - base:recorder.rows - base])
+        self._scanned = recorder.rows
+        if recorder.streaming:
+            recorder.flush()
+
+    def _scan_finite(self, recorder, block):
+        """Remember the first non-finite connection source in ``block`` (rows of the
+        recording table) and the other recorded outputs that are not finite."""
+        sources = {c.start for c in self.system.connections}
+        if self._nonfinite is None:
+            cols = [i for i, c in enumerate(recorder.columns) if c in sources]
+            if cols:
+                sub = block[:, cols]
+                bad = ~np.isfinite(sub)
+                if bad.any():
+                    r, j = np.argwhere(bad)[0]
+                    self._nonfinite = (recorder.columns[cols[j]], float(sub[r, j]),
+                                       float(block[r, 0]))
+        for addr in self.recorded:
+            if addr not in sources and addr in self.real_index \
+                    and addr not in self._nonfinite_recorded:
+                if not np.isfinite(block[:, recorder.columns.index(addr)]).all():
+                    self._nonfinite_recorded.add(addr)
+
+    def _check_finite(self, error):
         """Flag a non-finite (NaN, inf) output that a connection passed on.
 
         FMI does not forbid NaN outputs, but one fed into another FMU corrupts the
-        rest of the run. Checked once after the run (the hot loop stays as it is):
-        the recorded connection sources, then the last values exchanged. A run that
-        completed becomes a failed run, its rows kept; a run that failed gets the
-        non-finite value added to its message (the FMU it reached often refused it).
+        rest of the run. Checked on the recorded rows as they are flushed (the hot
+        loop stays as it is): the recorded connection sources, then the last values
+        exchanged. A run that completed becomes a failed run, its rows kept; a run
+        that failed gets the non-finite value added to its message (the FMU it
+        reached often refused it).
         """
         sources = {c.start: c.end for c in self.system.connections}
-        found = None
-        rows = recorder.rows
-        cols = [i for i, c in enumerate(recorder.columns) if c in sources]
-        if rows and cols:
-            block = recorder.data[:rows][:, cols]
-            bad = ~np.isfinite(block)
-            if bad.any():
-                r, j = np.argwhere(bad)[0]
-                found = (recorder.columns[cols[j]], float(block[r, j]),
-                         float(recorder.data[r, 0]))
+        found = self._nonfinite
         if found is None and getattr(self, "R", None) is not None:
             for addr, i in self.real_index.items():
                 if addr in sources and not math.isfinite(self.R[i]):
                     found = (addr, float(self.R[i]), None)
                     break
-        for addr in self.recorded:
-            if found is None and rows and addr not in sources and addr in self.real_index:
-                col = recorder.columns.index(addr)
-                if not np.isfinite(recorder.data[:rows, col]).all():
+        if found is None:
+            for addr in self.recorded:
+                if addr in self._nonfinite_recorded:
                     log.warning("recorded output %s is not finite in every row", addr)
         if found is None:
             return error
@@ -568,6 +591,9 @@ class Master:
             done, failed = plan.run(fn, k, min(k + steploop.CHUNK, self.n))
             k += done
             recorder.rows = k + 1
+            if recorder.streaming and failed is None:
+                self._flush(recorder)
+                plan.rebase(recorder.base)
             if failed is not None:
                 cc, call, status, phase = failed
                 t = t0 + (k + 1) * h if phase == steploop.PHASE_GET else t0 + k * h
@@ -592,7 +618,8 @@ class Master:
                                  h=self.step, n_steps=self.n, R_c=self.R_c, I_c=self.I_c,
                                  rec_real=self.rec_real, rec_int=self.rec_int,
                                  data=recorder.data,
-                                 rows_slot=getattr(recorder, "rows_slot", None))
+                                 rows_slot=getattr(recorder, "rows_slot", None),
+                                 window=recorder.streaming)
         except ValueError as exc:
             log.info("the Python step loop runs: %s", exc)
             return None, None, str(exc)
@@ -615,6 +642,7 @@ class Master:
         from_file = {id(cc.inst): self.input_signals[cc.name] for cc in ordered
                      if cc.name in self.input_signals and not isinstance(cc.inst, MEInstance)}
         h, t0 = self.step, self.start
+        base, capacity = recorder.base, len(data)  # a streaming recorder holds one chunk
         for k in range(self.n):
             t = t0 + k * h  # drift-free: never a running sum
             t1 = t0 + (k + 1) * h
@@ -641,7 +669,10 @@ class Master:
                         status = f(ptr, vrs, n, buf)
                         if status > 1:
                             raise inst.error(call, status, t1)
-            row = data[k + 1]
+            if k + 1 - base == capacity:  # a streaming recorder's chunk is full
+                self._flush(recorder)
+                base = recorder.base
+            row = data[k + 1 - base]
             row[0] = t1
             if rec_slice is not None:
                 row[1:1 + nr] = R[rec_slice]

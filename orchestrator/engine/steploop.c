@@ -56,6 +56,7 @@ typedef struct {
     int32_t n_rec_real, n_rec_int;
     const int64_t *rec_real, *rec_int;
     double *rows;      /* if not NULL: set to k + 2 after step k (rows recorded so far) */
+    int64_t row0;      /* the row data[0] holds: 0 for a whole table, the first row of a chunk */
 } plan;
 
 /* Where a run stopped: component index (stepping order), phase, transfer index, status. */
@@ -129,7 +130,7 @@ int64_t phri_steploop_run(const plan *p, int64_t k0, int64_t k1, failure *f) {
                 if ((status = get_outputs(&p->components[i], &which)) > 1)
                     return fail(f, k - k0, i, PHASE_GET, which, status);
         }
-        double *row = p->data + (k + 1) * p->n_columns;
+        double *row = p->data + (k + 1 - p->row0) * p->n_columns;
         row[0] = t1;
         for (int32_t j = 0; j < p->n_rec_real; j++) row[1 + j] = p->R[p->rec_real[j]];
         for (int32_t j = 0; j < p->n_rec_int; j++)

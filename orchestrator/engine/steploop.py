@@ -34,10 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .recording import CHUNK_ROWS as CHUNK  # steps per call: Ctrl-C and SIGTERM get
+# through between calls, and a streaming recorder writes its rows out
+
 SOURCE = Path(__file__).resolve().parent / "steploop.c"
 ENV = "PHRI_COSIM_STEP_LOOP"  # "python": always the Python loop
 CFLAGS = ("-std=c11", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra")
-CHUNK = 4096  # steps per call: Ctrl-C and SIGTERM are handled between calls
 PHASE_SET, PHASE_STEP, PHASE_GET = 0, 1, 2
 
 log = logging.getLogger(__name__)
@@ -66,7 +68,7 @@ class _Plan(ctypes.Structure):
                 ("data", ctypes.c_void_p), ("n_columns", ctypes.c_int64),
                 ("n_rec_real", ctypes.c_int32), ("n_rec_int", ctypes.c_int32),
                 ("rec_real", ctypes.c_void_p), ("rec_int", ctypes.c_void_p),
-                ("rows", ctypes.c_void_p)]
+                ("rows", ctypes.c_void_p), ("row0", ctypes.c_int64)]
 
 
 class _Failure(ctypes.Structure):
@@ -190,15 +192,18 @@ class Plan:
     ``ordered``: the master's ``_Compiled`` components in stepping order; ``R_c``/``I_c``
     the value tables; ``data`` the recording table (row-major float64, ``n_steps`` + 1
     rows: time, the Reals ``rec_real``, the integers ``rec_int``); ``rows_slot`` a
-    float64 array of one element the row count is written to after each step, or None.
+    float64 array of one element the row count is written to after each step, or None;
+    ``window``: ``data`` holds one chunk of rows (``CHUNK`` + 1), the one :meth:`rebase`
+    names, not the whole run.
     Raises ``ValueError`` if a call is not a C function (then the Python loop runs).
     """
 
     def __init__(self, ordered, *, jacobi, t0, h, n_steps, R_c, I_c, rec_real, rec_int, data,
-                 rows_slot=None):
+                 rows_slot=None, window=False):
+        needed = min(n_steps, CHUNK) + 1 if window else n_steps + 1
         if not (isinstance(data, np.ndarray) and data.dtype == np.float64
                 and data.flags.c_contiguous and data.flags.writeable and data.ndim == 2
-                and data.shape[0] >= n_steps + 1
+                and data.shape[0] >= needed
                 and data.shape[1] == 1 + len(rec_real) + len(rec_int)):
             raise ValueError("the recording table is not a writable C-contiguous float64 array "
                              "of a row per communication point and a column per variable")
@@ -233,11 +238,15 @@ class Plan:
         p.components = self.components
         p.t0, p.h = t0, h
         p.R, p.I = ctypes.addressof(R_c), ctypes.addressof(I_c)
-        p.data, p.n_columns = data.ctypes.data, data.shape[1]
+        p.data, p.n_columns, p.row0 = data.ctypes.data, data.shape[1], 0
         p.n_rec_real, p.n_rec_int = len(rec_real), len(rec_int)
         p.rec_real, p.rec_int = rec_real.ctypes.data, rec_int.ctypes.data
         p.rows = None if rows_slot is None else rows_slot.ctypes.data
         self.failure = _Failure()
+
+    def rebase(self, row0):
+        """The recording table now holds the rows from ``row0`` on (a chunk window)."""
+        self.plan.row0 = row0
 
     def _fill(self, x, f, real, n, vrs, buf, src):
         addr = c_function_address(f)

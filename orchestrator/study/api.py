@@ -23,21 +23,30 @@ import datetime as _dt
 import json
 import logging
 import math
+import os
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import pandas as pd
-
 from ..engine.errors import ConfigError
 from ..engine.inputs import system_inputs
 from ..engine.integration import master_kwargs
-from ..engine.recording import CSV_NAME, PARQUET_NAME, write_timeseries
+from ..engine.recording import (
+    CSV_NAME,
+    PARQUET_NAME,
+    CsvStream,
+    StreamRecorder,
+    read_timeseries,
+    write_csv,
+    write_csv_records,
+    write_parquet,
+    write_timeseries,
+)
 from ..engine.simulate import output_every
 from .controllers import CONTROLLERS, controller_switches
 from .core_params import check_core_parameters
 from .errors import translate_core_errors
-from .metrics import METRIC_COLUMNS, METRIC_INPUTS, metrics_from_timeseries
+from .metrics import METRIC_COLUMNS, METRIC_INPUTS, compute_metrics
 from .parameters import by_component, check_not_set_by_run
 from .record import (
     file_digest,
@@ -58,36 +67,74 @@ UNITS_NAME = "metrics.units.json"
 RUN_JSON = "run.json"
 FAILED_NAME = "FAILED"
 PARTIAL_NAME = "timeseries.partial.csv"
+STREAM_NAME = "timeseries.csv.part"  # a streamed run's rows until it ends
 OUTPUT_FILES = (CSV_NAME, PARQUET_NAME, METRICS_NAME, UNITS_NAME)
 
 
-@dataclass
 class RunResult:
-    """One run: the recorded time series, its metrics and how it was made."""
+    """One run: the recorded time series, its metrics and how it was made.
 
-    timeseries: pd.DataFrame
-    metrics: dict
-    status: str = "ok"
-    complete: bool = True
-    error: Exception | None = None
-    config: dict = field(default_factory=dict)
-    fmus: dict = field(default_factory=dict)
-    bindings: dict = field(default_factory=dict)
-    preflight: list = field(default_factory=list)
-    run_id: str = ""
-    elapsed_s: float = float("nan")
-    files: list = field(default_factory=list)
+    ``timeseries`` is a pandas DataFrame, made on first access: from the recorded table
+    (``source`` a callable returning the DataFrame) or read back from the CSV a streamed
+    run wrote (the numbers round-trip to the same bits). A run that does not ask for it
+    never imports pandas.
+    """
+
+    def __init__(self, timeseries=None, metrics=None, status="ok", complete=True, error=None,
+                 config=None, fmus=None, bindings=None, preflight=None, run_id="",
+                 elapsed_s=float("nan"), files=None, *, source=None, rows=None, units=None):
+        self._frame = timeseries
+        self._source = source
+        self._rows = rows
+        self._units = None if units is None else dict(units)
+        self.metrics = dict(metrics or {})
+        self.status = status
+        self.complete = complete
+        self.error = error
+        self.config = dict(config or {}) if config is not None else {}
+        self.fmus = fmus if fmus is not None else {}
+        self.bindings = bindings if bindings is not None else {}
+        self.preflight = preflight if preflight is not None else []
+        self.run_id = run_id
+        self.elapsed_s = elapsed_s
+        self.files = files if files is not None else []
+        self.streamed = None  # the path of the CSV a streamed run wrote as it ran
+
+    @property
+    def timeseries(self):
+        if self._frame is None and self._source is not None:
+            self._frame = self._source()
+            if self._units is not None:
+                self._frame.attrs["units"] = dict(self._units)
+        return self._frame
+
+    @timeseries.setter
+    def timeseries(self, df):
+        self._frame, self._source, self._rows = df, None, None
+
+    @property
+    def rows(self):
+        """Rows of the time series (without building the DataFrame)."""
+        if self._frame is not None or self._rows is None:
+            return 0 if self.timeseries is None else len(self.timeseries)
+        return self._rows
 
     @property
     def units(self):
+        if self._units is not None:
+            return dict(self._units)
         return dict(self.timeseries.attrs.get("units", {}))
 
-    def metrics_frame(self):
-        """The one-row metrics table of metrics.csv."""
+    def metrics_row(self):
         cfg = self.config
-        return pd.DataFrame([metrics_row(self.run_id, cfg.get("scenario"), cfg.get("controller"),
-                                         cfg.get("seed"), self.metrics, self.status,
-                                         cfg.get("params") or {})])
+        return metrics_row(self.run_id, cfg.get("scenario"), cfg.get("controller"),
+                           cfg.get("seed"), self.metrics, self.status, cfg.get("params") or {})
+
+    def metrics_frame(self):
+        """The one-row metrics table of metrics.csv (a DataFrame)."""
+        import pandas as pd
+
+        return pd.DataFrame([self.metrics_row()])
 
     def run_record(self):
         """What run.json holds."""
@@ -99,7 +146,7 @@ class RunResult:
                    "time": getattr(self.error, "time", None),
                    "status": getattr(self.error, "status", None)}
         return {"run_id": self.run_id, "status": self.status, "complete": self.complete,
-                "rows": int(len(self.timeseries)), "error": err, "config": self.config,
+                "rows": int(self.rows), "error": err, "config": self.config,
                 "fmus": self.fmus, "bindings": self.bindings, "units": self.units,
                 "metrics": {k: json_number(v) for k, v in self.metrics.items()},
                 "metric_units": metric_units(),
@@ -109,36 +156,66 @@ class RunResult:
 
     def __repr__(self):
         return (f"RunResult(run_id={self.run_id!r}, status={self.status!r}, "
-                f"rows={len(self.timeseries)}, scenario={self.config.get('scenario')!r}, "
+                f"rows={self.rows}, scenario={self.config.get('scenario')!r}, "
                 f"controller={self.config.get('controller')!r}, seed={self.config.get('seed')!r}, "
                 f"ISE={self.metrics.get('ISE', float('nan')):.4g})")
 
-    def write(self, out_dir, save_partial=False):
+    def write(self, out_dir, save_partial=False, parquet=False):
         """Write the run into ``out_dir``.
 
-        A complete run: timeseries.csv (+ .parquet), metrics.csv and run.json. A failed
-        run cannot be mistaken for one: run.json (``"complete": false``), a ``FAILED``
-        file holding the error, and the rows recorded before the failure only as
-        ``timeseries.partial.csv`` with ``save_partial``; what an earlier run left in
-        ``out_dir`` under those names is removed first.
+        A complete run: timeseries.csv (+ timeseries.parquet with ``parquet``),
+        metrics.csv and run.json. A failed run cannot be mistaken for one: run.json
+        (``"complete": false``), a ``FAILED`` file holding the error, and the rows
+        recorded before the failure only as ``timeseries.partial.csv`` with
+        ``save_partial``; what an earlier run left in ``out_dir`` under those names is
+        removed first. A streamed run's CSV (``streamed``) is already written: it is
+        moved into place (or removed).
         """
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        for stale in (*OUTPUT_FILES, FAILED_NAME, PARTIAL_NAME):
-            (out / stale).unlink(missing_ok=True)
+        clear_outputs(out)
+        streamed, self.streamed = self.streamed, None
         if self.complete:
-            self.files = write_timeseries(self.timeseries, out) + [METRICS_NAME, UNITS_NAME]
-            self.metrics_frame().to_csv(out / METRICS_NAME, index=False)
+            if streamed is not None:
+                os.replace(streamed, out / CSV_NAME)
+                self._read_back(out / CSV_NAME)
+                self.files = [CSV_NAME]
+                if parquet:
+                    write_parquet(self.timeseries, out / PARQUET_NAME)
+                    self.files.append(PARQUET_NAME)
+            else:
+                self.files = write_timeseries(self.timeseries, out, parquet=parquet)
+            self.files += [METRICS_NAME, UNITS_NAME]
+            write_csv_records(out / METRICS_NAME, [self.metrics_row()])
             (out / UNITS_NAME).write_text(json.dumps(metric_units(), indent=2) + "\n")
         else:
             (out / FAILED_NAME).write_text(f"{self.status}\n")
             self.files = [FAILED_NAME]
             if save_partial:
-                self.timeseries.to_csv(out / PARTIAL_NAME, index=False, float_format="%.17g")
+                if streamed is not None:
+                    os.replace(streamed, out / PARTIAL_NAME)
+                    self._read_back(out / PARTIAL_NAME)
+                else:
+                    df = self.timeseries
+                    write_csv(out / PARTIAL_NAME, [str(c) for c in df.columns],
+                              df.to_numpy(dtype=float))
                 self.files.append(PARTIAL_NAME)
+            elif streamed is not None:
+                Path(streamed).unlink(missing_ok=True)
         self.files.append(RUN_JSON)
         (out / RUN_JSON).write_text(json.dumps(self.run_record(), indent=2, default=str) + "\n")
         return out
+
+
+    def _read_back(self, path):
+        """A streamed run's table is its file: ``timeseries`` reads it on first access."""
+        self._frame, self._source = None, lambda: read_timeseries(path)
+
+
+def clear_outputs(out):
+    """Remove what an earlier run left in ``out`` under the names a run writes."""
+    for stale in (*OUTPUT_FILES, FAILED_NAME, PARTIAL_NAME):
+        (Path(out) / stale).unlink(missing_ok=True)
 
 
 def controller_name(switches):
@@ -288,15 +365,22 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
 
 
 def _metrics(df, complete):
-    """The run's metrics; NaN for a failed run, and, with a warning naming them, when the
-    plant does not have the variables the metrics need (a third-party plant)."""
-    missing = [f"{PLANT}.{v}" for v in METRIC_INPUTS if f"{PLANT}.{v}" not in df.columns]
+    """The run's metrics from a time-series DataFrame (see :func:`metrics_of`)."""
+    return metrics_of(df.columns, len(df), complete, lambda name: df[name])
+
+
+def metrics_of(columns, rows, complete, column):
+    """The run's metrics from ``column(name)`` (an array of the recorded rows); NaN for a
+    failed run, and, with a warning naming them, when the plant does not have the
+    variables the metrics need (a third-party plant)."""
+    columns = set(columns)
+    missing = [f"{PLANT}.{v}" for v in METRIC_INPUTS if f"{PLANT}.{v}" not in columns]
     if missing:
         log.warning("no metrics: the time series lacks %s (the metrics of docs/batch.md need "
                     "the plant outputs %s)", ", ".join(missing), ", ".join(METRIC_INPUTS))
-    if not complete or len(df) < 2 or missing:
+    if not complete or rows < 2 or missing:
         return {k: float("nan") for k in METRIC_COLUMNS}
-    return metrics_from_timeseries(df, plant=PLANT)
+    return compute_metrics(column("time"), *(column(f"{PLANT}.{v}") for v in METRIC_INPUTS))
 
 
 def _with_metric_inputs(record, models):
@@ -316,7 +400,8 @@ def _with_metric_inputs(record, models):
 def run(scenario=None, controller=None, seed=None, params=None, *, system=None, fmus=None,
         algorithm="gauss-seidel", step=None, start_time=None, stop_time=None, order=None,
         record=None, output_interval=None, in_process=False, out=None, export_ssp=None,
-        save_partial=False, fmu_dirs=(), logging_on=True, integration=None, input_file=None):
+        save_partial=False, fmu_dirs=(), logging_on=True, integration=None, input_file=None,
+        parquet=False, stream=False):
     """Run one co-simulation; returns a ``RunResult`` (see the module docstring).
 
     Parameters
@@ -352,6 +437,12 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         Step the pure-Python cores instead (``orchestrator.study.inprocess``).
     out : path, optional
         Write timeseries.csv, metrics.csv and run.json there (see ``RunResult.write``).
+    parquet : bool
+        With ``out``: write timeseries.parquet too (needs pandas and pyarrow).
+    stream : bool
+        With ``out``, FMU runs: write the rows to timeseries.csv as they are made, a chunk
+        at a time, so memory does not grow with the duration; ``result.timeseries`` then
+        reads the file back (the same bits). Without it the table stays in memory.
     export_ssp : path, optional
         Also write the configured system (FMUs included) as an ``.ssp``.
     save_partial : bool
@@ -391,7 +482,8 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
                         integration=integration)
         result = _run_fmus(cfg, record=record, output_interval=output_interval,
                            export_ssp=export_ssp, logging_on=logging_on,
-                           integration=integration, input_file=input_file)
+                           integration=integration, input_file=input_file,
+                           stream_to=out if stream and out is not None else None)
         result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
                                 cfg.config["seed"], params, system=system, fmus=fmus,
                                 step=step, algorithm=algorithm, start_time=start_time,
@@ -400,7 +492,7 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
     if not math.isfinite(result.elapsed_s):
         result.elapsed_s = _time.perf_counter() - t_wall
     if out is not None:
-        result.write(out, save_partial=save_partial)
+        result.write(out, save_partial=save_partial, parquet=parquet)
     if result.error is not None:
         result.error.result = result
         raise result.error
@@ -424,9 +516,10 @@ def _check_in_process_options(integration, **fmu_only):
 
 
 def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integration,
-              input_file):
+              input_file, stream_to=None):
     """Step a configured system's FMUs with the master; the ``RunResult`` (without its
-    run_id), complete or not: a failed run carries its error."""
+    run_id), complete or not: a failed run carries its error. ``stream_to``: a directory
+    the rows are written to as they are made (``RunResult.streamed``)."""
     from ..engine.master import Master
 
     report = cfg.report
@@ -439,29 +532,58 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
         cfg.config["exported_ssp"] = str(export_ssp)
     models = report.models
     every = output_every(output_interval, cfg.step)
+    sinks = []
+
+    def streaming_recorder(columns, n_rows, units=None, order=None):
+        out = Path(stream_to)
+        out.mkdir(parents=True, exist_ok=True)
+        sinks.append(CsvStream(out / STREAM_NAME, order, every))
+        keep = ["time", *(f"{PLANT}.{v}" for v in METRIC_INPUTS)]
+        return StreamRecorder(columns, n_rows, units=units, order=order, sink=sinks[-1],
+                              keep=keep)
+
     master = Master(cfg.system, models, report.start_values, algorithm=cfg.config["algorithm"],
                     step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
                     record=_with_metric_inputs(record, models), logging_on=logging_on,
                     inputs=system_inputs(input_file, cfg.system, models),
+                    recorder_factory=streaming_recorder if stream_to is not None else None,
                     **master_kwargs(integration))
-    res = master.run()
+    try:
+        res = master.run()
+    finally:
+        for sink in sinks:
+            sink.close()
     if input_file is not None:
         cfg.config["input_file"] = str(input_file)
     cfg.config.update(order=res.order, n_steps=res.n_steps, steps_done=res.steps_done,
                       init_rounds=res.init_rounds, output_interval=output_interval,
                       loop=res.loop)
-    df = res.recorder.frame()
+    rec = res.recorder
     status = "ok" if res.complete else (str(res.error).splitlines()[0] if res.error
                                         else "incomplete")
-    metrics = _metrics(df, res.complete)
-    if every > 1:  # the metrics above use every point; the table keeps one in `every`
-        units = df.attrs.get("units", {})
-        df = df.iloc[::every].reset_index(drop=True)
-        df.attrs["units"] = units
-    return RunResult(df, metrics, status=status, complete=res.complete, error=res.error,
-                     config=cfg.config, fmus={n: m.info() for n, m in models.items()},
-                     bindings=cfg.system.bindings(), preflight=report.as_list(),
-                     elapsed_s=res.elapsed_s)
+    # the metrics use every communication point; the table keeps one in `every`
+    metrics = metrics_of(rec.columns, rec.rows, res.complete, rec.column)
+    units = {c: rec.units.get(c, "") for c in rec.order}
+    common = {"status": status, "complete": res.complete, "error": res.error,
+              "config": cfg.config, "fmus": {n: m.info() for n, m in models.items()},
+              "bindings": cfg.system.bindings(), "preflight": report.as_list(),
+              "elapsed_s": res.elapsed_s, "units": units}
+    if rec.streaming:
+        result = RunResult(None, metrics, rows=sinks[0].rows, **common)
+        result.streamed = sinks[0].path
+        return result
+    return RunResult(None, metrics, source=lambda: _every_row(rec.frame(), every),
+                     rows=len(range(0, rec.rows, every)), **common)
+
+
+def _every_row(df, every):
+    """One row in ``every`` of ``df`` (its units kept)."""
+    if every <= 1:
+        return df
+    units = df.attrs.get("units", {})
+    df = df.iloc[::every].reset_index(drop=True)
+    df.attrs["units"] = units
+    return df
 
 
 def _run_in_process(scenario, controller, seed, params, *, system, fmus, algorithm, step,

@@ -9,7 +9,6 @@ t_k (at t0, the reset values). The FMU master records the same.
 """
 
 import numpy as np
-import pandas as pd
 
 from controller_fmu.core import ControllerOutput, ControllerParams, HapticController
 from plant_fmu.core import PlantOutputs, PlantParams, TableHumanPlant
@@ -86,4 +85,6 @@ def run_in_process(scenario="scenario1", controller="VIC+IFC", seed=0, params=No
         c_out = ctrl.step(p_out.v_meas, p_out.F_r_meas)
         plant.step(t, h, c_out.F_r_cmd)
         data[k + 1] = ((k + 1) * h, *plant.outputs, *c_out)
+    import pandas as pd  # here: a run of the FMUs, which imports this module, needs none
+
     return pd.DataFrame(data, columns=COLUMNS)

@@ -53,6 +53,7 @@ class RunRequest:
     check: bool = False
     export_ssp: str | None = None
     save_partial: bool = False
+    parquet: bool = False  # timeseries.parquet too (pandas and pyarrow)
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,7 @@ def run(request):
         api.export_configured(cfg, request.export_ssp)
         return f"wrote {request.export_ssp}"
     output = {"out": request.out, "record": request.record,
-              "output_interval": request.output_interval}
+              "output_interval": request.output_interval, "parquet": request.parquet}
     if request.in_process:
         check_supported({"--system": request.system, "--fmu": bool(request.fmus),
                          "--algorithm": request.algorithm != "gauss-seidel",
@@ -66,9 +66,9 @@ def run(request):
                          start_time=request.start_time, stop_time=request.stop_time, **output)
     else:
         result = api.run(*args, export_ssp=request.export_ssp, save_partial=request.save_partial,
-                         input_file=request.input_file, **output, **common)
+                         input_file=request.input_file, stream=True, **output, **common)
     m, u = result.metrics, METRIC_UNITS
-    return (f"{result.status}: {len(result.timeseries)} rows -> {request.out} "
+    return (f"{result.status}: {result.rows} rows -> {request.out} "
             f"(ISE {m['ISE']:.4g} {u['ISE']}, F_int_avg {m['F_int_avg']:.4g} {u['F_int_avg']}, "
             f"efficiency {m['efficiency']:.4g})")
 

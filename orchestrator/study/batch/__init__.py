@@ -25,16 +25,32 @@ object with ``run(cfg) -> DataFrame`` (the time series of ``docs/interfaces.md``
 (``"fmu"``, ``"in-process"`` or ``"package.module:function"``).
 """
 
-from .cluster import DASK_MAX_CHUNK, dask_chunk_size, dask_pool
-from .hosts import RunHost, RunnerInitError, local_pool
-from .run import BatchOutcome, run_batch, runner_spec
-from .runners import FMURunner, execute_run, make_runner, one_line
-from .spec import BatchSpec, BatchSpecError, RunConfig, load_spec, resolve_spec_path
-from .store import MetricStore, atomic_write, load_metrics
-from .summary import batch_summary, format_summary, summarize
+import importlib
 
-__all__ = ["DASK_MAX_CHUNK", "BatchOutcome", "BatchSpec", "BatchSpecError", "FMURunner",
-           "MetricStore", "RunConfig", "RunHost", "RunnerInitError", "atomic_write",
-           "batch_summary", "dask_chunk_size", "dask_pool", "execute_run",
-           "format_summary", "load_metrics", "load_spec", "local_pool", "make_runner",
-           "one_line", "resolve_spec_path", "run_batch", "runner_spec", "summarize"]
+_WHERE = {  # name -> the submodule that defines it, imported on first use (PEP 562), so
+    # that importing one submodule (a run of the FMUs needs the runners) costs only it
+    "DASK_MAX_CHUNK": "cluster", "dask_chunk_size": "cluster", "dask_pool": "cluster",
+    "RunHost": "hosts", "RunnerInitError": "hosts", "local_pool": "hosts",
+    "BatchOutcome": "run", "run_batch": "run", "runner_spec": "run",
+    "FMURunner": "runners", "execute_run": "runners", "make_runner": "runners",
+    "one_line": "runners",
+    "BatchSpec": "spec", "BatchSpecError": "spec", "RunConfig": "spec", "load_spec": "spec",
+    "resolve_spec_path": "spec",
+    "MetricStore": "store", "atomic_write": "store", "load_metrics": "store",
+    "batch_summary": "summary", "format_summary": "summary", "summarize": "summary",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))

@@ -347,6 +347,7 @@ class SpoolRecorder(Recorder):
         self.columns = list(columns)
         self.order = list(order) if order is not None else list(columns)
         self.units = dict(units or {})
+        self.base = 0
         n_rows = int(n_rows)
         self._mm = np.memmap(path, dtype=np.float64, mode="w+",
                              shape=(1 + n_rows * len(self.columns),))

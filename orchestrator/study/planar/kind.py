@@ -46,7 +46,8 @@ def run(request):
         raise ConfigError("--fmu needs the FMU runner; drop --in-process")
     run_id, metrics, series = run_planar(request.scenario, request.controller, request.seed,
                                          request.params, fmus=request.fmus,
-                                         in_process=request.in_process, out=request.out)
+                                         in_process=request.in_process, out=request.out,
+                                         parquet=request.parquet)
     u = PLANAR_METRIC_UNITS
     return (f"ok: {len(series)} rows -> {request.out} (run_id {run_id}, ISE "
             f"{metrics['ISE']:.4g} {u['ISE']}, ISE_theta {metrics['ISE_theta']:.4g} "

@@ -4,7 +4,7 @@ The run is a one-run planar batch's (``orchestrator.study.planar.batch``): the s
 validation of the scenario, strategy and parameters, the same ``run_id``, runner and
 metrics, so a batch of the same configuration finds it under the same id. It is
 written as ``phri-cosim run`` writes a 1D run: ``DIR/timeseries.csv`` (and
-``.parquet`` with pyarrow), ``DIR/metrics.csv`` (the planar metric columns),
+``.parquet`` with ``--parquet``), ``DIR/metrics.csv`` (the planar metric columns),
 ``DIR/metrics.units.json`` and ``DIR/run.json``; a failed run leaves ``DIR/FAILED``
 and ``run.json`` only.
 """
@@ -52,7 +52,7 @@ def planar_run_config(scenario, strategy, seed=0, params=None, fmus=None, in_pro
 
 
 def run_planar(scenario, strategy, seed=0, params=None, *, fmus=None, in_process=False,
-               out=None):
+               out=None, parquet=False):
     """Run one planar configuration; returns (run_id, metrics, time series).
 
     ``strategy``: per-axis, caster or classifier; ``params``: planar
@@ -87,20 +87,21 @@ def run_planar(scenario, strategy, seed=0, params=None, *, fmus=None, in_process
         row = metrics_row(cfg.run_id, cfg.scenario, cfg.controller, cfg.seed, metrics, status,
                           {a: cfg.params.get(a) for a in spec.parameter_columns},
                           columns=spec.metric_columns)
-        _write(Path(out), record, row, series)
+        _write(Path(out), record, row, series, parquet)
     if error is not None:
         raise error
     return cfg.run_id, metrics, series
 
 
-def _write(out, record, row, series):
+def _write(out, record, row, series, parquet=False):
     import pandas as pd
 
     out.mkdir(parents=True, exist_ok=True)
     for stale in FILES:
         (out / stale).unlink(missing_ok=True)
     if series is not None:
-        files = write_timeseries(series, out) + ["metrics.csv", "metrics.units.json"]
+        files = (write_timeseries(series, out, parquet=parquet)
+                 + ["metrics.csv", "metrics.units.json"])
         pd.DataFrame([row]).to_csv(out / "metrics.csv", index=False)
         (out / "metrics.units.json").write_text(json.dumps(record["metric_units"], indent=2)
                                                 + "\n")

@@ -1,0 +1,143 @@
+"""The lean run path: the CSV written without pandas (the same bytes pandas wrote), the rows
+streamed to the file as they are made (the same file and metrics as the in-memory table),
+and a ``phri-cosim run`` that imports neither pandas nor matplotlib."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import orchestrator
+from orchestrator.engine.recording import (
+    csv_header,
+    csv_text,
+    read_timeseries,
+    write_csv_records,
+)
+from orchestrator.study.metrics import METRIC_COLUMNS, metrics_from_timeseries
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _nasty_table(rows=600, cols=7, seed=3):
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((rows, cols)) * 10.0 ** rng.integers(-310, 308, (rows, cols))
+    a[3, 2] = np.nan
+    a[4, :] = np.nan
+    a[5, 0], a[5, 1], a[5, 2], a[5, 3] = -0.0, np.inf, -np.inf, 5e-324
+    a[6, :] = (1.0, 2.0, 0.1, 1 / 3, 1e16, 123456789012345678.0, -2.5)
+    return a
+
+
+def test_csv_text_is_the_bytes_pandas_wrote_and_reads_back_bit_exact():
+    a = _nasty_table()
+    columns = ["time", "plant.x", "a,b", 'q"uote', "plant.v", "c", "d"]
+    text = csv_header(columns) + csv_text(a)
+    assert text == pd.DataFrame(a, columns=columns).to_csv(index=False, float_format="%.17g")
+    back = pd.read_csv(__import__("io").StringIO(text)).to_numpy()
+    finite = ~np.isnan(a)
+    assert np.array_equal(np.isnan(back), ~finite)
+    assert np.array_equal(back[finite].view(np.int64), a[finite].view(np.int64))  # -0.0 too
+
+
+def test_metric_records_are_the_text_pandas_wrote(tmp_path):
+    rows = [{"run_id": "abc", "scenario": "scenario1", "controller": "VIC+IFC", "seed": 3,
+             "ISE": 0.044880123456789, "ITSE": float("nan"), "E_r": 1e-300, "E_h": 12.0,
+             "status": "failed, at t = 1", "controller.b0": 22, "flag": True,
+             "none": None, "big": 1e16}]
+    write_csv_records(tmp_path / "m.csv", rows)
+    assert (tmp_path / "m.csv").read_text() == pd.DataFrame(rows).to_csv(index=False)
+
+
+@pytest.fixture(scope="module")
+def native(native_plant_fmu, native_controller_fmu):
+    return {"plant": native_plant_fmu, "controller": native_controller_fmu}
+
+
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_streamed_run_writes_the_file_and_metrics_of_the_in_memory_run(tmp_path, native,
+                                                                       monkeypatch, loop):
+    """Several chunks of rows (8 500 steps, chunks of 4 096) and a row kept in five, so
+    the chunk boundaries fall inside the decimation."""
+    if loop == "python":
+        monkeypatch.setenv("PHRI_COSIM_STEP_LOOP", "python")
+    kw = {"fmus": native, "step": 0.002, "output_interval": 0.01}
+    whole = orchestrator.run("scenario2", "VIC+IFC", 4, out=tmp_path / "whole", **kw)
+    streamed = orchestrator.run("scenario2", "VIC+IFC", 4, out=tmp_path / "stream", stream=True,
+                                **kw)
+    assert whole.config["loop"] == streamed.config["loop"] == loop
+    assert whole.config["n_steps"] == 8500  # 17 s: three chunks of steps
+    a = (tmp_path / "whole" / "timeseries.csv").read_bytes()
+    assert a == (tmp_path / "stream" / "timeseries.csv").read_bytes()
+    assert whole.rows == streamed.rows == 1701
+    assert not (tmp_path / "stream" / "timeseries.csv.part").exists()
+    # the metrics: of every communication point, bit for bit the same
+    assert list(whole.metrics) == list(METRIC_COLUMNS)
+    for name in METRIC_COLUMNS:
+        x, y = whole.metrics[name], streamed.metrics[name]
+        assert math.isfinite(x) and np.float64(x).tobytes() == np.float64(y).tobytes(), name
+    assert (tmp_path / "whole" / "metrics.csv").read_bytes() == \
+        (tmp_path / "stream" / "metrics.csv").read_bytes()
+    # the same as the metrics of the whole DataFrame, as they were computed before
+    full = orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002)
+    assert full.metrics == whole.metrics == metrics_from_timeseries(full.timeseries)
+    assert np.array_equal(full.timeseries.to_numpy()[::5], whole.timeseries.to_numpy())
+    # the streamed result's table is read back from its file, to the same bits
+    assert np.array_equal(streamed.timeseries.to_numpy(), whole.timeseries.to_numpy())
+    assert streamed.units == whole.units == streamed.timeseries.attrs["units"]
+    record = json.loads((tmp_path / "stream" / "run.json").read_text())
+    assert record["rows"] == 1701
+    assert record["files"] == ["timeseries.csv", "metrics.csv", "metrics.units.json", "run.json"]
+
+
+def test_parquet_only_when_asked(tmp_path, native):
+    plain = orchestrator.run("scenario1", "SIC", 0, fmus=native, out=tmp_path / "a",
+                             stream=True)
+    assert not (tmp_path / "a" / "timeseries.parquet").exists()
+    pytest.importorskip("pyarrow")
+    orchestrator.run("scenario1", "SIC", 0, fmus=native, out=tmp_path / "b", stream=True,
+                     parquet=True)
+    back = read_timeseries(tmp_path / "b" / "timeseries.parquet")
+    assert np.array_equal(back.to_numpy(), plain.timeseries.to_numpy())
+    assert json.loads((tmp_path / "b" / "run.json").read_text())["files"][:2] == [
+        "timeseries.csv", "timeseries.parquet"]
+
+
+PROBE = """
+import json, sys
+from orchestrator.cli import main
+code = main(sys.argv[1:])
+heavy = sorted({m.split(".")[0] for m in sys.modules} & {"pandas", "pyarrow", "matplotlib"})
+print(json.dumps({"code": code, "heavy": heavy}))
+"""
+
+
+def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
+    """``import orchestrator.cli`` plus everything a ``run`` of the FMUs imports, measured
+    in a fresh interpreter after the run."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-c", PROBE, "run", "--scenario", "scenario1", "--controller",
+         "VIC+IFC", "--fmu", f"plant={native['plant']}", "--fmu",
+         f"controller={native['controller']}", "--out", str(out)],
+        capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    probe = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert probe == {"code": 0, "heavy": []}, proc.stderr
+    assert (out / "timeseries.csv").is_file() and not (out / "timeseries.parquet").exists()
+    # and the Parquet opt-in does import them: the probe sees what is imported
+    proc = subprocess.run(
+        [sys.executable, "-c", PROBE, "run", "--scenario", "scenario1", "--controller",
+         "VIC+IFC", "--fmu", f"plant={native['plant']}", "--fmu",
+         f"controller={native['controller']}", "--out", str(out), "--parquet"],
+        capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "pandas" in json.loads(proc.stdout.strip().splitlines()[-1])["heavy"]
