@@ -533,10 +533,10 @@ class Master:
                     self._nonfinite = (recorder.columns[cols[j]], float(sub[r, j]),
                                        float(block[r, 0]))
         for addr in self.recorded:
-            if addr not in sources and addr in self.real_index \
-                    and addr not in self._nonfinite_recorded:
-                if not np.isfinite(block[:, recorder.columns.index(addr)]).all():
-                    self._nonfinite_recorded.add(addr)
+            if (addr not in sources and addr in self.real_index
+                    and addr not in self._nonfinite_recorded
+                    and not np.isfinite(block[:, recorder.columns.index(addr)]).all()):
+                self._nonfinite_recorded.add(addr)
 
     def _check_finite(self, error):
         """Flag a non-finite (NaN, inf) output that a connection passed on.

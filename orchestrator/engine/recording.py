@@ -62,7 +62,7 @@ def csv_text(block):
     out = []
     for row, has_nan in zip(block.tolist(), nan_rows.tolist(), strict=True):
         if has_nan:
-            out.append(",".join("" if v != v else "%.17g" % v for v in row) + "\n")
+            out.append(",".join("" if v != v else format(v, ".17g") for v in row) + "\n")
         else:
             out.append(line % tuple(row))
     return "".join(out)

@@ -34,8 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .recording import CHUNK_ROWS as CHUNK  # steps per call: Ctrl-C and SIGTERM get
-# through between calls, and a streaming recorder writes its rows out
+from .recording import CHUNK_ROWS
+
+# steps per call: Ctrl-C and SIGTERM get through between calls, and a streaming recorder
+# writes its rows out
+CHUNK = CHUNK_ROWS
 
 SOURCE = Path(__file__).resolve().parent / "steploop.c"
 ENV = "PHRI_COSIM_STEP_LOOP"  # "python": always the Python loop
