@@ -249,13 +249,31 @@ def test_inline_waypoints_through_the_master(built_fmus, native_plant_fmu):
     assert np.abs(native.to_numpy() - python.to_numpy()).max() <= TOL
 
 
-def test_a_scenario_file_is_refused_with_a_message(tmp_path, built_fmus, native_plant_fmu):
-    """The master passes a scenario file's TOML text; only the Python plant reads TOML."""
+SCENARIO_FILE = """# a scenario of one's own, in the TOML scenario files are written in
+name = "mine"   # its name
+description = 'literal, with "quotes"'
+waypoints = [
+  [0.5, 0.0],      # start
+  [3, 1_0.25e-1],
+  [+6.0, -0.3],    # a trailing comma next
+]
+duration = 7.5
+"""
+
+
+def test_a_scenario_file_gives_the_python_plants_run_bit_for_bit(tmp_path, built_fmus,
+                                                                 native_plant_fmu):
+    """The master passes a scenario file's TOML text; the native plant reads it as the
+    Python plant does (comments, a multi-line array, an integer, underscores, a '+')."""
     path = tmp_path / "mine.toml"
-    path.write_text('name = "mine"\nwaypoints = [[0.5, 0.0], [3.0, 1.0]]\n')
-    with pytest.raises(orchestrator.FMUError, match="TOML text and file paths are read by "
-                                                    "the Python plant"):
-        orchestrator.run(str(path), "VIC", 0, fmus={**built_fmus, "plant": native_plant_fmu})
+    path.write_text(SCENARIO_FILE)
+    python = orchestrator.run(str(path), "VIC+IFC", 2, fmus=built_fmus)
+    native = orchestrator.run(str(path), "VIC+IFC", 2,
+                              fmus={**built_fmus, "plant": native_plant_fmu})
+    assert len(native.timeseries) == 751  # the file's duration, 7.5 s
+    assert np.array_equal(native.timeseries.to_numpy(), python.timeseries.to_numpy())
+    assert native.metrics == python.metrics
+    assert python.timeseries["plant.x_des"].iloc[-1] == -0.3
 
 
 # -- the same behaviour as the Python plant, misuse included ----------------------------------
@@ -277,6 +295,19 @@ MISUSE = [
                           ("step", 0.0)], "waypoint 0"),
     ("bad JSON", [("set", {"scenario": "[[0, 0], [1, 1]"}), ("init",), ("step", 0.0)],
      "not valid JSON"),
+    ("TOML text", [("set", {"scenario": SCENARIO_FILE}), ("init",), ("step", 0.0)], None),
+    ("TOML unknown key", [("set", {"scenario": 'name = "a"\nspeed = 2\n'
+                                               'waypoints = [[0.5, 0], [2, 1]]\n'}),
+                          ("init",), ("step", 0.0)], "unknown key(s) 'speed'; allowed:"),
+    ("TOML short duration", [("set", {"scenario": 'name = "a"\nduration = 1.5\n'
+                                                  'waypoints = [[0.5, 0], [2, 1]]\n'}),
+                             ("init",), ("step", 0.0)], "ends before the last waypoint"),
+    ("TOML unsorted", [("set", {"scenario": 'name = "a"\nwaypoints = [[1, 0], [0.5, 1]]'}),
+                       ("init",), ("step", 0.0)], "waypoint times must increase strictly"),
+    ("TOML blank name", [("set", {"scenario": 'name = " "\nwaypoints = [[0.5, 0], [2, 1]]'}),
+                         ("init",), ("step", 0.0)], "'name' must be a non-empty string"),
+    ("TOML table", [("set", {"scenario": 'name = "a"\n[extra]\nwaypoints = [[0.5, 0]]'}),
+                    ("init",), ("step", 0.0)], "scenario <inline TOML>"),
     ("infinite input", [("init",), ("step", 0.0), ("set", {"F_r": INF}), ("step", 0.01)],
      "plant input 'F_r' must be finite, got inf"),
     ("fixed after init", [("init",), ("set", {"M": 50.0}), ("step", 0.0)],
@@ -297,7 +328,8 @@ MISUSE = [
 
 
 # where the C parser words its scenario messages differently (same refusal, same status)
-OWN_WORDING = {"unknown scenario", "boolean waypoint", "bad JSON"}
+OWN_WORDING = {"unknown scenario", "boolean waypoint", "bad JSON", "TOML blank name",
+               "TOML table"}
 
 
 def play(instance, script):

@@ -33,9 +33,9 @@ typedef struct {
     size_t n;
 } phri_scenario;
 
-/* Resolve a shipped name or inline JSON waypoints "[[t, x], ...]" (after stripping
- * surrounding white space, as load_scenario does). Returns 0, or -1 with a message
- * in err. */
+/* Resolve a shipped name, a scenario file's TOML text (the subset scenario files are
+ * written in) or inline JSON waypoints "[[t, x], ...]" (after stripping surrounding
+ * white space, as load_scenario does). Returns 0, or -1 with a message in err. */
 int phri_scenario_load(const char *spec, phri_scenario *out, char *err, size_t err_size);
 int phri_scenario_copy(const phri_scenario *from, phri_scenario *to);
 void phri_scenario_free(phri_scenario *s);
