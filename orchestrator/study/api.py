@@ -249,11 +249,13 @@ def _scenario_duration(scenario):
 @translate_core_errors
 def configure(scenario=None, controller=None, seed=None, params=None, *, system=None, fmus=None,
               algorithm="gauss-seidel", step=None, start_time=None, stop_time=None, order=None,
-              fmu_dirs=(), integration=None):
+              fmu_dirs=(), integration=None, loaded=None):
     """Read, configure and pre-flight-check a system; returns a ``Configured``.
 
     ``integration``: an ``orchestrator.engine.integration.Integration`` (the FMI interface
-    per component and the Model Exchange solver); None: the master's default."""
+    per component and the Model Exchange solver); None: the master's default.
+    ``loaded``: what ``load_system(system, fmus, fmu_dirs)`` returned for these same
+    arguments (a batch host reads its system once); a copy of it is configured."""
     from ..engine.master import check_algorithm
     from ..engine.simulate import bind_parameters, check_system, experiment_times, load_system
     from .data import SSP as DEFAULT_SYSTEM
@@ -261,7 +263,7 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
     check_algorithm(algorithm)
     source = Path(system) if system is not None else DEFAULT_SYSTEM
     fmus = dict(fmus or {})
-    sys_ = load_system(source, fmus, fmu_dirs)
+    sys_ = load_system(source, fmus, fmu_dirs) if loaded is None else loaded.copy()
     if scenario is not None and not isinstance(scenario, str):
         raise ConfigError(f"scenario must be a name, a file path or inline waypoints, "
                           f"got {scenario!r}")

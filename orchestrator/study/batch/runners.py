@@ -133,18 +133,20 @@ class FMURunner:
                                   f"(SHA-256 {sha256[:12]}...); rerun the batch")
             paths[role] = path
         self._fmus = paths
+        self._loaded = None  # the system as read once (load_system), copied for each run
         self.pool = _InstancePool()
         self.spool_path = None  # set by the run host: record into a recoverable file
         self.poisoned = False  # an FMU returned fmi2Fatal: the host must not run again
 
     @staticmethod
-    def _configure(cfg, system, fmus):
-        """(system, pre-flight report, step, start, stop) of one run: what the master needs."""
+    def _configure(cfg, system, fmus, loaded=None):
+        """(system, pre-flight report, step, start, stop) of one run: what the master needs.
+        ``loaded``: the system as ``load_system`` read it (a run host reads it once)."""
         from ..api import configure
 
         configured = configure(cfg.scenario_source, cfg.controller, cfg.seed, cfg.params,
                                system=system, fmus=fmus, algorithm=cfg.algorithm,
-                               step=cfg.step, integration=cfg.integration)
+                               step=cfg.step, integration=cfg.integration, loaded=loaded)
         return (configured.system, configured.report, configured.step, configured.start,
                 configured.stop)
 
@@ -152,7 +154,14 @@ class FMURunner:
         from ...engine.integration import master_kwargs
         from ...engine.master import Master
 
-        system, report, step, start, stop = self._configure(cfg, self._system, self._fmus)
+        if self._loaded is None:  # the archive extracted and the SSD parsed once per host
+            from ...engine.simulate import load_system
+            from ..data import SSP as DEFAULT_SYSTEM
+
+            self._loaded = load_system(self._system if self._system is not None
+                                       else DEFAULT_SYSTEM, self._fmus)
+        system, report, step, start, stop = self._configure(cfg, self._system, self._fmus,
+                                                            self._loaded)
         report.raise_for_errors()
         spool = self.spool_path
         master = Master(

@@ -1,0 +1,166 @@
+"""One ``phri-cosim run`` from the command line against Ecos's CLI on the same system, as
+whole processes: wall time, CPU time and peak RSS, in alternating pairs.
+
+    python -m benchmarks.cli_end_to_end [--fmus DIR] [--pairs N] [--json PATH]
+
+For each FMU set (both native FMUs; both Python FMUs) the configured system (scenario1,
+VIC+IFC, seed 0) is exported once as an ``.ssp`` (``orchestrator.run(export_ssp=...)``),
+then, after one untimed warm-up of each (our bytecode compiled, the files cached), the
+pairs run back to back: ``python -m orchestrator.cli run --system SSP --out DIR`` (CSV
+only, streamed) and ``ecos simulate --path SSP`` (the ``ecos`` binary of PyPI ``ecospy``,
+which writes its CSV into its working directory), both to 12 s with h = 10 ms. Each
+figure is taken by ``os.wait4`` on the child: wall from start to exit, user + system CPU,
+``ru_maxrss``. The ratio of a pair is ours / Ecos's; the figure reported is the median
+over the pairs. ``--durations`` adds the peak RSS of our run against its duration (12 s
+and 300 s, the scenario held at its end after 12 s) and Ecos's at the same durations.
+"""
+
+import argparse
+import json
+import os
+import shutil
+import stat
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+if not __package__:  # run as a script: find the checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from benchmarks.bench import _prepare_fmus  # noqa: E402
+from benchmarks.common import load_average  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+STEP = 0.01
+FMU_SETS = {
+    "native": {"plant": "TableHumanPlantNative.fmu", "controller": "HapticControllerNative.fmu"},
+    "python": {"plant": "TableHumanPlant.fmu", "controller": "HapticController.fmu"},
+}
+
+
+GNU_TIME = "/usr/bin/time"  # forks from a small process: the child's peak RSS is its own
+
+
+def timed(cmd, cwd, env=None):
+    """Run ``cmd`` to its end: {wall_s, cpu_s, rss_mb}; raises on a non-zero exit.
+
+    The peak RSS comes from GNU time (``%M``) when it is installed: a child forked from
+    this process would count this process's pages it had before its ``exec``, so
+    ``os.wait4``'s ``ru_maxrss`` is only the fallback (then an upper bound)."""
+    gnu = os.access(GNU_TIME, os.X_OK)
+    with tempfile.TemporaryFile() as err, tempfile.NamedTemporaryFile("r") as rss:
+        full = [GNU_TIME, "-f", "%M", "-o", rss.name, *cmd] if gnu else list(cmd)
+        t = time.perf_counter()
+        proc = subprocess.Popen(full, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode != 0:
+            err.seek(0)
+            raise RuntimeError(f"{' '.join(map(str, cmd))} exited {proc.returncode}: "
+                               f"{err.read().decode(errors='replace')[-2000:]}")
+        peak_kb = int(rss.read().split()[-1]) if gnu else usage.ru_maxrss
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "rss_mb": peak_kb / 1024}
+
+
+def ecos_binary(workdir):
+    """The ``ecos`` executable of ecospy (its wheel leaves out the execute bit: a copy)."""
+    import ecospy
+
+    exe = Path(workdir) / "ecos"
+    shutil.copy2(Path(ecospy.__file__).parent / "binaries" / "ecos", exe)
+    exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
+    return exe
+
+
+def commands(workdir, ssp, ecos, stop):
+    ours_out = Path(workdir) / "ours"
+    ecos_dir = Path(workdir) / "ecos_out"
+    ecos_dir.mkdir(exist_ok=True)
+    ours = [sys.executable, "-m", "orchestrator.cli", "run", "--system", str(ssp),
+            "--scenario", "scenario1", "--controller", "VIC+IFC", "--out", str(ours_out)]
+    if stop != 12.0:
+        ours += ["--stop-time", repr(stop)]
+    theirs = [str(ecos), "simulate", "--path", str(ssp), "--stepSize", repr(STEP),
+              "--stopTime", repr(stop), "--parameterSet", "default", "--noParallel",
+              "-l", "warn"]
+    return ours, theirs, ecos_dir
+
+
+def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    ours_cmd, ecos_cmd, ecos_dir = commands(workdir, ssp, ecos, stop)
+    timed(ours_cmd, workdir, env)  # warm-up: bytecode, page cache
+    timed(ecos_cmd, ecos_dir)
+    ours, theirs = [], []
+    for _ in range(pairs):
+        ours.append(timed(ours_cmd, workdir, env))
+        theirs.append(timed(ecos_cmd, ecos_dir))
+    out = {"pairs": pairs, "stop_time": stop}
+    for key in ("wall_s", "cpu_s", "rss_mb"):
+        out[f"ours_{key}"] = statistics.median(r[key] for r in ours)
+        out[f"ecos_{key}"] = statistics.median(r[key] for r in theirs)
+        out[f"ratio_{key}"] = statistics.median(a[key] / b[key]
+                                                for a, b in zip(ours, theirs, strict=True))
+    return out
+
+
+def export(fmus, fmu_set, path):
+    import orchestrator
+
+    chosen = {role: str(Path(fmus["dir"]) / name) for role, name in FMU_SETS[fmu_set].items()}
+    orchestrator.run("scenario1", "VIC+IFC", 0, fmus=chosen, export_ssp=path)
+    return path
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.cli_end_to_end",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--fmus", metavar="DIR", help="built FMUs (default: build them)")
+    parser.add_argument("--pairs", type=int, default=7, help="alternating pairs (default 7)")
+    parser.add_argument("--sets", default="native,python",
+                        help="FMU sets, comma-separated (default native,python)")
+    parser.add_argument("--durations", action="store_true",
+                        help="also peak RSS against duration (12 s and 300 s)")
+    parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    args = parser.parse_args(argv)
+    result = {"load": {"before": load_average()}, "sets": {}}
+    with tempfile.TemporaryDirectory(prefix="phri-bench-cli-") as tmp:
+        fmus, notes = _prepare_fmus(args.fmus, tmp)
+        for note in notes:
+            print(f"note: {note}")
+        fmu_dir = Path(next(iter(fmus.values()))).parent
+        ecos = ecos_binary(tmp)
+        for fmu_set in args.sets.split(","):
+            work = Path(tmp) / fmu_set
+            work.mkdir()
+            ssp = export({"dir": fmu_dir}, fmu_set, work / "system.ssp")
+            r = measure_pairs(work, ssp, ecos, args.pairs)
+            result["sets"][fmu_set] = r
+            print(f"{fmu_set} FMUs, scenario1 end to end, median of {r['pairs']} pairs: "
+                  f"ours {r['ours_wall_s']:.3f} s wall, {r['ours_cpu_s']:.3f} s CPU, "
+                  f"{r['ours_rss_mb']:.1f} MB peak; Ecos {r['ecos_wall_s']:.3f} s, "
+                  f"{r['ecos_cpu_s']:.3f} s, {r['ecos_rss_mb']:.1f} MB; ratios wall "
+                  f"{r['ratio_wall_s']:.2f}, CPU {r['ratio_cpu_s']:.2f}, RSS "
+                  f"{r['ratio_rss_mb']:.2f}")
+            if args.durations and fmu_set == "native":
+                long = measure_pairs(work, ssp, ecos, max(1, args.pairs // 2), stop=300.0)
+                result["sets"]["native_300s"] = long
+                print(f"native FMUs, 300 s: ours {long['ours_rss_mb']:.1f} MB peak "
+                      f"({long['ours_rss_mb'] - r['ours_rss_mb']:+.1f} MB over 12 s), "
+                      f"{long['ours_wall_s']:.3f} s wall; Ecos {long['ecos_rss_mb']:.1f} MB "
+                      f"({long['ecos_rss_mb'] - r['ecos_rss_mb']:+.1f} MB), "
+                      f"{long['ecos_wall_s']:.3f} s")
+    result["load"]["after"] = load_average()
+    print(f"load average {result['load']['before']} -> {result['load']['after']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
