@@ -20,7 +20,12 @@ from orchestrator.engine.recording import (
     read_timeseries,
     write_csv_records,
 )
-from orchestrator.study.metrics import METRIC_COLUMNS, metrics_from_timeseries
+from orchestrator.study.metrics import (
+    METRIC_COLUMNS,
+    METRIC_INPUTS,
+    compute_metrics,
+    metrics_from_timeseries,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -87,6 +92,9 @@ def test_streamed_run_writes_the_file_and_metrics_of_the_in_memory_run(tmp_path,
     # the same as the metrics of the whole DataFrame, as they were computed before
     full = orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002)
     assert full.metrics == whole.metrics == metrics_from_timeseries(full.timeseries)
+    series = full.timeseries  # as the metrics were computed before: a pandas Series each
+    assert full.metrics == compute_metrics(series["time"], *(series[f"plant.{n}"]
+                                                             for n in METRIC_INPUTS))
     assert np.array_equal(full.timeseries.to_numpy()[::5], whole.timeseries.to_numpy())
     # the streamed result's table is read back from its file, to the same bits
     assert np.array_equal(streamed.timeseries.to_numpy(), whole.timeseries.to_numpy())

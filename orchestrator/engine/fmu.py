@@ -295,10 +295,18 @@ class FMUModel:
         return f"binaries/{platform}/{ident}{fmpy.sharedLibraryExtension}"
 
     def has_binary(self, platform=None, interface=None):
-        import zipfile
+        return self.binary_member(platform, interface) in self._names()
 
-        with zipfile.ZipFile(self.path) as zf:
-            return self.binary_member(platform, interface) in zf.namelist()
+    def _names(self):
+        """The archive's member names, read once (a model is re-read when its file changes:
+        ``FMUModel.load``)."""
+        names = self.__dict__.get("_member_names")
+        if names is None:
+            import zipfile
+
+            with zipfile.ZipFile(self.path) as zf:
+                names = self._member_names = frozenset(zf.namelist())
+        return names
 
     def info(self):
         """What run.json records about this FMU."""

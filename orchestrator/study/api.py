@@ -20,6 +20,7 @@ attached to the exception as ``exc.result``.
 """
 
 import datetime as _dt
+import functools
 import json
 import logging
 import math
@@ -241,6 +242,17 @@ class Configured:
 
 
 def _scenario_duration(scenario):
+    """The scenario's duration; a name or a text is parsed once per process (a batch host
+    configures the same scenarios over and over), a file path every time."""
+    if os.path.isfile(scenario):
+        from plant_fmu.core import load_scenario
+
+        return load_scenario(scenario).duration
+    return _text_duration(scenario)
+
+
+@functools.lru_cache(maxsize=256)
+def _text_duration(scenario):
     from plant_fmu.core import load_scenario
 
     return load_scenario(scenario).duration

@@ -102,5 +102,8 @@ def compute_metrics(time, x, x_des, v, F_h, F_r):
 
 
 def metrics_from_timeseries(df, plant="plant"):
-    """Metrics from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns."""
-    return compute_metrics(df["time"], *(df[f"{plant}.{name}"] for name in METRIC_INPUTS))
+    """Metrics from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns (its
+    columns read from one array: the same numbers, without a Series per column)."""
+    names = ["time", *(f"{plant}.{name}" for name in METRIC_INPUTS)]
+    table = df[names].to_numpy(dtype=float)
+    return compute_metrics(*(table[:, j] for j in range(len(names))))

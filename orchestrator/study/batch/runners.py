@@ -34,6 +34,10 @@ class InProcessRunner:
     name = "in-process"
 
     def __init__(self, **options):
+        # its runs return DataFrames: pandas is imported as the host starts, so that no
+        # run's wall_time holds the import
+        import pandas  # noqa: F401
+
         from ..inprocess import run_in_process
         self._run = run_in_process
 
@@ -116,6 +120,8 @@ class FMURunner:
         return options, fmus
 
     def __init__(self, system=None, fmus=None, fmu_bytes=None):
+        import pandas  # noqa: F401  its runs return DataFrames: imported as the host starts
+
         from ...engine.fmu import FMUModel
 
         self._system = system

@@ -1,0 +1,109 @@
+"""Per-run set-up against the step loop in one batch run host, both native FMUs.
+
+    python -m benchmarks.host_setup [--fmus DIR] [--runs N] [--json PATH]
+
+One ``FMURunner`` (what a run host builds once) runs scenario1 with VIC+IFC N times
+(seeds 0..N-1) through ``execute_run``, as a host does: configuration, pre-flight, the
+pooled instances (fmi2Reset), the loop, the metrics. ``Master._loop`` is timed by a
+wrapper (master.py itself is not changed), so each run splits into its loop and the
+rest. Two variants alternate run by run: the host as built (the system read once per
+host) and the same host made to read the system again for every run (what it did
+before), so their difference is paired. Medians over the runs; CPU time of the process.
+"""
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+if not __package__:  # run as a script: find the checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from benchmarks.bench import _prepare_fmus  # noqa: E402
+from benchmarks.common import load_average  # noqa: E402
+
+
+def measure(fmus, runs):
+    from orchestrator.engine.fmu import FMUModel
+    from orchestrator.engine.master import Master
+    from orchestrator.study.batch.runners import FMURunner, execute_run
+    from orchestrator.study.batch.spec import RunConfig
+
+    loop = []
+    original = Master._loop
+
+    def timed_loop(self, *args, **kwargs):
+        t = time.process_time()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            loop.append(time.process_time() - t)
+
+    paths = {"plant": fmus["plant_native"], "controller": fmus["controller_native"]}
+    options = {role: (str(p), FMUModel.load(p).sha256) for role, p in paths.items()}
+    runner = FMURunner(system=None, fmus=options)
+    figures = {"once": {"run": [], "loop": []}, "per_run": {"run": [], "loop": []}}
+    Master._loop = timed_loop
+    try:
+        for k in range(2 + runs):  # two untimed warm-up runs
+            for variant in ("once", "per_run"):
+                if variant == "per_run":
+                    runner._loaded = None  # read the system again, as before
+                cfg = RunConfig(run_id="", scenario="scenario1", scenario_source="scenario1",
+                                controller="VIC+IFC", seed=k)
+                t = time.process_time()
+                out = execute_run(runner, cfg)
+                spent = time.process_time() - t
+                if out["status"] != "ok":
+                    raise RuntimeError(f"run failed: {out['status']}")
+                if k >= 2:
+                    figures[variant]["run"].append(spent)
+                    figures[variant]["loop"].append(loop[-1])
+    finally:
+        Master._loop = original
+        runner.close()
+    result = {"runs": runs}
+    for variant, f in figures.items():
+        run_ms = statistics.median(f["run"]) * 1e3
+        loop_ms = statistics.median(f["loop"]) * 1e3
+        result[variant] = {"run_ms": run_ms, "loop_ms": loop_ms, "setup_ms": run_ms - loop_ms}
+    result["paired_ratio"] = statistics.median(
+        a / b for a, b in zip(figures["once"]["run"], figures["per_run"]["run"], strict=True))
+    return result
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.host_setup",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--fmus", metavar="DIR", help="built FMUs (default: build them)")
+    parser.add_argument("--runs", type=int, default=200, help="runs per variant (default 200)")
+    parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    args = parser.parse_args(argv)
+    before = load_average()
+    with tempfile.TemporaryDirectory(prefix="phri-bench-host-") as tmp:
+        fmus, notes = _prepare_fmus(args.fmus, tmp)
+        for note in notes:
+            print(f"note: {note}")
+        if "plant_native" not in fmus or "controller_native" not in fmus:
+            print("not measured: the native FMUs were not built")
+            return 1
+        r = measure(fmus, args.runs)
+    r["load"] = {"before": before, "after": load_average()}
+    for variant, label in (("once", "system read once per host"),
+                           ("per_run", "system read for every run")):
+        f = r[variant]
+        print(f"{label}: {f['run_ms']:.2f} ms CPU per run, of which the loop "
+              f"{f['loop_ms']:.2f} ms and the rest (set-up, metrics) {f['setup_ms']:.2f} ms "
+              f"(median of {r['runs']} runs)")
+    print(f"paired ratio once / per run: {r['paired_ratio']:.2f}; load {before} -> "
+          f"{r['load']['after']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(r, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
