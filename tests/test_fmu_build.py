@@ -47,7 +47,12 @@ def test_fmu_file_layout(built_fmus, role):
     # nothing inside can shadow the host's packages
     tops = {n.split("/")[1] for n in names if n.startswith("resources/") and n.count("/") > 1}
     assert tops & {"controller_fmu", "plant_fmu", "orchestrator"} == set()
-    assert not any("__pycache__" in n for n in names)
+    # no stray bytecode: __pycache__ holds exactly the checked pyc of each shipped source
+    # (orchestrator/fmukit/bytecode.py; test_the_fmu_ships_checked_bytecode_... checks them)
+    from orchestrator.fmukit.bytecode import pyc_member
+
+    sources = {n for n in names if n.startswith("resources/") and n.endswith(".py")}
+    assert {n for n in names if "__pycache__" in n} == {pyc_member(n) for n in sources}
     if role == "plant":
         assert f"resources/{core}/scenarios/scenario1.toml" in names
 
@@ -212,3 +217,36 @@ def test_build_refuses_to_write_fmus_without_binaries(built_fmus, tmp_path):
                           timeout=120)
     assert "FMUError" in proc.stdout and "was built without binaries" in proc.stdout, (
         proc.stdout, proc.stderr)
+
+
+@pytest.mark.parametrize("role", ["plant", "controller"])
+def test_the_fmu_ships_checked_bytecode_the_import_system_uses(built_fmus, role, tmp_path,
+                                                               monkeypatch):
+    """Each resources/**/*.py has its checked hash-based pyc (PEP 552) beside it, and an
+    import from a fresh extraction reads it instead of compiling the source."""
+    import importlib.machinery
+    import importlib.util
+
+    from orchestrator.fmukit.bytecode import pyc_member
+
+    with zipfile.ZipFile(built_fmus[role]) as zf:
+        names = set(zf.namelist())
+        sources = sorted(n for n in names if n.startswith("resources/") and n.endswith(".py"))
+        assert len(sources) > 10
+        for name in sources:
+            pyc = zf.read(pyc_member(name))
+            assert int.from_bytes(pyc[4:8], "little") == 0b11  # hash-based, checked
+            assert pyc[8:16] == importlib.util.source_hash(zf.read(name))
+        zf.extractall(tmp_path)
+    slave = next(n for n in sources if "_slave_" in n)
+    loader = importlib.machinery.SourceFileLoader("probe", str(tmp_path / slave))
+
+    def no_compiling(*args, **kwargs):
+        raise AssertionError("compiled from source: the shipped pyc was not used")
+
+    monkeypatch.setattr(loader, "source_to_code", no_compiling)
+    assert loader.get_code("probe") is not None
+    # a source that no longer matches its pyc is compiled again (the pyc is checked)
+    (tmp_path / slave).write_text((tmp_path / slave).read_text() + "\n# changed\n")
+    with pytest.raises(AssertionError, match="compiled from source"):
+        loader.get_code("probe")

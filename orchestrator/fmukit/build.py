@@ -48,6 +48,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..engine.errors import FMUError
+from .bytecode import add_bytecode
 
 log = logging.getLogger(__name__)
 
@@ -163,6 +164,7 @@ def build_fmu(spec, out_dir):
             _forget(staging, script)
             sys.modules.update(loaded)
     _check_binaries(Path(built), spec)
+    add_bytecode(built)  # a first fmi2Instantiate that compiles nothing (fmukit/bytecode.py)
     return Path(built)
 
 
