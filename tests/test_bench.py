@@ -204,3 +204,33 @@ def test_the_bench_runs_from_the_checkout_without_the_cli(how):
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "--quick" in proc.stdout and "--ten-thousand" in proc.stdout
+
+
+def test_host_setup_splits_a_run_into_its_loop_and_the_rest(tmp_path, native_plant_fmu,
+                                                            native_controller_fmu):
+    """``python -m benchmarks.host_setup``: both variants measured, the loop inside the run
+    (figures only, no timing asserted)."""
+    from benchmarks import host_setup
+
+    out = tmp_path / "host.json"
+    assert host_setup.main(["--fmus", str(Path(native_plant_fmu).parent), "--runs", "3",
+                            "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    for variant in ("once", "per_run"):
+        assert 0 < r[variant]["loop_ms"] < r[variant]["run_ms"], r
+    assert r["runs"] == 3 and r["paired_ratio"] > 0
+
+
+def test_cli_end_to_end_times_both_clis(tmp_path, native_plant_fmu, native_controller_fmu):
+    """``python -m benchmarks.cli_end_to_end``: ours and Ecos's CLI as whole processes, one
+    pair (figures only, no timing asserted)."""
+    pytest.importorskip("ecospy")
+    from benchmarks import cli_end_to_end
+
+    out = tmp_path / "cli.json"
+    assert cli_end_to_end.main(["--fmus", str(Path(native_plant_fmu).parent), "--pairs", "1",
+                                "--sets", "native", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())["sets"]["native"]
+    for key in ("wall_s", "cpu_s", "rss_mb"):
+        assert r[f"ours_{key}"] > 0 and r[f"ecos_{key}"] > 0
+        assert r[f"ratio_{key}"] == pytest.approx(r[f"ours_{key}"] / r[f"ecos_{key}"])
