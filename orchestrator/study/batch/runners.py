@@ -144,6 +144,12 @@ class FMURunner:
         self.spool_path = None  # set by the run host: record into a recoverable file
         self.poisoned = False  # an FMU returned fmi2Fatal: the host must not run again
 
+    def _system_source(self):
+        """The system file this runner's runs configure (default: the shipped one)."""
+        from ..data import SSP as DEFAULT_SYSTEM
+
+        return self._system if self._system is not None else DEFAULT_SYSTEM
+
     @staticmethod
     def _configure(cfg, system, fmus, loaded=None):
         """(system, pre-flight report, step, start, stop) of one run: what the master needs.
@@ -162,10 +168,8 @@ class FMURunner:
 
         if self._loaded is None:  # the archive extracted and the SSD parsed once per host
             from ...engine.simulate import load_system
-            from ..data import SSP as DEFAULT_SYSTEM
 
-            self._loaded = load_system(self._system if self._system is not None
-                                       else DEFAULT_SYSTEM, self._fmus)
+            self._loaded = load_system(self._system_source(), self._fmus)
         system, report, step, start, stop = self._configure(cfg, self._system, self._fmus,
                                                             self._loaded)
         report.raise_for_errors()

@@ -175,14 +175,16 @@ def _scenario_value(source):
 
 
 @translate_core_errors
-def configure_planar(cfg, fmus=None):
+def configure_planar(cfg, fmus=None, loaded=None):
     """(system, pre-flight report, step, start, stop) of one planar run on the shipped
-    planar system; a bad parameter or scenario fails with the core's message first."""
+    planar system; a bad parameter or scenario fails with the core's message first.
+    ``loaded``: that system as ``load_system(SSP, fmus)`` read it (a run host reads it
+    once); a copy of it is configured."""
     from ...engine.preflight import preflight
     from ...engine.simulate import bind_parameters, experiment_times, load_system
 
     plant, _ = build_planar_cores(cfg.scenario_source, cfg.controller, cfg.seed, cfg.params)
-    system = load_system(SSP, fmus)
+    system = load_system(SSP, fmus) if loaded is None else loaded.copy()
     values = {"plant.scenario": _scenario_value(cfg.scenario_source), "plant.seed": int(cfg.seed),
               "controller.strategy": cfg.controller,
               **{f"controller.{k}": v for k, v in controller_switches(DEFAULT_CONTROLLER).items()},
@@ -200,9 +202,12 @@ class PlanarFMURunner(FMURunner):
 
     name = "planar-fmu"
 
+    def _system_source(self):
+        return SSP
+
     @staticmethod
-    def _configure(cfg, system, fmus):
-        return configure_planar(cfg, fmus)
+    def _configure(cfg, system, fmus, loaded=None):
+        return configure_planar(cfg, fmus, loaded)
 
 
 def planar_runner_spec(runner, spec, ship=False):
