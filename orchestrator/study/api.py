@@ -88,11 +88,11 @@ class RunResult:
         self._source = source
         self._rows = rows
         self._units = None if units is None else dict(units)
-        self.metrics = dict(metrics or {})
+        self.metrics = metrics if metrics is not None else {}
         self.status = status
         self.complete = complete
         self.error = error
-        self.config = dict(config or {}) if config is not None else {}
+        self.config = config if config is not None else {}
         self.fmus = fmus if fmus is not None else {}
         self.bindings = bindings if bindings is not None else {}
         self.preflight = preflight if preflight is not None else []
