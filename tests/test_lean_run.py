@@ -102,6 +102,9 @@ def test_streamed_run_writes_the_file_and_metrics_of_the_in_memory_run(tmp_path,
     record = json.loads((tmp_path / "stream" / "run.json").read_text())
     assert record["rows"] == 1701
     assert record["files"] == ["timeseries.csv", "metrics.csv", "metrics.units.json", "run.json"]
+    assert record["output"] == {"timeseries": "csv", "parquet": False, "streamed": True}
+    assert json.loads((tmp_path / "whole" / "run.json").read_text())["output"]["streamed"] \
+        is False
 
 
 def test_parquet_only_when_asked(tmp_path, native):
@@ -113,8 +116,9 @@ def test_parquet_only_when_asked(tmp_path, native):
                      parquet=True)
     back = read_timeseries(tmp_path / "b" / "timeseries.parquet")
     assert np.array_equal(back.to_numpy(), plain.timeseries.to_numpy())
-    assert json.loads((tmp_path / "b" / "run.json").read_text())["files"][:2] == [
-        "timeseries.csv", "timeseries.parquet"]
+    record = json.loads((tmp_path / "b" / "run.json").read_text())
+    assert record["files"][:2] == ["timeseries.csv", "timeseries.parquet"]
+    assert record["output"]["parquet"] is True
 
 
 PROBE = """

@@ -100,6 +100,7 @@ class RunResult:
         self.elapsed_s = elapsed_s
         self.files = files if files is not None else []
         self.streamed = None  # the path of the CSV a streamed run wrote as it ran
+        self.output = {}  # how the time series was written (run.json "output")
 
     @property
     def timeseries(self):
@@ -152,7 +153,7 @@ class RunResult:
                 "metrics": {k: json_number(v) for k, v in self.metrics.items()},
                 "metric_units": metric_units(),
                 "preflight": self.preflight, "versions": package_versions(),
-                "elapsed_s": self.elapsed_s, "files": self.files,
+                "elapsed_s": self.elapsed_s, "files": self.files, "output": self.output,
                 "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
 
     def __repr__(self):
@@ -176,6 +177,10 @@ class RunResult:
         out.mkdir(parents=True, exist_ok=True)
         clear_outputs(out)
         streamed, self.streamed = self.streamed, None
+        # CSV always, Parquet only when asked for; streamed: written chunk by chunk as the
+        # master recorded, else from the table in memory
+        self.output = {"timeseries": "csv", "parquet": bool(parquet and self.complete),
+                       "streamed": streamed is not None}
         if self.complete:
             if streamed is not None:
                 os.replace(streamed, out / CSV_NAME)
