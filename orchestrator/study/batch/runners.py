@@ -34,6 +34,10 @@ class InProcessRunner:
     name = "in-process"
 
     def __init__(self, **options):
+        # its runs return DataFrames: pandas is imported as the host starts, so that no
+        # run's wall_time holds the import
+        import pandas  # noqa: F401
+
         from ..inprocess import run_in_process
         self._run = run_in_process
 
@@ -116,6 +120,8 @@ class FMURunner:
         return options, fmus
 
     def __init__(self, system=None, fmus=None, fmu_bytes=None):
+        import pandas  # noqa: F401  its runs return DataFrames: imported as the host starts
+
         from ...engine.fmu import FMUModel
 
         self._system = system
@@ -133,18 +139,26 @@ class FMURunner:
                                   f"(SHA-256 {sha256[:12]}...); rerun the batch")
             paths[role] = path
         self._fmus = paths
+        self._loaded = None  # the system as read once (load_system), copied for each run
         self.pool = _InstancePool()
         self.spool_path = None  # set by the run host: record into a recoverable file
         self.poisoned = False  # an FMU returned fmi2Fatal: the host must not run again
 
+    def _system_source(self):
+        """The system file this runner's runs configure (default: the shipped one)."""
+        from ..data import SSP as DEFAULT_SYSTEM
+
+        return self._system if self._system is not None else DEFAULT_SYSTEM
+
     @staticmethod
-    def _configure(cfg, system, fmus):
-        """(system, pre-flight report, step, start, stop) of one run: what the master needs."""
+    def _configure(cfg, system, fmus, loaded=None):
+        """(system, pre-flight report, step, start, stop) of one run: what the master needs.
+        ``loaded``: the system as ``load_system`` read it (a run host reads it once)."""
         from ..api import configure
 
         configured = configure(cfg.scenario_source, cfg.controller, cfg.seed, cfg.params,
                                system=system, fmus=fmus, algorithm=cfg.algorithm,
-                               step=cfg.step, integration=cfg.integration)
+                               step=cfg.step, integration=cfg.integration, loaded=loaded)
         return (configured.system, configured.report, configured.step, configured.start,
                 configured.stop)
 
@@ -152,7 +166,12 @@ class FMURunner:
         from ...engine.integration import master_kwargs
         from ...engine.master import Master
 
-        system, report, step, start, stop = self._configure(cfg, self._system, self._fmus)
+        if self._loaded is None:  # the archive extracted and the SSD parsed once per host
+            from ...engine.simulate import load_system
+
+            self._loaded = load_system(self._system_source(), self._fmus)
+        system, report, step, start, stop = self._configure(cfg, self._system, self._fmus,
+                                                            self._loaded)
         report.raise_for_errors()
         spool = self.spool_path
         master = Master(
@@ -347,6 +366,7 @@ class SpoolRecorder(Recorder):
         self.columns = list(columns)
         self.order = list(order) if order is not None else list(columns)
         self.units = dict(units or {})
+        self.base = 0
         n_rows = int(n_rows)
         self._mm = np.memmap(path, dtype=np.float64, mode="w+",
                              shape=(1 + n_rows * len(self.columns),))
