@@ -1,7 +1,17 @@
-"""Shared fixtures (the FMUs, built once per test session) and the CI skip rule."""
+"""Shared fixtures (the FMUs, built once per test session), the CI skip rule and the
+temporary-folder check (tests/tempdir.py)."""
 
 import pytest
+import tempdir
 from tools import MISSING_TOOL, compiler, on_ci
+
+_TMP = {}  # "private", "machine": the session's temporary folders (tests/tempdir.py)
+
+
+def pytest_configure(config):
+    """Every test and child process writes its temporary files into one private folder."""
+    if not hasattr(config, "workerinput"):
+        _TMP["private"], _TMP["machine"] = tempdir.open_private()
 
 # pytest.importorskip's reason: a Python package of the test extra that is not installed
 MISSING_MODULE = "could not import "
@@ -27,6 +37,25 @@ def pytest_runtest_makereport(item, call):
 
 
 def pytest_sessionfinish(session, exitstatus):
+    _check_libcosim(session)
+    _check_temporary_folder(session)
+
+
+def _check_temporary_folder(session):
+    """The suite leaves the machine's temporary folder as it found it: anything left in the
+    private folder fails the session, named (then the folder goes)."""
+    if "private" not in _TMP:
+        return
+    left = tempdir.leftovers(_TMP["private"])
+    tempdir.close_private(_TMP.pop("private"), _TMP["machine"])
+    if left:
+        shown = ", ".join(left[:20]) + (f" and {len(left) - 20} more" if len(left) > 20 else "")
+        print(f"\nthe tests left {len(left)} entries in the temporary folder ({shown}); "
+              "remove what a test makes, or make it under tmp_path (tests/tempdir.py)")
+        session.exitstatus = 1
+
+
+def _check_libcosim(session):
     """libcosim runs only in child processes: libcosimpy, fmpy and pythonfmu FMUs in one
     process could abort at exit (docs/interop.md), which would fail a run whose every test
     passed. A test that loads libcosim into this process fails the session here, named."""

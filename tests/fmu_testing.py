@@ -5,7 +5,9 @@ Not a mock: every call goes through the FMU's binary. Calls return the FMI statu
 are collected in ``messages`` as (status, category, text).
 """
 
+import atexit
 import itertools
+import shutil
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -21,10 +23,19 @@ _names = itertools.count()
 
 
 def unzipped(path):
-    """Extract an FMU once per test process."""
+    """Extract an FMU once per test process (removed at exit, or by :func:`cleanup`)."""
     if path not in _unzipped:
+        if not _unzipped:
+            atexit.register(cleanup)
         _unzipped[path] = extract(path)
     return _unzipped[path]
+
+
+def cleanup():
+    """Remove the extractions made so far (they are made again when next needed)."""
+    for folder in _unzipped.values():
+        shutil.rmtree(folder, ignore_errors=True)
+    _unzipped.clear()
 
 
 class Instance:

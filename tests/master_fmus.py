@@ -13,8 +13,10 @@
   ``master_fmus_faulty.c`` beside this file.
 """
 
+import atexit
 import functools
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -28,10 +30,20 @@ _ROOT = None
 
 
 def root():
+    """The folder of this process's test FMUs, removed at exit (or by :func:`cleanup`)."""
     global _ROOT
     if _ROOT is None:
         _ROOT = Path(tempfile.mkdtemp(prefix="phri-test-fmus-"))
+        atexit.register(cleanup)
     return _ROOT
+
+
+def cleanup():
+    """Remove the test FMUs built so far; the next :func:`root` starts a new folder."""
+    global _ROOT
+    if _ROOT is not None:
+        shutil.rmtree(_ROOT, ignore_errors=True)
+        _ROOT = None
 
 
 def build_pythonfmu(source, class_name):

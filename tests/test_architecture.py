@@ -70,7 +70,9 @@ def test_every_package_module_is_under_a_rule():
 
 
 def test_the_engine_imports_no_study_no_kit_no_core():
-    third_party = ("numpy", "pandas", "fmpy", "defusedxml", "lxml", "pyarrow", "xmlschema")
+    # tqdm: the progress bar of orchestrator/engine/progress.py, which every layer uses
+    third_party = ("numpy", "pandas", "fmpy", "defusedxml", "lxml", "pyarrow", "xmlschema",
+                   "tqdm")
     bad = _violations(_modules("orchestrator/engine/**/*.py"),
                       ("orchestrator.engine", *third_party))
     assert not bad, "\n".join(bad)

@@ -146,7 +146,9 @@ def test_unit_definitions_carry_si_exponents(built_fmus):
     assert base["1"] == {}
 
 
-def test_build_cli_writes_both_fmus(tmp_path):
+def test_build_cli_writes_both_fmus(tmp_path, _built_all):
+    """... and writes the very bytes of the session's build (another process, another
+    directory, another time): the build is reproducible (orchestrator/fmukit/reproducible.py)."""
     proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "build", "--out",
                            str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -160,6 +162,11 @@ def test_build_cli_writes_both_fmus(tmp_path):
         "TableHumanPlant.fmu", "TableHumanPlant2D.fmu",
         *(["TableHumanPlantNative.fmu"] if native else [])]
     assert validate_fmu(str(tmp_path / "HapticController.fmu")) == []
+    assert len(_built_all) == len(list(tmp_path.iterdir()))
+    for path in _built_all.values():
+        name = Path(path).name
+        assert (tmp_path / name).read_bytes() == Path(path).read_bytes(), (
+            f"{name}: two builds of one checkout differ")
 
 
 def test_build_leaves_this_process_as_it_was(tmp_path):

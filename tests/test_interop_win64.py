@@ -33,6 +33,7 @@ from host_harness.harness import (
     read_csv,
     run_harness,
 )
+from tempdir import wine_prefix
 from tools import MISSING_TOOL
 
 from orchestrator.study.controllers import controller_switches
@@ -56,10 +57,16 @@ def hosts(tmp_path_factory, native_plant_fmu, native_controller_fmu):
             dll = [n for n in zf.namelist() if n.startswith("binaries/win64/")]
             assert dll == [f"binaries/win64/{zf.filename.rsplit('/', 1)[-1][:-4]}.dll"], dll
             zf.extractall(dirs[role])
-    env = clean_env(WINEPREFIX=str(tmp / "wineprefix"), WINEDEBUG="-all", WINEDLLOVERRIDES=
-                    "mscoree,mshtml=", DISPLAY="")
-    return {"linux": compile_harness(tmp), "win64": compile_harness_win64(tmp, MINGW),
-            "dirs": dirs, "env": env, "tmp": tmp}
+    # one wine prefix per machine, in the user cache (tests/tempdir.py); wine's own
+    # temporary folder (its server socket, wine-XXXXXX) inside this test's folder
+    (tmp / "winetmp").mkdir()
+    env = clean_env(WINEDEBUG="-all", WINEDLLOVERRIDES="mscoree,mshtml=", DISPLAY="",
+                    TMPDIR=str(tmp / "winetmp"))
+    env["WINEPREFIX"] = str(wine_prefix(env))
+    yield {"linux": compile_harness(tmp), "win64": compile_harness_win64(tmp, MINGW),
+           "dirs": dirs, "env": env, "tmp": tmp}
+    subprocess.run([shutil.which("wineserver") or "wineserver", "-k"], env=env,
+                   capture_output=True, timeout=60)  # no server left running on its socket
 
 
 def run_both(hosts, name, values):

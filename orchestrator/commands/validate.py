@@ -12,6 +12,8 @@ def add_parser(subparsers):
     p.add_argument("--check", action="append", metavar="NAME",
                    help="run only this check (repeatable): fmpy-validate, fmutool-check, "
                         "runtime-smoke, fmi2-rules")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress on stderr (shown when checking several files)")
     p.add_argument("--rules", action="store_true",
                    help="list the static FMI 2.0 rules of the fmi2-rules check and exit")
     p.set_defaults(handler=main)
@@ -35,8 +37,18 @@ def main(args):
     if unknown:
         raise ConfigError(f"validate --check {', '.join(unknown)}: no such check "
                           f"(the checks are {', '.join(names)})")
+    from ..engine.progress import Progress
+
+    progress = Progress(len(args.fmus), "validate", unit="file", interval=2.0,
+                        mode="off" if getattr(args, "quiet", False) or len(args.fmus) < 2
+                        else "auto")
     results = []
-    for path in args.fmus:
-        results.extend(validate_system(path) if is_system(path) else validate_fmu(path, only))
+    try:
+        for path in args.fmus:
+            found = validate_system(path) if is_system(path) else validate_fmu(path, only)
+            results.extend(found)
+            progress.update(ok=all(r.passed for r in found), what=path)
+    finally:
+        progress.close()
     print(FORMATS[args.format](results))
     return 0 if all(r.passed for r in results) else 1

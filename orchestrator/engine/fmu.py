@@ -24,6 +24,7 @@ import contextlib
 import ctypes
 import hashlib
 import logging
+import os
 import shutil
 import tempfile
 import threading
@@ -51,6 +52,34 @@ _models = {}  # (path, size, mtime_ns) -> FMUModel
 _screened = {}  # (path, size, mtime_ns) -> fmiVersion of an FMU that passed the screen
 
 
+def _remove_at_exit(path):
+    """Remove ``path`` when this process ends, also when it is a multiprocessing or Dask
+    worker (those end with os._exit, which skips atexit, after running multiprocessing's
+    finalizers). Only the process that made ``path`` removes it: a forked child inherits
+    both registrations and neither runs in it."""
+    import multiprocessing.util
+
+    owner = os.getpid()
+
+    def remove():
+        if os.getpid() == owner:
+            shutil.rmtree(path, ignore_errors=True)
+
+    atexit.register(remove)
+    multiprocessing.util.Finalize(None, remove, exitpriority=0)
+
+
+def release_extractions():
+    """Remove this process's FMU extractions now (what happens at exit anyway); the FMUs
+    extract again when next loaded. For a caller that checks its temporary folder."""
+    global _extract_root
+    with _extract_lock:
+        if _extract_root is not None:
+            shutil.rmtree(_extract_root, ignore_errors=True)
+        _extract_root = None
+        _extracted.clear()
+
+
 def _extract_dir(sha256, archive):
     """The directory holding FMU ``archive`` extracted: once per process per content hash."""
     global _extract_root
@@ -61,7 +90,7 @@ def _extract_dir(sha256, archive):
             return _extracted[sha256]
         if _extract_root is None:
             _extract_root = tempfile.mkdtemp(prefix="phri-fmus-")
-            atexit.register(shutil.rmtree, _extract_root, True)
+            _remove_at_exit(_extract_root)
         dest = Path(_extract_root) / sha256[:20]
         safe_extract(archive, dest)
         _extracted[sha256] = str(dest)

@@ -1,4 +1,5 @@
-"""``phri-cosim build``: the two FMUs, built with pythonfmu 0.7.0.
+"""``phri-cosim build``: the FMUs, built with pythonfmu 0.7.0 (the 1D plant and controller,
+the planar ones) and, with a C compiler, their native C twins.
 
 Each FMU is built from a staging directory holding, under names unique to that
 FMU *and to that build*, its slave script, its core package and the shared FMI
@@ -33,6 +34,10 @@ With a C compiler on linux64 (``$CC``, else cc, gcc or clang), two more steps
 
 Without a compiler (or a shared libpython) the FMUs are pythonfmu's as they are,
 and the build says so.
+
+The last step of every FMU is ``orchestrator.fmukit.reproducible.normalize``: fixed member
+order and timestamps, a GUID derived from the content, ``generationDateAndTime`` from
+``SOURCE_DATE_EPOCH`` (else 1980-01-01): two builds of one checkout are byte-identical.
 """
 
 import hashlib
@@ -184,12 +189,14 @@ def _check_binaries(path, spec):
                    "run phri-cosim build in a fresh process", component=spec.role, call="build")
 
 
-def _build(out_dir):
-    """Build everything this machine can; returns (paths, notes about what was left out)."""
+def _build(out_dir, progress=None):
+    """Build everything this machine can; returns (paths, notes about what was left out).
+    ``progress``: an ``orchestrator.engine.progress.Progress``, ticked per FMU written."""
     from ..engine.steploop import find_compiler
     from .native import NativeBuildError, mingw_compiler
     from .native_controller import build_native_controller
     from .native_plant import build_native_plant
+    from .reproducible import normalize
     from .shim import ShimError, install_shim, platform_supported
 
     compiler = find_compiler() if platform_supported() else None
@@ -211,7 +218,10 @@ def _build(out_dir):
             except ShimError as exc:
                 notes.append(f"{paths[spec.role].name}: kept pythonfmu's binary, the loader "
                              f"shim could not be built: {exc}")
+        normalize(paths[spec.role])  # the last step: fixed order, times and a content GUID
         log.info("built %s in %.2f s", paths[spec.role], time.perf_counter() - start)
+        if progress is not None:
+            progress.update(what=paths[spec.role].name)
     if compiler is not None:
         win64 = mingw_compiler()  # the native FMUs carry win64 DLLs too when it is found
         if win64 is None:
@@ -221,6 +231,9 @@ def _build(out_dir):
                                  ("controller", build_native_controller, "controller_native")):
             try:
                 paths[key] = build(out_dir, compiler, win64)
+                normalize(paths[key], derive_guid=False)  # its GUID is compiled in
+                if progress is not None:
+                    progress.update(what=paths[key].name)
             except NativeBuildError as exc:
                 raise FMUError(f"building the native {role} failed: {exc}", component=role,
                                call="build") from exc
@@ -228,17 +241,27 @@ def _build(out_dir):
 
 
 def build_fmus(out_dir="fmus"):
-    """Build the FMUs into ``out_dir``; returns {'plant': path, 'controller': path} plus
+    """Build the FMUs into ``out_dir``; returns {'plant': path, 'controller': path,
+    'plant2d': path, 'controller2d': path} (the 1D and the planar pythonfmu FMUs) plus
     'plant_native' and 'controller_native' when a C compiler was found (see the module
-    docstring)."""
+    docstring). Two builds of one checkout give the same bytes (``reproducible``)."""
     paths, notes = build_fmus_with_notes(out_dir)
     for note in notes:
         log.warning("%s", note)
     return paths
 
 
-def build_fmus_with_notes(out_dir="fmus"):
+def build_fmus_with_notes(out_dir="fmus", progress=None):
     """Build the FMUs into ``out_dir``; ``(paths, notes)``: the paths as :func:`build_fmus`
     returns them, and a note for each optional step that did not run (no C compiler, not
-    linux64) for the caller to show (``phri-cosim build`` prints them)."""
-    return _build(out_dir)
+    linux64) for the caller to show (``phri-cosim build`` prints them). ``progress``: an
+    ``orchestrator.engine.progress.Progress`` ticked per FMU (``phri-cosim build``'s)."""
+    return _build(out_dir, progress)
+
+
+def planned_count():
+    """How many FMUs :func:`build_fmus` writes on this machine (for a progress total)."""
+    from ..engine.steploop import find_compiler
+    from .shim import platform_supported
+
+    return len(FMUS) + (2 if platform_supported() and find_compiler() else 0)

@@ -30,7 +30,10 @@ from ..engine.errors import BuildError
 CFLAGS = ("-shared", "-O2", "-std=c11", "-ffp-contract=off", "-Wall", "-Wextra")
 LINUX_FLAGS = ("-fPIC", "-D_POSIX_C_SOURCE=200809L", "-fvisibility=hidden")
 # mingw-w64: C99 printf/strtod (msvcrt's print three exponent digits), no libgcc DLL
-WIN64_FLAGS = ("-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc")
+WIN64_FLAGS = ("-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc",
+               # reproducible: no build time in the PE header, no image base hashed from
+               # the (temporary) output path
+               "-Wl,--no-insert-timestamp", "-Wl,--disable-auto-image-base")
 MINGW = "x86_64-w64-mingw32-gcc"
 STATE_CAPABILITIES = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 # the C both native FMUs compile in, in orchestrator/fmukit/native_common

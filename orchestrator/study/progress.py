@@ -1,65 +1,6 @@
-"""Progress of long work (batches, tuning) on stderr.
+"""Progress of long work on stderr: ``orchestrator.engine.progress.Progress``, shared by
+every long verb (batch, tune, report, validate, build)."""
 
-On a terminal: a tqdm bar with done/total, rate, ETA and the failures so far.
-Elsewhere (a log file, CI): one plain line every ``interval`` seconds and one at
-the end, so a log shows the work moving without a bar's control characters.
-"""
+from ..engine.progress import Progress
 
-import sys
-import time
-
-
-class Progress:
-    """``update(ok)`` once per finished item; ``close()`` at the end.
-
-    ``mode``: ``"auto"`` (a bar on a terminal, else lines), ``"bar"``, ``"lines"``
-    or ``"off"`` (``--quiet``).
-    """
-
-    def __init__(self, total, label, *, mode="auto", interval=10.0, stream=None, unit="run"):
-        self.total, self.label, self.unit = int(total), label, unit
-        self.stream = stream if stream is not None else sys.stderr
-        self.interval = float(interval)
-        self.done = self.failed = 0
-        self.start = self._last = time.monotonic()
-        if mode == "auto":
-            mode = "bar" if getattr(self.stream, "isatty", lambda: False)() else "lines"
-        self.mode = mode if self.total > 0 else "off"
-        self._bar = None
-        if self.mode == "bar":
-            from tqdm import tqdm
-
-            self._bar = tqdm(total=self.total, unit=unit, file=self.stream, dynamic_ncols=True,
-                             desc=label, smoothing=0.1)
-
-    def update(self, ok=True):
-        self.done += 1
-        self.failed += 0 if ok else 1
-        if self._bar is not None:
-            self._bar.set_postfix_str(f"ok={self.done - self.failed} failed={self.failed}",
-                                      refresh=False)
-            self._bar.update(1)
-        elif self.mode == "lines" and time.monotonic() - self._last >= self.interval:
-            self._line()
-
-    def line(self):
-        """The plain progress line: done/total, percent, rate, ETA, failures."""
-        elapsed = time.monotonic() - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        left = self.total - self.done
-        eta = f"{left / rate:.0f} s" if rate > 0 else "?"
-        return (f"{self.label}: {self.done}/{self.total} {self.unit}s "
-                f"({100.0 * self.done / self.total:.0f} %), {rate:.2f} {self.unit}s/s, "
-                f"ETA {eta}, {self.failed} failed")
-
-    def _line(self):
-        self._last = time.monotonic()
-        print(self.line(), file=self.stream, flush=True)
-
-    def close(self):
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-        elif self.mode == "lines" and self.done:
-            self._line()
-        self.mode = "off"
+__all__ = ["Progress"]

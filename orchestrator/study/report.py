@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from ..engine.errors import ConfigError
-from . import grid, kinds, plots
+from . import figure_output, grid, kinds, plots
 from .parameters import parse_value
 
 log = logging.getLogger(__name__)
@@ -310,8 +310,8 @@ def _safe(name):
 
 
 def _save(fig, out_dir, filename):
-    fig.savefig(os.path.join(out_dir, filename), dpi=DPI)
-    return filename
+    """Save ``fig`` in the report's format (``figure_output``); returns the file's name."""
+    return figure_output.save(fig, os.path.join(out_dir, filename), DPI).name
 
 
 def _timeseries_controllers(controllers):
@@ -320,16 +320,18 @@ def _timeseries_controllers(controllers):
     return tuple(pick) if pick else tuple(controllers[:2])
 
 
-def write_report(batch_dir, out_dir):
+def write_report(batch_dir, out_dir, output=None):
     """The report of a batch of any study kind into ``out_dir``; returns index.md's path.
 
     Raises ConfigError when ``batch_dir`` has no usable ``metrics.csv``. The batch's
     kind (``orchestrator.study.kinds.of_batch``) writes it: the 1D study
     :func:`write_line_report`, the planar one ``orchestrator.study.planar.report``.
+    ``output``: a ``figure_output.FigureOutput`` (format, dpi, progress); default PNG.
     """
     metrics = load_metrics(batch_dir)
     kind = kinds.of_batch(_batch_spec(batch_dir).get("study"), list(metrics.columns))
-    return kind.write_report(batch_dir, out_dir, metrics)
+    with figure_output.writing(output):
+        return kind.write_report(batch_dir, out_dir, metrics)
 
 
 def write_line_report(batch_dir, out_dir, metrics):

@@ -3,6 +3,8 @@
 import logging
 import math
 import os
+import shutil
+import tempfile
 import threading
 
 from ...engine.errors import ConfigError
@@ -89,9 +91,20 @@ def dask_pool(todo, runner_spec, timeout=None, ts_format=None, scheduler=None, w
         except OSError as exc:
             raise ConfigError(f"cannot reach Dask scheduler {scheduler!r}: {exc}") from None
     else:
-        with _sigint_ignored():  # the workers inherit it: a terminal's Ctrl-C is ours alone
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+        # the workers' scratch space in a directory of this batch, removed when it ends
+        # (Dask's default, TMPDIR/dask-scratch-space, would stay behind)
+        scratch = tempfile.mkdtemp(prefix="phri-dask-")
+        import dask
+
+        # the workers inherit it: a terminal's Ctrl-C is ours alone
+        try:
+            with _sigint_ignored(), dask.config.set({"temporary-directory": scratch}):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                       processes=True, dashboard_address=None,
+                                       silence_logs=logging.ERROR, local_directory=scratch)
+        except BaseException:
+            shutil.rmtree(scratch, ignore_errors=True)
+            raise
         client = Client(cluster)
     futures = {}
     try:
@@ -123,4 +136,5 @@ def dask_pool(todo, runner_spec, timeout=None, ts_format=None, scheduler=None, w
         client.close()
         if cluster is not None:
             cluster.close()
+            shutil.rmtree(scratch, ignore_errors=True)
 

@@ -168,6 +168,15 @@ class _Batch:
             log.warning("%s: %s", self.store.path, note)
             echo(f"metrics.csv: {note}")
         self.todo = [r for r in self.runs if r.run_id not in self.store.rows]
+        if self.changed_fmus:
+            kept = len(self.runs) - len(self.todo)
+            note = (f"the FMUs of {', '.join(self.changed_fmus)} changed since the last "
+                    f"invocation (another SHA-256; builds are reproducible, so their sources "
+                    f"changed): the {kept} runs already in metrics.csv are kept as they are, "
+                    f"made with the old FMUs, and only the {len(self.todo)} others run with "
+                    f"the new ones. To rerun all with the new FMUs use another --out")
+            log.warning("%s: %s", out_dir, note)
+            echo(f"note: {note}")
         self.outcome = BatchOutcome(out_dir=out_dir, total=len(self.runs),
                                     skipped=len(self.runs) - len(self.todo),
                                     run_ids=frozenset(ids))
@@ -195,10 +204,7 @@ class _Batch:
         old = meta.get("fmus") or {}
         changed = [role for role, info in self.fmus.items()
                    if role in old and old[role].get("sha256") != info.get("sha256")]
-        if changed:
-            log.warning("%s: the FMUs of %s changed since the last invocation; finished runs "
-                        "are kept (use another --out to rerun them)", self.out_dir,
-                        ", ".join(changed))
+        self.changed_fmus = changed
         return meta
 
     def write_meta(self):

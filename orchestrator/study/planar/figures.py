@@ -20,6 +20,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from controller_fmu.core.planar import STRATEGIES  # noqa: E402
 
+from ..figure_output import save, tick  # noqa: E402
 from .inprocess import run_planar_in_process  # noqa: E402
 from .metrics import PLANAR_METRIC_COLUMNS, planar_metrics_from_timeseries  # noqa: E402
 
@@ -89,8 +90,7 @@ def top_views(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
         axes[0].set_ylabel("y (m)")
         axes[0].legend(loc="upper left", fontsize=7)
         fig.tight_layout()
-        path = out / f"top_{scenario}.png"
-        fig.savefig(path, dpi=110)
+        path = save(fig, out / f"top_{scenario}.png", 110)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -122,8 +122,7 @@ def profiles(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
     axes[2, 0].set_ylabel("heading error (deg)")
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    path = out / "profiles.png"
-    fig.savefig(path, dpi=110)
+    path = save(fig, out / "profiles.png", 110)
     plt.close(fig)
     return path
 
@@ -146,8 +145,7 @@ def metric_bars(summary, out, scenarios=SCENARIOS, strategies=STRATEGIES):
         ax.grid(alpha=0.3, axis="y")
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    path = out / "metric_bars.png"
-    fig.savefig(path, dpi=110)
+    path = save(fig, out / "metric_bars.png", 110)
     plt.close(fig)
     return path
 
@@ -177,6 +175,7 @@ def animation(df, path, colour, title, fps=10, every=0.2):
         return ref, body, human, robot, label
 
     FuncAnimation(fig, draw, frames=frames, blit=False).save(path, writer=PillowWriter(fps=fps))
+    tick(Path(path).name)
     plt.close(fig)
     return path
 
