@@ -90,6 +90,9 @@ def test_validate_survives_an_fmu_that_crashes_its_host(tmp_path):
 
 @pytest.mark.parametrize("fmt", ["table", "json", "junit"])
 def test_validate_missing_file_fails(tmp_path, fmt):
+    """A path that does not exist is a usage error (exit 2, as in every verb), not a check
+    that failed (exit 1): no report, the message names the path."""
     proc = validate(str(tmp_path / "nothing.fmu"), "--format", fmt)
-    assert proc.returncode == 1
-    assert "no such file" in proc.stdout
+    assert proc.returncode == 2
+    assert "no such file" in proc.stderr and "nothing.fmu" in proc.stderr
+    assert proc.stdout == ""

@@ -37,6 +37,12 @@ def main(args):
     if unknown:
         raise ConfigError(f"validate --check {', '.join(unknown)}: no such check "
                           f"(the checks are {', '.join(names)})")
+    import os
+
+    missing = [path for path in args.fmus if not os.path.exists(path)]
+    if missing:  # a usage error (exit 2, as every verb), not a failed check (exit 1)
+        raise ConfigError(f"validate: no such file: {', '.join(missing)}; give the paths of "
+                          "FMU files or SSP systems (.ssp, .ssd)")
     from ..engine.progress import Progress
 
     progress = Progress(len(args.fmus), "validate", unit="file", interval=2.0,

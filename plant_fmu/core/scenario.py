@@ -19,6 +19,7 @@ instance's own resources, so an instance never reads another extraction's files.
 """
 
 import bisect
+import difflib
 import json
 import math
 import os
@@ -185,10 +186,17 @@ def load_scenario(spec, directory=None):
         path = os.path.join(directory, text + ".toml")
     elif os.path.isfile(text):
         path = text
+    elif os.path.isdir(text):
+        raise ScenarioError(
+            f"scenario {text!r} is a directory; give a scenario file (a .toml in it, e.g. "
+            f"{os.path.join(text, 'my_scenario.toml')}) or a shipped name "
+            f"({', '.join(shipped)})")
     else:
+        close = difflib.get_close_matches(text, list(shipped), n=2, cutoff=0.6)
+        hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
         raise ScenarioError(
             f"unknown scenario {text!r}: not a shipped scenario ({', '.join(shipped)}) "
-            "and no such file")
+            f"and no such file{hint}")
     try:
         with open(path, "rb") as fh:
             raw = fh.read(1_000_000 + 1)

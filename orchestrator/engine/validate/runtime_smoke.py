@@ -11,6 +11,7 @@ host fails the check instead of killing the validator. A Model Exchange interfac
 
 import json
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -26,14 +27,16 @@ _RESULT_MARK = "PHRI_SMOKE_RESULT "
 
 def check_runtime(path):
     """The smoke test in a child process (``python -m
-    orchestrator.engine.validate.runtime_smoke --smoke``)."""
-    try:
-        smoke = [sys.executable, "-m", "orchestrator.engine.validate.runtime_smoke",
-                 "--smoke", path]
-        proc = subprocess.run(smoke,
-                              capture_output=True, text=True, timeout=SMOKE_TIMEOUT)
-    except subprocess.TimeoutExpired:
-        return False, [f"the smoke test did not finish in {SMOKE_TIMEOUT:g} s"]
+    orchestrator.engine.validate.runtime_smoke --smoke``). The child's temporary files go
+    into a folder of this process, removed here also when the FMU crashed the child."""
+    smoke = [sys.executable, "-m", "orchestrator.engine.validate.runtime_smoke",
+             "--smoke", path]
+    with tempfile.TemporaryDirectory(prefix="phri_smoke_") as tmp:
+        try:
+            proc = subprocess.run(smoke, capture_output=True, text=True, timeout=SMOKE_TIMEOUT,
+                                  env={**os.environ, "TMPDIR": tmp})
+        except subprocess.TimeoutExpired:
+            return False, [f"the smoke test did not finish in {SMOKE_TIMEOUT:g} s"]
     for line in reversed(proc.stdout.splitlines()):
         if line.startswith(_RESULT_MARK):
             result = json.loads(line[len(_RESULT_MARK):])
