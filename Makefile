@@ -5,23 +5,27 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TEST_STAMP := $(VENV)/.installed-test
 OUT ?= results
 
-# Debian packages the tests take tools from: the C compiler and libc headers (the shim,
-# the native FMUs, the test FMUs, the C host harness), unzip (the harness), binutils
-# (readelf, nm), cmake (fmpy's source-code build), libtbb12 (Ecos, PyPI ecospy), mingw-w64
-# and wine (the native FMUs' win64 DLLs and the test that runs them: about 160 MB).
-# tests/tools.py names the tool each test needs. Installed by the `debian-packages` step
-# when missing, if this is root with apt-get; otherwise the tests needing them skip (and
-# under CI=true those skips fail).
-DEBIAN_PACKAGES := gcc libc6-dev unzip binutils cmake libtbb12 \
-	gcc-mingw-w64-x86-64-win32 wine64 wine
+# Debian packages, in two sets (README.md, "Set-up cost", says what each costs here):
+# - BUILD_PACKAGES, for `make all` too: the C compiler and libc headers, for the loader shim
+#   and the native FMUs (without them the build makes the plain pythonfmu FMUs and says so);
+# - TEST_PACKAGES, for `make test` only: unzip (the harness), binutils (readelf, nm), cmake
+#   (fmpy's source-code build), libtbb12 (Ecos, PyPI ecospy), mingw-w64 and wine (the
+#   native FMUs' win64 DLLs and the test that runs them: about 1 GB installed, and a 700 MB
+#   wine prefix made once in ~/.cache/phri-cosim).
+# tests/tools.py names the tool each test needs. Installed when missing, if this is root with
+# apt-get; otherwise the tests needing them skip (and under CI=true those skips fail).
+BUILD_PACKAGES := gcc libc6-dev
+TEST_PACKAGES := unzip binutils cmake libtbb12 gcc-mingw-w64-x86-64-win32 wine64 wine
 
-.PHONY: all test lint clean debian-packages
+.PHONY: all test lint clean build-packages debian-packages
 
-debian-packages:
-	@command -v dpkg-query >/dev/null 2>&1 || { echo "not a Debian system: install the equivalents of $(DEBIAN_PACKAGES) yourself"; exit 0; }; \
-	missing=""; for p in $(DEBIAN_PACKAGES); do \
+# $(call apt-install,PACKAGES): install those of PACKAGES that are missing, when possible
+define apt-install
+	@command -v dpkg-query >/dev/null 2>&1 || { echo "not a Debian system: install the equivalents of $(1) yourself"; exit 0; }; \
+	missing=""; for p in $(1); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "ok installed" || missing="$$missing $$p"; \
 	done; \
 	if [ -z "$$missing" ]; then exit 0; fi; \
@@ -29,26 +33,37 @@ debian-packages:
 	  echo "installing Debian packages:$$missing"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
 	else \
-	  echo "missing Debian packages:$$missing (not root or no apt-get: the tests that need them will skip)"; \
+	  echo "missing Debian packages:$$missing (not root or no apt-get: what needs them is skipped)"; \
 	fi
+endef
 
+build-packages:
+	$(call apt-install,$(BUILD_PACKAGES))
+
+debian-packages: build-packages
+	$(call apt-install,$(TEST_PACKAGES))
+
+# the project and its dependencies (`make all`); the test extra on top (`make test`)
 $(STAMP): pyproject.toml
-	$(MAKE) --no-print-directory debian-packages
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e .
 	touch $(STAMP)
 
-all: $(STAMP)
+$(TEST_STAMP): $(STAMP) pyproject.toml
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(TEST_STAMP)
+
+all: build-packages $(STAMP)
 	$(BIN)/phri-cosim build --out fmus
 	$(BIN)/phri-cosim batch default --out $(OUT)/batch --save-timeseries
 	$(BIN)/phri-cosim report $(OUT)/batch --out $(OUT)/report
 
-test: debian-packages $(STAMP)
+test: debian-packages $(TEST_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
-lint: $(STAMP)
+lint: $(TEST_STAMP)
 	$(BIN)/ruff check .
 
 clean:

@@ -21,7 +21,7 @@ MISSING_MODULE = "could not import "
 def pytest_runtest_makereport(item, call):
     """Under CI=true a skip for a missing tool or test package is a failure.
 
-    CI installs both (the Makefile's install step: DEBIAN_PACKAGES and the test
+    CI installs both (the Makefile's install step: BUILD_PACKAGES, TEST_PACKAGES and the test
     extra), so such a skip there means a test silently did not run.
     """
     report = yield
@@ -32,7 +32,7 @@ def pytest_runtest_makereport(item, call):
         if reason.startswith((MISSING_TOOL, MISSING_MODULE)):
             report.outcome = "failed"
             report.longrepr = (f"CI=true and the test skipped: {reason}. `make test` installs "
-                               "it (DEBIAN_PACKAGES in the Makefile, or the test extra).")
+                               "it (TEST_PACKAGES in the Makefile, or the test extra).")
     return report
 
 

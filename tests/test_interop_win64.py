@@ -14,7 +14,7 @@ that depend on it by a few; the test asserts those rows to 1e-12 and prints how 
 values differ.
 
 Needs x86_64-w64-mingw32-gcc and wine (Debian gcc-mingw-w64-x86-64-win32, wine64,
-wine; `make win64-tools` installs them and `make test` runs it first). It skips when
+wine; `make debian-packages` installs them and `make test` runs it first). It skips when
 either is missing, except under CI=true, where it fails.
 """
 

@@ -3,7 +3,7 @@
 A test that cannot run without a Debian tool skips with a reason starting with
 ``MISSING_TOOL`` and naming the tool and the package. Locally that is a skip; under
 ``CI=true`` the conftest hook turns it into a failure, because the Makefile's install
-step (``DEBIAN_PACKAGES``) provides every tool listed here.
+step (``BUILD_PACKAGES``, ``TEST_PACKAGES``) provides every tool listed here.
 """
 
 import os
@@ -15,7 +15,7 @@ from orchestrator.engine.steploop import find_compiler as compiler  # the build'
 
 MISSING_TOOL = "missing tool: "
 
-# tool -> the Debian package that provides it (keep in step with DEBIAN_PACKAGES in the Makefile)
+# tool -> the Debian package that provides it (keep in step with BUILD_PACKAGES and TEST_PACKAGES in the Makefile)
 PACKAGES = {"cc": "gcc", "gcc": "gcc", "unzip": "unzip", "readelf": "binutils",
             "nm": "binutils", "cmake": "cmake",
             "x86_64-w64-mingw32-gcc": "gcc-mingw-w64-x86-64-win32", "wine": "wine64 wine"}

@@ -21,7 +21,12 @@ CHECKOUT = Path(__file__).resolve().parents[2]  # the directory holding orchestr
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser("bench", help="benchmarks: per-step cost, latency, batch throughput")
+    p = subparsers.add_parser(
+        "bench", help="benchmarks: per-step cost, latency, batch throughput",
+        description="Measure a source checkout (docs/performance.md): the per-step cost of "
+                    "the closed loop against the in-process floor, libcosim and Ecos, FMU "
+                    "latency, batch throughput and memory. Prints the figures; --json also "
+                    "writes them. A full run takes minutes, --quick well under one.")
     p.add_argument("--json", metavar="PATH", help="also write every figure to PATH")
     p.add_argument("--quick", action="store_true",
                    help="a smaller run of the same measurements (well under a minute)")

@@ -2,7 +2,11 @@
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser("info", help="describe an FMU or an SSP system")
+    p = subparsers.add_parser(
+        "info", help="describe an FMU or an SSP system",
+        description="Describe an FMU (FMI version, interfaces, capabilities, variables with "
+                    "causality, unit and start value) or an SSP system (components, "
+                    "connections, parameter bindings), without running it.")
     p.add_argument("paths", nargs="+", metavar="FMU|SSP", help=".fmu, .ssp or .ssd files")
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="output format (default text)")

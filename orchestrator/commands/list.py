@@ -2,7 +2,13 @@
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser("list", help="list the shipped scenarios, controllers or parameters")
+    p = subparsers.add_parser(
+        "list", help="list the shipped scenarios, controllers or parameters",
+        description="List what the study ships: scenarios (1D and planar: name, duration, "
+                    "waypoints, description), controllers (the 1D controllers SIC, VIC, "
+                    "SIC+IFC, VIC+IFC and the planar strategies, both given as --controller) "
+                    "or parameters (every COMPONENT.VARIABLE with its default, unit and "
+                    "range; docs/parameters.md explains them).")
     p.add_argument("topic", choices=["scenarios", "controllers", "parameters"],
                    help="what to list")
     p.set_defaults(handler=main)

@@ -3,8 +3,14 @@
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser("validate", help="check FMI 2.0 FMUs and SSP systems (.ssp, .ssd); "
-                                               "exit 1 when a check fails")
+    p = subparsers.add_parser(
+        "validate", help="check FMI 2.0 FMUs and SSP systems (.ssp, .ssd); exit 1 when a "
+                         "check fails",
+        description="Check FMI 2.0 FMUs (anyone's) with four independent checks: "
+                    "fmpy-validate, fmutool-check, runtime-smoke (in a child process) and "
+                    "the static fmi2-rules; SSP systems with the system check (docs/ci.md). "
+                    "Exit 1 when a check fails, 2 for a path that does not exist. Progress "
+                    "goes to stderr when several files are checked.")
     p.add_argument("fmus", nargs="*", metavar="FMU|SYSTEM",
                    help="the FMU files or SSP systems to check")
     p.add_argument("--format", choices=["table", "json", "junit"], default="table",

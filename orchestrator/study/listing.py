@@ -1,7 +1,10 @@
-"""``phri-cosim list scenarios|controllers|parameters``: what the study ships, from its tables."""
+"""``phri-cosim list scenarios|controllers|parameters``: what the study ships, from its tables
+(the 1D study's and the planar study's: planar scenarios, planar strategies)."""
 
 from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
 from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
+from controller_fmu.core.planar.params import STRATEGIES
+from plant_fmu.core.planar.scenario import load_planar_scenario, shipped_planar_scenarios
 from plant_fmu.core.scenario import load_scenario, shipped_scenarios
 
 from .controllers import CONTROLLERS
@@ -17,15 +20,22 @@ TABLES = (("plant", PLANT_PARAMETERS), ("controller", CONTROLLER_PARAMETERS))
 def rows(topic):
     """The table of ``topic`` as a list of tuples, the header first."""
     if topic == "scenarios":
-        out = [("name", "duration (s)", "waypoints", "description")]
+        out = [("name", "study", "duration (s)", "waypoints", "description")]
         for name in shipped_scenarios():
             s = load_scenario(name)
-            out.append((name, f"{s.duration:g}", str(len(s.waypoints)), s.description or ""))
+            out.append((name, "1D", f"{s.duration:g}", str(len(s.waypoints)),
+                        s.description or ""))
+        for name in shipped_planar_scenarios():  # --study planar --scenario NAME
+            s = load_planar_scenario(name)
+            out.append((name, "planar", f"{s.duration:g}", str(len(s.waypoints)),
+                        s.description or ""))
         return out
     if topic == "controllers":
-        return [("name", "variable_impedance", "internal_force_control")] + [
-            (name, str(sw["variable_impedance"]).lower(), str(sw["internal_force_control"]).lower())
-            for name, sw in CONTROLLERS.items()]
+        return [("name", "study", "variable_impedance", "internal_force_control")] + [
+            (name, "1D", str(sw["variable_impedance"]).lower(),
+             str(sw["internal_force_control"]).lower())
+            for name, sw in CONTROLLERS.items()] + [
+            (name, "planar", "(strategy)", "") for name in STRATEGIES]
     if topic == "parameters":
         out = [("parameter", "default", "unit", "range", "description")]
         for component, table in TABLES:
