@@ -2,8 +2,8 @@
 (the 1D study's and the planar study's: planar scenarios, planar strategies)."""
 
 from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
-from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
 from controller_fmu.core.planar.params import STRATEGIES
+from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
 from plant_fmu.core.planar.scenario import load_planar_scenario, shipped_planar_scenarios
 from plant_fmu.core.scenario import load_scenario, shipped_scenarios
 
