@@ -15,7 +15,8 @@ from orchestrator.engine.steploop import find_compiler as compiler  # the build'
 
 MISSING_TOOL = "missing tool: "
 
-# tool -> the Debian package that provides it (keep in step with BUILD_PACKAGES and TEST_PACKAGES in the Makefile)
+# tool -> the Debian package that provides it
+# (keep in step with BUILD_PACKAGES and TEST_PACKAGES in the Makefile)
 PACKAGES = {"cc": "gcc", "gcc": "gcc", "unzip": "unzip", "readelf": "binutils",
             "nm": "binutils", "cmake": "cmake",
             "x86_64-w64-mingw32-gcc": "gcc-mingw-w64-x86-64-win32", "wine": "wine64 wine"}
