@@ -62,7 +62,7 @@ def row_labels(ax):
 
 
 def sd_labels(ax):
-    return [t.get_text() for t in ax.texts if t.get_text().startswith("±")]
+    return [t.get_text() for t in ax.texts if t.get_text().startswith(plots.SD_NOTE)]
 
 
 def n_bars(ax):
@@ -113,8 +113,9 @@ def test_bars_are_means_of_ok_runs_with_sd_error_bars():
 
 
 @pytest.mark.parametrize("func, series, ylabel", [
-    (plots.plot_average_forces, ["human", "robot", "internal"], "average force (N)"),
-    (plots.plot_energies, ["human", "robot"], "energy (J)"),
+    (plots.plot_average_forces, [r"human $\overline{|F_h|}$", r"robot $\overline{|F_r|}$",
+                                 r"internal $\overline{|F_{int}|}$"], "average force (N)"),
+    (plots.plot_energies, [r"human $E_h$", r"robot $E_r$"], "energy (J)"),
 ])
 def test_grouped_bar_figures(func, series, ylabel):
     fig = func(synthetic_metrics())
@@ -129,7 +130,10 @@ def test_effort_efficiency_figure():
     fig = plots.plot_effort_efficiency(synthetic_metrics())
     assert len(fig.axes) == 4
     assert [n_bars(ax) for ax in fig.axes] == [4, 4, 4, 4]
-    assert fig.axes[0].get_ylabel() == "E_h / E_r"
+    assert fig.axes[0].get_ylabel() == r"$E_h\,/\,E_r$"
+    # the dotted line at 1 is labelled (equal effort)
+    [one] = [ln for ln in fig.axes[0].get_lines() if ln.get_label() == r"$E_h = E_r$"]
+    assert list(one.get_ydata()) == [1.0, 1.0]
     assert fig.axes[1].get_ylabel() == "efficiency"
     titles = [ax.get_title() for ax in fig.axes]
     assert titles[0].startswith("a) relative effort") and titles[1].startswith("b) efficiency")
@@ -137,14 +141,18 @@ def test_effort_efficiency_figure():
     assert row_labels(fig.axes[0]) == ["scenario1"] and row_labels(fig.axes[2]) == ["scenario2"]
 
 
-def test_every_bar_writes_its_sd_so_tiny_seed_spreads_are_readable():
+def test_every_panel_writes_its_largest_sd_once_so_tiny_seed_spreads_are_readable():
+    """Not a "±0.00016" on every bar: one note per panel, its largest sd over the bars."""
     m = synthetic_metrics(seeds=3, failed=False)
     fig = plots.plot_tracking_errors(m)
-    ok = m[(m.scenario == "scenario1") & (m.controller == "SIC")]
-    assert sd_labels(fig.axes[0])[0] == f"±{ok['ISE'].std(ddof=1):.2g}"
-    assert [len(sd_labels(ax)) for ax in fig.axes] == [4, 4, 4, 4]
+    ok = m[m.scenario == "scenario1"]
+    largest = ok.groupby("controller")["ISE"].std(ddof=1).max()
+    assert sd_labels(fig.axes[0]) == [f"{plots.SD_NOTE}{largest:.2g}"]
+    assert [len(sd_labels(ax)) for ax in fig.axes] == [1, 1, 1, 1]
+    assert not [t for ax in fig.axes for t in ax.texts if t.get_text().startswith("±")]
     fig = plots.plot_average_forces(m)
-    assert len(sd_labels(fig.axes[0])) == 12  # 4 controllers x 3 forces
+    forces = ok.groupby("controller")[["F_h_avg", "F_r_avg", "F_int_avg"]].std(ddof=1)
+    assert sd_labels(fig.axes[0]) == [f"{plots.SD_NOTE}{forces.to_numpy().max():.2g}"]
 
 
 def test_internal_force_figure_actual_and_normalised():
@@ -173,7 +181,7 @@ def test_time_series_figures():
     fig = plots.plot_tracking(series)
     assert len(fig.axes) == 4
     top = fig.axes[0]
-    assert [ln.get_label() for ln in top.get_lines()] == ["desired x_des", "SIC", "VIC"]
+    assert [ln.get_label() for ln in top.get_lines()] == [r"desired $x_{des}$", "SIC", "VIC"]
     assert top.get_ylabel() == "position (m)"
     fig = plots.plot_force_profiles(series)
     assert len(fig.axes) == 4
@@ -182,10 +190,10 @@ def test_time_series_figures():
     # robot's actual force as the caption does
     assert all(ax.get_legend() is None for ax in fig.axes)
     assert [t.get_text() for t in fig.legends[0].get_texts()] == [
-        "|internal|", "human F_h", "robot F_r (actual)"]
+        r"internal $F_{int}$ (2.40)", r"human $F_h$", r"robot $F_r$ (actual)"]
     fig = plots.plot_trajectory(series[("scenario1", "SIC")], "scenario1", [(0, 0), (2, 1)])
     assert [ax.get_ylabel() for ax in fig.axes] == ["position (m)", "velocity (m/s)"]
-    assert [t.get_text() for t in fig.axes[1].get_legend().get_texts()] == ["v_des"]
+    assert [t.get_text() for t in fig.axes[1].get_legend().get_texts()] == [r"$v_{des}$"]
 
 
 # ---------------------------------------------------------------------------

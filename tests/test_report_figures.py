@@ -8,6 +8,7 @@ change sign, so a flipped force shows. ``write_report`` is checked the same way 
 the figures it saves (captured as they are saved).
 """
 
+import math
 import statistics
 
 import numpy as np
@@ -146,8 +147,10 @@ def timeseries(scale):
 
 
 def internal_by_hand(F_h, F_r):
-    """|F_int| of (2.40): the smaller magnitude when the forces oppose, else 0."""
-    return [min(abs(h), abs(r)) if h * r <= 0 else 0.0 for h, r in zip(F_h, F_r, strict=True)]
+    """F_int of (2.40), signed: the smaller magnitude when the forces oppose, else 0, on the
+    human's side of zero (the axis is signed, so the band is too)."""
+    return [math.copysign(min(abs(h), abs(r)), h) if h * r <= 0 else 0.0
+            for h, r in zip(F_h, F_r, strict=True)]
 
 
 def line(ax, label):
@@ -156,10 +159,11 @@ def line(ax, label):
 
 
 def band_top(ax, t):
-    """The upper edge of the fill band at each time of ``t``."""
+    """The far edge of the fill band (from zero) at each time of ``t``, signed."""
     [band] = [c for c in ax.collections if isinstance(c, PolyCollection)]
     v = band.get_paths()[0].vertices
-    return [v[np.isclose(v[:, 0], tk), 1].max() for tk in t]
+    edges = [v[np.isclose(v[:, 0], tk), 1] for tk in t]
+    return [e[np.argmax(np.abs(e))] for e in edges]
 
 
 def check_force_profiles(fig, series, scenarios, controllers):
@@ -170,10 +174,10 @@ def check_force_profiles(fig, series, scenarios, controllers):
             ax = axes[i * len(scenarios) + j]
             assert ax.get_title() == f"{s}, {c}"
             df = series[(s, c)]
-            t, F_h = line(ax, "human F_h")
+            t, F_h = line(ax, r"human $F_h$")
             assert t.tolist() == df["time"].tolist()
             assert F_h.tolist() == df["plant.F_h"].tolist()
-            _, F_r = line(ax, "robot F_r (actual)")
+            _, F_r = line(ax, r"robot $F_r$ (actual)")
             assert F_r.tolist() == df["plant.F_r_act"].tolist()  # the actual force, its sign
             assert band_top(ax, t) == pytest.approx(
                 internal_by_hand(df["plant.F_h"], df["plant.F_r_act"]), abs=1e-12)
@@ -194,7 +198,7 @@ def test_tracking_plots_position_reference_and_error():
     fig = plots.plot_tracking(series, list(SCENARIOS), ("SIC", "VIC"))
     top, bottom = fig.axes[:2], fig.axes[2:]
     for j, s in enumerate(SCENARIOS):
-        _, ref = line(top[j], "desired x_des")
+        _, ref = line(top[j], r"desired $x_{des}$")
         assert ref.tolist() == series[(s, "SIC")]["plant.x_des"].tolist()
         for c in ("SIC", "VIC"):
             df = series[(s, c)]
@@ -207,10 +211,10 @@ def test_trajectory_plots_the_reference_and_the_waypoints():
     df = timeseries(1.0)
     fig = plots.plot_trajectory(df, "scenario1", waypoints=[(0.0, 0.0), (2.0, 0.6)])
     ax_x, ax_v = fig.axes
-    assert line(ax_x, "x_des")[1].tolist() == df["plant.x_des"].tolist()
+    assert line(ax_x, r"$x_{des}$")[1].tolist() == df["plant.x_des"].tolist()
     assert line(ax_x, "waypoints")[0].tolist() == [0.0, 2.0]
     assert line(ax_x, "waypoints")[1].tolist() == [0.0, 0.6]
-    assert line(ax_v, "v_des")[1].tolist() == df["plant.v_des"].tolist()
+    assert line(ax_v, r"$v_{des}$")[1].tolist() == df["plant.v_des"].tolist()
 
 
 # -- the figures write_report saves -------------------------------------------------------

@@ -26,6 +26,7 @@ function                    thesis figure
 
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -37,17 +38,25 @@ from .controllers import CONTROLLERS
 CONTROLLER_ORDER = tuple(CONTROLLERS)  # SIC, VIC, SIC+IFC, VIC+IFC
 CONTROLLER_COLORS = {"SIC": "#d62728", "VIC": "#1f77b4", "SIC+IFC": "#ff7f0e",
                      "VIC+IFC": "#2ca02c"}
-SERIES_COLORS = ("#4c72b0", "#dd8452", "#8c8c8c", "#55a868", "#c44e52", "#8172b3")
+# the partners, in a family of their own (purple, brown, grey), never a controller's colour
+PARTNER_COLORS = {"human": "#762a83", "robot": "#a6611a", "internal": "#7f7f7f"}
+SERIES_COLORS = (PARTNER_COLORS["human"], PARTNER_COLORS["robot"], PARTNER_COLORS["internal"],
+                 "#5aae61", "#c2a5cf", "#dfc27d")
+# scenarios side by side (Figure 4.7): greys with hatches, so colour keeps meaning controller
+SCENARIO_COLORS = ("#404040", "#a0a0a0", "#d9d9d9", "#707070", "#c0c0c0")
+SCENARIO_HATCHES = ("", "//", "..", "xx", "\\\\")
+REFERENCE_COLOR = "black"  # the human's reference, waypoints, the line at 1
+STYLE = Path(__file__).resolve().parent / "data" / "phri.mplstyle"
 
 METRIC_LABELS = {
-    "ISE": "ISE (m²·s)",
-    "ITSE": "ITSE (m²·s²)",
-    "F_h_avg": "human",
-    "F_r_avg": "robot",
-    "F_int_avg": "internal",
-    "E_h": "human",
-    "E_r": "robot",
-    "relative_effort": "E_h / E_r",
+    "ISE": r"ISE (m$^2$ s)",
+    "ITSE": r"ITSE (m$^2$ s$^2$)",
+    "F_h_avg": r"human $\overline{|F_h|}$",
+    "F_r_avg": r"robot $\overline{|F_r|}$",
+    "F_int_avg": r"internal $\overline{|F_{int}|}$",
+    "E_h": r"human $E_h$",
+    "E_r": r"robot $E_r$",
+    "relative_effort": r"$E_h\,/\,E_r$",
     "efficiency": "efficiency",
 }
 
@@ -114,7 +123,7 @@ def _stat(summary, scenario, controller, column, stat):
     return float(value)
 
 
-def _grouped_bars(ax, groups, series, means, sds, colors, labels, ylabel):
+def _grouped_bars(ax, groups, series, means, sds, colors, labels, ylabel, hatches=None):
     """Bars at ``groups`` (x tick labels), one bar per entry of ``series`` in each group.
 
     ``means[s][g]``, ``sds[s][g]``: values for series s, group g (NaN: no bar).
@@ -128,25 +137,27 @@ def _grouped_bars(ax, groups, series, means, sds, colors, labels, ylabel):
         xs = x + (i - (n_series - 1) / 2) * width
         ax.bar(xs, np.where(np.isfinite(m), m, 0.0), width,
                yerr=np.where(np.isfinite(e), e, 0.0), capsize=3, color=colors[i],
-               label=labels[i], error_kw={"elinewidth": 1.0, "ecolor": "black"})
-        _sd_labels(ax, xs, m, e, rotation=90 if n_series > 1 else 0)
+               label=labels[i], error_kw={"elinewidth": 1.0, "ecolor": "black"},
+               hatch=hatches[i] if hatches else None, edgecolor="white" if hatches else None)
+    _sd_note(ax, [sds[s][g] for s in series for g in groups])
     ax.set_xticks(x, [str(g) for g in groups])
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
     ax.set_axisbelow(True)
 
 
-def _sd_labels(ax, xs, means, sds, rotation=0):
-    """Write each bar's sd above its error bar ("±0.0016"): seed-to-seed spreads are often
-    far below a line width, and an error bar that cannot be seen must still be readable."""
-    for x, m, e in zip(xs, means, sds, strict=True):
-        if not (np.isfinite(m) and np.isfinite(e)):
-            continue
-        top = m + e if m >= 0 else m - e
-        ax.annotate(f"±{e:.2g}", (x, top), xytext=(0, 2 if m >= 0 else -2),
-                    textcoords="offset points", ha="center", va="bottom" if m >= 0 else "top",
-                    fontsize=6.5, rotation=rotation, color="#333333")
-    ax.margins(y=0.22 if rotation else 0.14)
+SD_NOTE = "sd ≤ "  # the start of a panel's one sd note
+
+
+def _sd_note(ax, sds):
+    """The panel's largest seed-to-seed sd, once, in its corner ("sd ≤ 0.00016"): spreads
+    are often far below a line width, so an error bar that cannot be seen is still read;
+    each bar's own sd is in index.md's table."""
+    finite = [float(e) for e in sds if np.isfinite(e)]
+    if finite:
+        ax.text(0.99, 0.98, f"{SD_NOTE}{max(finite):.2g}", transform=ax.transAxes,
+                ha="right", va="top", fontsize="x-small", color="#333333")
+    ax.margins(y=0.12)
 
 
 def _row_label(ax, text):
@@ -166,7 +177,7 @@ def _controller_bars(ax, summary, scenario, controllers, column, ylabel):
     ax.bar(x, np.where(np.isfinite(m), m, 0.0), 0.6, yerr=np.where(np.isfinite(e), e, 0.0),
            capsize=4, color=[color_of(c, i) for i, c in enumerate(controllers)],
            error_kw={"elinewidth": 1.0, "ecolor": "black"})
-    _sd_labels(ax, x, m, e)
+    _sd_note(ax, e)
     ax.set_xticks(x, controllers)
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
@@ -179,7 +190,7 @@ def _n_note(summary, column):
         return "no runs"
     lo, hi = int(n.min()), int(n.max())
     runs = f"n = {lo}" if lo == hi else f"n = {lo}-{hi}"
-    return f"mean ± sd over seeds ({runs} per bar)"
+    return f"mean over seeds, error bars ± 1 sd ({runs} per bar)"
 
 
 # ---------------------------------------------------------------------------
@@ -194,13 +205,14 @@ def plot_trajectory(timeseries, scenario="", waypoints=None, title=None, note=""
     fig = new_figure((7.0, 4.8))
     ax_x, ax_v = fig.subplots(2, 1, sharex=True)
     t = timeseries["time"]
-    ax_x.plot(t, timeseries["plant.x_des"], color="black", lw=1.6, label="x_des")
+    ax_x.plot(t, timeseries["plant.x_des"], color=REFERENCE_COLOR, lw=1.6,
+              label=r"$x_{des}$")
     if waypoints:
         wt, wx = zip(*waypoints, strict=True)
-        ax_x.plot(wt, wx, "o", color="#d62728", ms=5, label="waypoints")
+        ax_x.plot(wt, wx, "o", color=REFERENCE_COLOR, mfc="white", ms=5, label="waypoints")
     ax_x.set_ylabel("position (m)")
     ax_x.legend(loc="best", fontsize="small")
-    ax_v.plot(t, timeseries["plant.v_des"], color="#1f77b4", lw=1.4, label="v_des")
+    ax_v.plot(t, timeseries["plant.v_des"], color=REFERENCE_COLOR, lw=1.4, label=r"$v_{des}$")
     ax_v.axhline(0.0, color="grey", lw=0.6)
     ax_v.legend(loc="best", fontsize="small")
     ax_v.set_ylabel("velocity (m/s)")
@@ -245,15 +257,15 @@ def plot_tracking(series_by_run, scenarios=None, controllers=("SIC", "VIC"), not
             if df is None:
                 continue
             if not ref_drawn:
-                ax_x.plot(df["time"], df["plant.x_des"], color="black", lw=1.2, ls="--",
-                          label="desired x_des")
+                ax_x.plot(df["time"], df["plant.x_des"], color=REFERENCE_COLOR, lw=1.2,
+                          ls="--", label=r"desired $x_{des}$")
                 ref_drawn = True
             ax_x.plot(df["time"], df["plant.x"], color=color_of(c, i), lw=1.2, label=c)
             ax_e.plot(df["time"], df["plant.x"] - df["plant.x_des"], color=color_of(c, i),
                       lw=1.0, label=c)
         ax_x.set_title(scenario_label(s))
         ax_x.set_ylabel("position (m)")
-        ax_e.set_ylabel("x - x_des (m)")
+        ax_e.set_ylabel(r"$x - x_{des}$ (m)")
         ax_e.axhline(0.0, color="grey", lw=0.6)
         ax_e.set_xlabel("time (s)")
         ax_x.legend(loc="best", fontsize="small")
@@ -282,11 +294,13 @@ def plot_force_profiles(series_by_run, scenarios=None, controllers=("SIC", "VIC"
             if df is not None:
                 t = df["time"]
                 F_int = internal_force(df["plant.F_h"], df["plant.F_r_act"])
-                ax.fill_between(t, 0.0, np.abs(F_int), color="#8c8c8c", alpha=0.45, lw=0,
-                                label="|internal|")
-                ax.plot(t, df["plant.F_h"], color="#4c72b0", lw=1.1, label="human F_h")
-                ax.plot(t, df["plant.F_r_act"], color="#dd8452", lw=1.1,
-                        label="robot F_r (actual)")
+                # signed, as the forces: the conflict lies on the human's side of zero
+                ax.fill_between(t, 0.0, F_int, color=PARTNER_COLORS["internal"], alpha=0.45,
+                                lw=0, label=r"internal $F_{int}$ (2.40)")
+                ax.plot(t, df["plant.F_h"], color=PARTNER_COLORS["human"], lw=1.1,
+                        label=r"human $F_h$")
+                ax.plot(t, df["plant.F_r_act"], color=PARTNER_COLORS["robot"], lw=1.1,
+                        label=r"robot $F_r$ (actual)")
             ax.axhline(0.0, color="grey", lw=0.6)
             ax.set_title(f"{scenario_label(s)}, {c}")
             ax.set_ylabel("force (N)")
@@ -369,11 +383,13 @@ def plot_energies(metrics):
 def plot_effort_efficiency(metrics):
     """Figure 4.6: a) relative effort E_h / E_r, b) efficiency (3.8); one row per scenario."""
     fig, axes = _metric_pairs(
-        metrics, ("relative_effort", "efficiency"), ("E_h / E_r", "efficiency"),
-        ("a) relative effort of the human, E_h / E_r", "b) efficiency (3.8)"),
+        metrics, ("relative_effort", "efficiency"),
+        (METRIC_LABELS["relative_effort"], METRIC_LABELS["efficiency"]),
+        (r"a) relative effort of the human, $E_h\,/\,E_r$", "b) efficiency (3.8)"),
         "Relative effort and efficiency", "efficiency")
     for row in axes:
-        row[0].axhline(1.0, color="grey", lw=0.8, ls=":")
+        row[0].axhline(1.0, color=REFERENCE_COLOR, lw=0.8, ls=":", label=r"$E_h = E_r$")
+        row[0].legend(loc="upper left", fontsize="x-small", frameon=False)
         row[1].set_ylim(0.0, 1.05)
     return fig
 
@@ -411,19 +427,23 @@ def plot_internal_force(metrics, reference="SIC"):
     fig = new_figure((10.0, 4.0 + 0.25 * math.ceil(len(scenarios) / 3)))
     axes = fig.subplots(1, 2)
     labels = [scenario_label(s) for s in scenarios]
-    colors = list(SERIES_COLORS[:len(scenarios)])
+    colors = [SCENARIO_COLORS[i % len(SCENARIO_COLORS)] for i in range(len(scenarios))]
+    hatches = [SCENARIO_HATCHES[i % len(SCENARIO_HATCHES)] for i in range(len(scenarios))]
     for ax, col, ylabel in ((axes[0], "F_int_avg", "average internal force (N)"),
                             (axes[1], "F_int_norm", "normalised internal force")):
         means = {s: {c: _stat(summary, s, c, col, "mean") for c in controllers}
                  for s in scenarios}
         sds = {s: {c: _stat(summary, s, c, col, "sd") for c in controllers} for s in scenarios}
-        _grouped_bars(ax, controllers, scenarios, means, sds, colors, labels, ylabel)
+        _grouped_bars(ax, controllers, scenarios, means, sds, colors, labels, ylabel, hatches)
     handles, names = axes[0].get_legend_handles_labels()  # one legend, below both panels
     fig.legend(handles, names, loc="outside lower center", fontsize="small",
                ncols=min(len(names), 3))
     axes[0].set_title("a) actual")
     ref_names = sorted(set(refs.values()))
     axes[1].set_title(f"b) normalised to {'/'.join(ref_names)} of the same scenario")
-    axes[1].axhline(1.0, color="grey", lw=0.8, ls=":")
+    axes[1].axhline(1.0, color=REFERENCE_COLOR, lw=0.8, ls=":")
+    axes[1].annotate(f"= {'/'.join(ref_names)}", (1.0, 1.0), xycoords=("axes fraction", "data"),
+                     xytext=(-2, 2), textcoords="offset points", ha="right", va="bottom",
+                     fontsize="x-small")
     fig.suptitle(f"Internal force across scenarios, {_n_note(summary, 'F_int_avg')}")
     return fig

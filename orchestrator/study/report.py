@@ -330,7 +330,10 @@ def write_report(batch_dir, out_dir, output=None):
     """
     metrics = load_metrics(batch_dir)
     kind = kinds.of_batch(_batch_spec(batch_dir).get("study"), list(metrics.columns))
-    with figure_output.writing(output):
+    import matplotlib.style
+
+    # one style for every figure of every kind (orchestrator/study/data/phri.mplstyle)
+    with figure_output.writing(output), matplotlib.style.context(plots.STYLE):
         return kind.write_report(batch_dir, out_dir, metrics)
 
 
