@@ -271,6 +271,39 @@ def test_cli_report(tmp_path, capsys):
     assert capsys.readouterr().out.strip() == str(out / "index.md")
 
 
+@pytest.mark.parametrize("fmt", ["pdf", "svg"])
+def test_cli_report_format_and_progress(tmp_path, capsys, fmt):
+    """--format pdf|svg: every figure in that format, linked from index.md, no PNG; the
+    progress names each figure on stderr; two reports of one batch give the same bytes."""
+    batch = write_batch(tmp_path, synthetic_metrics(), timeseries=True)
+    files = {}
+    for out in (tmp_path / "a", tmp_path / "b"):
+        assert main(["report", str(batch), "--out", str(out), "--format", fmt]) == 0
+        files[out.name] = sorted(f for f in os.listdir(out) if f.endswith(f".{fmt}"))
+        assert len(files[out.name]) == 9
+        assert not [f for f in os.listdir(out) if f.endswith(".png")]
+        assert sorted(figure_refs(read(out / "index.md"))) == files[out.name]
+    err = capsys.readouterr().err
+    assert "report: 9 files done" in err and f"fig4_7_internal_force.{fmt}" in err
+    for name in files["a"]:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+
+
+def test_cli_report_dpi(tmp_path):
+    from PIL import Image
+
+    batch = write_batch(tmp_path, synthetic_metrics(), timeseries=True)
+    sizes = {}
+    for dpi in (60, 120):
+        out = tmp_path / f"d{dpi}"
+        assert main(["report", str(batch), "--out", str(out), "--dpi", str(dpi),
+                     "--quiet"]) == 0
+        with Image.open(out / "fig4_2_ise_itse.png") as im:
+            sizes[dpi] = im.size
+    assert sizes[120][0] == pytest.approx(2 * sizes[60][0], rel=0.05)
+    assert main(["report", str(batch), "--out", str(tmp_path / "x"), "--dpi", "0"]) == 2
+
+
 def test_claims_on_ordered_data():
     """Synthetic metrics scale with BASE per controller, so the orderings are known."""
     from orchestrator.study.claims import CLAIMS
