@@ -236,3 +236,20 @@ def test_a_bad_planar_run_names_the_fix(tmp_path, capsys, flags, message):
     assert main(argv) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_ranking_does_not_add_metres_to_radians():
+    """ISE (m² s) and ISE_theta (rad² s) are compared as ratios to their means, so a
+    strategy 10 times worse in heading is not ranked best for a small edge in position."""
+    import pandas as pd
+
+    from orchestrator.study.planar.report import verdicts
+
+    rows = {("a", "s"): (1.00, 0.01), ("b", "s"): (0.90, 0.10), ("c", "s"): (1.10, 0.011)}
+    index = pd.MultiIndex.from_tuples(list(rows), names=["strategy", "scenario"])
+    columns = pd.MultiIndex.from_tuples([("ISE", "mean"), ("ISE_theta", "mean")])
+    summary = pd.DataFrame([list(v) for v in rows.values()], index=index, columns=columns)
+    best, worst, score = verdicts(summary, ["s"], ["a", "b", "c"])["s"]
+    # ISE + ISE_theta would rank b (1.00) best, a (1.01) second
+    assert (best, worst) == ("a", "b")
+    assert sum(score.values()) == pytest.approx(6.0)  # each ratio averages 1 over strategies

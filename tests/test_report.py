@@ -225,6 +225,15 @@ def test_write_report_with_saved_timeseries(tmp_path):
     assert len(table) == 1 and "| 2 |" in table[0]
     assert "1 failed" in text and "FMUError" in text
     assert os.path.isfile(out / "summary.csv")
+    # the claims that do not hold on the mean, listed once per verdict, linked to claims.md
+    listed = re.findall(r"^- \[`([^`]+)`\]\(([^)]+)\), ", text, re.M)
+    table = text[text.index("| claim | figure | statement |"):]
+    assert listed and len(listed) == table.count("**does not hold**")
+    for cid, _ in listed:
+        [row] = [ln for ln in table.splitlines() if ln.startswith(f"| `{cid}` |")]
+        assert "**does not hold**" in row
+    assert all(os.path.normpath(out / link).endswith(os.path.join("docs", "claims.md"))
+               and os.path.isfile(os.path.normpath(out / link)) for _, link in listed)
 
 
 def test_write_report_recomputes_missing_timeseries(tmp_path):

@@ -28,6 +28,7 @@ import logging
 import math
 import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -422,7 +423,8 @@ def write_line_report(batch_dir, out_dir, metrics):
     else:
         results = evaluate_claims(runs, speeds, series_by_id)
     text = _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures,
-                 provenance, results, grid_lines=grid.grid_section(swept, points, ts_note))
+                 provenance, results, grid_lines=grid.grid_section(swept, points, ts_note),
+                 out_dir=out_dir)
     path = os.path.join(out_dir, "index.md")
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(text)
@@ -459,7 +461,7 @@ def _seeds(provenance):
 
 
 def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, provenance,
-          claims, grid_lines=()):
+          claims, grid_lines=(), out_dir=None):
     n_failed = len(metrics) - len(runs)
     out = ["# phri-cosim report", "",
            f"Batch: `{os.path.abspath(batch_dir)}` — {len(metrics)} run(s), {len(runs)} ok, "
@@ -468,7 +470,8 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
            f"controllers: {', '.join(controllers)}.", "",
            "Bars are the mean over the ok runs of each controller × scenario"
            + (" × grid point" if grid_lines else "") + "; error bars are one sample standard "
-           "deviation over seeds, and the number above a bar is that sd.", ""]
+           "deviation over seeds, too small to see in some panels: each panel's corner gives "
+           "its largest sd, and the metric table below every one.", ""]
     out += list(grid_lines)
     if n_failed:
         bad = metrics[metrics["status"] != "ok"]
@@ -521,6 +524,26 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
             "slower by peak reference speed first. The time-series claims (overshoot, force "
             "lag) use the runs whose time series the report has (see above). "
             f"Holding on the mean: {on_mean} of {total}; on the mean and every seed: "
-            f"{everywhere} of {total}.", "",
-            _claims_table(claims), ""]
+            f"{everywhere} of {total}.", ""]
+    out += _failing_claims(claims, out_dir)
+    out += [_claims_table(claims), ""]
     return "\n".join(out)
+
+
+CLAIMS_DOC = Path(__file__).resolve().parents[2] / "docs" / "claims.md"
+
+
+def _failing_claims(claims, out_dir):
+    """The short list of claims that do not hold on the mean, each linked to docs/claims.md
+    (where the catalogue quotes it and says why it may not hold with this model)."""
+    failing = [r for r in claims if r["mean"] is not None and not r["mean"]]
+    if not failing:
+        return []
+    target = (os.path.relpath(CLAIMS_DOC, os.path.abspath(out_dir)) if CLAIMS_DOC.is_file()
+              and out_dir else None)
+    lines = [f"Not holding on the mean ({len(failing)}):", ""]
+    for r in failing:
+        name = f"[`{r['id']}`]({target})" if target else f"`{r['id']}` (docs/claims.md)"
+        lines.append(f"- {name}, {plots.scenario_label(r['scenario'])}: {r['statement']} "
+                     f"({r['detail']})")
+    return lines + [""]

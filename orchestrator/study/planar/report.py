@@ -103,16 +103,23 @@ def summarise(runs, scenarios, strategies):
 
 
 def verdicts(summary, scenarios, strategies):
-    """Per scenario: (best, worst) strategy by mean ISE + ISE_theta (m^2 s and rad^2 s,
-    the pose error with 1 m of position weighed like 1 rad of heading), from the means."""
+    """Per scenario: (best, worst, score) strategy by the relative pose error, from the means.
+
+    ISE is in m² s and ISE_theta in rad² s, which cannot be added; each is divided by its
+    mean over the strategies of the scenario, and the two dimensionless ratios are summed
+    (``score``: 2.0 is the average strategy; lower is better)."""
     out = {}
     for s in scenarios:
-        score = {c: summary.loc[(c, s), ("ISE", "mean")] + summary.loc[(c, s), ("ISE_theta",
-                                                                                "mean")]
-                 for c in strategies}
-        score = {c: v for c, v in score.items() if np.isfinite(v)}
-        if score:
-            out[s] = (min(score, key=score.get), max(score, key=score.get), score)
+        ise = {c: summary.loc[(c, s), ("ISE", "mean")] for c in strategies}
+        theta = {c: summary.loc[(c, s), ("ISE_theta", "mean")] for c in strategies}
+        ok = [c for c in strategies if np.isfinite(ise[c]) and np.isfinite(theta[c])]
+        if not ok:
+            continue
+        ise_ref = float(np.mean([ise[c] for c in ok]))
+        theta_ref = float(np.mean([theta[c] for c in ok]))
+        score = {c: (ise[c] / ise_ref if ise_ref > 0 else 0.0)
+                 + (theta[c] / theta_ref if theta_ref > 0 else 0.0) for c in ok}
+        out[s] = (min(score, key=score.get), max(score, key=score.get), score)
     return out
 
 
@@ -186,12 +193,14 @@ def _page(batch_dir, metrics, summary, scenarios, strategies, drawn, gifs, prove
              "in docs/planar.md; mean ± standard deviation over the ok runs (seeds); "
              "`summary.csv` has the numbers.", "",
              "## Which strategy resolves the ambiguity where", "",
-             "Best and worst strategy per scenario by the pose error ISE + ISE_theta "
-             "(m² s + rad² s), from this batch's means:", "",
-             "| scenario | best | worst | ISE + ISE_theta per strategy |",
+             "Best and worst strategy per scenario by the relative pose error "
+             "ISE / mean ISE + ISE_theta / mean ISE_theta (each over the scenario's "
+             "strategies, so metres and radians are not added; 2.0 is the average "
+             "strategy), from this batch's means:", "",
+             "| scenario | best | worst | relative pose error per strategy |",
              "| --- | --- | --- | --- |"]
     for s, (best, worst, score) in verdicts(summary, scenarios, strategies).items():
-        each = ", ".join(f"{c} {v:.3g}" for c, v in score.items())
+        each = ", ".join(f"{c} {v:.2f}" for c, v in score.items())
         lines.append(f"| {s} | {best} | {worst} | {each} |")
     lines += ["", "## Metrics", "",
               "| scenario | strategy | n | " + " | ".join(TABLE) + " |",
