@@ -162,6 +162,8 @@ def test_build_cli_writes_both_fmus(tmp_path, _built_all):
         "TableHumanPlant.fmu", "TableHumanPlant2D.fmu",
         *(["TableHumanPlantNative.fmu"] if native else [])]
     assert validate_fmu(str(tmp_path / "HapticController.fmu")) == []
+    n = 6 if native else 4
+    assert f"build: {n}/{n} FMUs (100 %)" in proc.stderr  # its progress, off a terminal
     assert len(_built_all) == len(list(tmp_path.iterdir()))
     for path in _built_all.values():
         name = Path(path).name

@@ -47,6 +47,9 @@ def test_validate_passes_our_fmus_as_a_table(built_fmus):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     lines = proc.stdout.splitlines()
     assert lines[-1] == "8 passed, 0 failed"
+    # progress on stderr (plain lines off a terminal), the table alone on stdout
+    assert "validate: 2/2 files (100 %)" in proc.stderr and "0 failed" in proc.stderr
+    assert not any(line.startswith("validate:") for line in lines)
     for fmu in ("TableHumanPlant.fmu", "HapticController.fmu"):
         for check in ("fmpy-validate", "fmutool-check", "runtime-smoke", "fmi2-rules"):
             assert any(line.startswith(fmu) and check in line and "PASS" in line
