@@ -374,3 +374,12 @@ def test_cli_empty_metrics_exit_2(tmp_path, capsys):
     (tmp_path / "metrics.csv").write_text("")
     assert main(["report", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     assert "is empty" in capsys.readouterr().err
+
+
+def test_reductions_read_as_signed_percentages():
+    """'−22.2 % (SIC → VIC)', not a bare difference in the metric's unit ('SIC -> VIC -22.16')."""
+    from orchestrator.study.claims import _change
+
+    assert _change(100.0, 77.84) == "\u221222.2 %"
+    assert _change(-10.0, -5.0) == "+50.0 %"  # relative to the magnitude before
+    assert _change(0.0, 2.0) == "+2 (from 0)"

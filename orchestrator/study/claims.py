@@ -110,14 +110,21 @@ def _small_ifc_gain(metric):
             f"{SMALL_SHARE:g} x its reduction on SIC")
 
 
+def _change(before, after):
+    """The relative change from ``before`` to ``after`` as "−22.2 %" (a true minus sign)."""
+    if not before:
+        return f"{after - before:+.4g} (from 0)"
+    return f"{100.0 * (after - before) / abs(before):+.1f} %".replace("-", "\u2212")
+
+
 def _much_larger_reduction(metric):
     def check(g):
         return (g("SIC", metric) - g("VIC", metric)) >= MUCH * (
             g("SIC", metric) - g("SIC+IFC", metric)) > 0.0
 
     def detail(g):
-        return (f"SIC -> VIC {g('VIC', metric) - g('SIC', metric):+.4g}, "
-                f"SIC -> SIC+IFC {g('SIC+IFC', metric) - g('SIC', metric):+.4g}")
+        return (f"{_change(g('SIC', metric), g('VIC', metric))} (SIC → VIC), "
+                f"{_change(g('SIC', metric), g('SIC+IFC', metric))} (SIC → SIC+IFC)")
     return ((metric,), check, detail, f"{metric}: SIC -> VIC reduction at least {MUCH:g} x "
             "the SIC -> SIC+IFC reduction")
 
