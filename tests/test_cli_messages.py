@@ -127,3 +127,31 @@ def test_a_scenario_ending_before_its_last_waypoint_is_refused(tmp_path, capsys,
     # a duration past the last waypoint (hold still at the end) is fine
     short.write_text('name = "short"\nduration = 5.0\nwaypoints = [[0, 0], [1, 0.5], [4, 1]]\n')
     assert orchestrator.run(str(short), "VIC", 0, in_process=True).config["stop_time"] == 5.0
+
+
+def test_list_shows_every_study_kind():
+    """`list scenarios` and `list controllers` show the planar study's too, named by kind."""
+    from controller_fmu.core.planar.params import STRATEGIES
+    from orchestrator.study.listing import rows
+    from plant_fmu.core.planar.scenario import shipped_planar_scenarios
+
+    scenarios = {(r[0], r[1]) for r in rows("scenarios")[1:]}
+    assert {("scenario1", "1d"), ("scenario2", "1d")} <= scenarios
+    assert {(s, "planar") for s in shipped_planar_scenarios()} <= scenarios
+    controllers = {(r[0], r[1]) for r in rows("controllers")[1:]}
+    assert {(s, "planar") for s in STRATEGIES} <= controllers and ("VIC+IFC", "1d") in controllers
+
+
+def test_near_misses_get_a_suggestion():
+    from orchestrator.study.controllers import controller_switches
+    from plant_fmu.core.scenario import load_scenario
+
+    with pytest.raises(ValueError, match=r"did you mean 'VIC\+IFC'\?$"):
+        controller_switches("vic+ifc")
+    with pytest.raises(ValueError, match=r"did you mean 'scenario1'"):
+        load_scenario("scenaro1")
+    with pytest.raises(ValueError, match=r"is a directory; give a scenario file"):
+        load_scenario(str(Path(__file__).parent))
+    with pytest.raises(ValueError) as info:
+        load_scenario("zzz")
+    assert "did you mean" not in str(info.value)

@@ -69,6 +69,8 @@ class StudyKind:
     ``refuses``: flag of ``phri-cosim run`` -> why a run of this kind does not take it.
     ``recognises``: ``(metrics.csv header) -> bool``, for a batch directory whose
     ``batch.json`` names no study (written before studies were recorded).
+    ``listing``: ``(topic) -> rows`` for ``phri-cosim list scenarios|controllers`` (rows as
+    the 1D table's, without the study column), or None: the generic listing only.
     """
 
     name: str
@@ -81,6 +83,7 @@ class StudyKind:
     run: Callable
     refuses: dict = field(default_factory=dict)
     recognises: Callable = staticmethod(lambda header: False)
+    listing: Callable | None = None
 
     @property
     def metric_columns(self):

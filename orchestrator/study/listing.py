@@ -1,12 +1,12 @@
-"""``phri-cosim list scenarios|controllers|parameters``: what the study ships, from its tables
-(the 1D study's and the planar study's: planar scenarios, planar strategies)."""
+"""``phri-cosim list scenarios|controllers|parameters``: what the study ships, from its tables;
+scenarios and controllers of every study kind (``StudyKind.listing``: the planar scenarios
+and strategies), with the kind's name in the ``study`` column."""
 
 from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
-from controller_fmu.core.planar.params import STRATEGIES
 from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
-from plant_fmu.core.planar.scenario import load_planar_scenario, shipped_planar_scenarios
 from plant_fmu.core.scenario import load_scenario, shipped_scenarios
 
+from . import kinds
 from .controllers import CONTROLLERS
 from .record import PER_RUN
 
@@ -23,19 +23,14 @@ def rows(topic):
         out = [("name", "study", "duration (s)", "waypoints", "description")]
         for name in shipped_scenarios():
             s = load_scenario(name)
-            out.append((name, "1D", f"{s.duration:g}", str(len(s.waypoints)),
+            out.append((name, kinds.DEFAULT, f"{s.duration:g}", str(len(s.waypoints)),
                         s.description or ""))
-        for name in shipped_planar_scenarios():  # --study planar --scenario NAME
-            s = load_planar_scenario(name)
-            out.append((name, "planar", f"{s.duration:g}", str(len(s.waypoints)),
-                        s.description or ""))
-        return out
+        return out + _other_kinds(topic)
     if topic == "controllers":
         return [("name", "study", "variable_impedance", "internal_force_control")] + [
-            (name, "1D", str(sw["variable_impedance"]).lower(),
+            (name, kinds.DEFAULT, str(sw["variable_impedance"]).lower(),
              str(sw["internal_force_control"]).lower())
-            for name, sw in CONTROLLERS.items()] + [
-            (name, "planar", "(strategy)", "") for name in STRATEGIES]
+            for name, sw in CONTROLLERS.items()] + _other_kinds(topic)
     if topic == "parameters":
         out = [("parameter", "default", "unit", "range", "description")]
         for component, table in TABLES:
@@ -47,3 +42,9 @@ def rows(topic):
                             unit, RULES.get(rule, rule), description + note))
         return out
     raise ValueError(topic)
+
+
+def _other_kinds(topic):
+    """The rows of ``topic`` the other study kinds list, each tagged with its kind."""
+    return [(row[0], name, *row[1:]) for name in kinds.names() if name != kinds.DEFAULT
+            for row in (kinds.get(name).listing or (lambda topic: []))(topic)]

@@ -58,6 +58,21 @@ def _write_report(batch_dir, out_dir, metrics):
     return write_planar_report(batch_dir, out_dir, metrics)
 
 
+def _listing(topic):
+    """This kind's rows of ``phri-cosim list scenarios|controllers``."""
+    if topic == "scenarios":
+        from plant_fmu.core.planar.scenario import load_planar_scenario, shipped_planar_scenarios
+
+        return [(name, f"{s.duration:g}", str(len(s.waypoints)), s.description or "")
+                for name in shipped_planar_scenarios()
+                for s in [load_planar_scenario(name)]]
+    if topic == "controllers":
+        from controller_fmu.core.planar.params import STRATEGIES
+
+        return [(name, "(a strategy)", "") for name in STRATEGIES]
+    return []
+
+
 KIND = StudyKind(
     name="planar",
     description="the table in the plane: planar scenarios and strategies (docs/planar.md)",
@@ -69,4 +84,5 @@ KIND = StudyKind(
     run=run,
     refuses=REFUSES,
     recognises=lambda header: "ISE_theta" in header,
+    listing=_listing,
 )
