@@ -57,7 +57,8 @@ def test_fmu_runner_resets_and_reuses_instances_and_equals_fresh_instances(fmu_s
     assert fmus["plant"]["sha256"] == file_sha256(fmus["plant"]["path"])
 
 
-def test_fmu_batch_records_fmu_failures_and_fmu_hashes(fmu_spec, tmp_path, built_fmus):
+def test_fmu_batch_records_fmu_failures_and_fmu_hashes(fmu_spec, tmp_path, built_fmus,
+                                                      caplog):
     out = str(tmp_path / "out")
     outcome = run_batch(fmu_spec, out, runner="fmu", workers=1)
     assert (outcome.ran, outcome.ok, outcome.failed) == (8, 4, 4)
@@ -86,6 +87,17 @@ def test_fmu_batch_records_fmu_failures_and_fmu_hashes(fmu_spec, tmp_path, built
     assert meta["runner"] == "fmu"
     assert {role: info["sha256"] for role, info in meta["fmus"].items()} == {
         role: file_sha256(path) for role, path in built_fmus.items()}
+    # resumed with other FMUs (here: batch.json remembers another plant): it says plainly
+    # what it keeps and why, and how to rerun everything
+    meta["fmus"]["plant"]["sha256"] = "0" * 64
+    (tmp_path / "out" / "batch.json").write_text(json.dumps(meta))
+    with caplog.at_level("WARNING"):
+        again = run_batch(fmu_spec, out, runner="fmu", workers=1)
+    assert again.ran == 0
+    note = [r.getMessage() for r in caplog.records if "changed since" in r.getMessage()]
+    assert len(note) == 1 and "the FMUs of plant changed" in note[0]
+    assert "the 8 runs already in metrics.csv are kept" in note[0]
+    assert "only the 0 others run with the new ones" in note[0] and "another --out" in note[0]
 
 
 def test_fmu_batch_on_a_dask_cluster_ships_the_fmus_and_equals_the_local_pool(
