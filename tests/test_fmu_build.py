@@ -189,7 +189,7 @@ from fmpy.fmi2 import FMU2Slave
 from orchestrator.fmukit.build import build_fmus
 fmu, out, shadow = sys.argv[1], sys.argv[2], sys.argv[3] == "shadow"
 md = read_model_description(fmu)
-unzipped = extract(fmu)
+unzipped = extract(fmu, os.path.join(out, "unzipped"))
 if shadow:  # what a plain pythonfmu FMU leaves: its resources/ first on sys.path
     sys.path.insert(0, os.path.join(unzipped, "resources"))
 else:

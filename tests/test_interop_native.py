@@ -188,13 +188,13 @@ def test_native_plant_is_compliant(native_plant_fmu):
     assert "Model Exchange: simulated 10 intervals of 0.01 s" in smoke
 
 
-def test_wrong_guid_is_refused(native_plant_fmu):
+def test_wrong_guid_is_refused(native_plant_fmu, tmp_path):
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
 
     md = read_model_description(native_plant_fmu)
     fmu = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}",
-                    unzipDirectory=extract(native_plant_fmu),
+                    unzipDirectory=extract(native_plant_fmu, str(tmp_path / "fmu")),
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="guid")
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate()
