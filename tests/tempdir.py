@@ -13,6 +13,7 @@ The one cache shared between runs, outside the temporary folder: the wine prefix
 win64 tests (:func:`wine_prefix`, about 700 MB, made once per machine and user).
 """
 
+import contextlib
 import fcntl
 import os
 import shutil
@@ -55,6 +56,15 @@ def close_private(private, machine):
     shutil.rmtree(private, ignore_errors=True)
     os.environ["TMPDIR"] = machine
     tempfile.tempdir = machine
+
+
+@contextlib.contextmanager
+def child_env(**extra):
+    """The environment for a child process whose temporary files nobody else removes
+    (Ecos's ``ecos_ssp_*``, a process that exits with os._exit): TMPDIR is a folder of its
+    own, removed when the block ends. Yields the environment (``os.environ`` + ``extra``)."""
+    with tempfile.TemporaryDirectory(prefix="phri-child-") as tmp:
+        yield {**os.environ, **extra, "TMPDIR": tmp}
 
 
 def cache_root():

@@ -45,11 +45,12 @@ def test_dask_local_cluster_equals_local_pool_row_for_row(spec, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def cluster():
+def cluster(tmp_path_factory):
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+                      dashboard_address=None,  # Dask's scratch space under pytest's folder
+                      local_directory=str(tmp_path_factory.mktemp("dask"))) as cluster:
         yield cluster
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tempdir import child_env
 
 import orchestrator
 
@@ -30,8 +31,10 @@ TESTS = Path(__file__).resolve().parent
 
 def child(script, *args, timeout=300):
     """Run ``script`` in a fresh interpreter; returns the JSON it prints last."""
-    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(script), str(TESTS), *args],
-                          capture_output=True, text=True, timeout=timeout, cwd="/")
+    with child_env() as env:  # Ecos leaves its ecos_ssp_* extractions in TMPDIR
+        proc = subprocess.run([sys.executable, "-c", textwrap.dedent(script), str(TESTS),
+                               *args], capture_output=True, text=True, timeout=timeout,
+                              cwd="/", env=env)
     lines = proc.stdout.strip().splitlines()
     assert proc.returncode == 0 and lines, (proc.returncode, proc.stdout[-2000:],
                                            proc.stderr[-3000:])

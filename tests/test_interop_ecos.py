@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from tempdir import child_env
 
 import orchestrator
 from orchestrator.engine.ssp import PARAMETER_SET
@@ -47,8 +48,8 @@ def run_ecospy(tmp_path, ssp, columns, n, step, parameter_set=True):
     cmd = [sys.executable, str(HOST), str(ssp), str(n), repr(step), str(out), *columns]
     if not parameter_set:
         cmd.append("--no-parameter-set")
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    with child_env(PYTHONPATH=os.pathsep.join(sys.path)) as env:  # Ecos's ecos_ssp_* go
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     cost = float(next(line.split()[1] for line in proc.stdout.splitlines()
                       if line.startswith("ECOS_US_PER_STEP")))
@@ -61,7 +62,8 @@ def run_ecos_cli(tmp_path, ssp, n, step):
     proc = subprocess.run([str(ecos_binary(tmp_path)), "simulate", "--path", str(ssp),
                            "--stepSize", repr(step), "--stopTime", repr(n * step),
                            "--parameterSet", PARAMETER_SET, "--noParallel", "-l", "warn"],
-                          cwd=work, capture_output=True, text=True, timeout=600)
+                          cwd=work, capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "TMPDIR": str(work)})  # its ecos_ssp_* here
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (csv,) = work.glob("*.csv")
     df = pd.read_csv(csv, skipinitialspace=True)

@@ -141,5 +141,9 @@ def test_an_archive_without_an_ssd_and_a_missing_file(tmp_path):
     assert not result.passed and "holds no SystemStructure.ssd at its root" in result.details[0]
     proc = subprocess.run([*CLI, "validate", str(tmp_path / "missing.ssp"), "--format", "junit"],
                           capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 1
-    assert "no such file" in proc.stdout
+    # a missing path is a usage error (exit 2), named on stderr, not a failed check (exit 1)
+    assert proc.returncode == 2
+    assert "no such file" in proc.stderr and "missing.ssp" in proc.stderr
+    # the library still reports it as a failed check, for a caller that lists results
+    (missing,) = validate_system(tmp_path / "missing.ssp")
+    assert not missing.passed and "no such file" in missing.details[0]
