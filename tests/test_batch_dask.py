@@ -46,11 +46,13 @@ def test_dask_local_cluster_equals_local_pool_row_for_row(spec, tmp_path):
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
+    import dask
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None,  # Dask's scratch space under pytest's folder
-                      local_directory=str(tmp_path_factory.mktemp("dask"))) as cluster:
+    scratch = str(tmp_path_factory.mktemp("dask"))  # Dask's scratch space, pytest's folder
+    with dask.config.set({"temporary-directory": scratch}), \
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                         dashboard_address=None, local_directory=scratch) as cluster:
         yield cluster
 
 

@@ -105,9 +105,12 @@ def test_fmu_batch_on_a_dask_cluster_ships_the_fmus_and_equals_the_local_pool(
     distributed = pytest.importorskip("distributed")
     local, joined = str(tmp_path / "local"), str(tmp_path / "dask")
     run_batch(fmu_spec, local, runner="fmu", workers=2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None,
-                                  local_directory=str(tmp_path / "dask")) as cluster:
+    import dask
+
+    scratch = str(tmp_path / "dask")  # Dask's scratch space, pytest's folder
+    with dask.config.set({"temporary-directory": scratch}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=None, local_directory=scratch) as cluster:
         run_batch(fmu_spec, joined, runner="fmu", scheduler=cluster.scheduler_address)
     a, b = (load_metrics(d).drop(columns=["wall_time"]).sort_values("run_id")
             .reset_index(drop=True) for d in (local, joined))

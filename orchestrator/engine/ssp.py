@@ -494,8 +494,13 @@ class _ExtractedSSP:
     """Keeps an extracted archive alive as long as the systems read from it."""
 
     def __init__(self, archive):
+        import multiprocessing.util
+
         self.dir = tempfile.mkdtemp(prefix="phri-ssp-")
         self._cleanup = weakref.finalize(self, shutil.rmtree, self.dir, True)
+        # also when this is a multiprocessing or Dask worker, which ends with os._exit
+        # (skipping atexit) after running multiprocessing's finalizers; in this process only
+        multiprocessing.util.Finalize(self, shutil.rmtree, args=(self.dir, True), exitpriority=0)
         try:
             safe_extract(archive, self.dir)
         except BaseException:
