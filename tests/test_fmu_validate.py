@@ -47,6 +47,9 @@ def test_validate_passes_our_fmus_as_a_table(built_fmus):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     lines = proc.stdout.splitlines()
     assert lines[-1] == "8 passed, 0 failed"
+    # progress on stderr (plain lines off a terminal), the table alone on stdout
+    assert "validate: 2/2 files (100 %)" in proc.stderr and "0 failed" in proc.stderr
+    assert not any(line.startswith("validate:") for line in lines)
     for fmu in ("TableHumanPlant.fmu", "HapticController.fmu"):
         for check in ("fmpy-validate", "fmutool-check", "runtime-smoke", "fmi2-rules"):
             assert any(line.startswith(fmu) and check in line and "PASS" in line
@@ -90,6 +93,9 @@ def test_validate_survives_an_fmu_that_crashes_its_host(tmp_path):
 
 @pytest.mark.parametrize("fmt", ["table", "json", "junit"])
 def test_validate_missing_file_fails(tmp_path, fmt):
+    """A path that does not exist is a usage error (exit 2, as in every verb), not a check
+    that failed (exit 1): no report, the message names the path."""
     proc = validate(str(tmp_path / "nothing.fmu"), "--format", fmt)
-    assert proc.returncode == 1
-    assert "no such file" in proc.stdout
+    assert proc.returncode == 2
+    assert "no such file" in proc.stderr and "nothing.fmu" in proc.stderr
+    assert proc.stdout == ""

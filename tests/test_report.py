@@ -62,7 +62,7 @@ def row_labels(ax):
 
 
 def sd_labels(ax):
-    return [t.get_text() for t in ax.texts if t.get_text().startswith("±")]
+    return [t.get_text() for t in ax.texts if t.get_text().startswith(plots.SD_NOTE)]
 
 
 def n_bars(ax):
@@ -113,8 +113,9 @@ def test_bars_are_means_of_ok_runs_with_sd_error_bars():
 
 
 @pytest.mark.parametrize("func, series, ylabel", [
-    (plots.plot_average_forces, ["human", "robot", "internal"], "average force (N)"),
-    (plots.plot_energies, ["human", "robot"], "energy (J)"),
+    (plots.plot_average_forces, [r"human $\overline{|F_h|}$", r"robot $\overline{|F_r|}$",
+                                 r"internal $\overline{|F_{int}|}$"], "average force (N)"),
+    (plots.plot_energies, [r"human $E_h$", r"robot $E_r$"], "energy (J)"),
 ])
 def test_grouped_bar_figures(func, series, ylabel):
     fig = func(synthetic_metrics())
@@ -129,7 +130,10 @@ def test_effort_efficiency_figure():
     fig = plots.plot_effort_efficiency(synthetic_metrics())
     assert len(fig.axes) == 4
     assert [n_bars(ax) for ax in fig.axes] == [4, 4, 4, 4]
-    assert fig.axes[0].get_ylabel() == "E_h / E_r"
+    assert fig.axes[0].get_ylabel() == r"$E_h\,/\,E_r$"
+    # the dotted line at 1 is labelled (equal effort)
+    [one] = [ln for ln in fig.axes[0].get_lines() if ln.get_label() == r"$E_h = E_r$"]
+    assert list(one.get_ydata()) == [1.0, 1.0]
     assert fig.axes[1].get_ylabel() == "efficiency"
     titles = [ax.get_title() for ax in fig.axes]
     assert titles[0].startswith("a) relative effort") and titles[1].startswith("b) efficiency")
@@ -137,14 +141,18 @@ def test_effort_efficiency_figure():
     assert row_labels(fig.axes[0]) == ["scenario1"] and row_labels(fig.axes[2]) == ["scenario2"]
 
 
-def test_every_bar_writes_its_sd_so_tiny_seed_spreads_are_readable():
+def test_every_panel_writes_its_largest_sd_once_so_tiny_seed_spreads_are_readable():
+    """Not a "±0.00016" on every bar: one note per panel, its largest sd over the bars."""
     m = synthetic_metrics(seeds=3, failed=False)
     fig = plots.plot_tracking_errors(m)
-    ok = m[(m.scenario == "scenario1") & (m.controller == "SIC")]
-    assert sd_labels(fig.axes[0])[0] == f"±{ok['ISE'].std(ddof=1):.2g}"
-    assert [len(sd_labels(ax)) for ax in fig.axes] == [4, 4, 4, 4]
+    ok = m[m.scenario == "scenario1"]
+    largest = ok.groupby("controller")["ISE"].std(ddof=1).max()
+    assert sd_labels(fig.axes[0]) == [f"{plots.SD_NOTE}{largest:.2g}"]
+    assert [len(sd_labels(ax)) for ax in fig.axes] == [1, 1, 1, 1]
+    assert not [t for ax in fig.axes for t in ax.texts if t.get_text().startswith("±")]
     fig = plots.plot_average_forces(m)
-    assert len(sd_labels(fig.axes[0])) == 12  # 4 controllers x 3 forces
+    forces = ok.groupby("controller")[["F_h_avg", "F_r_avg", "F_int_avg"]].std(ddof=1)
+    assert sd_labels(fig.axes[0]) == [f"{plots.SD_NOTE}{forces.to_numpy().max():.2g}"]
 
 
 def test_internal_force_figure_actual_and_normalised():
@@ -173,7 +181,7 @@ def test_time_series_figures():
     fig = plots.plot_tracking(series)
     assert len(fig.axes) == 4
     top = fig.axes[0]
-    assert [ln.get_label() for ln in top.get_lines()] == ["desired x_des", "SIC", "VIC"]
+    assert [ln.get_label() for ln in top.get_lines()] == [r"desired $x_{des}$", "SIC", "VIC"]
     assert top.get_ylabel() == "position (m)"
     fig = plots.plot_force_profiles(series)
     assert len(fig.axes) == 4
@@ -182,10 +190,10 @@ def test_time_series_figures():
     # robot's actual force as the caption does
     assert all(ax.get_legend() is None for ax in fig.axes)
     assert [t.get_text() for t in fig.legends[0].get_texts()] == [
-        "|internal|", "human F_h", "robot F_r (actual)"]
+        r"internal $F_{int}$ (2.40)", r"human $F_h$", r"robot $F_r$ (actual)"]
     fig = plots.plot_trajectory(series[("scenario1", "SIC")], "scenario1", [(0, 0), (2, 1)])
     assert [ax.get_ylabel() for ax in fig.axes] == ["position (m)", "velocity (m/s)"]
-    assert [t.get_text() for t in fig.axes[1].get_legend().get_texts()] == ["v_des"]
+    assert [t.get_text() for t in fig.axes[1].get_legend().get_texts()] == [r"$v_{des}$"]
 
 
 # ---------------------------------------------------------------------------
@@ -217,6 +225,15 @@ def test_write_report_with_saved_timeseries(tmp_path):
     assert len(table) == 1 and "| 2 |" in table[0]
     assert "1 failed" in text and "FMUError" in text
     assert os.path.isfile(out / "summary.csv")
+    # the claims that do not hold on the mean, listed once per verdict, linked to claims.md
+    listed = re.findall(r"^- \[`([^`]+)`\]\(([^)]+)\), ", text, re.M)
+    table = text[text.index("| claim | figure | statement |"):]
+    assert listed and len(listed) == table.count("**does not hold**")
+    for cid, _ in listed:
+        [row] = [ln for ln in table.splitlines() if ln.startswith(f"| `{cid}` |")]
+        assert "**does not hold**" in row
+    assert all(os.path.normpath(out / link).endswith(os.path.join("docs", "claims.md"))
+               and os.path.isfile(os.path.normpath(out / link)) for _, link in listed)
 
 
 def test_write_report_recomputes_missing_timeseries(tmp_path):
@@ -261,6 +278,39 @@ def test_cli_report(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["report", str(batch), "--out", str(out)]) == 0
     assert capsys.readouterr().out.strip() == str(out / "index.md")
+
+
+@pytest.mark.parametrize("fmt", ["pdf", "svg"])
+def test_cli_report_format_and_progress(tmp_path, capsys, fmt):
+    """--format pdf|svg: every figure in that format, linked from index.md, no PNG; the
+    progress names each figure on stderr; two reports of one batch give the same bytes."""
+    batch = write_batch(tmp_path, synthetic_metrics(), timeseries=True)
+    files = {}
+    for out in (tmp_path / "a", tmp_path / "b"):
+        assert main(["report", str(batch), "--out", str(out), "--format", fmt]) == 0
+        files[out.name] = sorted(f for f in os.listdir(out) if f.endswith(f".{fmt}"))
+        assert len(files[out.name]) == 9
+        assert not [f for f in os.listdir(out) if f.endswith(".png")]
+        assert sorted(figure_refs(read(out / "index.md"))) == files[out.name]
+    err = capsys.readouterr().err
+    assert "report: 9 files done" in err and f"fig4_7_internal_force.{fmt}" in err
+    for name in files["a"]:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+
+
+def test_cli_report_dpi(tmp_path):
+    from PIL import Image
+
+    batch = write_batch(tmp_path, synthetic_metrics(), timeseries=True)
+    sizes = {}
+    for dpi in (60, 120):
+        out = tmp_path / f"d{dpi}"
+        assert main(["report", str(batch), "--out", str(out), "--dpi", str(dpi),
+                     "--quiet"]) == 0
+        with Image.open(out / "fig4_2_ise_itse.png") as im:
+            sizes[dpi] = im.size
+    assert sizes[120][0] == pytest.approx(2 * sizes[60][0], rel=0.05)
+    assert main(["report", str(batch), "--out", str(tmp_path / "x"), "--dpi", "0"]) == 2
 
 
 def test_claims_on_ordered_data():
@@ -324,3 +374,12 @@ def test_cli_empty_metrics_exit_2(tmp_path, capsys):
     (tmp_path / "metrics.csv").write_text("")
     assert main(["report", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     assert "is empty" in capsys.readouterr().err
+
+
+def test_reductions_read_as_signed_percentages():
+    """'−22.2 % (SIC → VIC)', not a bare difference in the metric's unit ('SIC -> VIC -22.16')."""
+    from orchestrator.study.claims import _change
+
+    assert _change(100.0, 77.84) == "\u221222.2 %"
+    assert _change(-10.0, -5.0) == "+50.0 %"  # relative to the magnitude before
+    assert _change(0.0, 2.0) == "+2 (from 0)"

@@ -3,8 +3,14 @@
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser("validate", help="check FMI 2.0 FMUs and SSP systems (.ssp, .ssd); "
-                                               "exit 1 when a check fails")
+    p = subparsers.add_parser(
+        "validate", help="check FMI 2.0 FMUs and SSP systems (.ssp, .ssd); exit 1 when a "
+                         "check fails",
+        description="Check FMI 2.0 FMUs (anyone's) with four independent checks: "
+                    "fmpy-validate, fmutool-check, runtime-smoke (in a child process) and "
+                    "the static fmi2-rules; SSP systems with the system check (docs/ci.md). "
+                    "Exit 1 when a check fails, 2 for a path that does not exist. Progress "
+                    "goes to stderr when several files are checked.")
     p.add_argument("fmus", nargs="*", metavar="FMU|SYSTEM",
                    help="the FMU files or SSP systems to check")
     p.add_argument("--format", choices=["table", "json", "junit"], default="table",
@@ -12,6 +18,8 @@ def add_parser(subparsers):
     p.add_argument("--check", action="append", metavar="NAME",
                    help="run only this check (repeatable): fmpy-validate, fmutool-check, "
                         "runtime-smoke, fmi2-rules")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress on stderr (shown when checking several files)")
     p.add_argument("--rules", action="store_true",
                    help="list the static FMI 2.0 rules of the fmi2-rules check and exit")
     p.set_defaults(handler=main)
@@ -35,8 +43,24 @@ def main(args):
     if unknown:
         raise ConfigError(f"validate --check {', '.join(unknown)}: no such check "
                           f"(the checks are {', '.join(names)})")
+    import os
+
+    missing = [path for path in args.fmus if not os.path.exists(path)]
+    if missing:  # a usage error (exit 2, as every verb), not a failed check (exit 1)
+        raise ConfigError(f"validate: no such file: {', '.join(missing)}; give the paths of "
+                          "FMU files or SSP systems (.ssp, .ssd)")
+    from ..engine.progress import Progress
+
+    progress = Progress(len(args.fmus), "validate", unit="file", interval=2.0,
+                        mode="off" if getattr(args, "quiet", False) or len(args.fmus) < 2
+                        else "auto")
     results = []
-    for path in args.fmus:
-        results.extend(validate_system(path) if is_system(path) else validate_fmu(path, only))
+    try:
+        for path in args.fmus:
+            found = validate_system(path) if is_system(path) else validate_fmu(path, only)
+            results.extend(found)
+            progress.update(ok=all(r.passed for r in found), what=path)
+    finally:
+        progress.close()
     print(FORMATS[args.format](results))
     return 0 if all(r.passed for r in results) else 1

@@ -28,12 +28,13 @@ import logging
 import math
 import os
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..engine.errors import ConfigError
-from . import grid, kinds, plots
+from . import figure_output, grid, kinds, plots
 from .parameters import parse_value
 
 log = logging.getLogger(__name__)
@@ -332,8 +333,8 @@ def _safe(name):
 
 
 def _save(fig, out_dir, filename):
-    fig.savefig(os.path.join(out_dir, filename), dpi=DPI)
-    return filename
+    """Save ``fig`` in the report's format (``figure_output``); returns the file's name."""
+    return figure_output.save(fig, os.path.join(out_dir, filename), DPI).name
 
 
 def _timeseries_controllers(controllers):
@@ -342,16 +343,21 @@ def _timeseries_controllers(controllers):
     return tuple(pick) if pick else tuple(controllers[:2])
 
 
-def write_report(batch_dir, out_dir):
+def write_report(batch_dir, out_dir, output=None):
     """The report of a batch of any study kind into ``out_dir``; returns index.md's path.
 
     Raises ConfigError when ``batch_dir`` has no usable ``metrics.csv``. The batch's
     kind (``orchestrator.study.kinds.of_batch``) writes it: the 1D study
     :func:`write_line_report`, the planar one ``orchestrator.study.planar.report``.
+    ``output``: a ``figure_output.FigureOutput`` (format, dpi, progress); default PNG.
     """
     metrics = load_metrics(batch_dir)
     kind = kinds.of_batch(_batch_spec(batch_dir).get("study"), list(metrics.columns))
-    return kind.write_report(batch_dir, out_dir, metrics)
+    import matplotlib.style
+
+    # one style for every figure of every kind (orchestrator/study/data/phri.mplstyle)
+    with figure_output.writing(output), matplotlib.style.context(plots.STYLE):
+        return kind.write_report(batch_dir, out_dir, metrics)
 
 
 def write_line_report(batch_dir, out_dir, metrics):
@@ -447,7 +453,7 @@ def write_line_report(batch_dir, out_dir, metrics):
         results = evaluate_claims(runs, speeds, series_by_id)
     text = _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures,
                  provenance, results, grid_lines=grid.grid_section(swept, points, ts_note),
-                 leading=leading)
+                 leading=leading, out_dir=out_dir)
     path = os.path.join(out_dir, "index.md")
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(text)
@@ -523,7 +529,7 @@ def leadership_section(series, scenarios, controllers, note="", provenance=()):
 
 
 def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, provenance,
-          claims, grid_lines=(), leading=()):
+          claims, grid_lines=(), leading=(), out_dir=None):
     n_failed = len(metrics) - len(runs)
     out = ["# phri-cosim report", "",
            f"Batch: `{os.path.abspath(batch_dir)}` — {len(metrics)} run(s), {len(runs)} ok, "
@@ -532,7 +538,8 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
            f"controllers: {', '.join(controllers)}.", "",
            "Bars are the mean over the ok runs of each controller × scenario"
            + (" × grid point" if grid_lines else "") + "; error bars are one sample standard "
-           "deviation over seeds, and the number above a bar is that sd.", ""]
+           "deviation over seeds, too small to see in some panels: each panel's corner gives "
+           "its largest sd, and the metric table below every one.", ""]
     out += list(grid_lines)
     if n_failed:
         bad = metrics[metrics["status"] != "ok"]
@@ -588,6 +595,26 @@ def _page(batch_dir, metrics, runs, summary, scenarios, controllers, figures, pr
             "internal force of (2.41)) use every run whose time series the batch saved, and "
             "the runs listed above. "
             f"Holding on the mean: {on_mean} of {total}; on the mean and every seed: "
-            f"{everywhere} of {total}.", "",
-            _claims_table(claims), ""]
+            f"{everywhere} of {total}.", ""]
+    out += _failing_claims(claims, out_dir)
+    out += [_claims_table(claims), ""]
     return "\n".join(out)
+
+
+CLAIMS_DOC = Path(__file__).resolve().parents[2] / "docs" / "claims.md"
+
+
+def _failing_claims(claims, out_dir):
+    """The short list of claims that do not hold on the mean, each linked to docs/claims.md
+    (where the catalogue quotes it and says why it may not hold with this model)."""
+    failing = [r for r in claims if r["mean"] is not None and not r["mean"]]
+    if not failing:
+        return []
+    target = (os.path.relpath(CLAIMS_DOC, os.path.abspath(out_dir)) if CLAIMS_DOC.is_file()
+              and out_dir else None)
+    lines = [f"Not holding on the mean ({len(failing)}):", ""]
+    for r in failing:
+        name = f"[`{r['id']}`]({target})" if target else f"`{r['id']}` (docs/claims.md)"
+        lines.append(f"- {name}, {plots.scenario_label(r['scenario'])}: {r['statement']} "
+                     f"({r['detail']})")
+    return lines + [""]
