@@ -96,8 +96,9 @@ def test_build_without_a_shared_libpython_keeps_pythonfmus_binary(tmp_path, monk
 
     monkeypatch.setattr(shim, "libpython", static_python)
     paths, notes = _build(tmp_path)
-    assert sorted(paths) == ["controller", "controller2d", "controller_native", "plant",
-                             "plant2d", "plant_native"]
+    assert sorted(paths) == ["controller", "controller2d", "controller_native",
+                             "controller_native3", "plant", "plant2d", "plant_native",
+                             "plant_native3"]
     shim_notes = [n for n in notes if "x86_64-w64-mingw32-gcc" not in n]  # win64: optional
     assert len(shim_notes) == 4 and all("could not be built: this Python has no shared "
                                         "libpython" in n for n in shim_notes)

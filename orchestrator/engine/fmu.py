@@ -30,6 +30,7 @@ import threading
 from collections import deque
 from pathlib import Path
 
+from . import fmi3_types
 from .errors import FMUError, SystemDescriptionError
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
@@ -218,6 +219,9 @@ class FMUModel:
         except Exception as exc:  # fmpy raises plain Exceptions for malformed FMUs
             raise SystemDescriptionError(
                 f"FMU {self.path.name}: cannot read modelDescription.xml ({exc})") from None
+        # FMI 3.0: Float64 is Real ... (engine/fmi3_types.py); {name: FMI 3.0 type}
+        self.fmi3_types = (fmi3_types.normalise(self.md) if self.md.fmiVersion == "3.0"
+                           else {})
         self.variables = {v.name: v for v in self.md.modelVariables}
         self._dependencies = {}
         for u in (self.md.outputs or []):
@@ -288,7 +292,8 @@ class FMUModel:
         CoSimulation one when the FMU has it) for ``platform``."""
         import fmpy
 
-        platform = platform or fmpy.platform
+        if platform is None:  # FMI 3.0 names platforms by tuple: x86_64-linux
+            platform = fmpy.platform_tuple if self.fmi_version == "3.0" else fmpy.platform
         ident = self.model_identifier
         if interface == "ModelExchange" and self.md.modelExchange is not None:
             ident = self.md.modelExchange.modelIdentifier

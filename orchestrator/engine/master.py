@@ -67,6 +67,7 @@ import numpy as np
 
 from . import steploop
 from .errors import ConfigError, FMUError
+from .fmi3 import instance_class
 from .fmu import FMUInstance
 from .model_exchange import (
     DEFAULT_SOLVER,
@@ -473,7 +474,7 @@ class Master:
                                       solver=self.solver, options=self.solver_options,
                                       step=self.step)
                 else:
-                    factory = self.instance_factory or FMUInstance
+                    factory = self.instance_factory or instance_class(self.models[name])
                     inst = factory(self.models[name], name, logging_on=self.logging_on)
                 instances[name] = inst
                 inst.instantiate()

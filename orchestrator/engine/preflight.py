@@ -1,6 +1,8 @@
 """Pre-flight check: everything that can be known about a system before any FMU runs.
 
-Checked, per component: the FMU can be read, FMI 2.0, the interface it is run through
+Checked, per component: the FMU can be read, FMI 2.0 or 3.0 (3.0: Co-Simulation; its
+Float64, Int32, Boolean and String variables are the engine's Real, Integer, Boolean and
+String, ``fmi3_types``, so types are compared across the standards), the interface it is run through
 (CoSimulation, or ModelExchange integrated by the master: the report says which), a
 binary for this platform, the SSD connectors against the FMU's variables, the
 parameter bindings (variable exists, can be set, value fits its type), the
@@ -23,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ConfigError, PreflightError, SystemDescriptionError
+from .fmi3_types import type_label
 from .fmu import SSV_TYPE_OF, FMUModel, coerce_value, fmi_version_of
 from .master import NUMERIC, feedthrough_loops, gauss_seidel_order, too_many_steps
 from .model_exchange import (
@@ -34,6 +37,7 @@ from .model_exchange import (
 from .units import compare_units
 
 OK, WARNING, ERROR = "ok", "warning", "error"
+RUNS = ("2.0", "3.0")  # the FMI versions the master runs (3.0: Co-Simulation)
 SETTABLE = ("parameter", "input")
 
 
@@ -142,25 +146,32 @@ def _suggest_settable(name, model, list_all=True):
 def _check_component(report, name, comp, step):
     try:
         version = fmi_version_of(comp.path)
-        if version == "2.0":
+        if version in RUNS:
             model = FMUModel.load(comp.path)
             model.unzipdir  # noqa: B018 (extracted now: a corrupt archive fails here, not later)
     except (SystemDescriptionError, OSError) as exc:
         report.add(name, "FMU file", ERROR, str(exc))
         return None
     fname = Path(comp.path).name
-    if version != "2.0":
+    if version not in RUNS:
         report.add(name, "FMU file", OK, fname)
         report.add(name, "FMI version", ERROR,
-                   f"{fname} is FMI {version}; the master runs FMI 2.0 co-simulation FMUs: "
-                   "export the model as FMI 2.0 CS")
+                   f"{fname} is FMI {version}; the master runs FMI 2.0 (Co-Simulation and "
+                   "Model Exchange) and FMI 3.0 Co-Simulation FMUs: export the model as one")
         return None
     report.add(name, "FMU file", OK, f"{fname} (sha256 {model.sha256[:12]})")
-    report.add(name, "FMI version", OK, "2.0")
+    report.add(name, "FMI version", OK, version)
     try:
         interface = choose_interface(model, report.requested.get(name), name)
     except ConfigError as exc:
         report.add(name, "interface", ERROR, str(exc))
+        return None
+    if version == "3.0" and interface == MODEL_EXCHANGE:
+        report.add(name, "interface", ERROR,
+                   f"{fname} would run as FMI 3.0 Model Exchange, which the master does not "
+                   "integrate" + (": use its CoSimulation interface"
+                                  if model.md.coSimulation is not None
+                                  else "; export it as FMI 3.0 Co-Simulation or FMI 2.0"))
         return None
     report.interfaces[name] = interface
     if interface == MODEL_EXCHANGE:
@@ -230,7 +241,7 @@ def _check_component(report, name, comp, step):
             problems.append(f"kind {con.kind} but the FMU variable is {var.causality}")
         if SSV_TYPE_OF.get(var.type) != con.type and not (var.type == "Enumeration"
                                                           and con.type == "Integer"):
-            problems.append(f"type {con.type} but the FMU variable is {var.type}")
+            problems.append(f"type {con.type} but the FMU variable is {type_label(model, var)}")
         unit = model.unit(var)
         if con.unit and unit and compare_units(con.unit, unit):
             problems.append(f"unit {con.unit} but the FMU variable has {unit} "
@@ -324,9 +335,11 @@ def _check_connections(report, system, models):
         if vs is not None and ve is not None:
             ts, te = SSV_TYPE_OF.get(vs.type, vs.type), SSV_TYPE_OF.get(ve.type, ve.type)
             if ts != te:
-                problems.append(f"type {vs.type} -> {ve.type}: both ends must have one type")
+                problems.append(f"type {type_label(ms, vs)} -> {type_label(me, ve)}: both "
+                                "ends must have one type (FMI 3.0 Float64 is FMI 2.0 Real, "
+                                "Int32 Integer)")
             elif vs.type not in NUMERIC:
-                problems.append(f"{vs.type} connections are not supported")
+                problems.append(f"{type_label(ms, vs)} connections are not supported")
             us, ue = ms.unit(vs), me.unit(ve)
             if us and ue and compare_units(us, ue):
                 problems.append(f"unit {us} -> {ue}: both ends must have one unit "
@@ -338,7 +351,9 @@ def _check_connections(report, system, models):
             report.add(item, "connection", ERROR, "; ".join(problems))
         else:
             unit = ms.unit(vs) or "no unit"
-            report.add(item, "connection", OK, f"{vs.type}, {unit}")
+            kind = (vs.type if type_label(ms, vs) == type_label(me, ve)
+                    else f"{type_label(ms, vs)} -> {type_label(me, ve)} ({vs.type})")
+            report.add(item, "connection", OK, f"{kind}, {unit}")
     for name, model in models.items():
         if model is None:
             continue

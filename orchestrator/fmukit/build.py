@@ -29,7 +29,9 @@ With a C compiler on linux64 (``$CC``, else cc, gcc or clang), two more steps
   the FMU also runs in hosts without Python;
 - ``TableHumanPlantNative.fmu`` is built from the C plant in ``plant_fmu/native`` and
   ``HapticControllerNative.fmu`` from the C controller in ``controller_fmu/native``
-  (``orchestrator/fmukit/native_controller.py``); with mingw-w64 both carry win64 DLLs.
+  (``orchestrator/fmukit/native_controller.py``); with mingw-w64 both carry win64 DLLs;
+- their FMI 3.0 twins ``TableHumanPlantNative3.fmu`` and ``HapticControllerNative3.fmu``
+  (``orchestrator/fmukit/native_fmi3.py``, x86_64-linux only).
 
 Without a compiler (or a shared libpython) the FMUs are pythonfmu's as they are,
 and the build says so.
@@ -188,8 +190,9 @@ def _build(out_dir):
     """Build everything this machine can; returns (paths, notes about what was left out)."""
     from ..engine.steploop import find_compiler
     from .native import NativeBuildError, mingw_compiler
-    from .native_controller import build_native_controller
-    from .native_plant import build_native_plant
+    from .native_controller import NATIVE_CONTROLLER, build_native_controller
+    from .native_fmi3 import build_native_fmu3
+    from .native_plant import NATIVE_PLANT, build_native_plant
     from .shim import ShimError, install_shim, platform_supported
 
     compiler = find_compiler() if platform_supported() else None
@@ -224,13 +227,19 @@ def _build(out_dir):
             except NativeBuildError as exc:
                 raise FMUError(f"building the native {role} failed: {exc}", component=role,
                                call="build") from exc
+        for role, twin in (("plant", NATIVE_PLANT), ("controller", NATIVE_CONTROLLER)):
+            try:  # their FMI 3.0 twins: <id>3.fmu
+                paths[f"{role}_native3"] = build_native_fmu3(twin, out_dir, compiler)
+            except NativeBuildError as exc:
+                raise FMUError(f"building the FMI 3.0 native {role} failed: {exc}",
+                               component=role, call="build") from exc
     return paths, notes
 
 
 def build_fmus(out_dir="fmus"):
     """Build the FMUs into ``out_dir``; returns {'plant': path, 'controller': path} plus
-    'plant_native' and 'controller_native' when a C compiler was found (see the module
-    docstring)."""
+    'plant_native', 'controller_native' and their FMI 3.0 twins 'plant_native3',
+    'controller_native3' when a C compiler was found (see the module docstring)."""
     paths, notes = build_fmus_with_notes(out_dir)
     for note in notes:
         log.warning("%s", note)

@@ -107,12 +107,13 @@ def mingw_compiler():
     return shutil.which(MINGW)
 
 
-def compile_library(compiler, sources, include_dirs, dest, platform="linux64"):
+def compile_library(compiler, sources, include_dirs, dest, platform="linux64", extra=()):
     """Compile ``sources`` into the shared library ``dest`` for ``platform`` (linux64 or
-    win64, the latter with mingw-w64); raises NativeBuildError with the compiler's output."""
+    win64, the latter with mingw-w64), ``extra`` flags last; raises NativeBuildError with
+    the compiler's output."""
     flags = LINUX_FLAGS if platform == "linux64" else WIN64_FLAGS
     cmd = [compiler, *CFLAGS, *flags, *(f"-I{d}" for d in include_dirs),
-           *(str(s) for s in sources), "-o", str(dest), "-lm"]
+           *(str(s) for s in sources), "-o", str(dest), "-lm", *extra]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     if proc.returncode != 0:
         raise NativeBuildError(f"compiling {Path(dest).name} for {platform} failed "
