@@ -79,14 +79,22 @@ def test_fmu_without_model_description(tmp_path):
     assert only(report, "error", "FMU file").detail == "FMU gain_no_md.fmu: no modelDescription.xml"
 
 
-@pytest.mark.parametrize("version", ["1.0", "3.0"])
+@pytest.mark.parametrize("version", ["1.0", "4.0"])
 def test_fmi_version(tmp_path, version):
     fmu = gain_with(f"gain_fmi{version}",
                     lambda x: x.replace('fmiVersion="2.0"', f'fmiVersion="{version}"'))
     report = report_for(tmp_path, components={"a": fmu}, connections=[])
     assert only(report, "error", "FMI version").detail == (
-        f"gain_fmi{version}.fmu is FMI {version}; the master runs FMI 2.0 co-simulation FMUs: "
-        "export the model as FMI 2.0 CS")
+        f"gain_fmi{version}.fmu is FMI {version}; the master runs FMI 2.0 (Co-Simulation and "
+        "Model Exchange) and FMI 3.0 Co-Simulation FMUs: export the model as one")
+
+
+def test_fmi2_description_labelled_fmi3_is_refused(tmp_path):
+    """An FMI 2.0 description that says fmiVersion 3.0 has none of FMI 3.0's elements."""
+    fmu = gain_with("gain_fmi3", lambda x: x.replace('fmiVersion="2.0"', 'fmiVersion="3.0"'))
+    report = report_for(tmp_path, components={"a": fmu}, connections=[])
+    assert only(report, "error", "FMU file").detail.startswith(
+        "FMU gain_fmi3.fmu: cannot read modelDescription.xml")
 
 
 def test_model_exchange_only(tmp_path):

@@ -24,7 +24,50 @@ _Static_assert((int)fmi3OK == (int)fmi2OK && (int)fmi3Warning == (int)fmi2Warnin
 static fmi3Status st(fmi2Status s) { return (fmi3Status)s; }
 static fmi2Status worse(fmi2Status a, fmi2Status b) { return a > b ? a : b; }
 
-/* the FMI 2.0 layer's logger: formats the message and hands it to the FMI 3.0 callback */
+/* FMI 2.0 names in the FMI 2.0 layer's messages -> the FMI 3.0 ones (any other fmi2X is
+ * fmi3X: fmi2DoStep, fmi2Error ...) */
+static const char *const RENAMED[][2] = {
+    {"GetReal", "GetFloat64"},          {"SetReal", "SetFloat64"},
+    {"GetInteger", "GetInt32"},         {"SetInteger", "SetInt32"},
+    {"SetupExperiment", "EnterInitializationMode"},
+    {"GetFMUstate", "GetFMUState"},     {"SetFMUstate", "SetFMUState"},
+    {"FreeFMUstate", "FreeFMUState"},   {"DeSerializeFMUstate", "DeserializeFMUState"},
+    {"SerializedFMUstateSize", "SerializedFMUStateSize"},
+    {"SerializeFMUstate", "SerializeFMUState"},
+    {"NewDiscreteStates", "UpdateDiscreteStates"},
+    {"GetDerivatives", "GetContinuousStateDerivatives"},
+    {"CoSimulation", "InstantiateCoSimulation"}, {"ModelExchange", "InstantiateModelExchange"},
+};
+
+/* `text` with the FMI 2.0 function, status and type names as FMI 3.0 names them */
+static void fmi3_names(const char *text, char *out, size_t size)
+{
+    size_t o = 0;
+    while (*text && o + 1 < size) {
+        if (strncmp(text, "fmi2", 4) != 0) {
+            out[o++] = *text++;
+            continue;
+        }
+        const char *rest = text + 4, *to = NULL;
+        size_t n = 0;
+        for (size_t i = 0; i < sizeof RENAMED / sizeof RENAMED[0]; i++) {
+            size_t len = strlen(RENAMED[i][0]);
+            if (strncmp(rest, RENAMED[i][0], len) == 0 && len > n &&
+                !(rest[len] >= 'a' && rest[len] <= 'z') &&
+                !(rest[len] >= 'A' && rest[len] <= 'Z')) {
+                n = len;
+                to = RENAMED[i][1];
+            }
+        }
+        int k = snprintf(out + o, size - o, "fmi3%s", to ? to : "");
+        o = k < 0 ? o : (o + (size_t)k < size ? o + (size_t)k : size - 1);
+        text = rest + n;
+    }
+    out[o] = '\0';
+}
+
+/* the FMI 2.0 layer's logger: formats the message, names the FMI 3.0 calls and hands it to
+ * the FMI 3.0 callback */
 static void forward_log(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                         fmi2String category, fmi2String message, ...)
 {
@@ -32,12 +75,13 @@ static void forward_log(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     Fi3Instance *w = env;
     if (!w || !w->log)
         return;
-    char text[FI_MSG];
+    char text[FI_MSG], renamed[FI_MSG + 256];
     va_list args;
     va_start(args, message);
     vsnprintf(text, sizeof text, message, args);
     va_end(args);
-    w->log(w->env, (fmi3Status)status, category, text);
+    fmi3_names(text, renamed, sizeof renamed);
+    w->log(w->env, (fmi3Status)status, category, renamed);
 }
 
 Fi3Instance *fi3_instantiate(fmi2Type type, fmi3String instanceName,
