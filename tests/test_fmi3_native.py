@@ -11,9 +11,8 @@ import zipfile
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
-from fmpy import extract
 from fmpy.validation import validate_fmu
 from tools import need
 
@@ -172,41 +171,41 @@ def test_do_step_early_return_arguments_and_time(fmus, tmp_path):
 INPUTS = {"plant": ("F_r",), "controller": ("v_meas", "F_r_meas")}
 
 
-def test_state_serialisation_and_reset_restep_bit_identically(fmus, tmp_path):
-    for role in ("plant", "controller"):
-        s = Slave(fmus[f"{role}3"], tmp_path / role)
-        outs = [n for n, _ in sorted(s.vr.items(), key=lambda kv: kv[1])
-                if n in {u.variable.name for u in read_model_description(
-                    str(fmus[f"{role}3"])).outputs}]
-        inputs = [s.vr[n] for n in INPUTS[role]]
+@pytest.mark.parametrize("role", ["plant", "controller"])
+def test_state_serialisation_and_reset_restep_bit_identically(fmus, tmp_path, role):
+    s = Slave(fmus[f"{role}3"], tmp_path / role)
+    outs = [n for n, _ in sorted(s.vr.items(), key=lambda kv: kv[1])
+            if n in {u.variable.name for u in read_model_description(
+                str(fmus[f"{role}3"])).outputs}]
+    inputs = [s.vr[n] for n in INPUTS[role]]
 
-        def step(k):  # inputs that change with k, then the step from k h
-            s.fmu.setFloat64(inputs, [math.sin(0.1 * k + i) * (5.0 if i else 0.2)
-                                      for i in range(len(inputs))])
-            assert s.step(k * H)[0] == 0
+    def step(k):  # inputs that change with k, then the step from k h
+        s.fmu.setFloat64(inputs, [math.sin(0.1 * k + i) * (5.0 if i else 0.2)
+                                  for i in range(len(inputs))])
+        assert s.step(k * H)[0] == 0
 
-        first = [s.get(*outs)]
-        for k in range(20):
-            step(k)
-        state = s.fmu.getFMUState()
-        blob = s.fmu.serializeFMUState(state)
-        after = []
-        for k in range(20, 60):
-            step(k)
-            after.append(s.get(*outs))
-        s.fmu.setFMUState(s.fmu.deserializeFMUState(blob))
-        assert s.get("time") == [20 * H]
-        again = []
-        for k in range(20, 60):
-            step(k)
-            again.append(s.get(*outs))
-        assert again == after and after[0] != after[-1]
-        s.fmu.reset()
-        s.fmu.enterInitializationMode(startTime=0.0)
-        s.fmu.exitInitializationMode()
-        assert [s.get(*outs)] == first
-        s.fmu.freeFMUState(state)
-        s.free()
+    first = [s.get(*outs)]
+    for k in range(20):
+        step(k)
+    state = s.fmu.getFMUState()
+    blob = s.fmu.serializeFMUState(state)
+    after = []
+    for k in range(20, 60):
+        step(k)
+        after.append(s.get(*outs))
+    s.fmu.setFMUState(s.fmu.deserializeFMUState(blob))
+    assert s.get("time") == [20 * H]
+    again = []
+    for k in range(20, 60):
+        step(k)
+        again.append(s.get(*outs))
+    assert again == after and after[0] != after[-1]
+    s.fmu.reset()
+    s.fmu.enterInitializationMode(startTime=0.0)
+    s.fmu.exitInitializationMode()
+    assert [s.get(*outs)] == first
+    s.fmu.freeFMUState(state)
+    s.free()
 
 
 def test_string_int32_and_boolean_parameters(fmus, tmp_path):

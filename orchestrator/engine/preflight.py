@@ -335,9 +335,10 @@ def _check_connections(report, system, models):
         if vs is not None and ve is not None:
             ts, te = SSV_TYPE_OF.get(vs.type, vs.type), SSV_TYPE_OF.get(ve.type, ve.type)
             if ts != te:
+                across = (" (FMI 3.0 Float64 is FMI 2.0 Real, Int32 Integer)"
+                          if ms.fmi3_types or me.fmi3_types else "")
                 problems.append(f"type {type_label(ms, vs)} -> {type_label(me, ve)}: both "
-                                "ends must have one type (FMI 3.0 Float64 is FMI 2.0 Real, "
-                                "Int32 Integer)")
+                                f"ends must have one type{across}")
             elif vs.type not in NUMERIC:
                 problems.append(f"{type_label(ms, vs)} connections are not supported")
             us, ue = ms.unit(vs), me.unit(ve)
