@@ -161,6 +161,13 @@ def _check_component(report, name, comp, step):
         return None
     report.add(name, "FMU file", OK, f"{fname} (sha256 {model.sha256[:12]})")
     report.add(name, "FMI version", OK, version)
+    clocks = [n for n, t in model.fmi3_types.items() if t == "Clock"]
+    if clocks:
+        report.add(name, "clocks", ERROR,
+                   f"{fname} has {len(clocks)} Clock variable(s) ({', '.join(clocks[:3])}): "
+                   "the master does not activate FMI 3.0 clocks; export the model without "
+                   "clocks or run it in a clock-aware importer")
+        return None
     try:
         interface = choose_interface(model, report.requested.get(name), name)
     except ConfigError as exc:

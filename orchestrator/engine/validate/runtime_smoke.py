@@ -6,7 +6,9 @@ terminate, free. The modelDescription.xml is read without fmpy's validating read
 defects are the other checks' to report. It runs in a child process (``python -m
 orchestrator.engine.validate.runtime_smoke --smoke FMU``), so an FMU that crashes its
 host fails the check instead of killing the validator. A Model Exchange interface
-(alone or beside Co-Simulation) is simulated for 10 output intervals with fmpy.
+(alone or beside Co-Simulation) is simulated for 10 output intervals with fmpy. An FMI 3.0
+FMU's co-simulation interface gets the same test through the FMI 3.0 calls
+(``runtime_smoke3``).
 """
 
 import json
@@ -189,13 +191,18 @@ def smoke_test(path):
     # not fmpy's validating reader: the XML is fmpy-validate's and fmi2-rules' to judge,
     # and one defect is reported once, by the check it belongs to
     md = read_model_description(path, validate=False)
-    if md.fmiVersion != "2.0":
-        return False, [f"FMI {md.fmiVersion}: the runtime smoke test handles FMI 2.0 only"]
+    if md.fmiVersion not in ("2.0", "3.0"):
+        return False, [f"FMI {md.fmiVersion}: the runtime smoke test handles FMI 2.0 and 3.0 "
+                       "only"]
     details = []
     with tempfile.TemporaryDirectory(prefix="phri_smoke_") as tmp:
         unzipdir = str(safe_extract(path, tmp))
         problems = []  # every interface the FMU declares must run
-        if md.coSimulation is not None:
+        if md.coSimulation is not None and md.fmiVersion == "3.0":
+            from .runtime_smoke3 import smoke_cs3
+
+            problems += smoke_cs3(md, unzipdir, details)
+        elif md.coSimulation is not None:
             problems += _smoke_cs(path, md, unzipdir, details)
         if md.modelExchange is not None:
             de = md.defaultExperiment
