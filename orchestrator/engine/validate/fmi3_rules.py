@@ -111,6 +111,7 @@ def check_binary(model):
     for name, attrs in model.interfaces.items():
         ident = attrs.get("modelIdentifier")
         libs = [m for m in model.members if m.startswith("binaries/") and m.count("/") == 2
+                and "-" in m.split("/")[1]  # a platform tuple: x86_64-linux
                 and m.rsplit("/", 1)[1] in {f"{ident}{e}" for e in LIB_EXTENSIONS}]
         if not libs and not has_sources:
             fmi2_style = [m for m in model.members
@@ -351,7 +352,7 @@ def check_clocks(model):
     return out
 
 
-@rule(RULES, "fmi3-unit-defined", "2.4.3", "units and display units are defined",
+@rule(RULES, "fmi3-unit-defined", "2.4.2", "units and display units are defined",
       "add the Unit (and its DisplayUnit) to UnitDefinitions, or drop the attribute")
 def check_units(model):
     out = []
@@ -368,7 +369,7 @@ def check_units(model):
     return out
 
 
-@rule(RULES, "fmi3-declared-type", "2.4.4", "declaredType exists and has the same type",
+@rule(RULES, "fmi3-declared-type", "2.4.3", "declaredType exists and has the same type",
       "name a type definition of the variable's own type (Float64Type for a Float64)")
 def check_declared_type(model):
     out = []
@@ -462,8 +463,8 @@ def check_state_derivatives(model):
 
 
 @rule(RULES, "fmi3-structure-initial-unknown", "2.4.8", "InitialUnknown lists exactly the "
-      "unknowns of Initialization Mode", "list as InitialUnknown the outputs and "
-      "calculatedParameters with initial approx or calculated and (Model Exchange) the "
+      "unknowns of Initialization Mode", "list as InitialUnknown the outputs (not clocked) "
+      "and calculatedParameters with initial approx or calculated and (Model Exchange) the "
       "states and state derivatives with initial approx or calculated; nothing else")
 def check_initial_unknowns(model):
     out = []
@@ -471,13 +472,12 @@ def check_initial_unknowns(model):
     required = {}
     for v in model.variables:
         init = effective_initial(v)
-        if init in ("approx", "calculated") and v.causality in ("output",
-                                                                "calculatedParameter"):
+        if init in ("approx", "calculated") and v.causality in (
+                "output", "calculatedParameter") and "clocks" not in v.attrs:  # not clocked
             required[v.name] = v
-    if "ModelExchange" in model.interfaces:
-        for e in model.entries("ContinuousStateDerivative"):
-            der = _entry_var(model, e)
-            if der is None:
+    if "ModelExchange" in model.interfaces:  # the states and their derivatives
+        for der in model.variables:
+            if "derivative" not in der.attrs or der.variability != "continuous":
                 continue
             for v in (der, *vrs.get(der.attrs.get("derivative"), [])[:1]):
                 if effective_initial(v) in ("approx", "calculated"):
