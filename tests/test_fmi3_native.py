@@ -328,3 +328,21 @@ def test_description_is_valid_xml_with_the_fmi3_structure(fmus):
     assert tags.count("ContinuousStateDerivative") == 2
     assert root.find("CoSimulation").get("hasEventMode") == "false"
     assert root.find("ModelExchange").get("needsCompletedIntegratorStep") == "false"
+
+
+def test_docs_interfaces_table_is_the_built_fmus(fmus):
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "interfaces.md").read_text()
+    block = text.split("<!-- fmi3-variables -->\n")[1].split("\n<!-- end fmi3-variables -->")[0]
+    documented = [tuple(c.strip(" `") for c in line.split("|")[1:5])
+                  for line in block.splitlines()[2:]]
+    built = []
+    for role in ("controller3", "plant3"):
+        md = read_model_description(str(fmus[role]))
+        rows = {}
+        for v in md.modelVariables:
+            rows.setdefault((v.causality, v.type), []).append(f"{v.name} {v.valueReference}")
+        built += [(md.coSimulation.modelIdentifier, c, t, ", ".join(vs))
+                  for (c, t), vs in rows.items()]
+    assert documented == built
