@@ -346,3 +346,38 @@ def test_docs_interfaces_table_is_the_built_fmus(fmus):
         built += [(md.coSimulation.modelIdentifier, c, t, ", ".join(vs))
                   for (c, t), vs in rows.items()]
     assert documented == built
+
+
+@pytest.mark.parametrize("solver", ["RK4", "CVode"])
+def test_fmi3_model_exchange_plant_in_the_closed_loop_equals_the_fmi2_one(fmus, solver):
+    """The plant as FMI 3.0 Model Exchange, integrated by the master (engine/fmi3_me.py),
+    with the FMI 3.0 controller: the FMI 2.0 ME plant's and controller's run, bit for bit."""
+    from orchestrator.engine.master import Master
+    from orchestrator.engine.preflight import preflight
+    from orchestrator.engine.simulate import bind_parameters, experiment_times, load_system
+    from orchestrator.study.data import SSP
+
+    runs = {}
+    for v in ("2", "3"):
+        sys_ = load_system(SSP, {"plant": fmus[f"plant{v}"], "controller": fmus[f"controller{v}"]})
+        user = bind_parameters(sys_, {"plant.seed": 3, "plant.scenario": "scenario2",
+                                      "controller.variable_impedance": True,
+                                      "controller.internal_force_control": True})
+        h, t0, t1 = experiment_times(sys_)
+        me = {"plant": "ModelExchange"}
+        report = preflight(sys_, step=h, start=t0, stop=t1, user_parameters=user,
+                           interfaces=me, solver=solver)
+        report.raise_for_errors()
+        res = Master(sys_, report.models, report.start_values, step=h, start=t0, stop=t1,
+                     order=report.order, interfaces=me, solver=solver).run()
+        assert res.error is None, res.error
+        runs[v] = res.recorder.frame()
+        if v == "3":
+            detail = next(c.detail for c in report.checks
+                          if c.item == "plant" and c.check == "interface")
+            assert detail.startswith("ModelExchange (TableHumanPlantNative3; 2 state(s), "
+                                     "0 event indicator(s))")
+    a, b = runs["2"], runs["3"]
+    assert list(a.columns) == list(b.columns) and len(a) > 1000
+    assert a.values.tobytes() == b.values.tobytes()
+    assert abs(a["plant.x"].iloc[-1] - a["plant.x"].iloc[0]) > 0.1  # the table moved

@@ -85,8 +85,8 @@ def test_fmi_version(tmp_path, version):
                     lambda x: x.replace('fmiVersion="2.0"', f'fmiVersion="{version}"'))
     report = report_for(tmp_path, components={"a": fmu}, connections=[])
     assert only(report, "error", "FMI version").detail == (
-        f"gain_fmi{version}.fmu is FMI {version}; the master runs FMI 2.0 (Co-Simulation and "
-        "Model Exchange) and FMI 3.0 Co-Simulation FMUs: export the model as one")
+        f"gain_fmi{version}.fmu is FMI {version}; the master runs FMI 2.0 and FMI 3.0 FMUs "
+        "(Co-Simulation and Model Exchange): export the model as one")
 
 
 def test_fmi2_description_labelled_fmi3_is_refused(tmp_path):

@@ -31,7 +31,17 @@ CALLS = {"fmi2GetReal": "fmi3GetFloat64", "fmi2GetInteger": "fmi3GetInt32",
          "fmi2EnterInitializationMode": "fmi3EnterInitializationMode",
          "fmi2ExitInitializationMode": "fmi3ExitInitializationMode",
          "fmi2Terminate": "fmi3Terminate", "fmi2Reset": "fmi3Reset",
-         "fmi2FreeInstance": "fmi3FreeInstance"}
+         "fmi2FreeInstance": "fmi3FreeInstance",
+         # Model Exchange (fmi3_me.py)
+         "fmi2SetTime": "fmi3SetTime", "fmi2GetContinuousStates": "fmi3GetContinuousStates",
+         "fmi2SetContinuousStates": "fmi3SetContinuousStates",
+         "fmi2GetDerivatives": "fmi3GetContinuousStateDerivatives",
+         "fmi2GetEventIndicators": "fmi3GetEventIndicators",
+         "fmi2GetNominalsOfContinuousStates": "fmi3GetNominalsOfContinuousStates",
+         "fmi2EnterEventMode": "fmi3EnterEventMode",
+         "fmi2EnterContinuousTimeMode": "fmi3EnterContinuousTimeMode",
+         "fmi2NewDiscreteStates": "fmi3UpdateDiscreteStates",
+         "fmi2CompletedIntegratorStep": "fmi3CompletedIntegratorStep"}
 DISCARD = 2
 
 

@@ -67,7 +67,8 @@ import numpy as np
 
 from . import steploop
 from .errors import ConfigError, FMUError
-from .fmi3 import instance_class
+from .fmi3 import instance_class, is_fmi3
+from .fmi3_me import FMU3MEInstance
 from .fmu import FMUInstance
 from .model_exchange import (
     DEFAULT_SOLVER,
@@ -470,7 +471,8 @@ class Master:
         try:
             for name in self.system.components:
                 if self.interfaces[name] == MODEL_EXCHANGE:
-                    inst = MEInstance(self.models[name], name, logging_on=self.logging_on,
+                    me_class = FMU3MEInstance if is_fmi3(self.models[name]) else MEInstance
+                    inst = me_class(self.models[name], name, logging_on=self.logging_on,
                                       solver=self.solver, options=self.solver_options,
                                       step=self.step)
                 else:

@@ -1,6 +1,6 @@
 """Pre-flight check: everything that can be known about a system before any FMU runs.
 
-Checked, per component: the FMU can be read, FMI 2.0 or 3.0 (3.0: Co-Simulation; its
+Checked, per component: the FMU can be read, FMI 2.0 or 3.0 (3.0: no clocks; its
 Float64, Int32, Boolean and String variables are the engine's Real, Integer, Boolean and
 String, ``fmi3_types``, so types are compared across the standards), the interface it is run through
 (CoSimulation, or ModelExchange integrated by the master: the report says which), a
@@ -37,7 +37,7 @@ from .model_exchange import (
 from .units import compare_units
 
 OK, WARNING, ERROR = "ok", "warning", "error"
-RUNS = ("2.0", "3.0")  # the FMI versions the master runs (3.0: Co-Simulation)
+RUNS = ("2.0", "3.0")  # the FMI versions the master runs
 SETTABLE = ("parameter", "input")
 
 
@@ -156,8 +156,8 @@ def _check_component(report, name, comp, step):
     if version not in RUNS:
         report.add(name, "FMU file", OK, fname)
         report.add(name, "FMI version", ERROR,
-                   f"{fname} is FMI {version}; the master runs FMI 2.0 (Co-Simulation and "
-                   "Model Exchange) and FMI 3.0 Co-Simulation FMUs: export the model as one")
+                   f"{fname} is FMI {version}; the master runs FMI 2.0 and FMI 3.0 FMUs "
+                   "(Co-Simulation and Model Exchange): export the model as one")
         return None
     report.add(name, "FMU file", OK, f"{fname} (sha256 {model.sha256[:12]})")
     report.add(name, "FMI version", OK, version)
@@ -172,13 +172,6 @@ def _check_component(report, name, comp, step):
         interface = choose_interface(model, report.requested.get(name), name)
     except ConfigError as exc:
         report.add(name, "interface", ERROR, str(exc))
-        return None
-    if version == "3.0" and interface == MODEL_EXCHANGE:
-        report.add(name, "interface", ERROR,
-                   f"{fname} would run as FMI 3.0 Model Exchange, which the master does not "
-                   "integrate" + (": use its CoSimulation interface"
-                                  if model.md.coSimulation is not None
-                                  else "; export it as FMI 3.0 Co-Simulation or FMI 2.0"))
         return None
     report.interfaces[name] = interface
     if interface == MODEL_EXCHANGE:
