@@ -442,23 +442,35 @@ fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance)
     return unsupported(instance, "fmi3ExitConfigurationMode", "no structural parameters");
 }
 
-#define NO_CLOCK(NAME, ...)                                                                  \
-    fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,        \
-                    __VA_ARGS__)                                                             \
-    {                                                                                        \
-        (void)vr;                                                                            \
-        (void)nvr;                                                                           \
-        return unsupported(instance, #NAME, "the FMU has no clocks");                        \
+/* the clock calls: (name, the types of the arguments after the value references) */
+#define NO_CLOCK1(NAME, T1)                                                                   \
+    fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T1 a)  \
+    {                                                                                         \
+        (void)vr, (void)nvr, (void)a;                                                         \
+        return unsupported(instance, #NAME, "the FMU has no clocks");                         \
     }
-NO_CLOCK(fmi3GetIntervalDecimal, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[])
-NO_CLOCK(fmi3GetIntervalFraction, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
-         fmi3IntervalQualifier qualifiers[])
-NO_CLOCK(fmi3GetShiftDecimal, fmi3Float64 shifts[])
-NO_CLOCK(fmi3GetShiftFraction, fmi3UInt64 counters[], fmi3UInt64 resolutions[])
-NO_CLOCK(fmi3SetIntervalDecimal, const fmi3Float64 intervals[])
-NO_CLOCK(fmi3SetIntervalFraction, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
-NO_CLOCK(fmi3SetShiftDecimal, const fmi3Float64 shifts[])
-NO_CLOCK(fmi3SetShiftFraction, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
+#define NO_CLOCK2(NAME, T1, T2)                                                               \
+    fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T1 a,  \
+                    T2 b)                                                                     \
+    {                                                                                         \
+        (void)vr, (void)nvr, (void)a, (void)b;                                                \
+        return unsupported(instance, #NAME, "the FMU has no clocks");                         \
+    }
+#define NO_CLOCK3(NAME, T1, T2, T3)                                                           \
+    fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T1 a,  \
+                    T2 b, T3 c)                                                               \
+    {                                                                                         \
+        (void)vr, (void)nvr, (void)a, (void)b, (void)c;                                       \
+        return unsupported(instance, #NAME, "the FMU has no clocks");                         \
+    }
+NO_CLOCK2(fmi3GetIntervalDecimal, fmi3Float64 *, fmi3IntervalQualifier *)
+NO_CLOCK3(fmi3GetIntervalFraction, fmi3UInt64 *, fmi3UInt64 *, fmi3IntervalQualifier *)
+NO_CLOCK1(fmi3GetShiftDecimal, fmi3Float64 *)
+NO_CLOCK2(fmi3GetShiftFraction, fmi3UInt64 *, fmi3UInt64 *)
+NO_CLOCK1(fmi3SetIntervalDecimal, const fmi3Float64 *)
+NO_CLOCK2(fmi3SetIntervalFraction, const fmi3UInt64 *, const fmi3UInt64 *)
+NO_CLOCK1(fmi3SetShiftDecimal, const fmi3Float64 *)
+NO_CLOCK2(fmi3SetShiftFraction, const fmi3UInt64 *, const fmi3UInt64 *)
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance)
 {
