@@ -381,3 +381,31 @@ def test_fmi3_model_exchange_plant_in_the_closed_loop_equals_the_fmi2_one(fmus, 
     assert list(a.columns) == list(b.columns) and len(a) > 1000
     assert a.values.tobytes() == b.values.tobytes()
     assert abs(a["plant.x"].iloc[-1] - a["plant.x"].iloc[0]) > 0.1  # the table moved
+
+
+def test_batch_instance_pool_reuses_fmi3_instances_bit_identically(fmus):
+    """A batch run host keeps reset instances between runs (fmi3Terminate, fmi3Reset): the
+    second run on reused FMI 3.0 instances is the first run, bit for bit."""
+    from orchestrator.engine.fmi3 import FMU3Instance
+    from orchestrator.engine.master import Master
+    from orchestrator.engine.preflight import preflight
+    from orchestrator.engine.simulate import bind_parameters, experiment_times, load_system
+    from orchestrator.study.batch.runners import _InstancePool
+    from orchestrator.study.data import SSP
+
+    sys_ = load_system(SSP, {"plant": fmus["plant3"], "controller": fmus["controller2"]})
+    user = bind_parameters(sys_, {"plant.seed": 5, "plant.scenario": "scenario1"})
+    h, t0, t1 = experiment_times(sys_)
+    report = preflight(sys_, step=h, start=t0, stop=t1, user_parameters=user)
+    report.raise_for_errors()
+    pool = _InstancePool()
+    frames = []
+    for _ in range(3):
+        res = Master(sys_, report.models, report.start_values, step=h, start=t0, stop=t1,
+                     order=report.order, instance_factory=pool.factory).run()
+        assert res.error is None, res.error
+        frames.append(res.recorder.frame())
+    assert (pool.instantiated, pool.reused) == (2, 4)
+    assert isinstance(pool.free[("plant", report.models["plant"].sha256)][0], FMU3Instance)
+    assert frames[0].values.tobytes() == frames[1].values.tobytes() == frames[2].values.tobytes()
+    pool.close()

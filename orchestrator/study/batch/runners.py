@@ -194,16 +194,17 @@ class _InstancePool:
         self.free = {}  # (component, sha256) -> [instance]
         self.instantiated = 0
         self.reused = 0
-        self._cls = None
+        self._classes = {}  # the engine's instance class -> its pooled subclass
 
-    def _instance_class(self):
-        if self._cls is not None:
-            return self._cls
-        from ...engine.fmu import FMUInstance
+    def _instance_class(self, model):
+        from ...engine.fmi3 import instance_class
 
+        base = instance_class(model)  # FMUInstance, or FMU3Instance for an FMI 3.0 FMU
+        if base in self._classes:
+            return self._classes[base]
         pool = self
 
-        class PooledFMUInstance(FMUInstance):
+        class PooledFMUInstance(base):
             def instantiate(self):
                 if self.state == "reset":
                     self.state = "instantiated"
@@ -222,14 +223,14 @@ class _InstancePool:
                     self.state = "instantiated"
                 super().close()
 
-        self._cls = PooledFMUInstance
-        return self._cls
+        self._classes[base] = PooledFMUInstance
+        return PooledFMUInstance
 
     def factory(self, model, name, logging_on=True):
         free = self.free.get((name, model.sha256))
         if free:
             return free.pop()
-        return self._instance_class()(model, name, logging_on=logging_on)
+        return self._instance_class(model)(model, name, logging_on=logging_on)
 
     def recycle(self, inst):
         f = inst.raw
