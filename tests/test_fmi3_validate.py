@@ -132,3 +132,24 @@ def test_preflight_refuses_an_fmi3_fmu_with_clocks(fmus3, tmp_path):
     report = preflight(system, step=0.01, stop=0.1)
     (err,) = [c for c in report.checks if c.check == "clocks"]
     assert err.status == "error" and "1 Clock variable(s) (tick)" in err.detail
+
+
+def test_a_mixed_fmi2_fmi3_ssp_validates(fmus3, tmp_path):
+    """An exported SSP with the FMI 3.0 plant and an FMI 2.0 controller: each FMU gets the
+    rules of its standard, and the system checks pass."""
+    import orchestrator
+    from orchestrator.engine.validate import validate_system
+    from orchestrator.fmukit.native_controller import build_native_controller
+
+    controller2 = build_native_controller(tmp_path, need("cc"))
+    ssp = tmp_path / "mixed.ssp"
+    run = orchestrator.run("scenario1", "VIC+IFC", seed=3, export_ssp=ssp,
+                           fmus={"plant": fmus3["plant"], "controller": controller2})
+    assert run.complete
+    results = validate_system(str(ssp))
+    checks = {(Path(r.fmu).name, r.check): r for r in results}
+    assert checks[("mixed.ssp[plant]", "fmi3-rules")].passed
+    assert checks[("mixed.ssp[controller]", "fmi2-rules")].passed
+    assert ("mixed.ssp[plant]", "fmi2-rules") not in checks
+    assert all(r.passed for r in results), [(r.fmu, r.check, r.details) for r in results
+                                            if not r.passed]

@@ -156,9 +156,9 @@ def test_build_cli_writes_both_fmus(tmp_path):
     native = platform_supported() and find_compiler()
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "HapticController.fmu", "HapticController2D.fmu",
-        *(["HapticControllerNative.fmu"] if native else []),
+        *(["HapticControllerNative.fmu", "HapticControllerNative3.fmu"] if native else []),
         "TableHumanPlant.fmu", "TableHumanPlant2D.fmu",
-        *(["TableHumanPlantNative.fmu"] if native else [])]
+        *(["TableHumanPlantNative.fmu", "TableHumanPlantNative3.fmu"] if native else [])]
     assert validate_fmu(str(tmp_path / "HapticController.fmu")) == []
 
 

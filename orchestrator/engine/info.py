@@ -11,6 +11,7 @@ import contextlib
 from pathlib import Path
 
 from .errors import ConfigError
+from .fmi3_types import type_label
 from .fmu import FMUModel
 from .model_exchange import interfaces_of
 from .ssp import read_system
@@ -40,7 +41,7 @@ def fmu_info(path):
         "startTime": de.startTime, "stopTime": de.stopTime, "stepSize": de.stepSize,
         "tolerance": de.tolerance}
     variables = [{"name": v.name, "valueReference": v.valueReference, "causality": v.causality,
-                  "variability": v.variability, "type": v.type, "unit": model.unit(v),
+                  "variability": v.variability, "type": type_label(model, v), "unit": model.unit(v),
                   "start": v.start, "description": v.description}
                  for v in md.modelVariables]
     return {"kind": "fmu", "path": str(model.path), "fmiVersion": md.fmiVersion,
