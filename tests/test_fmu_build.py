@@ -167,7 +167,7 @@ def test_build_cli_writes_both_fmus(tmp_path, _built_all):
         "TableHumanPlant.fmu", "TableHumanPlant2D.fmu",
         *(["TableHumanPlantNative.fmu", "TableHumanPlantNative3.fmu"] if native else [])]
     assert validate_fmu(str(tmp_path / "HapticController.fmu")) == []
-    n = 6 if native else 4
+    n = 8 if native else 4  # the 1D and planar FMUs, the native twins and their FMI 3.0 ones
     assert f"build: {n}/{n} FMUs (100 %)" in proc.stderr  # its progress, off a terminal
     assert len(_built_all) == len(list(tmp_path.iterdir()))
     for path in _built_all.values():
