@@ -5,7 +5,7 @@ import os
 import sys
 
 from ..engine.errors import ConfigError
-from .flags import add_integration_flags
+from .flags import add_force_flag, add_integration_flags
 
 
 def add_parser(subparsers):
@@ -41,6 +41,7 @@ def add_parser(subparsers):
                    help="a plug-in run function taking a RunConfig and returning the time "
                         "series (docs/batch.md), importable by the run hosts")
     p.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
+    add_force_flag(p)
     add_integration_flags(p)  # replace the spec's [integration] table when given
     p.set_defaults(handler=main)
     return p
@@ -76,7 +77,7 @@ def main(args):
                             save_timeseries=args.save_timeseries,
                             timeseries_format=args.format,
                             progress="off" if args.quiet else "auto", spec_file=spec_file,
-                            argv=sys.argv, echo=echo)
+                            argv=sys.argv, echo=echo, force=args.force)
     finally:
         if outcome is not None:
             table = batch_summary(args.out, outcome.run_ids, spec.grid, spec.summary_metrics,

@@ -28,6 +28,13 @@ def add_simulation_flags(p):
     add_integration_flags(p)
 
 
+def add_force_flag(p):
+    """``--force`` of every verb that writes a folder (``orchestrator.engine.outdir``)."""
+    p.add_argument("--force", action="store_true",
+                   help="write into an --out folder that holds another verb's results (a "
+                        "folder another verb is writing is always refused)")
+
+
 def add_integration_flags(p):
     """The FMI interface and Model Exchange solver flags of ``run``, ``simulate``, ``batch``."""
     p.add_argument("--interface", action="append", default=[], metavar="COMPONENT=CS|ME",

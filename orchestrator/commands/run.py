@@ -12,9 +12,10 @@ included) and, without ``--out``, stops there. ``--out DIR`` receives
 
 import sys
 
+from ..engine import outdir
 from ..engine.errors import ConfigError
 from ..study import kinds
-from .flags import add_simulation_flags
+from .flags import add_force_flag, add_simulation_flags
 
 
 def add_parser(subparsers):
@@ -43,6 +44,7 @@ def add_parser(subparsers):
                         "timeseries.partial.csv")
     p.add_argument("--out", metavar="DIR",
                    help="output directory (required unless --check or --export-ssp)")
+    add_force_flag(p)
     p.set_defaults(handler=main)
     return p
 
@@ -77,7 +79,11 @@ def main(args):
         integration=parse_integration(args.interface, args.solver, args.solver_option),
         check=args.check, export_ssp=args.export_ssp, save_partial=args.save_partial,
         input_file=args.input_file)
-    line = kind.run(request)
+    if args.out is not None and not args.check:
+        with outdir.claim(args.out, "run", force=args.force):
+            line = kind.run(request)
+    else:
+        line = kind.run(request)
     if line:
         print(line, file=sys.stdout)
     return 0

@@ -1,7 +1,8 @@
 """``phri-cosim simulate SYSTEM``: any SSP system of FMI 2.0 CS or ME FMUs, end to end
 (``orchestrator.engine.simulate``); writes DIR/timeseries.csv and DIR/run.json."""
 
-from .flags import add_simulation_flags
+from ..engine import outdir
+from .flags import add_force_flag, add_simulation_flags
 
 
 def add_parser(subparsers):
@@ -21,6 +22,7 @@ def add_parser(subparsers):
                    help="MODEL.fmu only: the variables to record (default every output)")
     p.add_argument("--check", action="store_true", help="only run the pre-flight check")
     p.add_argument("--out", metavar="DIR", help="output directory (required unless --check)")
+    add_force_flag(p)
     p.set_defaults(handler=main)
     return p
 
@@ -28,9 +30,11 @@ def add_parser(subparsers):
 def main(args):
     from ..engine.single import is_fmu_path
 
-    if is_fmu_path(args.system):
-        return _simulate_one_fmu(args)
-    return _simulate_system(args)
+    verb = _simulate_one_fmu if is_fmu_path(args.system) else _simulate_system
+    if args.out is None or args.check:
+        return verb(args)
+    with outdir.claim(args.out, "simulate", force=args.force):
+        return verb(args)
 
 
 def _write(sim, out):

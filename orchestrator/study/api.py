@@ -29,6 +29,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..engine import outdir
 from ..engine.errors import ConfigError
 from ..engine.inputs import system_inputs
 from ..engine.integration import master_kwargs
@@ -122,8 +123,10 @@ class RunResult:
         ``timeseries.partial.csv`` with ``save_partial``; what an earlier run left in
         ``out_dir`` under those names is removed first.
         """
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        with outdir.claim(out_dir, "run"):  # the API's guard (held already under the CLI)
+            return self._write(Path(out_dir), save_partial)
+
+    def _write(self, out, save_partial):
         for stale in (*OUTPUT_FILES, FAILED_NAME, PARTIAL_NAME):
             (out / stale).unlink(missing_ok=True)
         if self.complete:

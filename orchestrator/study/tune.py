@@ -38,10 +38,12 @@ import tomllib
 import numpy as np
 import pandas as pd
 
+from ..engine import outdir
 from ..engine.errors import ConfigError
 from . import claims as claims_mod
 from .controllers import CONTROLLERS
 
+RUNNERS = ("in-process", "fmu")
 STUDY_KEYS = ("trials", "seeds", "scenarios", "heldout", "heldout_seeds", "sampler", "seed",
               "runner", "space", "fixed")
 
@@ -125,8 +127,10 @@ def run_and_check(out_dir, scenarios, seeds, params, runner="in-process", worker
     os.makedirs(out_dir, exist_ok=True)
     spec_path = os.path.join(out_dir, "spec.toml")
     write_batch_spec(spec_path, scenarios, seeds, params)
-    run_batch(spec_path, out_dir, runner=runner, workers=workers, dask_local=dask_local,
-              save_timeseries=True, progress=False)
+    outcome = run_batch(spec_path, out_dir, runner=runner, workers=workers,
+                        dask_local=dask_local, save_timeseries=True, progress=False)
+    if outcome.interrupted:  # Ctrl-C or SIGTERM: the finished runs are kept, nothing scored
+        raise outcome.interrupt
     metrics = load_metrics(out_dir)
     ok = metrics[metrics["status"] == "ok"]
     if len(ok) < len(metrics):
@@ -167,36 +171,112 @@ def _suggest(trial, space):
     return params
 
 
-def tune(spec_path, out_dir, workers=None, dask_local=False, echo=print):
-    """Run (or resume) a study; returns the path of ``heldout.md``."""
-    import optuna
+def check_options(spec, workers=None, dask_local=False):
+    """The options and the spec's runs, checked before any trial runs (a ConfigError
+    names the bad one): the options as a batch takes them, the runner, the scenarios."""
+    from plant_fmu.core.scenario import load_scenario
+
+    from .batch.run import BatchOptions
+    from .errors import translate_core_errors
+
+    BatchOptions(workers=workers, dask_local=dask_local).check()
+    if spec["runner"] not in RUNNERS:
+        raise TuneSpecError(f"'runner' must be one of {', '.join(map(repr, RUNNERS))}, got "
+                            f"{spec['runner']!r}")
+    for name in (*spec["scenarios"], *spec["heldout"]):
+        translate_core_errors(load_scenario)(name)
+    if not spec["scenarios"]:
+        raise TuneSpecError("'scenarios' is empty; give the tuning scenarios")
+
+
+def _drawn(study):
+    """The trials that count in the sampler's sequence: finished and not interrupted
+    (an interrupted trial is run again, and that rerun counts)."""
     from optuna.trial import TrialState
 
-    spec = load_study_spec(spec_path)
-    os.makedirs(out_dir, exist_ok=True)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    sampler = (optuna.samplers.NSGAIISampler(seed=spec["seed"], population_size=10)
-               if spec["sampler"] == "nsga2" else
-               optuna.samplers.TPESampler(seed=spec["seed"], multivariate=True))
-    storage = f"sqlite:///{os.path.abspath(os.path.join(out_dir, 'study.db'))}"
-    study = optuna.create_study(study_name="claims", storage=storage, sampler=sampler,
-                                directions=["maximize", "minimize"], load_if_exists=True)
-    # a trial cut off by a kill: mark it failed and run its parameters again
+    return sum(1 for t in study.get_trials(deepcopy=False)
+               if t.state in (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
+               and not t.user_attrs.get("interrupted"))
+
+
+def _sampler(spec, index):
+    """The sampler of trial ``index`` of the sequence, seeded by the study's seed and
+    ``index``: a resumed study draws what an uninterrupted one would have drawn next,
+    instead of restarting the sequence (the history it learns from is in the storage)."""
+    import optuna
+
+    seed = int.from_bytes(hashlib.sha256(f"{spec['seed']}/{index}".encode()).digest()[:4],
+                          "little")
+    if spec["sampler"] == "nsga2":
+        return optuna.samplers.NSGAIISampler(seed=seed, population_size=10)
+    return optuna.samplers.TPESampler(seed=seed, multivariate=True)
+
+
+def _requeue_cut_off(study, echo):
+    """Trials cut off by a kill (left RUNNING) are failed; those and the trials stopped by
+    Ctrl-C or SIGTERM (failed, ``interrupted``) run again with the same parameters, once."""
+    from optuna.trial import TrialState
+
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        study._storage.set_trial_user_attr(t._trial_id, "interrupted", "cut off")
         study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
         study.enqueue_trial(t.params)
         echo(f"tune: trial {t.number} was cut off; its parameters run again")
-    done = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
-    echo(f"tune: {done} of {spec['trials']} trials done")
+    trials = study.get_trials(deepcopy=False)
+    for t in trials:
+        if t.state != TrialState.FAIL or not t.user_attrs.get("interrupted"):
+            continue
+        later = [u.system_attrs.get("fixed_params") if u.state == TrialState.WAITING
+                 else u.params for u in trials if u.number > t.number]
+        if t.params in later:
+            continue  # queued already, or run again
+        study.enqueue_trial(t.params)
+        echo(f"tune: trial {t.number} was interrupted; its parameters run again")
+
+
+def tune(spec_path, out_dir, workers=None, dask_local=False, echo=print, force=False):
+    """Run (or resume) a study; returns the path of ``heldout.md``.
+
+    ``DIR`` is claimed as ``orchestrator.engine.outdir`` says (a second tune on it is
+    refused). Ctrl-C or SIGTERM stops the running trial's batch (its finished runs are
+    kept), records the trial as failed with ``interrupted`` (not scored) and raises
+    the interrupt; a rerun runs that trial's parameters again, then continues."""
+    spec = load_study_spec(spec_path)
+    check_options(spec, workers, dask_local)
+    with outdir.claim(out_dir, "tune", force=force):
+        return _tune(spec, out_dir, workers, dask_local, echo)
+
+
+def _tune(spec, out_dir, workers, dask_local, echo):
+    import optuna
+    from optuna.trial import TrialState
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = f"sqlite:///{os.path.abspath(os.path.join(out_dir, 'study.db'))}"
+    study = optuna.create_study(study_name="claims", storage=storage,
+                                sampler=_sampler(spec, 0),
+                                directions=["maximize", "minimize"], load_if_exists=True)
+    _requeue_cut_off(study, echo)
+
+    def complete():
+        return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+
+    echo(f"tune: {complete()} of {spec['trials']} trials done")
 
     def objective(trial):
         params = {**spec["fixed"], **_suggest(trial, spec["space"])}
         trial_dir = os.path.join(out_dir, "trials", params_key(params))
-        results, runs = run_and_check(trial_dir, spec["scenarios"], spec["seeds"], params,
-                                      spec["runner"], workers, dask_local)
+        trial.set_user_attr("dir", os.path.relpath(trial_dir, out_dir))
+        try:
+            results, runs = run_and_check(trial_dir, spec["scenarios"], spec["seeds"], params,
+                                          spec["runner"], workers, dask_local)
+        except KeyboardInterrupt:
+            trial.set_user_attr("interrupted", True)
+            echo(f"tune: trial {trial.number} interrupted: its finished runs are kept, the "
+                 "trial is not scored; rerun the same command to resume")
+            raise
         held, ise, total = objectives(results, runs)
         vi = runs[runs["controller"] == "VIC+IFC"]
-        trial.set_user_attr("dir", os.path.relpath(trial_dir, out_dir))
         trial.set_user_attr("total", total)
         trial.set_user_attr("relative_effort", float(vi["relative_effort"].mean()))
         trial.set_user_attr("efficiency", float(vi["efficiency"].mean()))
@@ -205,10 +285,13 @@ def tune(spec_path, out_dir, workers=None, dask_local=False, echo=print):
         echo(f"tune: trial {trial.number}: {held}/{total} claims held, ISE(VIC+IFC) {ise:.4g}")
         return held, ise
 
-    remaining = spec["trials"] - done
-    if remaining > 0:
-        study.optimize(objective, n_trials=remaining, catch=(ConfigError,))
-    write_trials_csv(study, os.path.join(out_dir, "trials.csv"))
+    try:
+        # one trial at a time, each with the sampler of its place in the sequence
+        for _ in range(spec["trials"] - complete()):
+            study.sampler = _sampler(spec, _drawn(study))
+            study.optimize(objective, n_trials=1, catch=(ConfigError,))
+    finally:
+        write_trials_csv(study, os.path.join(out_dir, "trials.csv"))
     best = choose(study)
     plot_study(study, out_dir, spec)
     return heldout_check(spec, out_dir, best, workers, dask_local, echo)

@@ -9,7 +9,6 @@ counts always agree with ``metrics.csv``.
 
 import contextlib
 import dataclasses
-import fcntl
 import json
 import logging
 import math
@@ -18,6 +17,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 
+from ...engine import outdir
 from ...engine.errors import ConfigError
 from .. import kinds
 from ..progress import Progress
@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 
 TIMESERIES_FORMATS = ("parquet", "csv")
 UNITS_FILE = "metrics.units.json"
+MAX_RUN_TIMEOUT = 1e6  # s; the waits take milliseconds in a C int
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,9 @@ class BatchOptions:
         if t is not None and not (isinstance(t, (int, float)) and not isinstance(t, bool)
                                   and math.isfinite(t) and t > 0):
             raise ConfigError(f"--run-timeout must be a finite number of seconds > 0, got {t!r}")
+        if t is not None and t > MAX_RUN_TIMEOUT:
+            raise ConfigError(f"--run-timeout {t:g} s is more than the limit of "
+                              f"{MAX_RUN_TIMEOUT:g} s (11.6 days); give less, or no timeout")
         if self.scheduler and self.dask_local:
             raise ConfigError("--scheduler and --dask-local exclude each other; give one")
         if self.scheduler and w is not None:
@@ -119,12 +123,13 @@ def runner_spec(runner, spec, ship=False):
     return (runner, {}), {}
 
 
-def run_batch(spec, out_dir, *, spec_file=None, argv=None, echo=None, **options):
+def run_batch(spec, out_dir, *, spec_file=None, argv=None, echo=None, force=False, **options):
     """Run (or resume) a batch; returns a :class:`BatchOutcome`.
 
     ``spec``: a :class:`BatchSpec`, a path or a shipped spec name. ``options``:
     the fields of :class:`BatchOptions`. ``echo``: a print function for the log
-    lines (default: none).
+    lines (default: none). ``force``: write into a folder holding another verb's
+    results (``orchestrator.engine.outdir``; a folder being written is always refused).
     """
     if not isinstance(spec, BatchSpec):
         spec_file = spec_file or resolve_spec_path(spec)
@@ -136,19 +141,9 @@ def run_batch(spec, out_dir, *, spec_file=None, argv=None, echo=None, **options)
         raise ConfigError(f"run_batch: {exc}; options: {names}") from None
     opts = dataclasses.replace(opts, runner=spec.runner_kind(opts.runner))  # the study's runner
     host_spec, fmus = runner_spec(opts.runner, spec, ship=bool(opts.scheduler))
-    os.makedirs(out_dir, exist_ok=True)
-    lock = open(os.path.join(out_dir, ".batch.lock"), "w")  # noqa: SIM115 (held to the end)
-    try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        lock.close()
-        raise ConfigError(f"another batch is writing {out_dir!r}; wait for it or use another "
-                          "--out") from None
-    try:
+    with outdir.claim(out_dir, "batch", force=force):
         batch = _Batch(spec, out_dir, opts, fmus, echo or (lambda *a, **k: None))
         return batch.execute(host_spec, spec_file, argv)
-    finally:
-        lock.close()
 
 
 class _Batch:

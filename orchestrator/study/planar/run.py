@@ -14,6 +14,7 @@ import os
 import time
 from pathlib import Path
 
+from ...engine import outdir
 from ...engine.errors import ConfigError
 from ...engine.recording import write_timeseries
 from ..batch.runners import make_runner, one_line
@@ -94,9 +95,13 @@ def run_planar(scenario, strategy, seed=0, params=None, *, fmus=None, in_process
 
 
 def _write(out, record, row, series):
+    with outdir.claim(out, "run"):  # the API's guard (held already under the command line)
+        _write_files(out, record, row, series)
+
+
+def _write_files(out, record, row, series):
     import pandas as pd
 
-    out.mkdir(parents=True, exist_ok=True)
     for stale in FILES:
         (out / stale).unlink(missing_ok=True)
     if series is not None:
