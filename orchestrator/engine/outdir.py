@@ -101,10 +101,10 @@ def claim(path, verb, *, force=False, flag="--out"):
         raise ConfigError(f"{flag} {path!r} is being written by {who} right now; wait for it "
                           "to finish or give another folder") from None
     try:
-        there, files = owner(path)
+        there, _ = owner(path)
         if there is not None and _kind(there) != _kind(verb) and not force:
-            raise ConfigError(f"{flag} {path!r} holds the results of phri-cosim {there} "
-                              f"({', '.join(files)}){_describe(path)}; phri-cosim {verb} "
+            raise ConfigError(f"{flag} {path!r} holds the results of phri-cosim {there}"
+                              f"{_describe(path)}; phri-cosim {verb} "
                               "would overwrite or mix with them: give another folder, or "
                               "--force to write there anyway")
         if there is None or _kind(there) != _kind(verb) or there != verb:

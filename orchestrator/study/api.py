@@ -240,9 +240,12 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
 def _scenario_file_text(scenario):
     """A scenario file path is read and passed inline (FMUs get no file paths); names and
     inline waypoints go as they are."""
+    from plant_fmu.core import load_scenario
+
     p = Path(scenario)
     if scenario.endswith(".toml") and p.is_file():
-        return p.read_text()
+        load_scenario(scenario)  # the file's own errors name it: size, encoding, TOML
+        return p.read_text(encoding="utf-8")
     return scenario
 
 

@@ -92,10 +92,28 @@ def run_identity(*, runner, scenario, controller, seed, parameters, step=None,
     return identity
 
 
+def _canonical(identity):
+    return json.dumps(identity, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
 def run_id(identity):
     """The run_id of an identity: SHA-256 of its canonical JSON, 16 hex digits."""
-    text = json.dumps(identity, sort_keys=True, separators=(",", ":"), allow_nan=True)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:RUN_ID_LENGTH]
+    return hashlib.sha256(_canonical(identity).encode("utf-8")).hexdigest()[:RUN_ID_LENGTH]
+
+
+_SEED_MARK = "\x00seed\x00"
+
+
+def run_ids_over_seeds(identity, seeds):
+    """``[run_id({**identity, "seed": s}) for s in seeds]`` with the JSON encoded once: the
+    seed's place in the canonical text is filled in per seed (a batch expands millions)."""
+    template = _canonical({**identity, "seed": _SEED_MARK})
+    mark = json.dumps(_SEED_MARK)
+    if template.count(mark) != 1:  # the mark also stands elsewhere: encode each one
+        return [run_id({**identity, "seed": s}) for s in seeds]
+    head, tail = (part.encode("utf-8") for part in template.split(mark))
+    return [hashlib.sha256(head + json.dumps(s).encode() + tail).hexdigest()[:RUN_ID_LENGTH]
+            for s in seeds]
 
 
 def metrics_row(run_id, scenario, controller, seed, metrics, status, params=(),

@@ -33,7 +33,6 @@ import hashlib
 import json
 import math
 import os
-import tomllib
 
 import numpy as np
 import pandas as pd
@@ -54,11 +53,9 @@ class TuneSpecError(ConfigError):
 
 def load_study_spec(path):
     """The validated study spec as a dict, paths resolved against the spec's folder."""
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise TuneSpecError(f"{path}: not valid TOML: {exc}") from None
+    from .batch.spec import read_toml_file
+
+    data = read_toml_file(path, "tuning spec", TuneSpecError)
     base = os.path.dirname(os.path.abspath(path))
     unknown = sorted(set(data) - set(STUDY_KEYS))
     if unknown:

@@ -175,6 +175,8 @@ def load_scenario(spec, directory=None):
             waypoints = json.loads(text)
         except ValueError as exc:
             raise ScenarioError(f"inline scenario waypoints are not valid JSON: {exc}") from None
+        except RecursionError:
+            raise ScenarioError("inline scenario waypoints are nested too deeply") from None
         return Scenario.from_dict({"name": "inline", "waypoints": waypoints}, "<inline>")
     # TOML text always has a key = value; an existing file is a path whatever its name
     if "=" in text and ("\n" in text or text.startswith("name")) and not os.path.isfile(text):
@@ -186,8 +188,9 @@ def load_scenario(spec, directory=None):
     elif os.path.isfile(text):
         path = text
     else:
+        shown = text if len(text) <= 80 else text[:77] + "..."
         raise ScenarioError(
-            f"unknown scenario {text!r}: not a shipped scenario ({', '.join(shipped)}) "
+            f"unknown scenario {shown!r}: not a shipped scenario ({', '.join(shipped)}) "
             "and no such file")
     try:
         with open(path, "rb") as fh:
@@ -208,4 +211,6 @@ def _from_toml_text(text, where):
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario {where} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario {where} is nested too deeply to be a scenario") from None
     return Scenario.from_dict(data, where)

@@ -32,8 +32,8 @@ from ..record import (
     KNOWN_PARAMETERS,
     file_digest,
     resolved_parameters,
-    run_id,
     run_identity,
+    run_ids_over_seeds,
 )
 from .summary import SUMMARY_METRICS
 
@@ -43,7 +43,8 @@ SPEC_KEYS = ("scenarios", "controllers", "seeds", "grid", "fixed", "system", "st
 REQUIRED_KEYS = ("scenarios", "controllers", "seeds")
 RUNNERS = ("fmu", "in-process")
 RESERVED = {address: f"{arg}s" for address, arg in SET_BY.items()}  # -> the spec key
-MAX_RUNS = 5_000_000
+MAX_RUNS = 1_000_000  # listed in memory (~0.3 KB each) before the first run starts
+MAX_SEED_COUNT = 5_000_000
 
 
 class BatchSpecError(ConfigError):
@@ -126,8 +127,9 @@ def _seeds(raw, where):
         raise BatchSpecError(f"{where}: 'seeds' must be a count N (seeds 0..N-1) or a list of "
                              f"integers, got {raw!r} of type {type(raw).__name__}")
     if isinstance(raw, int):
-        if not 1 <= raw <= MAX_RUNS:
-            raise BatchSpecError(f"{where}: 'seeds' count must be in [1, {MAX_RUNS}], got {raw}")
+        if not 1 <= raw <= MAX_SEED_COUNT:
+            raise BatchSpecError(f"{where}: 'seeds' count must be in [1, {MAX_SEED_COUNT}], "
+                                 f"got {raw}")
         return tuple(range(raw))
     if not raw:
         raise BatchSpecError(f"{where}: 'seeds' is an empty list; give a count or >= 1 seed")
@@ -400,14 +402,15 @@ class BatchSpec:
                     params = {**dict(self.fixed), **dict(zip(addresses, combo, strict=True))}
                     resolved = self.resolved_parameters(controller, params,
                                                         shipped_system=self.system is None)
-                    for seed in self.seeds:
-                        identity = run_identity(
-                            runner=runner, scenario=ref.content, controller=controller,
-                            seed=seed, parameters=resolved, step=self.step,
-                            algorithm=self.algorithm, system=system_digest, fmus=fmu_digests,
-                            integration=integration)
+                    identity = run_identity(
+                        runner=runner, scenario=ref.content, controller=controller,
+                        seed=None, parameters=resolved, step=self.step,
+                        algorithm=self.algorithm, system=system_digest, fmus=fmu_digests,
+                        integration=integration)
+                    ids = run_ids_over_seeds(identity, self.seeds)
+                    for seed, rid in zip(self.seeds, ids, strict=True):
                         out.append(RunConfig(
-                            run_id=run_id(identity), scenario=ref.label,
+                            run_id=rid, scenario=ref.label,
                             scenario_source=ref.source, controller=controller, seed=seed,
                             params=dict(params), step=self.step, algorithm=self.algorithm,
                             system=self.system, study=self.study,
@@ -483,15 +486,35 @@ def resolve_spec_path(spec):
                          f"({', '.join(names)})")
 
 
+MAX_SPEC_BYTES = 1_000_000
+
+
+def read_toml_file(path, what="batch spec", error=BatchSpecError):
+    """A TOML file as a dict, read defensively: every way it can be unusable (unreadable,
+    larger than 1 MB, not UTF-8, not TOML, nested too deeply) is one ``error`` naming it."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_SPEC_BYTES + 1)
+    except OSError as exc:
+        raise error(f"cannot read {what} {path!r}: {exc.strerror or exc}") from None
+    if len(raw) > MAX_SPEC_BYTES:
+        raise error(f"{what} {path!r} is larger than {MAX_SPEC_BYTES // 1_000_000} MB")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {path!r} is not UTF-8 text (byte {exc.start}); save it as "
+                    "UTF-8") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{what} {path!r} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{what} {path!r} is nested too deeply to be a {what}") from None
+
+
 def load_spec(path):
     """Read and validate a batch spec file (or a shipped spec name such as ``default``)."""
     path = resolve_spec_path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise BatchSpecError(f"batch spec {path!r} is not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise BatchSpecError(f"cannot read batch spec {path!r}: {exc}") from None
+    data = read_toml_file(path)
     return BatchSpec.from_dict(data, where=path, base_dir=os.path.dirname(os.path.abspath(path)))
 

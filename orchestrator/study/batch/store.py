@@ -7,6 +7,7 @@ import os
 import signal
 import threading
 
+from ...engine.errors import ConfigError
 from ..record import BASE_COLUMNS, TAIL_COLUMNS
 
 
@@ -32,6 +33,18 @@ def _fsync_dir(path):
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def _decoded(raw, path):
+    """The text of metrics.csv; one that is not UTF-8 (our rows always are) was changed by
+    something else and is refused untouched, naming the line."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise ConfigError(f"{path!r} line {line} is not UTF-8 text (byte {exc.start}): the "
+                          "file was changed by something other than phri-cosim; fix or remove "
+                          "that line, or use another --out") from None
 
 
 def atomic_write(path, data):
@@ -72,7 +85,7 @@ class MetricStore:
                 with open(self.path, "r+b") as fh:
                     fh.truncate(cut)
                     os.fsync(fh.fileno())
-            lines = list(csv.reader(io.StringIO(raw.decode("utf-8"), newline="")))
+            lines = list(csv.reader(io.StringIO(_decoded(raw, self.path), newline="")))
             if lines:
                 header = lines[0]
                 for n, values in enumerate(lines[1:], start=2):

@@ -130,6 +130,8 @@ def _from_toml_text(text, where):
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario {where} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario {where} is nested too deeply to be a scenario") from None
     return PlanarScenario.from_dict(data, where)
 
 
@@ -148,6 +150,8 @@ def load_planar_scenario(spec, core_dir=None):
             waypoints = json.loads(text)
         except ValueError as exc:
             raise ScenarioError(f"inline scenario waypoints are not valid JSON: {exc}") from None
+        except RecursionError:
+            raise ScenarioError("inline scenario waypoints are nested too deeply") from None
         return PlanarScenario.from_dict({"name": "inline", "waypoints": waypoints}, "<inline>")
     planar_dir, dir_1d = scenario_dirs(core_dir)
     if text in shipped_planar_scenarios(planar_dir):
@@ -158,8 +162,9 @@ def load_planar_scenario(spec, core_dir=None):
     if "=" in text and ("\n" in text or text.startswith("name")) and not os.path.isfile(text):
         return _from_toml_text(text, "<inline TOML>")
     if not os.path.isfile(text):
+        shown = text if len(text) <= 80 else text[:77] + "..."
         raise ScenarioError(
-            f"unknown scenario {text!r}: not a shipped planar scenario "
+            f"unknown scenario {shown!r}: not a shipped planar scenario "
             f"({', '.join(shipped_planar_scenarios(planar_dir))}), not a 1D one "
             f"({', '.join(shipped_scenarios(dir_1d))}) and no such file")
     try:
