@@ -264,14 +264,8 @@ def _tune(spec, out_dir, workers, dask_local, echo):
         params = {**spec["fixed"], **_suggest(trial, spec["space"])}
         trial_dir = os.path.join(out_dir, "trials", params_key(params))
         trial.set_user_attr("dir", os.path.relpath(trial_dir, out_dir))
-        try:
-            results, runs = run_and_check(trial_dir, spec["scenarios"], spec["seeds"], params,
-                                          spec["runner"], workers, dask_local)
-        except KeyboardInterrupt:
-            trial.set_user_attr("interrupted", True)
-            echo(f"tune: trial {trial.number} interrupted: its finished runs are kept, the "
-                 "trial is not scored; rerun the same command to resume")
-            raise
+        results, runs = run_and_check(trial_dir, spec["scenarios"], spec["seeds"], params,
+                                      spec["runner"], workers, dask_local)
         held, ise, total = objectives(results, runs)
         vi = runs[runs["controller"] == "VIC+IFC"]
         trial.set_user_attr("total", total)
@@ -286,7 +280,23 @@ def _tune(spec, out_dir, workers, dask_local, echo):
         # one trial at a time, each with the sampler of its place in the sequence
         for _ in range(spec["trials"] - complete()):
             study.sampler = _sampler(spec, _drawn(study))
-            study.optimize(objective, n_trials=1, catch=(ConfigError,))
+            trial = study.ask()
+            try:
+                values = objective(trial)
+            except ConfigError as exc:  # a run failed: the trial fails, the study goes on
+                study.tell(trial, state=TrialState.FAIL)
+                echo(f"tune: trial {trial.number} failed: {exc}")
+                continue
+            except KeyboardInterrupt:
+                trial.set_user_attr("interrupted", True)
+                study.tell(trial, state=TrialState.FAIL)
+                echo(f"tune: trial {trial.number} interrupted: its finished runs are kept, "
+                     "the trial is not scored; rerun the same command to resume")
+                raise
+            except BaseException:
+                study.tell(trial, state=TrialState.FAIL)
+                raise
+            study.tell(trial, values)
     finally:
         write_trials_csv(study, os.path.join(out_dir, "trials.csv"))
     best = choose(study)
