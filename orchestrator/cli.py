@@ -80,12 +80,12 @@ def main(argv=None):
         return _fail(args, exc, EXIT_RUN_FAILED)
     except OSError as exc:  # a file that cannot be read or written: say which, no traceback
         return _fail(args, exc, EXIT_USAGE)
-    except Terminated:
+    except KeyboardInterrupt as exc:
+        if not (isinstance(exc, Terminated) or getattr(exc, "signum", None) == signal.SIGTERM):
+            print(f"phri-cosim {args.verb}: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         print(f"phri-cosim {args.verb}: terminated", file=sys.stderr)
         return EXIT_TERMINATED
-    except KeyboardInterrupt:
-        print(f"phri-cosim {args.verb}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
     except Exception:
         traceback.print_exc()
         print(f"phri-cosim {args.verb}: internal error (a bug of phri-cosim, please report it "

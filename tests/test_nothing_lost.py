@@ -286,3 +286,62 @@ def test_tune_checks_its_options_before_any_trial_and_locks_its_folder(tmp_path,
     finally:
         holder.communicate("")
     assert not (out / "study.db").exists()
+
+
+# ---------------------------------------------------------------------------
+# run and simulate over the Python FMUs under a signal
+
+AS_FROM_A_TERMINAL = ("import signal, sys; "
+                      "signal.signal(signal.SIGINT, signal.default_int_handler); "
+                      "from orchestrator.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
+def _signal_while_stepping(args, signum, tmp_path):
+    """Start the CLI with ``args``, send ``signum`` once the master steps (its debug line
+    "step loop"), return (exit code, stderr)."""
+    err_path = tmp_path / "stderr.txt"
+    with open(err_path, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-c", AS_FROM_A_TERMINAL, "-v", *args],
+                                stdout=subprocess.DEVNULL, stderr=err)
+        end = time.monotonic() + 300
+        while "step loop" not in err_path.read_text() and time.monotonic() < end:
+            assert proc.poll() is None, err_path.read_text()
+            time.sleep(0.05)
+        proc.send_signal(signum)
+        proc.wait(timeout=120)
+    return proc.returncode, err_path.read_text()
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_run_over_the_python_fmus_stops_on_a_signal_and_says_so(tmp_path, built_fmus, signum,
+                                                                code):
+    """The signal ends the run between two steps (not inside the FMU's embedded Python,
+    which would report an FMU failure and exit 3): exit 130/143, run.json "interrupted",
+    the rows so far kept with --save-partial."""
+    (tmp_path / "long.toml").write_text('name = "long"\nduration = 3000.0\n'
+                                        'waypoints = [[0.0, 0.0], [3000.0, 1.0]]\n')
+    out = tmp_path / "out"
+    rc, err = _signal_while_stepping(
+        ["run", "--scenario", str(tmp_path / "long.toml"), "--controller", "VIC",
+         "--fmu", f"plant={built_fmus['plant']}", "--fmu",
+         f"controller={built_fmus['controller']}", "--save-partial", "--out", str(out)],
+        signum, tmp_path)
+    assert rc == code, err
+    assert "Traceback" not in err and "fmi2Fatal" not in err
+    record = json.loads((out / "run.json").read_text())
+    name = signal.Signals(signum).name
+    assert record["status"] == f"interrupted ({name})" and record["complete"] is False
+    partial = pd.read_csv(out / "timeseries.partial.csv")
+    assert len(partial) == record["rows"] > 1
+    assert (out / "FAILED").exists() and not (out / "timeseries.csv").exists()
+
+
+def test_simulate_one_python_fmu_stops_on_sigterm_and_says_so(tmp_path, built_fmus):
+    out = tmp_path / "out"
+    rc, err = _signal_while_stepping(["simulate", built_fmus["plant"], "--stop-time", "5000",
+                                      "--out", str(out)], signal.SIGTERM, tmp_path)
+    assert rc == 143, err
+    assert "Traceback" not in err and "fmi2Fatal" not in err
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "interrupted (SIGTERM)" and record["complete"] is False
+    assert 1 < record["rows"] < 500_001

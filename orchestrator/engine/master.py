@@ -65,7 +65,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import steploop
+from . import interrupts, steploop
 from .errors import ConfigError, FMUError
 from .fmu import FMUInstance
 from .model_exchange import (
@@ -451,12 +451,34 @@ class Master:
 
     # -- the run -------------------------------------------------------------------------
 
+    # Ctrl-C and SIGTERM are noted while the FMUs run (``orchestrator.engine.interrupts``),
+    # never raised inside an FMU's code, and end the run between two steps. False: then
+    # raised, after the instances are freed; True: returned as the result's error (an
+    # ``Interrupted``) with the rows recorded so far, for the caller to write and raise.
+    interrupt_result = False
+    _stop = interrupts.Pending()
+
     def run(self):
         """Initialise, step to the stop time, record; always frees the instances.
 
         Returns a ``MasterResult``; an ``FMUError`` is returned in it (not raised),
-        with the rows recorded before the failure.
+        with the rows recorded before the failure; so is an ``Interrupted`` with
+        :attr:`interrupt_result`.
         """
+        with interrupts.deferred(escalate=True) as stop:
+            self._stop = stop
+            try:
+                result = self._run()
+            finally:
+                self._stop = Master._stop
+        if isinstance(result.error, interrupts.Interrupted) and not self.interrupt_result:
+            stop.signum = result.error.signum
+        elif isinstance(result.error, interrupts.Interrupted):
+            stop.signum = None
+        stop.deliver()  # raises (the command line's handlers) when a signal is left
+        return result
+
+    def _run(self):
         columns_storage = (["time"] + [a for a in self.recorded if a in self.real_index]
                            + [a for a in self.recorded if a in self.int_index])
         recorder = self.recorder_factory(columns_storage, self.n + 1, units=self.units,
@@ -495,13 +517,14 @@ class Master:
             self._record(data, 0, self.start)
             recorder.rows = 1
             self._loop(recorder, [self.compiled[n] for n in self.order])
-        except FMUError as exc:
+        except (FMUError, interrupts.Interrupted) as exc:
             error = exc
             log.info("run stopped: %s", exc)
         finally:
             for inst in instances.values():
                 inst.close()
-        error = self._check_finite(recorder, error)
+        if not isinstance(error, interrupts.Interrupted):
+            error = self._check_finite(recorder, error)
         steps_done = max(recorder.rows - 1, 0)
         return MasterResult(recorder, steps_done, self.n, error, list(self.order),
                             _time.perf_counter() - t_wall, rounds, self.loop)
@@ -564,7 +587,10 @@ class Master:
             return self._loop_python(recorder, ordered)
         h, t0 = self.step, self.start
         k = 0
+        stop = self._stop
         while k < self.n:  # in chunks: KeyboardInterrupt and SIGTERM get through between them
+            if stop.signum is not None:
+                raise interrupts.Interrupted(stop.signum)
             done, failed = plan.run(fn, k, min(k + steploop.CHUNK, self.n))
             k += done
             recorder.rows = k + 1
@@ -615,7 +641,10 @@ class Master:
         from_file = {id(cc.inst): self.input_signals[cc.name] for cc in ordered
                      if cc.name in self.input_signals and not isinstance(cc.inst, MEInstance)}
         h, t0 = self.step, self.start
+        stop = self._stop
         for k in range(self.n):
+            if stop.signum is not None:
+                raise interrupts.Interrupted(stop.signum)
             t = t0 + k * h  # drift-free: never a running sum
             t1 = t0 + (k + 1) * h
             for inst, ptr, do_step, sets, gets in plan:

@@ -112,6 +112,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     master = Master(sys_, report.models, report.start_values, algorithm=algorithm, step=h,
                     start=t0, stop=t1, order=report.order, record=record,
                     logging_on=logging_on, inputs=signals, **master_kwargs(integration))
+    master.interrupt_result = True  # an interrupted run is written, then raised
     res = master.run()
     df = res.recorder.frame()
     if every > 1:

@@ -188,6 +188,7 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
     events = _EventRows(model, names) if record_events else None
     if events is not None:
         master.on_instance = events.attach
+    master.interrupt_result = True  # an interrupted run is written, then raised
     res = master.run()
     df = res.recorder.frame()
     units = {("time" if c == "time" else c.split(".", 1)[1]): u

@@ -450,6 +450,7 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
                     record=_with_metric_inputs(record, models), logging_on=logging_on,
                     inputs=system_inputs(input_file, cfg.system, models),
                     **master_kwargs(integration))
+    master.interrupt_result = True  # an interrupted run is written, then raised
     res = master.run()
     if input_file is not None:
         cfg.config["input_file"] = str(input_file)

@@ -7,6 +7,7 @@ import os
 import signal
 import threading
 
+from ...engine import interrupts
 from ...engine.errors import ConfigError
 from ..record import BASE_COLUMNS, TAIL_COLUMNS
 
@@ -158,36 +159,14 @@ def _interrupts_blocked():
     """Ctrl-C and SIGTERM wait until the block is done, then act as they would have.
 
     Masking the signals in this thread is not enough: a signal sent to the process is
-    delivered to any thread that does not mask it (the run hosts' reader threads), and
+    delivered to any thread that does not mask it (a library's worker threads), and
     Python then runs the handler in the main thread at its next bytecode, in the middle
-    of the block. So the Python-level handlers are replaced by ones that only note the
-    signal, and the original handler is called once the block has finished."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught = []
-    handlers = {}
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        handlers[signum] = signal.signal(signum, lambda s, f: caught.append((s, f)))
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, set(handlers))
+    of the block (``orchestrator.engine.interrupts``)."""
     try:
-        yield
+        with interrupts.deferred() as pending:
+            yield
     finally:
-        for signum, handler in handlers.items():  # first: a pending signal goes to it
-            signal.signal(signum, handler)
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-        if caught:
-            _redeliver(*caught[0], handlers[caught[0][0]])
-
-
-def _redeliver(signum, frame, handler):
-    """Act on a signal that arrived while it was deferred, as its handler would have."""
-    if callable(handler):
-        handler(signum, frame)
-    elif handler == signal.SIG_DFL and signum == signal.SIGINT:
-        raise KeyboardInterrupt
-    elif handler == signal.SIG_DFL:
-        os.kill(os.getpid(), signum)
+        pending.deliver()
 
 
 def load_metrics(out_dir):
