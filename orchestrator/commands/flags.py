@@ -25,7 +25,27 @@ def add_simulation_flags(p):
                    help="inputs from a CSV: time, then one column per input (COMPONENT.INPUT, "
                         "or a bare name unique among the unconnected inputs); continuous Real "
                         "inputs linear, the others held, a repeated time a jump (docs/master.md)")
+    p.add_argument("--run-timeout", type=float, default=None, metavar="S",
+                   help="seconds the run may take: it runs in a child process, killed past "
+                        "S (an FMU error, exit 3; a crashing FMU is one too)")
     add_integration_flags(p)
+
+
+def watched(args, verb, stale):
+    """``--run-timeout``: the verb's exit code from a watched child run host
+    (``orchestrator.engine.watchdog``), or None when this process runs the work itself."""
+    from ..engine import watchdog
+    from ..engine.errors import ConfigError
+
+    if args.run_timeout is None or watchdog.in_run_host():
+        return None
+    watchdog.check_timeout(args.run_timeout)
+    if args.out is None or args.check:
+        raise ConfigError("--run-timeout limits a run that writes --out DIR; it does not "
+                          "apply to --check or to --export-ssp alone")
+    what = ", ".join(args.fmu) or args.system or "the shipped system's"
+    return watchdog.run_watched(args.argv, timeout=args.run_timeout, out=args.out, verb=verb,
+                                what=what, stale=stale)
 
 
 def add_force_flag(p):

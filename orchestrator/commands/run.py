@@ -15,7 +15,11 @@ import sys
 from ..engine import outdir
 from ..engine.errors import ConfigError
 from ..study import kinds
-from .flags import add_force_flag, add_simulation_flags
+from .flags import add_force_flag, add_simulation_flags, watched
+
+# what a run writes into --out (removed when its watched host dies)
+RUN_FILES = ("timeseries.csv", "timeseries.parquet", "metrics.csv", "metrics.units.json",
+             "timeseries.partial.csv", "FAILED")
 
 
 def add_parser(subparsers):
@@ -69,6 +73,9 @@ def main(args):
     if refused:
         raise ConfigError(f"{refused[0]} does not apply to --study {kind.name}: "
                           f"{kind.refuses[refused[0]]}")
+    code = watched(args, "run", RUN_FILES)
+    if code is not None:
+        return code
     request = kinds.RunRequest(
         scenario=args.scenario, controller=args.controller, seed=args.seed,
         params=params, fmus=fmus,

@@ -2,7 +2,7 @@
 (``orchestrator.engine.simulate``); writes DIR/timeseries.csv and DIR/run.json."""
 
 from ..engine import outdir
-from .flags import add_force_flag, add_simulation_flags
+from .flags import add_force_flag, add_simulation_flags, watched
 
 
 def add_parser(subparsers):
@@ -31,6 +31,9 @@ def main(args):
     from ..engine.single import is_fmu_path
 
     verb = _simulate_one_fmu if is_fmu_path(args.system) else _simulate_system
+    code = watched(args, "simulate", ("timeseries.csv", "timeseries.parquet"))
+    if code is not None:
+        return code
     if args.out is None or args.check:
         return verb(args)
     with outdir.claim(args.out, "simulate", force=args.force):

@@ -98,7 +98,8 @@ def too_many_steps(n, step):
     """The message for a run of more than ``MAX_STEPS`` steps (None when within it)."""
     if n <= MAX_STEPS:
         return None
-    return (f"{n} steps of {step:g} s, more than the limit of {MAX_STEPS} steps; give a "
+    count = f"{n}" if n < 10**15 else f"about {float(n):.3g}"  # not 300 digits
+    return (f"{count} steps of {step:g} s, more than the limit of {MAX_STEPS} steps; give a "
             "larger step or a shorter run")
 
 

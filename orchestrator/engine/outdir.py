@@ -71,6 +71,11 @@ def claim(path, verb, *, force=False, flag="--out"):
     Raises ``ConfigError`` when another verb holds the folder, or when it holds another
     verb's results and ``force`` is false."""
     path = os.fspath(path)
+    try:
+        path.encode("utf-8")
+    except UnicodeEncodeError:  # bytes of another encoding: the writers need UTF-8 names
+        raise ConfigError(f"{flag} {path!r} is not a UTF-8 name; give a folder whose name is "
+                          "UTF-8") from None
     if os.path.exists(path) and not os.path.isdir(path):
         raise ConfigError(f"{flag} {path!r} is not a directory; give a folder")
     os.makedirs(path, exist_ok=True)

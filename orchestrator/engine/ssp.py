@@ -175,6 +175,11 @@ class System:
     def replace_fmu(self, component, path):
         """Use the FMU at ``path`` for ``component`` (``--fmu ROLE=PATH``)."""
         path = Path(path)
+        if path.is_dir():
+            raise SystemDescriptionError(
+                f"fmus={{{component!r}: {str(path)!r}}}: a directory, not an .fmu file",
+                cli_message=f"--fmu {component}={path}: a directory, not an .fmu file; give "
+                            "the path of an FMI 2.0 .fmu (a zip archive)")
         if not path.is_file():
             raise SystemDescriptionError(
                 f"fmus={{{component!r}: {str(path)!r}}}: no such file; give the path of an "
@@ -509,6 +514,10 @@ def read_system(path, fmu_dirs=(), resolve=True):
     if not path.exists():
         raise SystemDescriptionError(
             f"system description {str(path)!r} not found; give an .ssp archive or an .ssd file")
+    if not (path.is_dir() or path.is_file()):  # a fifo or a device would block the read
+        raise SystemDescriptionError(
+            f"system description {str(path)!r} is not a regular file or a directory; give an "
+            ".ssp archive or an .ssd file")
     if path.is_dir():
         ssd = path / SSD_NAME
         if not ssd.is_file():

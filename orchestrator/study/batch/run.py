@@ -11,7 +11,6 @@ import contextlib
 import dataclasses
 import json
 import logging
-import math
 import os
 import time
 from collections import Counter
@@ -19,6 +18,7 @@ from dataclasses import dataclass, field
 
 from ...engine import outdir
 from ...engine.errors import ConfigError
+from ...engine.watchdog import check_timeout
 from .. import kinds
 from ..progress import Progress
 from ..record import (
@@ -38,7 +38,6 @@ log = logging.getLogger(__name__)
 
 TIMESERIES_FORMATS = ("parquet", "csv")
 UNITS_FILE = "metrics.units.json"
-MAX_RUN_TIMEOUT = 1e6  # s; the waits take milliseconds in a C int
 
 
 @dataclass(frozen=True)
@@ -62,13 +61,7 @@ class BatchOptions:
         if w is not None and w > MAX_WORKERS:
             raise ConfigError(f"--workers {w} is more than the limit of {MAX_WORKERS} run "
                               "hosts (each is a process); give at most the number of cores")
-        t = self.run_timeout
-        if t is not None and not (isinstance(t, (int, float)) and not isinstance(t, bool)
-                                  and math.isfinite(t) and t > 0):
-            raise ConfigError(f"--run-timeout must be a finite number of seconds > 0, got {t!r}")
-        if t is not None and t > MAX_RUN_TIMEOUT:
-            raise ConfigError(f"--run-timeout {t:g} s is more than the limit of "
-                              f"{MAX_RUN_TIMEOUT:g} s (11.6 days); give less, or no timeout")
+        check_timeout(self.run_timeout)
         if self.scheduler and self.dask_local:
             raise ConfigError("--scheduler and --dask-local exclude each other; give one")
         if self.scheduler and w is not None:
