@@ -20,9 +20,10 @@ parameters>/``, run by local processes or Dask (``--dask-local``). Two objective
 through Optuna's multi-objective sampler: the number of (claim, scenario) results
 that hold on the mean and on every seed (maximised), and the mean ISE of VIC+IFC
 over the tuning scenarios (minimised). Every trial is recorded in ``DIR/study.db``
-(Optuna's SQLite storage) and ``DIR/trials.csv``; a rerun after a kill resumes
-(a trial cut off mid-way is run again with the same parameters, and its batch
-resumes where it stopped). Then the held-out check: the chosen trial (most claims
+(Optuna's SQLite storage) and ``DIR/trials.csv``; a rerun after a kill, Ctrl-C or
+SIGTERM resumes (a trial cut off or interrupted mid-way is run again with the same
+parameters, its batch resuming where it stopped, and the sampler's sequence goes on
+where it was: :func:`_sampler`). Then the held-out check: the chosen trial (most claims
 held, then lowest ISE) and the defaults, on the held-out scenarios with
 ``heldout_seeds`` seeds, written to ``DIR/heldout.md``; figures in ``DIR``:
 ``tradeoff.png`` (claims held vs ISE; E_h/E_r vs efficiency of VIC+IFC) and
