@@ -54,6 +54,16 @@ def _finished_batch_with_a_bad_byte(tmp):
         fh.write(b"x\xff,1\n")
 
 
+EMPTY_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0"
+    name="empty">
+  <ssd:System name="empty"/>
+  <ssd:DefaultExperiment startTime="0" stopTime="12"/>
+</ssd:SystemStructureDescription>
+"""
+
+
 # (id, set-up, argv, exit code, text the one-line message holds)
 CASES = [
     ("batch-spec-not-utf8", lambda t: (t / "s.toml").write_bytes(SPEC.encode() + b"# \xff\n"),
@@ -89,6 +99,8 @@ CASES = [
     ("spec-over-the-run-limit", lambda t: (t / "s.toml").write_text(
         'scenarios = ["scenario1"]\ncontrollers = ["SIC", "VIC"]\nseeds = 500001\n'),
      ["batch", "s.toml", "--out", "o", "--in-process"], 2, "expands to 1000002 runs"),
+    ("system-of-0-components", lambda t: (t / "e.ssd").write_text(EMPTY_SSD),
+     ["simulate", "e.ssd", "--out", "o"], 2, "the system has no components"),
     ("tune-workers-0", lambda t: (t / "s.toml").write_text(TUNE),
      ["tune", "s.toml", "--out", "o", "--workers", "0"], 2, "--workers must be an integer"),
 ]

@@ -11,7 +11,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
-from .errors import ConfigError
+from .errors import ConfigError, SystemDescriptionError
 from .inputs import system_inputs
 from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
@@ -22,6 +22,9 @@ from .ssp import Parameter, read_system
 def load_system(system, fmus=None, fmu_dirs=()):
     """Read ``system`` (.ssp, .ssd or directory) and swap in ``{component: fmu_path}``."""
     sys_ = read_system(system, fmu_dirs=fmu_dirs, resolve=False)
+    if not sys_.components:
+        raise SystemDescriptionError(f"{str(system)!r}: the system has no components, so "
+                                     "there is nothing to simulate; give a system with FMUs")
     for role, path in dict(fmus or {}).items():
         if role not in sys_.components:
             tail = f"the system has no component {role!r}; components: " \

@@ -45,7 +45,7 @@ from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as DefusedET
 
 from .archive import safe_extract
-from .errors import SystemDescriptionError
+from .errors import ConfigError, SystemDescriptionError
 from .units import base_unit_attributes
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -687,12 +687,19 @@ def write_ssp(system, path, include_fmus=True, ssv=False):
                 ET.indent(tree.getroot())
                 ssv_members[member] = _tree_bytes(tree)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_dir():
+        raise ConfigError(f"{str(path)!r} is a directory; give the path of the .ssp file "
+                          "to write")
     tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr(SSD_NAME, _tree_bytes(ssd_tree(system, sources, ssv_files)))
-        for member, data in ssv_members.items():
-            zf.writestr(member, data)
-        for member, src in members.items():
-            zf.write(src, member)
-    os.replace(tmp, path)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(SSD_NAME, _tree_bytes(ssd_tree(system, sources, ssv_files)))
+            for member, data in ssv_members.items():
+                zf.writestr(member, data)
+            for member, src in members.items():
+                zf.write(src, member)
+        os.replace(tmp, path)
+    except BaseException:  # a full disk, a signal: no temporary file left behind
+        tmp.unlink(missing_ok=True)
+        raise
     return path

@@ -3,10 +3,12 @@ configuration at a time, and the local pool that drives them."""
 
 import contextlib
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections import deque
 from multiprocessing.connection import Connection, wait
@@ -82,6 +84,10 @@ class RunHost:
         env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p and os.path.isdir(p))
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             env.setdefault(var, "1")
+        # a temp folder of its own (the FMUs it extracts), removed however the host ends:
+        # a killed or crashed host cannot clean up after itself
+        self._tmp = tempfile.mkdtemp(prefix="phri-host-")
+        env["TMPDIR"] = self._tmp
         fd = child_sock.fileno()
         try:
             self.proc = subprocess.Popen(
@@ -104,7 +110,6 @@ class RunHost:
     def spool(self):
         """The file the host's FMU runner records into (when time series are kept)."""
         if self._spool_dir is None:
-            import tempfile
             self._spool_dir = tempfile.mkdtemp(prefix="phri-spool-")
         return os.path.join(self._spool_dir, "run.f64")
 
@@ -149,6 +154,7 @@ class RunHost:
         """The host's pipe closed: the result for the run it was running."""
         why = _describe_exit(self.proc)
         self.state = "dead"
+        self._remove_tmp()
         if self.cfg is None:
             raise RunnerInitError(f"run host exited during start-up ({why}); "
                                   "see its stderr for the cause")
@@ -187,6 +193,12 @@ class RunHost:
             self.proc.kill()
         self.proc.wait()
         self.conn.close()
+        self._remove_tmp()
+
+    def _remove_tmp(self):
+        if self._tmp is not None and self.proc.poll() is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
 
     def close(self):
         """Stop politely if idle, kill if busy."""
@@ -203,8 +215,8 @@ class RunHost:
         self.state = "dead"
         with contextlib.suppress(OSError):
             self.conn.close()
+        self._remove_tmp()
         if self._spool_dir is not None:
-            import shutil
             shutil.rmtree(self._spool_dir, ignore_errors=True)
             self._spool_dir = None
 
