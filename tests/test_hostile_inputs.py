@@ -41,6 +41,12 @@ def digests(root):
     return out
 
 
+def _broken_ssp(tmp):
+    import zipfile
+    with zipfile.ZipFile(tmp / "broken.ssp", "w") as zf:
+        zf.writestr("SystemStructure.ssd", "<not xml")
+
+
 def _deep(tmp):
     (tmp / "deep.toml").write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")
 
@@ -99,6 +105,8 @@ CASES = [
     ("spec-over-the-run-limit", lambda t: (t / "s.toml").write_text(
         'scenarios = ["scenario1"]\ncontrollers = ["SIC", "VIC"]\nseeds = 500001\n'),
      ["batch", "s.toml", "--out", "o", "--in-process"], 2, "expands to 1000002 runs"),
+    ("ssp-with-a-broken-ssd", _broken_ssp, ["simulate", "broken.ssp", "--out", "o"], 2,
+     "broken.ssp!/SystemStructure.ssd: not well-formed XML"),
     ("system-of-0-components", lambda t: (t / "e.ssd").write_text(EMPTY_SSD),
      ["simulate", "e.ssd", "--out", "o"], 2, "the system has no components"),
     ("tune-workers-0", lambda t: (t / "s.toml").write_text(TUNE),
@@ -116,6 +124,7 @@ def test_a_hostile_input_is_one_line_its_exit_code_and_loses_nothing(tmp_path, n
     err = proc.stderr.decode("utf-8", "replace")
     assert proc.returncode == code, err
     assert "Traceback" not in err and text in err
+    assert "phri-ssp-" not in err and "phri-fmus-" not in err  # the user's files, named
     assert len([line for line in err.splitlines() if line.strip()]) <= 3, err
     assert len(err) < 2000  # no 200 KB echo of an input
     after = digests(tmp_path)

@@ -16,7 +16,7 @@ from .inputs import system_inputs
 from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
-from .ssp import Parameter, read_system
+from .ssp import Parameter, in_archive, read_system
 
 
 def load_system(system, fmus=None, fmu_dirs=()):
@@ -32,7 +32,12 @@ def load_system(system, fmus=None, fmu_dirs=()):
             raise ConfigError(f"fmus={{{role!r}: ...}}: {tail}",
                               cli_message=f"--fmu {role}=...: {tail}")
         sys_.replace_fmu(role, path)
-    sys_.resolve(fmu_dirs)
+    extracted = getattr(sys_, "_extracted", None)
+    if extracted is None:
+        sys_.resolve(fmu_dirs)
+    else:
+        with in_archive(extracted.dir, system):
+            sys_.resolve(fmu_dirs)
     return sys_
 
 

@@ -28,6 +28,7 @@ with defusedxml by ``parse_xml_bytes``: DTD entities and external references are
 refused. See docs/security.md.
 """
 
+import contextlib
 import copy
 import logging
 import math
@@ -495,6 +496,28 @@ def _parse_component(elem, where, base_dir):
     return comp
 
 
+@contextlib.contextmanager
+def in_archive(extracted_dir, archive):
+    """An error raised in the block names ``ARCHIVE!/MEMBER``, the user's file, instead of
+    the temporary folder the archive was extracted to."""
+    try:
+        yield
+    except ConfigError as exc:
+        prefix = os.path.join(str(extracted_dir), "")
+
+        def fix(text):
+            return None if text is None else text.replace(prefix, f"{archive}!/").replace(
+                str(extracted_dir), f"{archive}!")
+
+        if prefix not in str(exc) and str(extracted_dir) not in str(exc):
+            raise
+        try:
+            named = type(exc)(fix(str(exc)), cli_message=fix(exc.cli_message))
+        except TypeError:  # a subclass built otherwise
+            named = SystemDescriptionError(fix(str(exc)), cli_message=fix(exc.cli_message))
+        raise named from None
+
+
 class _ExtractedSSP:
     """Keeps an extracted archive alive as long as the systems read from it."""
 
@@ -530,7 +553,8 @@ def read_system(path, fmu_dirs=(), resolve=True):
         ssd = Path(extracted.dir) / SSD_NAME
         if not ssd.is_file():
             raise SystemDescriptionError(f"{path}: the archive holds no {SSD_NAME} at its root")
-        system = parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
+        with in_archive(extracted.dir, path):
+            system = parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
         system.origin = str(path)
         system._extracted = extracted  # keep the FMUs on disk while the system lives
         return system
