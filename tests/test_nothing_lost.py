@@ -345,3 +345,16 @@ def test_simulate_one_python_fmu_stops_on_sigterm_and_says_so(tmp_path, built_fm
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "interrupted (SIGTERM)" and record["complete"] is False
     assert 1 < record["rows"] < 500_001
+
+
+def test_a_verb_that_fails_before_writing_leaves_no_folder(tmp_path, capsys):
+    out = tmp_path / "new"
+    assert main(["run", "--scenario", "nope", "--controller", "VIC", "--in-process",
+                 "--out", str(out)]) == 2
+    assert "unknown scenario 'nope'" in capsys.readouterr().err
+    assert not out.exists()
+    out.mkdir()
+    (out / "mine.txt").write_text("kept")
+    assert main(["run", "--scenario", "nope", "--controller", "VIC", "--in-process",
+                 "--out", str(out)]) == 2
+    assert (out / "mine.txt").read_text() == "kept"  # a folder that was there stays

@@ -34,15 +34,18 @@ def main(args):
     code = watched(args, "simulate", ("timeseries.csv", "timeseries.parquet"))
     if code is not None:
         return code
-    if args.out is None or args.check:
-        return verb(args)
-    with outdir.claim(args.out, "simulate", force=args.force):
-        return verb(args)
+    return verb(args)
 
 
-def _write(sim, out):
-    """``DIR/timeseries.csv`` (of a complete run) and ``DIR/run.json``; raises the run's
-    error after writing them."""
+def _write(sim, out, force=False):
+    """``DIR/timeseries.csv`` (of a complete run) and ``DIR/run.json``, in the folder
+    claimed for ``simulate`` (``orchestrator.engine.outdir``: checked only now, so that a
+    bad flag leaves no folder); raises the run's error after writing them."""
+    with outdir.claim(out, "simulate", force=force):
+        return _write_claimed(sim, out)
+
+
+def _write_claimed(sim, out):
     import json
     from pathlib import Path
 
@@ -99,7 +102,7 @@ def _simulate_system(args):
                           "and --record COMPONENT.VARIABLE")
     sim = simulate(args.system, record=parse_record(args.record),
                    output_interval=args.output_interval, input_file=args.input_file, **common)
-    return _write(sim, args.out)
+    return _write(sim, args.out, args.force)
 
 
 def _simulate_one_fmu(args):
@@ -140,4 +143,4 @@ def _simulate_one_fmu(args):
                        step=args.step, output_interval=args.output_interval,
                        relative_tolerance=rtol, input_file=args.input_file, output=output,
                        params=params, interface=interface, solver=args.solver)
-    return _write(sim, args.out)
+    return _write(sim, args.out, args.force)

@@ -78,6 +78,7 @@ def claim(path, verb, *, force=False, flag="--out"):
                           "UTF-8") from None
     if os.path.exists(path) and not os.path.isdir(path):
         raise ConfigError(f"{flag} {path!r} is not a directory; give a folder")
+    created = not os.path.exists(path)
     os.makedirs(path, exist_ok=True)
     key = os.path.realpath(path)
     with _held_lock:
@@ -118,11 +119,27 @@ def claim(path, verb, *, force=False, flag="--out"):
             _held[key] = [lock, verb, 1]
         try:
             yield path
+        except BaseException:
+            if created:  # a verb that failed before writing anything leaves no folder
+                _remove_if_bare(path)
+            raise
         finally:
             with _held_lock:
                 del _held[key]
     finally:
         lock.close()
+
+
+def _remove_if_bare(path):
+    """Remove ``path`` if it holds nothing but the guard's own files."""
+    try:
+        if set(os.listdir(path)) <= {LOCK_NAME, OWNER_NAME}:
+            for name in (LOCK_NAME, OWNER_NAME):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(os.path.join(path, name))
+            os.rmdir(path)
+    except OSError:
+        pass
 
 
 def _write_owner(path, verb):
