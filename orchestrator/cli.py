@@ -69,6 +69,7 @@ def make_parser():
 
 def main(argv=None):
     args = make_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for a watched run host
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -80,12 +81,12 @@ def main(argv=None):
         return _fail(args, exc, EXIT_RUN_FAILED)
     except OSError as exc:  # a file that cannot be read or written: say which, no traceback
         return _fail(args, exc, EXIT_USAGE)
-    except Terminated:
+    except KeyboardInterrupt as exc:
+        if not (isinstance(exc, Terminated) or getattr(exc, "signum", None) == signal.SIGTERM):
+            print(f"phri-cosim {args.verb}: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         print(f"phri-cosim {args.verb}: terminated", file=sys.stderr)
         return EXIT_TERMINATED
-    except KeyboardInterrupt:
-        print(f"phri-cosim {args.verb}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
     except Exception:
         traceback.print_exc()
         print(f"phri-cosim {args.verb}: internal error (a bug of phri-cosim, please report it "

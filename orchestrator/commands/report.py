@@ -1,6 +1,9 @@
 """``phri-cosim report BATCH_DIR --out REPORT_DIR [--format png|pdf|svg] [--dpi N]``:
 ``orchestrator.study.report.write_report``, with a progress line per figure."""
 
+from ..engine import outdir
+from .flags import add_force_flag
+
 DESCRIPTION = """\
 Write the figures (the thesis's 3.x and 4.x for a 1D batch; top views, profiles, metric
 bars and animations for a planar one), summary.csv and index.md (the metrics table and
@@ -22,6 +25,7 @@ def add_parser(subparsers):
                    help="raster resolution in dots per inch (default 120 for the 1D figures, "
                         "110 for the planar ones)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_force_flag(p)
     p.set_defaults(handler=main)
     return p
 
@@ -34,7 +38,9 @@ def main(args):
     progress = Progress(None, "report", unit="file", interval=2.0,
                         mode="off" if args.quiet else "auto")
     try:
-        path = write_report(args.dir, args.out, FigureOutput(args.format, args.dpi, progress))
+        with outdir.claim(args.out, "report", force=args.force):
+            path = write_report(args.dir, args.out,
+                                FigureOutput(args.format, args.dpi, progress))
     finally:
         progress.close()
     print(path)

@@ -13,9 +13,14 @@ failing FMU leaves ``DIR/FAILED`` (the error) and ``run.json``
 
 import sys
 
+from ..engine import outdir
 from ..engine.errors import ConfigError
 from ..study import kinds
-from .flags import add_simulation_flags
+from .flags import add_force_flag, add_simulation_flags, watched
+
+# what a run writes into --out (removed when its watched host dies)
+RUN_FILES = ("timeseries.csv", "timeseries.parquet", "metrics.csv", "metrics.units.json",
+             "timeseries.partial.csv", "FAILED")
 
 
 def add_parser(subparsers):
@@ -47,6 +52,7 @@ def add_parser(subparsers):
                         "default: the CSV only)")
     p.add_argument("--out", metavar="DIR",
                    help="output directory (required unless --check or --export-ssp)")
+    add_force_flag(p)
     p.set_defaults(handler=main)
     return p
 
@@ -71,6 +77,9 @@ def main(args):
     if refused:
         raise ConfigError(f"{refused[0]} does not apply to --study {kind.name}: "
                           f"{kind.refuses[refused[0]]}")
+    code = watched(args, "run", RUN_FILES)
+    if code is not None:
+        return code
     request = kinds.RunRequest(
         scenario=args.scenario, controller=args.controller, seed=args.seed,
         params=params, fmus=fmus,
@@ -81,7 +90,11 @@ def main(args):
         integration=parse_integration(args.interface, args.solver, args.solver_option),
         check=args.check, export_ssp=args.export_ssp, save_partial=args.save_partial,
         input_file=args.input_file, parquet=args.parquet)
-    line = kind.run(request)
+    if args.out is not None and not args.check:
+        with outdir.claim(args.out, "run", force=args.force):
+            line = kind.run(request)
+    else:
+        line = kind.run(request)
     if line:
         print(line, file=sys.stdout)
     return 0

@@ -1,7 +1,8 @@
 """``phri-cosim simulate SYSTEM``: any SSP system of FMI 2.0 CS or ME FMUs, end to end
 (``orchestrator.engine.simulate``); writes DIR/timeseries.csv and DIR/run.json."""
 
-from .flags import add_simulation_flags
+from ..engine import outdir
+from .flags import add_force_flag, add_simulation_flags, watched
 
 
 def add_parser(subparsers):
@@ -21,6 +22,7 @@ def add_parser(subparsers):
                    help="MODEL.fmu only: the variables to record (default every output)")
     p.add_argument("--check", action="store_true", help="only run the pre-flight check")
     p.add_argument("--out", metavar="DIR", help="output directory (required unless --check)")
+    add_force_flag(p)
     p.set_defaults(handler=main)
     return p
 
@@ -28,14 +30,22 @@ def add_parser(subparsers):
 def main(args):
     from ..engine.single import is_fmu_path
 
-    if is_fmu_path(args.system):
-        return _simulate_one_fmu(args)
-    return _simulate_system(args)
+    verb = _simulate_one_fmu if is_fmu_path(args.system) else _simulate_system
+    code = watched(args, "simulate", ("timeseries.csv", "timeseries.parquet"))
+    if code is not None:
+        return code
+    return verb(args)
 
 
-def _write(sim, out):
-    """``DIR/timeseries.csv`` (of a complete run) and ``DIR/run.json``; raises the run's
-    error after writing them."""
+def _write(sim, out, force=False):
+    """``DIR/timeseries.csv`` (of a complete run) and ``DIR/run.json``, in the folder
+    claimed for ``simulate`` (``orchestrator.engine.outdir``: checked only now, so that a
+    bad flag leaves no folder); raises the run's error after writing them."""
+    with outdir.claim(out, "simulate", force=force):
+        return _write_claimed(sim, out)
+
+
+def _write_claimed(sim, out):
     import json
     from pathlib import Path
 
@@ -92,7 +102,7 @@ def _simulate_system(args):
                           "and --record COMPONENT.VARIABLE")
     sim = simulate(args.system, record=parse_record(args.record),
                    output_interval=args.output_interval, input_file=args.input_file, **common)
-    return _write(sim, args.out)
+    return _write(sim, args.out, args.force)
 
 
 def _simulate_one_fmu(args):
@@ -133,4 +143,4 @@ def _simulate_one_fmu(args):
                        step=args.step, output_interval=args.output_interval,
                        relative_tolerance=rtol, input_file=args.input_file, output=output,
                        params=params, interface=interface, solver=args.solver)
-    return _write(sim, args.out)
+    return _write(sim, args.out, args.force)

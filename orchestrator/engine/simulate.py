@@ -11,17 +11,20 @@ import math
 import time
 from dataclasses import dataclass, field
 
-from .errors import ConfigError
+from .errors import ConfigError, SystemDescriptionError
 from .inputs import system_inputs
 from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
-from .ssp import Parameter, read_system
+from .ssp import Parameter, in_archive, read_system
 
 
 def load_system(system, fmus=None, fmu_dirs=()):
     """Read ``system`` (.ssp, .ssd or directory) and swap in ``{component: fmu_path}``."""
     sys_ = read_system(system, fmu_dirs=fmu_dirs, resolve=False)
+    if not sys_.components:
+        raise SystemDescriptionError(f"{str(system)!r}: the system has no components, so "
+                                     "there is nothing to simulate; give a system with FMUs")
     for role, path in dict(fmus or {}).items():
         if role not in sys_.components:
             tail = f"the system has no component {role!r}; components: " \
@@ -29,7 +32,12 @@ def load_system(system, fmus=None, fmu_dirs=()):
             raise ConfigError(f"fmus={{{role!r}: ...}}: {tail}",
                               cli_message=f"--fmu {role}=...: {tail}")
         sys_.replace_fmu(role, path)
-    sys_.resolve(fmu_dirs)
+    extracted = getattr(sys_, "_extracted", None)
+    if extracted is None:
+        sys_.resolve(fmu_dirs)
+    else:
+        with in_archive(extracted.dir, system):
+            sys_.resolve(fmu_dirs)
     return sys_
 
 
@@ -112,6 +120,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     master = Master(sys_, report.models, report.start_values, algorithm=algorithm, step=h,
                     start=t0, stop=t1, order=report.order, record=record,
                     logging_on=logging_on, inputs=signals, **master_kwargs(integration))
+    master.interrupt_result = True  # an interrupted run is written, then raised
     res = master.run()
     df = res.recorder.frame()
     if every > 1:

@@ -28,6 +28,7 @@ with defusedxml by ``parse_xml_bytes``: DTD entities and external references are
 refused. See docs/security.md.
 """
 
+import contextlib
 import copy
 import logging
 import math
@@ -45,7 +46,7 @@ from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as DefusedET
 
 from .archive import safe_extract
-from .errors import SystemDescriptionError
+from .errors import ConfigError, SystemDescriptionError
 from .units import base_unit_attributes
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -175,6 +176,11 @@ class System:
     def replace_fmu(self, component, path):
         """Use the FMU at ``path`` for ``component`` (``--fmu ROLE=PATH``)."""
         path = Path(path)
+        if path.is_dir():
+            raise SystemDescriptionError(
+                f"fmus={{{component!r}: {str(path)!r}}}: a directory, not an .fmu file",
+                cli_message=f"--fmu {component}={path}: a directory, not an .fmu file; give "
+                            "the path of an FMI 2.0 .fmu (a zip archive)")
         if not path.is_file():
             raise SystemDescriptionError(
                 f"fmus={{{component!r}: {str(path)!r}}}: no such file; give the path of an "
@@ -490,6 +496,28 @@ def _parse_component(elem, where, base_dir):
     return comp
 
 
+@contextlib.contextmanager
+def in_archive(extracted_dir, archive):
+    """An error raised in the block names ``ARCHIVE!/MEMBER``, the user's file, instead of
+    the temporary folder the archive was extracted to."""
+    try:
+        yield
+    except ConfigError as exc:
+        prefix = os.path.join(str(extracted_dir), "")
+
+        def fix(text):
+            return None if text is None else text.replace(prefix, f"{archive}!/").replace(
+                str(extracted_dir), f"{archive}!")
+
+        if prefix not in str(exc) and str(extracted_dir) not in str(exc):
+            raise
+        try:
+            named = type(exc)(fix(str(exc)), cli_message=fix(exc.cli_message))
+        except TypeError:  # a subclass built otherwise
+            named = SystemDescriptionError(fix(str(exc)), cli_message=fix(exc.cli_message))
+        raise named from None
+
+
 class _ExtractedSSP:
     """Keeps an extracted archive alive as long as the systems read from it."""
 
@@ -514,6 +542,10 @@ def read_system(path, fmu_dirs=(), resolve=True):
     if not path.exists():
         raise SystemDescriptionError(
             f"system description {str(path)!r} not found; give an .ssp archive or an .ssd file")
+    if not (path.is_dir() or path.is_file()):  # a fifo or a device would block the read
+        raise SystemDescriptionError(
+            f"system description {str(path)!r} is not a regular file or a directory; give an "
+            ".ssp archive or an .ssd file")
     if path.is_dir():
         ssd = path / SSD_NAME
         if not ssd.is_file():
@@ -526,7 +558,8 @@ def read_system(path, fmu_dirs=(), resolve=True):
         ssd = Path(extracted.dir) / SSD_NAME
         if not ssd.is_file():
             raise SystemDescriptionError(f"{path}: the archive holds no {SSD_NAME} at its root")
-        system = parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
+        with in_archive(extracted.dir, path):
+            system = parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
         system.origin = str(path)
         system._extracted = extracted  # keep the FMUs on disk while the system lives
         return system
@@ -683,12 +716,19 @@ def write_ssp(system, path, include_fmus=True, ssv=False):
                 ET.indent(tree.getroot())
                 ssv_members[member] = _tree_bytes(tree)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_dir():
+        raise ConfigError(f"{str(path)!r} is a directory; give the path of the .ssp file "
+                          "to write")
     tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr(SSD_NAME, _tree_bytes(ssd_tree(system, sources, ssv_files)))
-        for member, data in ssv_members.items():
-            zf.writestr(member, data)
-        for member, src in members.items():
-            zf.write(src, member)
-    os.replace(tmp, path)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(SSD_NAME, _tree_bytes(ssd_tree(system, sources, ssv_files)))
+            for member, data in ssv_members.items():
+                zf.writestr(member, data)
+            for member, src in members.items():
+                zf.write(src, member)
+        os.replace(tmp, path)
+    except BaseException:  # a full disk, a signal: no temporary file left behind
+        tmp.unlink(missing_ok=True)
+        raise
     return path

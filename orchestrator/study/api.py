@@ -29,6 +29,7 @@ import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..engine import outdir
 from ..engine.errors import ConfigError
 from ..engine.inputs import system_inputs
 from ..engine.integration import master_kwargs
@@ -173,7 +174,10 @@ class RunResult:
         removed first. A streamed run's CSV (``streamed``) is already written: it is
         moved into place (or removed).
         """
-        out = Path(out_dir)
+        with outdir.claim(out_dir, "run"):  # the API's guard (held already under the CLI)
+            return self._write(Path(out_dir), save_partial, parquet)
+
+    def _write(self, out, save_partial, parquet):
         out.mkdir(parents=True, exist_ok=True)
         clear_outputs(out)
         streamed, self.streamed = self.streamed, None
@@ -333,9 +337,12 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
 def _scenario_file_text(scenario):
     """A scenario file path is read and passed inline (FMUs get no file paths); names and
     inline waypoints go as they are."""
+    from plant_fmu.core import load_scenario
+
     p = Path(scenario)
     if scenario.endswith(".toml") and p.is_file():
-        return p.read_text()
+        load_scenario(scenario)  # the file's own errors name it: size, encoding, TOML
+        return p.read_text(encoding="utf-8")
     return scenario
 
 
@@ -567,6 +574,7 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
                     inputs=system_inputs(input_file, cfg.system, models),
                     recorder_factory=streaming_recorder if stream_to is not None else None,
                     **master_kwargs(integration))
+    master.interrupt_result = True  # an interrupted run is written, then raised
     try:
         res = master.run()
     finally:

@@ -176,6 +176,8 @@ def load_scenario(spec, directory=None):
             waypoints = json.loads(text)
         except ValueError as exc:
             raise ScenarioError(f"inline scenario waypoints are not valid JSON: {exc}") from None
+        except RecursionError:
+            raise ScenarioError("inline scenario waypoints are nested too deeply") from None
         return Scenario.from_dict({"name": "inline", "waypoints": waypoints}, "<inline>")
     # TOML text always has a key = value; an existing file is a path whatever its name
     if "=" in text and ("\n" in text or text.startswith("name")) and not os.path.isfile(text):
@@ -192,10 +194,11 @@ def load_scenario(spec, directory=None):
             f"{os.path.join(text, 'my_scenario.toml')}) or a shipped name "
             f"({', '.join(shipped)})")
     else:
+        shown = text if len(text) <= 80 else text[:77] + "..."
         close = difflib.get_close_matches(text, list(shipped), n=2, cutoff=0.6)
         hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
         raise ScenarioError(
-            f"unknown scenario {text!r}: not a shipped scenario ({', '.join(shipped)}) "
+            f"unknown scenario {shown!r}: not a shipped scenario ({', '.join(shipped)}) "
             f"and no such file{hint}")
     try:
         with open(path, "rb") as fh:
@@ -216,4 +219,6 @@ def _from_toml_text(text, where):
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario {where} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"scenario {where} is nested too deeply to be a scenario") from None
     return Scenario.from_dict(data, where)

@@ -7,6 +7,8 @@ import os
 import signal
 import threading
 
+from ...engine import interrupts
+from ...engine.errors import ConfigError
 from ..record import BASE_COLUMNS, TAIL_COLUMNS
 
 
@@ -34,16 +36,33 @@ def _fsync_dir(path):
         os.close(fd)
 
 
+def _decoded(raw, path):
+    """The text of metrics.csv; one that is not UTF-8 (our rows always are) was changed by
+    something else and is refused untouched, naming the line."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise ConfigError(f"{path!r} line {line} is not UTF-8 text (byte {exc.start}): the "
+                          "file was changed by something other than phri-cosim; fix or remove "
+                          "that line, or use another --out") from None
+
+
 def atomic_write(path, data):
     """Write bytes or text to ``path`` via a fsynced temporary file and a rename."""
     if isinstance(data, str):
         data = data.encode("utf-8")
     tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # a full disk, a signal: no temporary file left behind
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
     _fsync_dir(os.path.dirname(path))
 
 
@@ -72,7 +91,7 @@ class MetricStore:
                 with open(self.path, "r+b") as fh:
                     fh.truncate(cut)
                     os.fsync(fh.fileno())
-            lines = list(csv.reader(io.StringIO(raw.decode("utf-8"), newline="")))
+            lines = list(csv.reader(io.StringIO(_decoded(raw, self.path), newline="")))
             if lines:
                 header = lines[0]
                 for n, values in enumerate(lines[1:], start=2):
@@ -142,14 +161,17 @@ def _sigint_ignored():
 
 @contextlib.contextmanager
 def _interrupts_blocked():
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    """Ctrl-C and SIGTERM wait until the block is done, then act as they would have.
+
+    Masking the signals in this thread is not enough: a signal sent to the process is
+    delivered to any thread that does not mask it (a library's worker threads), and
+    Python then runs the handler in the main thread at its next bytecode, in the middle
+    of the block (``orchestrator.engine.interrupts``)."""
     try:
-        yield
+        with interrupts.deferred() as pending:
+            yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        pending.deliver()
 
 
 def load_metrics(out_dir):
