@@ -25,8 +25,19 @@ class RunnerInitError(ConfigError):
 
 
 
+HOST_TMP_ENV = "PHRI_COSIM_HOST_TMP"
+
+
 def _host_main(fd):
     """Entry point of a run host child process (see :class:`RunHost`)."""
+    try:
+        _serve(fd)
+    finally:
+        # its own temp folder, also when the parent was killed (-9) and cannot
+        _remove_own_tmp()
+
+
+def _serve(fd):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
     conn = Connection(fd)
     try:
@@ -54,6 +65,12 @@ def _host_main(fd):
             conn.send(("done", result))
     finally:
         runner.close()
+
+
+def _remove_own_tmp():
+    tmp = os.environ.get(HOST_TMP_ENV)
+    if tmp and os.path.basename(tmp).startswith("phri-host-"):
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _describe_exit(proc):
@@ -87,7 +104,7 @@ class RunHost:
         # a temp folder of its own (the FMUs it extracts), removed however the host ends:
         # a killed or crashed host cannot clean up after itself
         self._tmp = tempfile.mkdtemp(prefix="phri-host-")
-        env["TMPDIR"] = self._tmp
+        env["TMPDIR"] = env[HOST_TMP_ENV] = self._tmp
         fd = child_sock.fileno()
         try:
             self.proc = subprocess.Popen(
