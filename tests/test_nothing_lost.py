@@ -182,7 +182,11 @@ seed = 5
 
 
 def _tune_cli(spec, out):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+    # a tune killed with -9 cannot remove its temporary files (its run hosts' spools):
+    # they go under the test's own tmp_path, not the suite's temporary folder
+    tmp = os.path.join(os.path.dirname(str(out)), "process-tmp")
+    os.makedirs(tmp, exist_ok=True)
+    env = dict(os.environ, TMPDIR=tmp, PYTHONPATH=os.pathsep.join(
         [os.path.dirname(HERE), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
     code = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
             "from orchestrator.cli import main; sys.exit(main(sys.argv[1:]))")

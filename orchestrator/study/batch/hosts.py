@@ -144,7 +144,7 @@ class RunHost:
         """Attach the rows the dead host's run recorded (its spool) to ``result``."""
         if self.ts_format and self._spool_dir is not None:
             df = SpoolRecorder.recover(self.spool)
-            SpoolRecorder.remove(self.spool)
+            self._remove_spool()  # a dead host is not closed: its spool goes with its run
             if df is not None:
                 with contextlib.suppress(Exception):
                     result["timeseries"], result["ts_format"] = _encode_timeseries(
@@ -233,6 +233,9 @@ class RunHost:
         with contextlib.suppress(OSError):
             self.conn.close()
         self._remove_tmp()
+        self._remove_spool()
+
+    def _remove_spool(self):
         if self._spool_dir is not None:
             shutil.rmtree(self._spool_dir, ignore_errors=True)
             self._spool_dir = None

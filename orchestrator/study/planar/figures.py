@@ -105,7 +105,7 @@ def top_views(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
 
 def profiles(runs, out, scenarios=SCENARIOS, strategies=STRATEGIES):
     """Human force magnitude, robot lateral force and the heading error over time."""
-    fig, axes = plt.subplots(3, len(scenarios), figsize=(2.9 * len(scenarios), 7.5),
+    fig, axes = plt.subplots(3, len(scenarios), figsize=(max(2.9 * len(scenarios), 4.5), 7.5),
                              sharex="col", squeeze=False)
     for j, scenario in enumerate(scenarios):
         for strategy in strategies:
