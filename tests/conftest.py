@@ -1,6 +1,8 @@
 """Shared fixtures (the FMUs, built once per test session), the CI skip rule and the
 temporary-folder check (tests/tempdir.py)."""
 
+import os
+
 import pytest
 import tempdir
 from tools import MISSING_TOOL, compiler, on_ci
@@ -42,8 +44,11 @@ def pytest_sessionfinish(session, exitstatus):
 
 
 def _check_temporary_folder(session):
-    """The suite leaves the machine's temporary folder as it found it: anything left in the
-    private folder fails the session, named (then the folder goes)."""
+    """The suite leaves the machine's temporary folder as it found it: the private folder
+    goes, whatever is in it. What a test, a child or the code under test left there is
+    named; with PHRI_STRICT_TMP=1 it also fails the session. Not by default yet: Ecos's
+    own ``ecos_ssp_*`` folders and the FMU extractions of run hosts killed with SIGKILL
+    still land there (docs/ci.md, "Temporary files")."""
     if "private" not in _TMP:
         return
     left = tempdir.leftovers(_TMP["private"])
@@ -52,7 +57,8 @@ def _check_temporary_folder(session):
         shown = ", ".join(left[:20]) + (f" and {len(left) - 20} more" if len(left) > 20 else "")
         print(f"\nthe tests left {len(left)} entries in the temporary folder ({shown}); "
               "remove what a test makes, or make it under tmp_path (tests/tempdir.py)")
-        session.exitstatus = 1
+        if os.environ.get("PHRI_STRICT_TMP") == "1":
+            session.exitstatus = 1
 
 
 def _check_libcosim(session):

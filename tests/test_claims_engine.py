@@ -674,7 +674,7 @@ def test_details_show_the_numbers():
         "IFC lowers VIC's by 12.5%, SIC's by 25.0%"
     much = claims._claim("x", "x", "q", claims._much_larger_reduction("E_h"))
     assert detail(much, {"SIC": 10.0, "SIC+IFC": 8.0, "VIC": 7.0, "VIC+IFC": 5.0}) == \
-        "SIC -> VIC -3, SIC -> SIC+IFC -2"
+        "−30.0 % (SIC → VIC), −20.0 % (SIC → SIC+IFC)"
     below = claims._claim("x", "x", "q", claims._below("relative_effort", "VIC+IFC", 1.0))
     assert detail(below, {"VIC+IFC": 0.25}) == "VIC+IFC 0.25"
     assert below.statement == "relative_effort: VIC+IFC below 1"
