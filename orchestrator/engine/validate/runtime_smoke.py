@@ -21,8 +21,8 @@ from ctypes import byref
 
 from ..master import DEFAULT_STEP
 from .screen import screen
+from .smoke_steps import SMOKE_STEPS, reset_difference
 
-SMOKE_STEPS = 10
 SMOKE_TIMEOUT = 300.0  # s, for the child process of one smoke test
 _RESULT_MARK = "PHRI_SMOKE_RESULT "
 
@@ -48,14 +48,6 @@ def check_runtime(path):
 
 
 # -- the runtime smoke test (runs in the child process) -------------------------------
-
-def _reset_difference(outputs, before, after):
-    """The first output that differs between two runs of the same steps, as words, or ""."""
-    for k, (a, b) in enumerate(zip(before, after, strict=True)):
-        for v, x, y in zip(outputs, a, b, strict=True):
-            if x != y and not (math.isnan(x) and math.isnan(y)):
-                return f"{v.name} = {y!r} instead of {x!r} after step {k + 1}"
-    return ""
 
 
 _LOG_SINKS = {}  # instance name -> list of (status, category, message)
@@ -136,7 +128,7 @@ def _smoke_cs(path, md, unzipdir, details):
         details.append(f"{SMOKE_STEPS} steps of h = {h!r} s, {len(vrs)} Real outputs")
         fmu.reset()  # FMI 2.0 section 2.1.6: reset is the state after fmi2Instantiate
         init()
-        differ = _reset_difference(outputs, trajectory, [step(k) for k in range(SMOKE_STEPS)])
+        differ = reset_difference(outputs, trajectory, [step(k) for k in range(SMOKE_STEPS)])
         if differ:
             problems.append(f"outputs differ after fmi2Reset: the same {SMOKE_STEPS} steps "
                             f"from the same start gave {differ}")

@@ -10,16 +10,7 @@ import ctypes
 import math
 
 from ..master import DEFAULT_STEP
-
-SMOKE_STEPS = 10
-
-
-def _reset_difference(outputs, before, after):
-    for k, (a, b) in enumerate(zip(before, after, strict=True)):
-        for v, x, y in zip(outputs, a, b, strict=True):
-            if x != y and not (math.isnan(x) and math.isnan(y)):
-                return f"{v.name} = {y!r} instead of {x!r} after step {k + 1}"
-    return ""
+from .smoke_steps import SMOKE_STEPS, reset_difference
 
 
 def smoke_cs3(md, unzipdir, details):
@@ -72,7 +63,7 @@ def smoke_cs3(md, unzipdir, details):
         details.append(f"{SMOKE_STEPS} fmi3DoStep of h = {h!r} s, {len(vrs)} Float64 outputs")
         fmu.reset()
         init()
-        differ = _reset_difference(outputs, trajectory, [step(k) for k in range(SMOKE_STEPS)])
+        differ = reset_difference(outputs, trajectory, [step(k) for k in range(SMOKE_STEPS)])
         if differ:
             problems.append(f"outputs differ after fmi3Reset: the same {SMOKE_STEPS} steps "
                             f"from the same start gave {differ}")
