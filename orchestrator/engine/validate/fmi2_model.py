@@ -163,9 +163,9 @@ def parse_model_description(data):
     return model
 
 
-def read_fmu(path):
-    """The Model of the FMU archive at ``path``, with the archive's member names and a
-    reader for its members (raises ModelDescriptionUnreadable)."""
+def read_description_bytes(path):
+    """(modelDescription.xml's bytes, the archive's member names) of the FMU at ``path``,
+    of either FMI version (raises ModelDescriptionUnreadable)."""
     path = Path(path)
     try:
         with zipfile.ZipFile(path) as zf:
@@ -174,11 +174,17 @@ def read_fmu(path):
             if info.file_size > MAX_MD_BYTES:
                 raise ModelDescriptionUnreadable(
                     f"modelDescription.xml is {info.file_size} bytes, more than {MAX_MD_BYTES}")
-            data = zf.read(info)
+            return zf.read(info), members
     except KeyError:
         raise ModelDescriptionUnreadable(f"{path.name} has no modelDescription.xml") from None
     except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
         raise ModelDescriptionUnreadable(f"{path.name} is not a readable FMU ({exc})") from None
+
+
+def read_fmu(path):
+    """The Model of the FMU archive at ``path``, with the archive's member names and a
+    reader for its members (raises ModelDescriptionUnreadable)."""
+    data, members = read_description_bytes(path)
     model = parse_model_description(data)
     model.members = members
 

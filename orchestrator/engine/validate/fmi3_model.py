@@ -9,13 +9,11 @@ ModelStructure is the list of its ``Output``, ``ContinuousStateDerivative``,
 parsed with defusedxml.
 """
 
-import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from defusedxml import ElementTree as DefusedET
 
-from .fmi2_model import MAX_MD_BYTES, ModelDescriptionUnreadable
+from .fmi2_model import ModelDescriptionUnreadable, read_description_bytes
 
 FLOAT_TYPES = ("Float32", "Float64")
 INT_TYPES = ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
@@ -140,19 +138,7 @@ def parse_model_description3(data):
 
 def read_fmu3(path):
     """The Model3 of the FMU archive at ``path`` with its member names."""
-    path = Path(path)
-    try:
-        with zipfile.ZipFile(path) as zf:
-            members = zf.namelist()
-            info = zf.getinfo("modelDescription.xml")
-            if info.file_size > MAX_MD_BYTES:
-                raise ModelDescriptionUnreadable(
-                    f"modelDescription.xml is {info.file_size} bytes, more than {MAX_MD_BYTES}")
-            data = zf.read(info)
-    except KeyError:
-        raise ModelDescriptionUnreadable(f"{path.name} has no modelDescription.xml") from None
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
-        raise ModelDescriptionUnreadable(f"{path.name} is not a readable FMU ({exc})") from None
+    data, members = read_description_bytes(path)
     model = parse_model_description3(data)
     model.members = members
     return model
