@@ -14,12 +14,18 @@ the sensor noise.
 """
 
 import argparse
+import os
 import sys
+import tempfile
 
 from orchestrator.study.claims import timeseries_metrics
 from orchestrator.study.controllers import CONTROLLERS
 from orchestrator.study.inprocess import n_steps, run_in_process
-from orchestrator.study.leadership import leadership, leadership_from_timeseries
+from orchestrator.study.leadership import (
+    follow_lag_from_timeseries,
+    leadership,
+    leadership_from_timeseries,
+)
 from orchestrator.study.parameters import by_component
 from plant_fmu.core import PlantParams, TableHumanPlant
 
@@ -46,7 +52,7 @@ EXPERIMENTS = (
 )
 PASSIVE = {"controller.b0": -20.0}
 # the box of --search: the controller parameters that set who puts energy in
-SEARCH_BOX = {"controller.b0": (-20.0, 10.0), "controller.Kp": (0.0, 2400.0),
+SEARCH_BOX = {"controller.b0": (-40.0, 10.0), "controller.Kp": (0.0, 2400.0),
               "controller.K_RRG_low": (0.5, 10.0), "controller.K_RRG_high": (10.0, 100.0)}
 
 
@@ -70,15 +76,17 @@ def human_alone(scenario, seed=0, params=None):
                       [r.F_h for r in rows], [r.F_r_act for r in rows])
 
 
-def verdicts(measures, alone, force_lag):
+def verdicts(measures, alone, follow):
     """The three conditions of "the human leads" (docs/who-leads.md) for one run.
 
     H1: the robot puts no net energy into any transport (W_r_net_max <= 0): the energy
-    that moves the table is the human's. H2: the robot's force follows the human's (force_lag > 0).
+    that moves the table is the human's. H2: the part of the robot's force that copies the
+    human's follows it (``follow`` = ``leadership.follow_lag``: lag s > 0 with kappa > 0).
     H3: in the accelerate phase the table runs ahead of the reference no further than
     the human alone takes it (lead_acc <= the human alone's lead_acc + LEAD_TOL).
     """
-    return {"H1": measures["W_r_net_max"] <= 0.0, "H2": force_lag > 0.0,
+    lag, kappa, _ = follow
+    return {"H1": measures["W_r_net_max"] <= 0.0, "H2": lag > 0.0 and kappa > 0.0,
             "H3": measures["lead_acc"] <= alone["lead_acc"] + LEAD_TOL}
 
 
@@ -86,9 +94,10 @@ LEAD_TOL = 0.005  # m; 5 mm, a tenth of the smallest scenario's peak error scale
 
 
 def measure(scenario, controller, seed=0, params=None):
-    """(leadership measures, force_lag) of one in-process run."""
+    """(leadership measures, force_lag of the claims, follow_lag) of one in-process run."""
     df = run_in_process(scenario, controller, seed, params)
-    return leadership_from_timeseries(df), timeseries_metrics(df)["force_lag"]
+    return (leadership_from_timeseries(df), timeseries_metrics(df)["force_lag"],
+            follow_lag_from_timeseries(df))
 
 
 def reference_table(scenarios, n=20001):
@@ -129,7 +138,7 @@ def work_table(scenarios, seed, params=None):
                            f"{alone['lead_dec']:+.3f}", f"{alone['lead_hold']:+.3f}",
                            f"{alone['lead_acc_mean']:+.3f}", f"{alone['lead_dec_mean']:+.3f}"]))
         for c in CONTROLLERS:
-            m, _ = measure(s, c, seed, params)
+            m, _, _ = measure(s, c, seed, params)
             lines.append(_row([s, c, f"{m['W_h_drive']:.1f}", f"{m['W_h_brake']:.1f}",
                                f"{m['W_r_drive']:.1f}", f"{m['W_r_brake']:.1f}",
                                f"{m['W_h_net_min']:+.1f}", f"{m['W_r_net_max']:+.1f}",
@@ -148,7 +157,7 @@ def experiment_table(scenarios, seed):
         for s in scenarios:
             cells = []
             for c in CONTROLLERS:
-                m, _ = measure(s, c, seed, params)
+                m, _, _ = measure(s, c, seed, params)
                 cells.append(f"{m['W_h_drive']:.1f} / {m['W_h_brake']:.1f}, "
                              f"{m['W_r_net_max']:+.1f}; {m['lead_acc']:+.3f}")
             lines.append(_row([label, s, *cells]))
@@ -157,23 +166,25 @@ def experiment_table(scenarios, seed):
 
 def verdict_table(scenarios, seed, params=None):
     head = ["scenario", "controller", "H1 (robot's largest net work per transport, J)",
-            "H2 (force lag s)", "H3 (lead acc m, human alone)"]
+            "H2 (follow lag s; kappa, beta N.s/m)", "H3 (lead acc m, human alone)",
+            "cross-correlation lag s"]
     lines = [_row(head), "|" + " --- |" * len(head)]
     held = total = 0
     for s in scenarios:
         alone = human_alone(s, seed, params)
         for c in CONTROLLERS:
-            m, lag = measure(s, c, seed, params)
-            v = verdicts(m, alone, lag)
+            m, lag, follow = measure(s, c, seed, params)
+            v = verdicts(m, alone, follow)
             held += sum(v.values())
             total += len(v)
 
             def word(ok):
                 return "holds" if ok else "**fails**"
             lines.append(_row([s, c, f"{word(v['H1'])} ({m['W_r_net_max']:+.1f})",
-                               f"{word(v['H2'])} ({lag:+.2f})",
+                               f"{word(v['H2'])} ({follow[0]:+.2f}; {follow[1]:.2f}, "
+                               f"{follow[2]:+.0f})",
                                f"{word(v['H3'])} ({m['lead_acc']:+.3f}, "
-                               f"{alone['lead_acc']:+.3f})"]))
+                               f"{alone['lead_acc']:+.3f})", f"{lag:+.2f}"]))
     lines.append("")
     lines.append(f"{held} of {total} conditions hold.")
     return "\n".join(lines)
@@ -185,8 +196,8 @@ def count_held(scenarios, seed, params=None):
     for s in scenarios:
         alone = human_alone(s, seed, params)
         for c in CONTROLLERS:
-            m, lag = measure(s, c, seed, params)
-            for name, ok in verdicts(m, alone, lag).items():
+            m, _, follow = measure(s, c, seed, params)
+            for name, ok in verdicts(m, alone, follow).items():
                 held += ok
                 if not ok:
                     failing.append((s, c, name))
@@ -213,11 +224,44 @@ def search(scenarios, trials, seed=0, rng_seed=0):
     return "\n".join(lines)
 
 
+def search_claims(scenarios, trials, seeds=3, rng_seed=0):
+    """The same seeded search, scoring the claim catalogue where the human leads everywhere.
+
+    For each point of SEARCH_BOX drawn as ``search`` draws them: the conditions held and,
+    where all hold, the (claim, scenario) verdicts that hold on the mean over ``seeds``.
+    """
+    import random
+
+    from orchestrator.study import claims
+    from orchestrator.study.tune import run_and_check
+
+    rng = random.Random(rng_seed)
+    lines = ["| trial | " + " | ".join(SEARCH_BOX) + " | held | claims on the mean |",
+             "|" + " --- |" * (len(SEARCH_BOX) + 3)]
+    best = None
+    for k in range(trials):
+        params = {name: round(rng.uniform(lo, hi), 1) for name, (lo, hi) in SEARCH_BOX.items()}
+        held, total, _ = count_held(scenarios, 0, params)
+        score = "-"
+        if held == total:
+            with tempfile.TemporaryDirectory() as tmp:
+                results, _ = run_and_check(os.path.join(tmp, "batch"), list(scenarios), seeds,
+                                           params, workers=1)
+            _, on_mean, n = claims.summary_counts(results)
+            score = f"{on_mean}/{n}"
+            if best is None or on_mean > best[0]:
+                best = (on_mean, n, params)
+        lines.append(f"| {k} | " + " | ".join(f"{v:g}" for v in params.values())
+                     + f" | {held}/{total} | {score} |")
+    lines.append("")
+    lines.append("No point where the human leads everywhere." if best is None else
+                 f"Best where the human leads everywhere: {best[0]} of {best[1]} on the mean, "
+                 f"at {best[2]}.")
+    return "\n".join(lines)
+
+
 def claims_counts(seeds, params_sets, scenarios=SCENARIOS):
     """The claim catalogue's (every seed, mean, total) at each parameter set."""
-    import os
-    import tempfile
-
     from orchestrator.study import claims
     from orchestrator.study.tune import run_and_check
 
@@ -242,6 +286,8 @@ def main(argv=None):
                         help="a scenario name or file (repeatable; default: the shipped two)")
     parser.add_argument("--search", type=int, default=0, metavar="TRIALS",
                         help="random search of SEARCH_BOX instead of the tables")
+    parser.add_argument("--search-claims", type=int, default=0, metavar="TRIALS",
+                        help="the same search, with the claims (3 seeds) where the human leads")
     parser.add_argument("--claims", type=int, default=0, metavar="SEEDS",
                         help="the claim counts at the defaults and b0 = -20 instead of the tables")
     parser.add_argument("--param", action="append", default=[], metavar="C.V=VALUE",
@@ -261,9 +307,14 @@ def main(argv=None):
         print(verdict_table(scenarios, args.seed, params))
         print(f"\n## Work and lead there (seed {args.seed})\n")
         print(work_table(scenarios, args.seed, params))
+        print("\n## The references\n")
+        print(reference_table(scenarios))
         return 0
     if args.search:
         print(search(scenarios, args.search, args.seed))
+        return 0
+    if args.search_claims:
+        print(search_claims(scenarios, args.search_claims))
         return 0
     if args.claims:
         print(claims_counts(args.claims, [("defaults", {}), ("b0 = 0", {"controller.b0": 0.0}),

@@ -11,6 +11,7 @@ import pytest
 from orchestrator.study.inprocess import run_in_process
 from orchestrator.study.leadership import (
     LEADERSHIP_COLUMNS,
+    follow_lag,
     lead_lag,
     leadership,
     leadership_from_timeseries,
@@ -174,6 +175,9 @@ def test_report_section_has_one_row_per_run():
     assert len(rows) == 2
     m = leadership_from_timeseries(series[("scenario1", "VIC")])
     assert f"| {m['W_h_drive']:.1f} | {m['W_h_brake']:.1f} |" in rows[1]
+    df = series[("scenario1", "VIC")]
+    lag = follow_lag(df["time"], df["plant.F_h"], df["plant.F_r_act"], df["plant.v"])[0]
+    assert rows[1].endswith(f"| {lag:+.2f} |") and lag > 0
 
 
 def test_human_alone_equals_a_closed_loop_whose_robot_commands_nothing():
@@ -194,7 +198,77 @@ def test_who_leads_verdicts_hand_cases():
 
     alone = {"lead_acc": 0.02}
     base = {"W_r_net_max": 0.0, "lead_acc": 0.02 + LEAD_TOL}
-    assert verdicts(base, alone, 0.1) == {"H1": True, "H2": True, "H3": True}
-    assert verdicts({**base, "W_r_net_max": 1e-6}, alone, 0.1)["H1"] is False
-    assert verdicts(base, alone, 0.0)["H2"] is False
-    assert verdicts({**base, "lead_acc": 0.0251}, alone, 0.1)["H3"] is False
+    follows = (0.1, 0.4, -20.0)  # (lag s, kappa, beta) of leadership.follow_lag
+    assert verdicts(base, alone, follows) == {"H1": True, "H2": True, "H3": True}
+    assert verdicts({**base, "W_r_net_max": 1e-6}, alone, follows)["H1"] is False
+    assert verdicts(base, alone, (0.0, 0.4, -20.0))["H2"] is False  # simultaneous: no lag
+    assert verdicts(base, alone, (0.1, -0.4, -20.0))["H2"] is False  # opposes, not copies
+    assert verdicts({**base, "lead_acc": 0.0251}, alone, follows)["H3"] is False
+
+
+def _synthetic_follower(delay_steps, kappa, beta, noise=0.0, n=2001, seed=7):
+    """A smooth human force, the table's velocity under it, and a robot force built as
+    kappa F_h(t - delay) + beta v(t) (+ seeded noise); F_h before t_0 is taken as 0."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * H
+    F_h = sum(a * np.sin(2 * np.pi * f * t + p) for a, f, p in
+              zip(rng.uniform(5, 20, 4), (0.13, 0.31, 0.57, 0.9), rng.uniform(0, 6.28, 4),
+                  strict=True))
+    v = np.cumsum(F_h) * H / 44.0
+    shifted = np.concatenate([np.zeros(delay_steps), F_h[:n - delay_steps]])
+    F_r = kappa * shifted + beta * v + noise * rng.standard_normal(n)
+    return t, F_h, F_r, v
+
+
+def test_follow_lag_recovers_a_delayed_copy_beside_a_damper():
+    t, F_h, F_r, v = _synthetic_follower(12, 0.4, -25.0)
+    lag, kappa, beta = follow_lag(t, F_h, F_r, v)
+    assert lag == pytest.approx(0.12, abs=1e-12)
+    assert kappa == pytest.approx(0.4, rel=1e-9)
+    assert beta == pytest.approx(-25.0, rel=1e-9)
+    # with sensor-like noise the shift is still exact and the gains within 1 %
+    lag, kappa, beta = follow_lag(*_synthetic_follower(12, 0.4, -25.0, noise=0.5))
+    assert lag == pytest.approx(0.12, abs=1e-12)
+    assert kappa == pytest.approx(0.4, rel=1e-2) and beta == pytest.approx(-25.0, rel=1e-2)
+
+
+def test_plain_cross_correlation_reads_that_damped_follower_as_ahead():
+    # why H2 takes the damping out: the argmax of the plain cross-correlation of the same
+    # delayed, damped copy lies at a negative shift (the robot "ahead" of the human)
+    t, F_h, F_r, v = _synthetic_follower(12, 0.4, -25.0)
+    shifts = range(-100, 101)
+
+    def corr(k):  # F_r at t_j against F_h at t_(j-k)
+        a, b = (F_r[k:], F_h[:len(F_h) - k]) if k >= 0 else (F_r[:k], F_h[-k:])
+        return np.corrcoef(a, b)[0, 1]
+    assert max(shifts, key=corr) < 0
+    assert follow_lag(t, F_h, F_r, v)[0] > 0
+
+
+def test_follow_lag_refuses_a_grid_that_is_not_uniform():
+    t, F_h, F_r, v = _synthetic_follower(12, 0.4, -25.0)
+    t = t.copy()
+    t[500] += 0.004  # an event row between two samples
+    assert all(np.isnan(follow_lag(t, F_h, F_r, v)))
+
+
+def test_follow_lag_of_an_anticipating_robot_is_negative():
+    # a robot whose copy of the human's force runs 80 ms ahead (it knows the plan): s < 0
+    t, F_h, _, v = _synthetic_follower(0, 0.4, 0.0)
+    ahead = np.concatenate([F_h[8:], np.full(8, F_h[-1])])
+    lag, kappa, _ = follow_lag(t, F_h, 0.4 * ahead - 10.0 * v, v)
+    assert lag == pytest.approx(-0.08, abs=1e-12) and kappa == pytest.approx(0.4, rel=1e-3)
+
+
+def test_the_shipped_human_leads_spec_makes_the_human_lead_everywhere():
+    # the premise profile (orchestrator/study/data/human_leads_batch.toml): every condition
+    # of docs/who-leads.md holds in both shipped scenarios under every controller
+    from doctools.who_leads import count_held
+    from orchestrator.study.batch.spec import load_spec, resolve_spec_path
+
+    spec = load_spec(resolve_spec_path("human_leads"))
+    held, total, failing = count_held(("scenario1", "scenario2"), 0, dict(spec.fixed))
+    assert (held, total, failing) == (24, 24, [])
+    # and at the defaults it does not: the robot puts energy into every transport
+    _, _, failing = count_held(("scenario1",), 0, {})
+    assert {f for _, _, f in failing} >= {"H1"}

@@ -27,6 +27,14 @@ Lead. The signed lead of the table is d (x - x_des), d = +1 for a move towards l
 ahead of the human's reference, negative when it lags. Per phase: the largest lead over
 every move (``lead_acc``, ``lead_dec``, ``lead_hold``, m) and the mean lead over the
 phase's points (``lead_acc_mean``, ...).
+
+Following. The robot's law (2.32) is a damping term b v beside the part Kp e driven by
+the predictor, which carries the estimated human force. ``follow_lag`` fits
+F_r(t) = kappa F_h(t - s) + beta v(t) by least squares at every whole-sample shift s and
+keeps the best fit: s is the lag of the part of the robot's force that copies the
+human's, with the damping beta v taken out. A plain cross-correlation of F_r with F_h
+mixes the two, and reads a damper (whose force is a quarter period ahead of the
+acceleration the human's force produces) as a robot that is ahead of the human.
 """
 
 import numpy as np
@@ -135,6 +143,35 @@ def lead_lag(x, x_des):
     return {c: out[c] for c in LEAD_COLUMNS}
 
 
+def follow_lag(time, F_h, F_r, v, max_lag=1.0):
+    """(s, kappa, beta): the best fit of F_r(t) = kappa F_h(t - s) + beta v(t) (see the module).
+
+    s in seconds, a whole number of samples of the (uniform) time grid within
+    +-``max_lag``; the fit at each shift uses the points both series cover, and the
+    shift with the least mean squared residual wins (the smaller |s| on a tie). NaNs when
+    the grid is not uniform (a shift in samples would not be a shift in time).
+    """
+    t = np.asarray(time, dtype=float)
+    F_h, F_r, v = (np.asarray(a, dtype=float) for a in (F_h, F_r, v))
+    h = (t[-1] - t[0]) / (len(t) - 1)
+    if not np.allclose(np.diff(t), h, rtol=1e-6, atol=0.0):
+        return (float("nan"),) * 3
+    n = min(int(round(max_lag / h)), len(t) - 3)
+    best = None
+    for k in sorted(range(-n, n + 1), key=abs):
+        if k >= 0:  # F_r at t_j against F_h at t_(j-k)
+            y, f, w = F_r[k:], F_h[:len(F_h) - k], v[k:]
+        else:
+            y, f, w = F_r[:k], F_h[-k:], v[:k]
+        X = np.column_stack([f, w])
+        coef = np.linalg.lstsq(X, y, rcond=None)[0]
+        r = y - X @ coef
+        mse = float(r @ r) / len(y)
+        if best is None or mse < best[0]:
+            best = (mse, k * h, float(coef[0]), float(coef[1]))
+    return best[1:]
+
+
 def leadership(time, x, x_des, v, F_h, F_r):
     """Every measure of this module for one run (keys ``LEADERSHIP_COLUMNS``)."""
     return {**work_split(time, x_des, v, F_h, F_r), **lead_lag(x, x_des)}
@@ -146,3 +183,10 @@ def leadership_from_timeseries(df, plant="plant"):
            for n in ("x", "x_des", "v", "F_h", "F_r_act")}
     return leadership(df["time"].to_numpy(dtype=float), col["x"], col["x_des"], col["v"],
                       col["F_h"], col["F_r_act"])
+
+
+def follow_lag_from_timeseries(df, plant="plant"):
+    """``follow_lag`` (s, kappa, beta) from a time-series DataFrame, on the true forces."""
+    def col(n):
+        return df[f"{plant}.{n}"].to_numpy(dtype=float)
+    return follow_lag(df["time"].to_numpy(dtype=float), col("F_h"), col("F_r_act"), col("v"))

@@ -492,11 +492,12 @@ def _seeds(provenance):
 def leadership_section(series, scenarios, controllers, note="", provenance=()):
     """Markdown lines: each partner's driving and braking work and the table's lead per phase
     (``orchestrator.study.leadership``), one run per scenario x controller."""
-    from .leadership import leadership_from_timeseries
+    from .leadership import follow_lag_from_timeseries, leadership_from_timeseries
 
     head = ["scenario", "controller", "W_h drive", "W_h brake", "W_r drive", "W_r brake",
             "min human net per transport", "max robot net per transport", "lead acc",
-            "lead dec", "lead hold", "mean lead acc", "mean lead dec", "mean lead hold"]
+            "lead dec", "lead hold", "mean lead acc", "mean lead dec", "mean lead hold",
+            "follow lag s"]
     lines = ["## Who leads: work split and lead per phase", "",
              "One run per scenario x controller (the runs listed above"
              + (f"; {note}" if note else "") + "). Driving (braking) work: the sum of a "
@@ -504,7 +505,9 @@ def leadership_section(series, scenarios, controllers, note="", provenance=()):
              "the energy condition of docs/who-leads.md when the robot's net work is at most "
              "zero in every transport (a move and the hold after it). Lead: d (x - x_des), d the "
              "move's direction, in m; positive means the table is ahead of the human's "
-             "reference. Largest and mean lead in the accelerate, decelerate and hold phases.",
+             "reference. Largest and mean lead in the accelerate, decelerate and hold phases. "
+             "Follow lag: the delay of the part of the robot's force that copies the human's, "
+             "its damping taken out (positive: the robot follows).",
              ""]
     if provenance:
         lines += ["Runs not listed above, for this table only:", ""]
@@ -524,6 +527,7 @@ def leadership_section(series, scenarios, controllers, note="", provenance=()):
             cells += [f"{m[k]:+.3f}" for k in ("lead_acc", "lead_dec", "lead_hold",
                                                 "lead_acc_mean", "lead_dec_mean",
                                                 "lead_hold_mean")]
+            cells.append(f"{follow_lag_from_timeseries(series[(s, c)])[0]:+.2f}")
             lines.append(f"| {plots.scenario_label(s)} | {c} | " + " | ".join(cells) + " |")
     return lines + [""]
 
