@@ -20,14 +20,9 @@ import tempfile
 
 from orchestrator.study.claims import timeseries_metrics
 from orchestrator.study.controllers import CONTROLLERS
-from orchestrator.study.inprocess import n_steps, run_in_process
-from orchestrator.study.leadership import (
-    follow_lag_from_timeseries,
-    leadership,
-    leadership_from_timeseries,
-)
-from orchestrator.study.parameters import by_component
-from plant_fmu.core import PlantParams, TableHumanPlant
+from orchestrator.study.inprocess import run_in_process
+from orchestrator.study.leadership import follow_lag_from_timeseries, leadership_from_timeseries
+from orchestrator.study.premise import human_alone, verdicts
 
 SCENARIOS = ("scenario1", "scenario2")
 
@@ -54,43 +49,6 @@ PASSIVE = {"controller.b0": -20.0}
 # the box of --search: the controller parameters that set who puts energy in
 SEARCH_BOX = {"controller.b0": (-40.0, 10.0), "controller.Kp": (0.0, 2400.0),
               "controller.K_RRG_low": (0.5, 10.0), "controller.K_RRG_high": (10.0, 100.0)}
-
-
-def human_alone(scenario, seed=0, params=None):
-    """The leadership measures of the virtual human carrying the table alone (F_r = 0).
-
-    The same plant parameters as the closed loop (``params``' plant entries), stepped at
-    the controller's default period with the robot's command held at zero.
-    """
-    from controller_fmu.core import ControllerParams
-
-    plant_values = {"scenario": scenario, "seed": seed, **by_component(params)["plant"]}
-    plant = TableHumanPlant(PlantParams.from_mapping(plant_values))
-    h = ControllerParams().Ts
-    n = n_steps(plant.scenario.duration, h)
-    rows = [plant.outputs]
-    for k in range(n):
-        rows.append(plant.step(k * h, h, 0.0))
-    t = [k * h for k in range(n + 1)]
-    return leadership(t, [r.x for r in rows], [r.x_des for r in rows], [r.v for r in rows],
-                      [r.F_h for r in rows], [r.F_r_act for r in rows])
-
-
-def verdicts(measures, alone, follow):
-    """The three conditions of "the human leads" (docs/who-leads.md) for one run.
-
-    H1: the robot puts no net energy into any transport (W_r_net_max <= 0): the energy
-    that moves the table is the human's. H2: the part of the robot's force that copies the
-    human's follows it (``follow`` = ``leadership.follow_lag``: lag s > 0 with kappa > 0).
-    H3: in the accelerate phase the table runs ahead of the reference no further than
-    the human alone takes it (lead_acc <= the human alone's lead_acc + LEAD_TOL).
-    """
-    lag, kappa, _ = follow
-    return {"H1": measures["W_r_net_max"] <= 0.0, "H2": lag > 0.0 and kappa > 0.0,
-            "H3": measures["lead_acc"] <= alone["lead_acc"] + LEAD_TOL}
-
-
-LEAD_TOL = 0.005  # m; 5 mm, a tenth of the smallest scenario's peak error scale
 
 
 def measure(scenario, controller, seed=0, params=None):

@@ -183,7 +183,7 @@ def test_report_section_has_one_row_per_run():
 def test_human_alone_equals_a_closed_loop_whose_robot_commands_nothing():
     # SIC with Kp = b0 = 0 commands F_r = 0 at every step, so the table moves as under the
     # virtual human alone
-    from doctools.who_leads import human_alone
+    from orchestrator.study.premise import human_alone
 
     for scenario in ("scenario1", "scenario2"):
         alone = human_alone(scenario)
@@ -194,7 +194,7 @@ def test_human_alone_equals_a_closed_loop_whose_robot_commands_nothing():
 
 
 def test_who_leads_verdicts_hand_cases():
-    from doctools.who_leads import LEAD_TOL, verdicts
+    from orchestrator.study.premise import LEAD_TOL, verdicts
 
     alone = {"lead_acc": 0.02}
     base = {"W_r_net_max": 0.0, "lead_acc": 0.02 + LEAD_TOL}

@@ -75,6 +75,53 @@ def test_tune_resumes_a_cut_off_trial(tmp_path):
     assert len(pd.read_csv(out / "trials.csv")) == 3
 
 
+def premise_spec(tmp_path, b0_range):
+    path = tmp_path / "premise.toml"
+    path.write_text(f"""trials = 2
+seeds = 1
+scenarios = ["scenario1"]
+heldout_seeds = 1
+sampler = "tpe"
+seed = 1
+human_leads = true
+[space]
+"controller.b0" = {json.dumps(b0_range)}
+""")
+    return str(path)
+
+
+def test_tune_with_the_premise_counts_its_failures_and_chooses_a_trial_where_it_holds(
+        tmp_path):
+    from orchestrator.study.inprocess import run_in_process
+    from orchestrator.study.premise import human_alone, run_verdicts
+
+    # b0 in [-30, -20] (docs/who-leads.md: the human leads there in scenario 1)
+    out = tmp_path / "out"
+    lines = []
+    tune(premise_spec(tmp_path, [-30.0, -20.0]), str(out), workers=1, echo=lines.append)
+    trials = pd.read_csv(out / "trials.csv")
+    assert (trials["premise_failures"] == 0).all()
+    assert any("the human leads everywhere" in line for line in lines)
+    # the count is the premise's own verdicts on the trial's runs, recomputed here
+    b0 = trials.loc[0, "controller.b0"]
+    alone = human_alone("scenario1", 0, {"controller.b0": b0})
+    for c in ("SIC", "VIC", "SIC+IFC", "VIC+IFC"):
+        df = run_in_process("scenario1", c, 0, {"controller.b0": b0})
+        assert all(run_verdicts(df, alone).values())
+    summary = json.loads((out / "heldout.json").read_text())["summary"]
+    assert summary["chosen/tuning"]["premise_failures"] == 0
+    assert summary["defaults/tuning"]["premise_failures"] > 0  # the robot leads at b0 = 20
+    assert "Conditions of the premise" in (out / "heldout.md").read_text()
+
+
+def test_tune_with_the_premise_refuses_to_choose_when_it_never_holds(tmp_path):
+    out = tmp_path / "out"
+    with pytest.raises(ConfigError, match="no trial of the study has the human leading"):
+        tune(premise_spec(tmp_path, [20.0, 30.0]), str(out), workers=1, echo=lambda *a: None)
+    trials = pd.read_csv(out / "trials.csv")  # the trials are still recorded
+    assert (trials["premise_failures"] > 0).all() and len(trials) == 2
+
+
 def test_tune_on_a_local_dask_cluster(tmp_path):
     spec = tiny_spec(tmp_path, trials=1)
     out = tmp_path / "out"
@@ -87,6 +134,7 @@ def test_tune_on_a_local_dask_cluster(tmp_path):
     ("bogus = 1\n[space]\n\"controller.b0\" = [1, 2]\n", "unknown key"),
     ("[space]\n\"controller.b0\" = [3, 2]\n", "low < high"),
     ("sampler = \"grid\"\n[space]\n\"controller.b0\" = [1, 2]\n", "sampler"),
+    ("human_leads = \"yes\"\n[space]\n\"controller.b0\" = [1, 2]\n", "'human_leads' must be"),
 ])
 def test_bad_study_specs(tmp_path, text, match):
     path = tmp_path / "bad.toml"

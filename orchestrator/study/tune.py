@@ -10,6 +10,7 @@ A study is a TOML file::
     sampler = "nsga2"                    # Optuna's NSGA-II, or "tpe"
     seed = 0                             # the sampler's seed
     runner = "in-process"                # or "fmu"
+    human_leads = false                  # true: only trials where the human leads count
     [space]                              # "C.V" = [low, high] (floats), [true, false] (choice)
     "controller.v_scale" = [0.05, 0.5]
     [fixed]                              # "C.V" = value, for every run
@@ -28,6 +29,12 @@ held, then lowest ISE) and the defaults, on the held-out scenarios with
 ``heldout_seeds`` seeds, written to ``DIR/heldout.md``; figures in ``DIR``:
 ``tradeoff.png`` (claims held vs ISE; E_h/E_r vs efficiency of VIC+IFC) and
 ``importances.png`` (PED-ANOVA importances of each parameter for the claims held).
+
+With ``human_leads = true`` the thesis's premise is a constraint: each trial also counts
+the conditions of ``orchestrator.study.premise`` that fail over its runs (``premise_failures``
+in ``trials.csv``), the sampler treats a trial with failures as infeasible (Optuna's
+``Trial.set_constraint``), the chosen trial is the best feasible one, and the held-out check
+counts the failures of the chosen trial and of the defaults on every scenario.
 """
 
 import hashlib
@@ -42,10 +49,11 @@ from ..engine import outdir
 from ..engine.errors import ConfigError
 from . import claims as claims_mod
 from .controllers import CONTROLLERS
+from .premise import CONDITIONS
 
 RUNNERS = ("in-process", "fmu")
 STUDY_KEYS = ("trials", "seeds", "scenarios", "heldout", "heldout_seeds", "sampler", "seed",
-              "runner", "space", "fixed")
+              "runner", "space", "fixed", "human_leads")
 
 
 class TuneSpecError(ConfigError):
@@ -64,7 +72,10 @@ def load_study_spec(path):
                             f"{', '.join(STUDY_KEYS)}")
     spec = {"trials": 20, "seeds": 3, "scenarios": ["scenario1", "scenario2"], "heldout": [],
             "heldout_seeds": 10, "sampler": "nsga2", "seed": 0, "runner": "in-process",
-            "space": {}, "fixed": {}, **data}
+            "space": {}, "fixed": {}, "human_leads": False, **data}
+    if not isinstance(spec["human_leads"], bool):
+        raise TuneSpecError(f"{path}: 'human_leads' must be true or false, got "
+                            f"{spec['human_leads']!r}")
     for key in ("trials", "seeds", "heldout_seeds", "seed"):
         if not isinstance(spec[key], int) or isinstance(spec[key], bool) or spec[key] < 0:
             raise TuneSpecError(f"{path}: {key!r} must be a whole number >= 0, got "
@@ -147,6 +158,28 @@ def run_and_check(out_dir, scenarios, seeds, params, runner="in-process", worker
     for label, source in _labels(scenarios).items():
         speeds[label] = claims_mod.jerk_cost(source)
     return claims_mod.evaluate(runs, speeds), runs
+
+
+def premise_failures(out_dir, runs, scenarios, params):
+    """The (run_id, condition) pairs of ``orchestrator.study.premise`` that fail over the
+    batch's runs (their saved time series), each against the human alone of its scenario."""
+    from . import premise
+    from .report import read_timeseries
+
+    sources = _labels(scenarios)
+    alone, failing = {}, []
+    for run in runs.itertuples(index=False):
+        df = read_timeseries(out_dir, run.run_id)
+        if df is None:
+            raise ConfigError(f"{out_dir}: run {run.run_id} kept no time series; the premise "
+                              "is read from it")
+        key = (sources[run.scenario], int(run.seed))
+        if key not in alone:
+            alone[key] = premise.human_alone(key[0], key[1], params)
+        for name, ok in premise.run_verdicts(df, alone[key]).items():
+            if not ok:
+                failing.append((run.run_id, name))
+    return failing
 
 
 def _labels(scenarios):
@@ -278,7 +311,15 @@ def _tune(spec, out_dir, workers, dask_local, echo):
         trial.set_user_attr("efficiency", float(vi["efficiency"].mean()))
         trial.set_user_attr("failing", sorted({f"{r['id']}@{r['scenario']}" for r in results
                                                if not claims_mod.held_everywhere(r)}))
-        echo(f"tune: trial {trial.number}: {held}/{total} claims held, ISE(VIC+IFC) {ise:.4g}")
+        lead = ""
+        if spec["human_leads"]:
+            failing = premise_failures(trial_dir, runs, spec["scenarios"], params)
+            trial.set_user_attr("premise_failures", len(failing))
+            trial.set_constraint("premise_failures", len(failing))  # feasible when 0
+            lead = f", the human leads {'everywhere' if not failing else 'not: '}" + (
+                f"{len(failing)} condition(s) fail" if failing else "")
+        echo(f"tune: trial {trial.number}: {held}/{total} claims held, ISE(VIC+IFC) "
+             f"{ise:.4g}{lead}")
         return held, ise
 
     try:
@@ -304,7 +345,7 @@ def _tune(spec, out_dir, workers, dask_local, echo):
             study.tell(trial, values)
     finally:
         write_trials_csv(study, os.path.join(out_dir, "trials.csv"))
-    best = choose(study)
+    best = choose(study, spec["human_leads"])
     plot_study(study, out_dir, spec)
     return heldout_check(spec, out_dir, best, workers, dask_local, echo)
 
@@ -321,13 +362,20 @@ def write_trials_csv(study, path):
     pd.DataFrame(rows).to_csv(path, index=False)
 
 
-def choose(study):
-    """The complete trial with the most claims held, then the lowest ISE."""
+def choose(study, human_leads=False):
+    """The complete trial with the most claims held, then the lowest ISE; with
+    ``human_leads``, among the trials where the human leads (none: a ConfigError)."""
     from optuna.trial import TrialState
 
     done = [t for t in study.trials if t.state == TrialState.COMPLETE]
     if not done:
         raise ConfigError("no trial of the study completed; see the trial directories")
+    if human_leads:
+        done = [t for t in done if t.user_attrs.get("premise_failures") == 0]
+        if not done:
+            raise ConfigError("no trial of the study has the human leading everywhere "
+                              "(premise_failures in trials.csv); widen [space] or run more "
+                              "trials")
     return min(done, key=lambda t: (-t.values[0], t.values[1]))
 
 
@@ -384,17 +432,23 @@ def heldout_check(spec, out_dir, best, workers=None, dask_local=False, echo=prin
             if not scenarios:
                 continue
             d = os.path.join(out_dir, "check", f"{label}-{group}")
-            results, _runs = run_and_check(d, scenarios, spec["heldout_seeds"], params,
-                                           spec["runner"], workers, dask_local)
+            results, runs = run_and_check(d, scenarios, spec["heldout_seeds"], params,
+                                          spec["runner"], workers, dask_local)
             held, on_mean, total = claims_mod.summary_counts(results)
             summary[f"{label}/{group}"] = {"held_every_seed": held, "held_on_mean": on_mean,
                                            "total": total}
+            lead = []
+            if spec["human_leads"]:
+                failing = premise_failures(d, runs, scenarios, params)
+                summary[f"{label}/{group}"]["premise_failures"] = len(failing)
+                lead = [f"Conditions of the premise (docs/who-leads.md) that fail: "
+                        f"{len(failing)} of {len(CONDITIONS) * len(runs)}.", ""]
             echo(f"tune: {label} on {group} scenarios: {held}/{total} claims held on every "
                  f"seed, {on_mean} on the mean")
             sections += [f"## {label} parameters, {group} scenarios "
                          f"({spec['heldout_seeds']} seeds)", "",
                          f"Held on the mean and every seed: {held} of {total}; on the mean: "
-                         f"{on_mean} of {total}.", "", claims_mod.markdown(results), ""]
+                         f"{on_mean} of {total}.", "", *lead, claims_mod.markdown(results), ""]
     text = ["# Tuning study: held-out check", "",
             f"Chosen: trial {best.number} ({best.values[0]:.0f} claims held on every tuning "
             f"seed, ISE(VIC+IFC) {best.values[1]:.4g}).", "", "```",
