@@ -67,6 +67,7 @@ import numpy as np
 
 from . import interrupts, steploop
 from .errors import ConfigError, FMUError
+from .events import EventRows, plan_cuts
 from .fmi3 import instance_class, is_fmi3
 from .fmi3_me import FMU3MEInstance
 from .fmu import FMUInstance
@@ -272,6 +273,7 @@ class MasterResult:
     elapsed_s: float
     init_rounds: int
     loop: str | None = None  # the step loop that ran: "c" (steploop.c) or "python"
+    events: EventRows | None = None  # the rows between communication points (record_events)
 
     @property
     def complete(self):
@@ -286,8 +288,12 @@ class Master:
                  start=0.0, stop=None, order=None, record=None, max_init_rounds=None,
                  logging_on=True, instance_factory=None, recorder_factory=None,
                  interfaces=None, solver=DEFAULT_SOLVER, solver_options=None, inputs=None,
-                 on_instance=None):
+                 on_instance=None, record_events=False):
         self.system = system
+        # rows at event instants and at cuts (``orchestrator.engine.events``), kept in
+        # ``MasterResult.events``; they need the whole-table recorder
+        self.record_events = bool(record_events)
+        self.event_rows = None
         # {component: inputs.InputSignals}: inputs read from a file (``--input-file``)
         self.input_signals = dict(inputs or {})
         self.on_instance = on_instance  # callable(name, instance) after each fmi2Instantiate
@@ -486,6 +492,10 @@ class Master:
                            + [a for a in self.recorded if a in self.int_index])
         recorder = self.recorder_factory(columns_storage, self.n + 1, units=self.units,
                                          order=["time"] + self.recorded)
+        if self.record_events and recorder.streaming:
+            raise ConfigError("event rows are recorded into the whole-table recorder only; "
+                              "drop record_events or the streaming recorder")
+        self.event_rows = EventRows(self, recorder) if self.record_events else None
         instances = {}
         error = None
         rounds = 0
@@ -509,6 +519,8 @@ class Master:
                     inst.set_values(self.start_values[name])
                 if self.on_instance is not None:
                     self.on_instance(name, inst)
+                if self.event_rows is not None:
+                    self.event_rows.attach(name, inst)
                 signals = self.input_signals.get(name)
                 if signals is not None:
                     signals.apply(inst, self.start)
@@ -533,7 +545,7 @@ class Master:
             error = self._check_finite(error)
         steps_done = max(recorder.rows - 1, 0)
         return MasterResult(recorder, steps_done, self.n, error, list(self.order),
-                            _time.perf_counter() - t_wall, rounds, self.loop)
+                            _time.perf_counter() - t_wall, rounds, self.loop, self.event_rows)
 
     def _flush(self, recorder):
         """Scan the rows recorded since the last flush for non-finite values; a
@@ -656,7 +668,8 @@ class Master:
         return fn, plan, None
 
     def _loop_python(self, recorder, ordered):
-        """The communication steps in Python: the reference, with everything looked up once."""
+        """The communication steps in Python: the reference, with everything looked up once.
+        A step with an input event of the file inside it is cut there (``_cuts``)."""
         jacobi = self.algorithm == "jacobi"
         data, R, I = recorder.data, self.R, self.I
         rec_r, rec_i = self.rec_real, self.rec_int
@@ -671,14 +684,8 @@ class Master:
         # limit at a jump) over [t, t + h]; a Model Exchange one applies its own
         from_file = {id(cc.inst): self.input_signals[cc.name] for cc in ordered
                      if cc.name in self.input_signals and not isinstance(cc.inst, MEInstance)}
-        h, t0 = self.step, self.start
-        base, capacity = recorder.base, len(data)  # a streaming recorder holds one chunk
-        stop = self._stop
-        for k in range(self.n):
-            if stop.signum is not None:
-                raise interrupts.Interrupted(stop.signum)
-            t = t0 + k * h  # drift-free: never a running sum
-            t1 = t0 + (k + 1) * h
+
+        def advance(t, h, t1):  # every component from t to t1 = t + h
             for inst, ptr, do_step, sets, gets in plan:
                 for f, vrs, n, buf, table_c, pairs, call in sets:
                     for j, i in pairs:
@@ -702,6 +709,26 @@ class Master:
                         status = f(ptr, vrs, n, buf)
                         if status > 1:
                             raise inst.error(call, status, t1)
+
+        cuts = self._cuts()
+        next_cut = cuts.pop(0) if cuts else math.inf
+        h, t0 = self.step, self.start
+        base, capacity = recorder.base, len(data)  # a streaming recorder holds one chunk
+        stop = self._stop
+        for k in range(self.n):
+            if stop.signum is not None:
+                raise interrupts.Interrupted(stop.signum)
+            t = t0 + k * h  # drift-free: never a running sum
+            t1 = t0 + (k + 1) * h
+            if next_cut < t1:  # input events inside the step: step exactly to each
+                while next_cut < t1:
+                    advance(t, next_cut - t, next_cut)
+                    if self.event_rows is not None:
+                        self.event_rows.communication(next_cut)
+                    t, next_cut = next_cut, cuts.pop(0) if cuts else math.inf
+                advance(t, t1 - t, t1)
+            else:
+                advance(t, h, t1)
             if k + 1 - base == capacity:  # a streaming recorder's chunk is full
                 self._flush(recorder)
                 base = recorder.base
@@ -714,6 +741,12 @@ class Master:
             if has_int:
                 row[1 + nr:] = I[rec_i]
             recorder.rows = k + 2
+
+    def _cuts(self):
+        """The times the Python loop steps to besides t0 + k h (``events.plan_cuts``)."""
+        cs = {n: self.models[n] for n in self.system.components
+              if self.interfaces[n] != MODEL_EXCHANGE}
+        return plan_cuts(self.input_signals, self.start, self.stop, self.step, cs)
 
     def _initialize(self, instances):
         for inst in instances.values():

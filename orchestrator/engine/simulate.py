@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 from .errors import ConfigError, SystemDescriptionError
+from .events import merge
 from .inputs import system_inputs
 from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
@@ -98,7 +99,7 @@ class Simulation:
 
 def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=None,
              start_time=None, stop_time=None, record=None, output_interval=None, fmu_dirs=(),
-             logging_on=True, integration=None, input_file=None):
+             logging_on=True, integration=None, input_file=None, record_events=True):
     """Run ``system`` once and return a :class:`Simulation` (never raises for a failing FMU:
     ``error`` holds the FMUError and ``timeseries`` the rows recorded before it).
 
@@ -106,7 +107,10 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     integer, else a ConfigError naming both).
     ``integration``: an :class:`~orchestrator.engine.integration.Integration` (FMI interface
     per component, Model Exchange solver); None: the master's default.
-    ``input_file``: a CSV of inputs no connection drives (``orchestrator.engine.inputs``).
+    ``input_file``: a CSV of inputs no connection drives (``orchestrator.engine.inputs``);
+    a step with one of its input events inside is cut there (``orchestrator.engine.master``).
+    ``record_events``: rows at the Model Exchange components' events and at the cuts too
+    (``orchestrator.engine.events``), between the communication points.
     """
     check_algorithm(algorithm)
     sys_ = load_system(system, fmus, fmu_dirs)
@@ -119,7 +123,8 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     start = time.perf_counter()
     master = Master(sys_, report.models, report.start_values, algorithm=algorithm, step=h,
                     start=t0, stop=t1, order=report.order, record=record,
-                    logging_on=logging_on, inputs=signals, **master_kwargs(integration))
+                    logging_on=logging_on, inputs=signals, record_events=record_events,
+                    **master_kwargs(integration))
     master.interrupt_result = True  # an interrupted run is written, then raised
     res = master.run()
     df = res.recorder.frame()
@@ -127,12 +132,15 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
         units = df.attrs.get("units", {})
         df = df.iloc[::every].reset_index(drop=True)
         df.attrs["units"] = units
+    df = merge(df, res.events)
     config = {"system": str(system), "fmu_overrides": {k: str(v) for k, v in (fmus or {}).items()},
               "params": dict(params or {}), "algorithm": algorithm, "step": h,
               "start_time": t0, "stop_time": t1, "order": res.order,
               "output_interval": output_interval, "n_steps": res.n_steps,
               "steps_done": res.steps_done, "loop": res.loop,
-              "input_file": None if input_file is None else str(input_file)}
+              "input_file": None if input_file is None else str(input_file),
+              "events": res.events.events if res.events is not None else 0,
+              "cuts": res.events.cuts if res.events is not None else 0}
     if integration is not None:
         config["integration"] = integration.as_config(report.interfaces)
     return Simulation(df, res.complete, res.error, config, report.as_list(),

@@ -12,21 +12,20 @@ for it they are only output points; fmpy steps a Co-Simulation FMU by its output
 interval too), a coarser one must be a whole multiple of the step. ``relative_tolerance``
 is CVode's ``rtol`` (Model Exchange; default 1e-6, fmpy's default 1e-5 does not apply).
 
-A Model Exchange FMU's events inside the run are recorded as extra rows at the event
-instant, the left limit (before the discrete update) then the right limit (after it),
-as fmpy's ``record_events`` and the cross-check's result files do: a state event inside
-a step shows in the result instead of falling between two samples.
+Events are recorded as extra rows (``orchestrator.engine.events``), as fmpy's
+``record_events`` and the cross-check's result files do: a Model Exchange FMU's event
+inside a step at its instant, the left limit (before the discrete update) then the right
+limit (after it), so that a state event inside a step shows in the result instead of
+falling between two samples; a Co-Simulation FMU's step cut at an input event of
+``input_file`` one row at the cut (``fmpy.simulate_fmu``'s row there).
 """
 
-import ctypes
 import math
 import time as _time
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-
 from .errors import ConfigError
+from .events import merge
 from .fmu import FMUModel
 from .inputs import bind_columns, read_input_csv
 from .integration import Integration, master_kwargs
@@ -81,66 +80,6 @@ def experiment(model, start_time=None, stop_time=None, step=None, output_interva
     return h, t0, t1, every
 
 
-class _EventRows:
-    """The rows recorded at a Model Exchange FMU's events (``MEInstance.event_sink``)."""
-
-    def __init__(self, model, names):
-        self.names = names
-        self.rows = []
-        self.groups = {}
-        for j, name in enumerate(names):
-            v = model.variable(name)
-            kind = {"Real": "Real", "Boolean": "Boolean"}.get(v.type, "Integer")
-            self.groups.setdefault(kind, []).append((j, v.valueReference))
-        self.inst = None
-
-    def attach(self, name, inst):
-        if hasattr(inst, "event_sink"):
-            self.inst = inst
-            inst.event_sink = self.sample
-
-    def sample(self, t, limit):
-        inst = self.inst
-        row = np.empty(1 + len(self.names))
-        row[0] = t
-        for kind, items in self.groups.items():
-            ctype = ctypes.c_double if kind == "Real" else ctypes.c_int
-            n = len(items)
-            vrs = (ctypes.c_uint * n)(*(vr for _, vr in items))
-            buf = (ctype * n)()
-            status = inst.raw(f"fmi2Get{kind}")(inst.component, vrs, n, buf)
-            if status > 1:
-                raise inst.error(f"fmi2Get{kind}", status, t)
-            for k, (j, _) in enumerate(items):
-                row[1 + j] = buf[k]
-        self.rows.append(row)
-
-
-def _merge(df, rows, columns):
-    """The communication points and the event rows, by time; at one instant the event's
-    left and right limits come before the communication point recorded after them."""
-    if not rows:
-        return df
-    events = pd.DataFrame(np.array(rows), columns=columns)
-    # an event at a communication point has that point's time (t + h and t0 + (k + 1) h
-    # may differ in the last bit)
-    grid = df["time"].to_numpy()
-    te = events["time"].to_numpy()
-    i = np.clip(np.searchsorted(grid, te), 1, max(len(grid) - 1, 1))
-    for j in (i - 1, i):
-        j = np.clip(j, 0, len(grid) - 1)
-        near = np.abs(grid[j] - te) <= 1e-12 * np.maximum(1.0, np.abs(te))
-        te = np.where(near, grid[j], te)
-    events["time"] = te
-    key = np.concatenate([np.zeros(len(events)), np.ones(len(df))])
-    merged = pd.concat([events, df[columns]], ignore_index=True)
-    order = np.lexsort((np.arange(len(merged)), key, merged["time"].to_numpy()))
-    out = merged.iloc[order].reset_index(drop=True)
-    # an event at a communication point: its right limit and that point are one row
-    same = (out["time"].diff() == 0) & (out[columns[1:]].diff().abs().sum(axis=1) == 0)
-    return out[~same.to_numpy()].reset_index(drop=True)
-
-
 def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_interval=None,
                  relative_tolerance=None, input_file=None, output=None, params=None,
                  interface=None, solver=None, record_events=True, logging_on=True):
@@ -183,28 +122,25 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
     start = _time.perf_counter()
     master = Master(system, report.models, report.start_values, step=h, start=t0, stop=t1,
                     order=report.order, record=record, logging_on=logging_on,
-                    inputs=signals, **master_kwargs(integration))
+                    inputs=signals, record_events=record_events, **master_kwargs(integration))
     names = [a.split(".", 1)[1] for a in master.recorded]
-    events = _EventRows(model, names) if record_events else None
-    if events is not None:
-        master.on_instance = events.attach
     master.interrupt_result = True  # an interrupted run is written, then raised
     res = master.run()
     df = res.recorder.frame()
     units = {("time" if c == "time" else c.split(".", 1)[1]): u
              for c, u in df.attrs.get("units", {}).items()}
-    df.columns = ["time"] + names
     if every > 1:
         df = df.iloc[::every].reset_index(drop=True)
-    if events is not None:
-        df = _merge(df, events.rows, ["time"] + names)
+    df = merge(df, res.events)
+    df.columns = ["time"] + names
     df.attrs["units"] = units
     config = {"fmu": str(path), "component": name, "step": h, "start_time": t0,
               "stop_time": t1, "output_interval": output_interval if output_interval
               is not None else h, "relative_tolerance": relative_tolerance,
               "input_file": str(input_file) if input_file is not None else None,
               "interface": report.interfaces.get(name) if hasattr(report, "interfaces")
-              else None, "events": events is not None and len(events.rows) // 2,
+              else None, "events": res.events.events if res.events is not None else 0,
+              "cuts": res.events.cuts if res.events is not None else 0,
               "n_steps": res.n_steps, "steps_done": res.steps_done, "loop": res.loop,
               "params": dict(params or {})}
     return Simulation(df, res.complete, res.error, config, report.as_list(),
