@@ -8,7 +8,9 @@ system C compiler and fmpy's FMI 2.0 headers (like ``me_fmus``), one per behavio
   the Simulink FMI Kit export); ``"alias_no_unit"`` (``F`` without a unit aliases
   ``force.f`` in N); ``"integer_no_variability"`` (an Integer output without a
   variability attribute: continuous by the schema's default, illegal);
-  ``"reset_leaks"`` (the binary's fmi2Reset keeps the state: outputs differ after it).
+  ``"reset_leaks"`` (the binary's fmi2Reset keeps the state: outputs differ after it);
+  ``"fixed_step"`` (canHandleVariableCommunicationStepSize="false": no step of another
+  size, so an input event between two communication points waits for the next one).
 - ``switch_fmu(silent=False)``, Model Exchange: a state event inside a step
   (x' = u, then x' = -2 u from x = 0.55); ``silent=True``: fmi2NewDiscreteStates never
   writes fmi2EventInfo; ``forever=True``: it always asks for another round.
@@ -62,7 +64,8 @@ def counter_xml(variant="clean"):
 <fmiModelDescription fmiVersion="2.0" modelName="counter"
   guid="{{6a0c3f52-1d2e-4b7a-9c41-{_tag(mi)}}}" generationTool="{tool}"
   variableNamingConvention="structured" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="{mi}" canHandleVariableCommunicationStepSize="true">{
+  <CoSimulation modelIdentifier="{mi}" canHandleVariableCommunicationStepSize="{
+    'false' if variant == 'fixed_step' else 'true'}">{
     sources}</CoSimulation>
   <UnitDefinitions><Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/></Unit></UnitDefinitions>
@@ -133,7 +136,8 @@ def _pack(name, xml, so, mi):
     return fmu
 
 
-VARIANTS = ("clean", "source_files", "alias_no_unit", "integer_no_variability", "reset_leaks")
+VARIANTS = ("clean", "source_files", "alias_no_unit", "integer_no_variability", "reset_leaks",
+            "fixed_step")
 
 
 @functools.cache

@@ -20,9 +20,9 @@ Two kinds of rows, each with every recorded variable of every component:
   set, as ``fmpy.simulate_fmu`` records a Co-Simulation FMU's input event (one row).
 
 Merged by time: at one instant an event's left and right limits come before the
-communication point (or cut) recorded after them, and a row identical to the one before
-it at the same instant is dropped (a Model Exchange FMU alone: the right limit of an
-event at a communication point is that point's row).
+communication point (or cut) recorded after them, and a communication point identical to
+the right limit just before it is dropped (a Model Exchange FMU alone: the right limit of
+an event at a communication point is that point's row).
 """
 
 import ctypes
@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 CLOSE = 1e-12  # relative: an event this close to a communication point is at it
+EVENT, CUT = 0, 1
 
 log = logging.getLogger(__name__)
 
@@ -47,6 +48,7 @@ class EventRows:
         self.recorder = recorder
         self.columns = list(recorder.columns)
         self.rows = []
+        self.kinds = []  # per row: EVENT (a limit of an event) or CUT (a communication point)
         self.events = 0  # events of Model Exchange components (each two rows)
         self.cuts = 0  # communication points added at input events
         self._held = None  # the last cut's row
@@ -96,6 +98,7 @@ class EventRows:
                 raise inst.error(call, status, t)
             row[cols] = buf[:n]
         self.rows.append(row)
+        self.kinds.append(EVENT)
         if limit == "right":
             self.events += 1
 
@@ -110,6 +113,7 @@ class EventRows:
         if len(m.rec_int):
             row[1 + nr:] = m.I[m.rec_int]
         self.rows.append(row)
+        self.kinds.append(CUT)
         self._held = row
         self.cuts += 1
 
@@ -143,14 +147,19 @@ def merge(df, events):
             near = np.abs(grid[j] - te) <= CLOSE * np.maximum(1.0, np.abs(te))
             te = np.where(near, grid[j], te)
     extra["time"] = te
+    # the grid's points after the events at their instant (the cuts are in insertion order)
     key = np.concatenate([np.zeros(len(extra)), np.ones(len(df))])
+    kind = np.concatenate([np.asarray(events.kinds), np.full(len(df), CUT)])
     merged = pd.concat([extra, df], ignore_index=True)
     order = np.lexsort((np.arange(len(merged)), key, merged["time"].to_numpy()))
     out = merged.iloc[order].reset_index(drop=True)
+    kind = kind[order]
     values = out[out.columns[1:]]
-    same = (out["time"].diff() == 0) & (values.diff().abs().sum(axis=1) == 0) \
-        & ~values.isna().any(axis=1)
-    out = out[~same.to_numpy()].reset_index(drop=True)
+    # a communication point equal to the right limit just before it at its instant
+    same = ((out["time"].diff() == 0) & (values.diff().abs().sum(axis=1) == 0)
+            & ~values.isna().any(axis=1)).to_numpy()
+    same = same & (kind == CUT) & (np.roll(kind, 1) == EVENT)
+    out = out[~same].reset_index(drop=True)
     out.attrs["units"] = units
     return out
 
