@@ -684,34 +684,9 @@ class Master:
         # limit at a jump) over [t, t + h]; a Model Exchange one applies its own
         from_file = {id(cc.inst): self.input_signals[cc.name] for cc in ordered
                      if cc.name in self.input_signals and not isinstance(cc.inst, MEInstance)}
-
-        def advance(t, h, t1):  # every component from t to t1 = t + h
-            for inst, ptr, do_step, sets, gets in plan:
-                for f, vrs, n, buf, table_c, pairs, call in sets:
-                    for j, i in pairs:
-                        buf[j] = table_c[i]
-                    status = f(ptr, vrs, n, buf)
-                    if status > 1:
-                        raise inst.error(call, status, t)
-                if from_file and id(inst) in from_file:
-                    from_file[id(inst)].apply(inst, t, after_event=True)
-                status = do_step(ptr, t, h, 1)
-                if status > 1:
-                    raise inst.error("fmi2DoStep", status, t)
-                if not jacobi:  # Gauss-Seidel: later components see these outputs now
-                    for f, vrs, n, buf, call in gets:
-                        status = f(ptr, vrs, n, buf)
-                        if status > 1:
-                            raise inst.error(call, status, t1)
-            if jacobi:  # Jacobi: outputs are read only after every component stepped
-                for inst, ptr, _, _, gets in plan:
-                    for f, vrs, n, buf, call in gets:
-                        status = f(ptr, vrs, n, buf)
-                        if status > 1:
-                            raise inst.error(call, status, t1)
-
         cuts = self._cuts()
         next_cut = cuts.pop(0) if cuts else math.inf
+        events = self.event_rows
         h, t0 = self.step, self.start
         base, capacity = recorder.base, len(data)  # a streaming recorder holds one chunk
         stop = self._stop
@@ -720,15 +695,41 @@ class Master:
                 raise interrupts.Interrupted(stop.signum)
             t = t0 + k * h  # drift-free: never a running sum
             t1 = t0 + (k + 1) * h
-            if next_cut < t1:  # input events inside the step: step exactly to each
-                while next_cut < t1:
-                    advance(t, next_cut - t, next_cut)
-                    if self.event_rows is not None:
-                        self.event_rows.communication(next_cut)
-                    t, next_cut = next_cut, cuts.pop(0) if cuts else math.inf
-                advance(t, t1 - t, t1)
-            else:
-                advance(t, h, t1)
+            hs = h
+            while True:  # once, but for a step cut at input events of the file
+                ts = t1
+                if next_cut < t1:  # step exactly to the event, then on
+                    ts = next_cut
+                    hs = ts - t
+                for inst, ptr, do_step, sets, gets in plan:
+                    for f, vrs, n, buf, table_c, pairs, call in sets:
+                        for j, i in pairs:
+                            buf[j] = table_c[i]
+                        status = f(ptr, vrs, n, buf)
+                        if status > 1:
+                            raise inst.error(call, status, t)
+                    if from_file and id(inst) in from_file:
+                        from_file[id(inst)].apply(inst, t, after_event=True)
+                    status = do_step(ptr, t, hs, 1)
+                    if status > 1:
+                        raise inst.error("fmi2DoStep", status, t)
+                    if not jacobi:  # Gauss-Seidel: later components see these outputs now
+                        for f, vrs, n, buf, call in gets:
+                            status = f(ptr, vrs, n, buf)
+                            if status > 1:
+                                raise inst.error(call, status, ts)
+                if jacobi:  # Jacobi: outputs are read only after every component stepped
+                    for inst, ptr, _, _, gets in plan:
+                        for f, vrs, n, buf, call in gets:
+                            status = f(ptr, vrs, n, buf)
+                            if status > 1:
+                                raise inst.error(call, status, ts)
+                if ts is t1:
+                    break
+                if events is not None:
+                    events.communication(ts)
+                t, hs = ts, t1 - ts
+                next_cut = cuts.pop(0) if cuts else math.inf
             if k + 1 - base == capacity:  # a streaming recorder's chunk is full
                 self._flush(recorder)
                 base = recorder.base
