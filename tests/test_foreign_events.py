@@ -115,6 +115,24 @@ def test_input_events_at_communication_points_add_no_row(tmp_path):
                                atol=1e-12)
 
 
+def test_a_model_exchange_input_event_between_points_is_recorded_like_fmpy(tmp_path):
+    """d changes at 0.35: the switch's two limits there (the cut's row equals the right
+    limit and is dropped), then its state event at 0.55: fmpy's 15 rows."""
+    csv = write(tmp_path, "time,u,d\n0,1,0\n0.35,1,2\n1,1,2\n")
+    path = ff.switch_fmu()
+    sim = simulate_fmu(path, stop_time=1.0, step=0.1, input_file=csv)
+    assert sim.complete, sim.error
+    ours, theirs = sim.timeseries, fmpy_frame(path, csv)
+    assert len(ours) == len(theirs) == 15
+    assert (sim.config["events"], sim.config["cuts"]) == (2, 1)
+    np.testing.assert_allclose(ours["time"], theirs["time"], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(ours["yd"], theirs["yd"])
+    np.testing.assert_array_equal(ours["mode"], theirs["mode"])
+    np.testing.assert_allclose(ours["x"], theirs["x"], rtol=0, atol=1e-6)
+    at = np.flatnonzero(np.isclose(ours["time"], 0.35, rtol=0, atol=1e-12))
+    assert ours["yd"][at].tolist() == [0.0, 2.0]
+
+
 # -- a system ---------------------------------------------------------------------------
 
 SYSTEM_INPUTS = ("time,a.u,a.n,s.d\n0,0,0,0\n0.35,0.7,2,2\n0.72,1.44,2,2\n0.72,3,2,2\n"
@@ -134,11 +152,13 @@ def system_run(tmp_path_factory):
     record = ["a.x", "a.F", "a.m", "b.x", "s.x", "s.mode", "s.yd"]
     sim = simulate(ssd, input_file=csv, record=record)
     assert sim.complete, sim.error
-    return sim, write(tmp, CUT_INPUTS, "a.csv")
+    jacobi = simulate(ssd, input_file=csv, record=record, algorithm="jacobi")
+    assert jacobi.complete, jacobi.error
+    return sim, write(tmp, CUT_INPUTS, "a.csv"), jacobi
 
 
 def test_a_system_records_cuts_and_model_exchange_events(system_run):
-    sim, _ = system_run
+    sim, _, _ = system_run
     df = sim.timeseries
     t = df["time"].to_numpy()
     counts = pd.Series(t).round(9).value_counts()
@@ -167,7 +187,7 @@ def test_a_system_records_cuts_and_model_exchange_events(system_run):
 def test_a_system_cut_matches_fmpy_for_the_driven_component(system_run):
     """The rows of a (communication points and cuts) are fmpy's rows of the counter alone
     on the same file; b.x = 2 a.x (b.u = a.F = 2 a.u, set after a stepped: Gauss-Seidel)."""
-    sim, single_csv = system_run
+    sim, single_csv, jacobi = system_run
     df = sim.timeseries
     points = df.drop_duplicates("time", keep="last")
     points = points[~np.isclose(points["time"], T_SWITCH)].reset_index(drop=True)
@@ -184,3 +204,14 @@ def test_a_system_cut_matches_fmpy_for_the_driven_component(system_run):
     for _, row in s_fmpy.iterrows():
         ours = df[np.isclose(df["time"], row["time"], rtol=0, atol=1e-6)]
         assert np.abs(ours["s.x"] - row["x"]).min() < 1e-6, row["time"]
+    # Jacobi: the same rows; a has no connected input, so the same values; b.u is a.F one
+    # (sub)step old, so b.x at each point is 2 a.x at the point before it
+    jdf = jacobi.timeseries
+    assert len(jdf) == len(df)
+    pd.testing.assert_series_equal(jdf["a.x"], df["a.x"], check_exact=True)
+    jpoints = jdf.drop_duplicates("time", keep="last")
+    jpoints = jpoints[~np.isclose(jpoints["time"], T_SWITCH)].reset_index(drop=True)
+    # b.u = a.F at the start of each (sub)step = 2 u_a of a's previous (sub)step
+    f_prev = np.concatenate([[0.0], jpoints["a.F"][:-1]])
+    dt = np.diff(jpoints["time"], prepend=0.0)  # 0 for the first row
+    np.testing.assert_allclose(jpoints["b.x"], np.cumsum(f_prev * dt), rtol=0, atol=1e-12)

@@ -37,6 +37,14 @@ as ``interfaces={NAME: "ModelExchange"}``) is integrated between communication p
 ``orchestrator.engine.model_exchange.MEInstance`` (CVode, or fixed-step RK4 with
 ``solver="RK4"``), with FMI 2.0 event handling; it steps like a co-simulation slave.
 
+Inputs from a file (``inputs=``, ``orchestrator.engine.inputs``): an input event of the
+file between t_k and t_k+1 cuts the step: every component steps to the event time t_e,
+the inputs' right limit is set there and the step goes on to t_k+1 (as
+``fmpy.simulate_fmu`` steps a Co-Simulation FMU; only when every co-simulation component
+can handle a variable communication step, ``events.plan_cuts``). ``record_events=True``
+keeps rows at the cuts and at the Model Exchange components' events
+(``orchestrator.engine.events``) in ``MasterResult.events``.
+
 Initialisation: instantiate, set start values (the parameter bindings),
 fmi2SetupExperiment, fmi2EnterInitializationMode, then propagate outputs to
 inputs until a fixed point (bit-identical outputs in two consecutive rounds) or
