@@ -366,7 +366,19 @@ def test_an_ssd_chooses_the_interface_with_its_implementation_attribute(
     assert main(["simulate", str(ssd), "--interface", "plant=CS", "--out",
                  str(tmp_path / "cs")]) == 0
     me, cs = (pd.read_csv(tmp_path / d / "timeseries.csv") for d in ("me", "cs"))
-    assert np.abs(me.to_numpy() - cs.to_numpy()).max() <= 1e-9
+    # the Model Exchange plant's events (its samples inside a step) are rows of their own,
+    # two per event, between the communication points; at the points ME equals CS
+    events = json_config(tmp_path / "me")["events"]
+    points = me[me["time"].isin(cs["time"])].drop_duplicates("time", keep="last")
+    assert len(points) == len(cs) and len(me) <= len(cs) + 2 * events
+    assert events > 0 and len(me) > len(cs)
+    assert np.abs(points.to_numpy() - cs.to_numpy()).max() <= 1e-9
+    # --no-events: the communication points only, those of the run with event rows
+    assert main(["simulate", str(ssd), *flags, "--no-events", "--out",
+                 str(tmp_path / "me_points")]) == 0
+    plain = pd.read_csv(tmp_path / "me_points" / "timeseries.csv")
+    assert np.abs(plain.to_numpy() - cs.to_numpy()).max() <= 1e-9
+    pd.testing.assert_frame_equal(plain, points.reset_index(drop=True), check_exact=True)
     assert json_config(tmp_path / "cs")["integration"]["interfaces"]["plant"] == "CoSimulation"
 
     system.components["controller"].implementation = "ModelExchange"  # CS only

@@ -20,6 +20,9 @@ def add_parser(subparsers):
                    help="MODEL.fmu only: CVode's relative tolerance (Model Exchange)")
     p.add_argument("--output-variables", action="append", default=None, metavar="V[,V...]",
                    help="MODEL.fmu only: the variables to record (default every output)")
+    p.add_argument("--no-events", action="store_true",
+                   help="record the communication points only, no rows at event instants "
+                        "(a Model Exchange FMU's events, steps cut at input events)")
     p.add_argument("--check", action="store_true", help="only run the pre-flight check")
     p.add_argument("--out", metavar="DIR", help="output directory (required unless --check)")
     add_force_flag(p)
@@ -101,7 +104,8 @@ def _simulate_system(args):
                           "FMU (simulate MODEL.fmu); for a system give --solver-option rtol=... "
                           "and --record COMPONENT.VARIABLE")
     sim = simulate(args.system, record=parse_record(args.record),
-                   output_interval=args.output_interval, input_file=args.input_file, **common)
+                   output_interval=args.output_interval, input_file=args.input_file,
+                   record_events=not args.no_events, **common)
     return _write(sim, args.out, args.force)
 
 
@@ -142,5 +146,6 @@ def _simulate_one_fmu(args):
     sim = simulate_fmu(args.system, start_time=args.start_time, stop_time=args.stop_time,
                        step=args.step, output_interval=args.output_interval,
                        relative_tolerance=rtol, input_file=args.input_file, output=output,
-                       params=params, interface=interface, solver=args.solver)
+                       params=params, interface=interface, solver=args.solver,
+                       record_events=not args.no_events)
     return _write(sim, args.out, args.force)
