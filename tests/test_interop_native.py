@@ -167,7 +167,8 @@ def test_model_description_is_the_python_plants_with_its_own_identity(native_pla
     assert root.find("CoSimulation").get("needsExecutionTool") == "false"
     assert "binaries/linux64/TableHumanPlantNative.so" in names
     sources = [f.get("name") for f in root.find("CoSimulation/SourceFiles")]
-    assert sources == ["table_plant.c", "fmi2_plant.c", "fmi2_plant_me.c", "fmi2_plant_state.c",
+    assert sources == ["table_plant.c", "plant_scenario.c", "fmi2_plant.c", "fmi2_plant_me.c",
+                       "fmi2_plant_state.c",
                        # then the layer both native FMUs share
                        "py_repr.c", "fmi2_instance.c", "fmi2_values.c", "fmi2_state.c"]
     assert [f.get("name") for f in root.find("ModelExchange/SourceFiles")] == sources

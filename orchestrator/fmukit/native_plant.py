@@ -1,10 +1,10 @@
 """TableHumanPlantNative.fmu: the plant in C, built by ``phri-cosim build``.
 
 The C source in ``plant_fmu/native/`` is the twin of ``plant_fmu/core``: ``table_plant.c``
-holds the equations of ``plant.py`` (table, virtual human, actuator, sensors), the
-splitmix64 + Box-Muller noise of ``rng.py`` and the minimum-jerk reference of
-``scenario.py``, written in the same operation order so that, compiled with
-``-ffp-contract=off``, it gives the Python plant's outputs bit for bit;
+holds the equations of ``plant.py`` (table, virtual human, actuator, sensors) and the
+splitmix64 + Box-Muller noise of ``rng.py``, ``plant_scenario.c`` the scenario parsing
+and the minimum-jerk reference of ``scenario.py``, written in the same operation order so
+that, compiled with ``-ffp-contract=off``, it gives the Python plant's outputs bit for bit;
 ``fmi2_plant.c`` maps it onto the FMI 2.0 layer both native FMUs compile in
 (``native_common/``, see ``native.py``: the error model of the pythonfmu shell,
 ``orchestrator/fmukit/shell.py``), ``fmi2_plant_state.c`` writes and reads its FMU
@@ -43,7 +43,8 @@ from .native import NativeBuildError, NativeFMU, build_native_fmu, c_double, c_s
 
 MODEL_IDENTIFIER = "TableHumanPlantNative"
 HERE = Path(__file__).resolve().parents[2] / "plant_fmu" / "native"  # the C sources
-SOURCES = ("table_plant.c", "fmi2_plant.c", "fmi2_plant_me.c", "fmi2_plant_state.c")
+SOURCES = ("table_plant.c", "plant_scenario.c", "fmi2_plant.c", "fmi2_plant_me.c",
+           "fmi2_plant_state.c")
 HEADERS = ("table_plant.h", "fmi2_plant.h")
 GENERATED = "phri_plant_generated.h"
 # the Real parameters the C code implements (PARAMETERS' order is the FMU's)
