@@ -8,6 +8,9 @@
      fault 4  fmi2DoStep sleeps sleep_s seconds in C (no Python signal can interrupt it)
      fault 5  fmi2DoStep writes through a null pointer (SIGSEGV)
 
+   -DFAULT_DEFAULT=K makes K the fault an instance starts with (default 0: none), for a
+   run that sets no parameter.
+
    fmi2Instantiate refuses a GUID other than GUID below, as a generated FMU does. */
 #include <signal.h>
 #include <stdint.h>
@@ -17,6 +20,10 @@
 #include <math.h>
 #include <time.h>
 #include "fmi2Functions.h"
+
+#ifndef FAULT_DEFAULT
+#define FAULT_DEFAULT 0
+#endif
 
 #define GUID "{5ec0f1a7-0000-4000-8000-00000000fa17}"
 
@@ -38,7 +45,7 @@ static void logmsg(Inst* m, fmi2Status s, const char* msg) {
 
 static void reset(Inst* m) {
     m->gain = 20.0; m->sleep_s = 3600.0; m->v = m->f = m->cmd = 0.0;
-    m->fault = 0; m->fault_step = 1; m->steps = 0; m->vi = m->ifc = 1;
+    m->fault = FAULT_DEFAULT; m->fault_step = 1; m->steps = 0; m->vi = m->ifc = 1;
 }
 
 const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }

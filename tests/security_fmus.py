@@ -5,7 +5,8 @@
   ``F_r_cmd = gain * v_meas``, the two Boolean switches (so every controller name
   binds) and the fault parameters ``fault`` (Integer, ``FAULTS``) and
   ``fault_step`` (Integer k: the fault starts in the k-th fmi2DoStep, at
-  t = (k - 1) h): fmi2Error, NaN output, a sleep in C (``sleep_s``), a segfault.
+  t = (k - 1) h): fmi2Error, NaN output, a sleep in C (``sleep_s``), a segfault;
+  ``fault_fmu(5)``: a binary that segfaults in its first step with no parameter set.
   Its fmi2Instantiate refuses any GUID but its own.
 - ``python_fault_fmu()``: the same stand-in as a pythonfmu FMU whose do_step raises
   a Python exception at step ``fault_step`` when ``fault`` = 3.
@@ -63,17 +64,21 @@ FAULT_XML = f'''<?xml version="1.0" encoding="UTF-8"?>
 
 
 @functools.cache
-def fault_fmu():
-    """The C fault controller (compiled once per test process with the system compiler)."""
+def fault_fmu(default_fault=0):
+    """The C fault controller (compiled once per test process with the system compiler);
+    ``default_fault``: a ``FAULTS`` value the binary starts with, without any parameter
+    set (the XML's start of ``fault`` says 0 all the same)."""
     import fmpy
 
     d = mf.root() / "security"
     d.mkdir(exist_ok=True)
-    so = d / "fault.so"
+    tag = f"_{default_fault}" if default_fault else ""
+    so = d / f"fault{tag}.so"
     include = Path(fmpy.__file__).parent / "c-code"
     subprocess.run([compiler() or "cc", "-shared", "-fPIC", "-O1", f"-I{include}",
-                    str(FAULT_C), "-o", str(so), "-lm"], check=True, capture_output=True)
-    dst = d / "fault.fmu"
+                    f"-DFAULT_DEFAULT={int(default_fault)}", str(FAULT_C), "-o", str(so),
+                    "-lm"], check=True, capture_output=True)
+    dst = d / f"fault{tag}.fmu"
     with zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zf:
         zf.writestr("modelDescription.xml", FAULT_XML)
         zf.write(so, "binaries/linux64/fault.so")
