@@ -314,7 +314,11 @@ def compare(run, ref_names, ref):
         failed.sort(key=lambda f: -f[0])
         more = f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""
         return Verdict("fails", failed[0][1] + more, worst)
-    return Verdict("passes", f"{len(worst)} variables, {int(keep.sum())} points", worst)
+    detail = f"{len(worst)} variables, {int(keep.sum())} points"
+    if worst:
+        name = max(worst, key=worst.get)
+        detail += f"; worst {name}, {worst[name]:.2g} of the band"
+    return Verdict("passes", detail, worst)
 
 
 # -- the folder ------------------------------------------------------------------------------

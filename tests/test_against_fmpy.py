@@ -38,7 +38,8 @@ def copy(src, dst, edit_xml=None, drop=()):
     return dst
 
 
-def write_csv(path, names, rows):
+def write_csv(path, names, *columns):
+    rows = np.column_stack(columns)
     path.write_text(",".join(f'"{n}"' for n in names) + "\n"
                     + "".join(",".join(repr(float(v)) for v in row) + "\n" for row in rows))
 
@@ -48,7 +49,7 @@ def counter_reference(path, scale=1.0):
     x and F times ``scale``."""
     t = np.arange(11) * 0.1
     write_csv(path, ["time", "x", "F", "count"],
-              zip(t, scale * t, scale * (2.0 + 0 * t), np.arange(11)))
+              t, scale * t, scale * (2.0 + 0 * t), np.arange(11))
 
 
 def switch_reference(path):
@@ -59,7 +60,7 @@ def switch_reference(path):
     x = np.where(t < T_EVENT, 2.0 * t, 0.55 - 4.0 * (t - T_EVENT))
     mode = (t > T_EVENT).astype(float)
     mode[np.flatnonzero(t == T_EVENT)[1]] = 1.0  # the right limit
-    write_csv(path, ["time", "x", "mode"], zip(t, x, mode))
+    write_csv(path, ["time", "x", "mode"], t, x, mode)
 
 
 def mass_ramp_reference(path):
@@ -72,7 +73,7 @@ def mass_ramp_reference(path):
     v = np.where(t <= 1.0, 2 * t - 4 + 4 * np.exp(-t / 2), 2 + (v1 - 2) * s)
     x = np.where(t <= 1.0, 1 + t**2 - 4 * t + 8 * (1 - np.exp(-t / 2)),
                  x1 + 2 * (t - 1) + 2 * (v1 - 2) * (1 - s))
-    write_csv(path, ["time", "x", "v"], zip(t, x, v))
+    write_csv(path, ["time", "x", "v"], t, x, v)
 
 
 def add_units(xml):
@@ -105,6 +106,7 @@ def corpus(tmp_path_factory):
          lambda x: x.replace('stepSize="0.1"', 'stepSize="0.3"'))
     report, js = d / "report.md", d / "report.json"
     proc = tool(fmus, "--input-dir", inputs, "--out", report, "--json", js, "--timeout", 120)
+    print(proc.stdout)  # the report (pytest -s shows it; docs/master.md quotes it)
     records = {Path(r["fmu"]).name: r for r in json.loads(js.read_text())["records"]}
     return proc, records, report.read_text(), fmus
 
@@ -142,7 +144,7 @@ def test_the_event_reference_and_the_input_file_beside_the_fmu(corpus):
     assert r["input_file"] == str(fmus / "switch_in.csv")
     assert r["settings"]["interface"] == "ME" and r["settings"]["relative_tolerance"] == 1e-5
     assert verdicts(records, "switch.fmu") == ("passes", "passes")
-    assert r["ours"]["detail"] == "2 variables, 11 points"  # the two event rows skipped
+    assert r["ours"]["detail"].startswith("2 variables, 11 points; worst ")  # 2 event rows skipped
     assert r["ours"]["worst"]["x"] < 0.1
 
 
@@ -156,10 +158,12 @@ def test_an_input_file_from_input_dir_and_ours_against_fmpy(corpus):
 
 
 def test_a_ramp_input_against_its_closed_form(corpus):
-    """F = t from mass_ramp_in.csv: ours interpolates the input between the file's rows
-    (2.7e-5 m from the closed form); fmpy 0.3.32 sets a continuous input of a Model
-    Exchange FMU only at the end of each output interval and is 1.1e-2 m off, more than
-    the band (0.9 mm): the reason a reference beats fmpy as the yardstick."""
+    """F = t from mass_ramp_in.csv: ours sets the interpolated input with every
+    fmi2SetTime (within 0.1 of the band); fmpy 0.3.32 sets a Model Exchange FMU's
+    continuous inputs in its root function and after each output step, not in CVode's
+    right-hand side, so an FMU without event indicators sees the input held between its
+    output steps: 1.1e-2 m off, more than the band (0.9 mm). Why a reference beats
+    fmpy as the yardstick."""
     _, records, _, _ = corpus
     r = records["mass_ramp.fmu"]
     assert r["against"] == "reference" and r["input_file"].endswith("mass_ramp_in.csv")
@@ -221,7 +225,7 @@ def test_interpolation_across_an_event_and_the_skipped_instants():
     ref = np.column_stack([[0.0, 0.5, 1.0, 1.0, 1.5, 2.0], [0.0, 0.5, 1.0, 5.0, 5.5, 6.0]])
     run = af.Run(["time", "y"], np.column_stack([t, y]))
     v = af.compare(run, ["time", "y"], ref)
-    assert v.verdict == "passes" and v.detail == "1 variables, 4 points"
+    assert v.verdict == "passes" and v.detail == "1 variables, 4 points; worst y, 0 of the band"
     # the same result without its event rows: a straight line from 1 to 6 fails at 1.5
     smooth = af.Run(["time", "y"], np.column_stack([[0.0, 1.0, 2.0], [0.0, 1.0, 6.0]]))
     v = af.compare(smooth, ["time", "y"], ref)
