@@ -74,6 +74,14 @@ class UsageError(Exception):
     """A bad command line: exit code 2."""
 
 
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM of the harness: its children are killed, exit 128 + signal."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
 # -- settings -------------------------------------------------------------------------------
 
 def settings(fmu, reference=None, input_file=None):
@@ -99,7 +107,8 @@ def settings(fmu, reference=None, input_file=None):
     output = None
     if reference is not None:
         output = [c for c in _read_csv(reference)[0] if c != "time"]
-    return {"fmu": str(Path(fmu).resolve()), "interface": interface, "start_time": t0,
+    return {"fmu": str(Path(fmu).resolve()), "fmi_version": md.fmiVersion,
+            "interface": interface, "start_time": t0,
             "stop_time": t1, "output_interval": interval, "relative_tolerance": rtol,
             "input_file": str(Path(input_file).resolve()) if input_file else None,
             "output": output}
@@ -197,7 +206,7 @@ def _run_in(tmp, simulator, s, timeout):
     with open(log, "wb") as out:
         with _LIVE_LOCK:
             if _STOPPING:
-                raise KeyboardInterrupt
+                raise Interrupted(signal.SIGTERM)
             proc = subprocess.Popen([sys.executable, "-m", "doctools.against_fmpy", "--child",
                                      simulator, json.dumps(s), result], cwd=tmp, env=env,
                                     stdout=out, stderr=subprocess.STDOUT,
@@ -212,7 +221,7 @@ def _run_in(tmp, simulator, s, timeout):
             with _LIVE_LOCK:
                 _LIVE.discard(proc)
         if _STOPPING:
-            raise KeyboardInterrupt
+            raise Interrupted(signal.SIGTERM)
     if code is None:
         return Run(error=f"timeout: no result after {timeout:g} s; the child was killed")
     if code < 0:
@@ -400,14 +409,15 @@ def markdown(records, directory):
     lines = [f"# Our master against fmpy: {directory}", "",
              f"Band: |y - y_ref| <= {RELATIVE_BAND:g} * (max(y_ref) - min(y_ref)) + "
              f"{ABSOLUTE_BAND:g} at the reference's time points that are not event instants.",
-             "", "| FMU | interface | input | against | ours | fmpy | ours: detail | "
-             "fmpy: detail |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "", "| FMU | FMI | interface | input | against | ours | fmpy | ours: detail | "
+             "fmpy: detail |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in records:
         s = r.get("settings") or {}
         name = os.path.relpath(r["fmu"], directory)
+        inp = Path(r["input_file"]).name if r["input_file"] else ""
         lines.append("| " + " | ".join(cell(x) for x in (
-            name, s.get("interface", "?"), Path(r["input_file"]).name if r["input_file"]
-            else "", r["against"], r["ours"]["verdict"], r["fmpy"]["verdict"],
+            name, s.get("fmi_version", "?"), s.get("interface", "?"), inp, r["against"],
+            r["ours"]["verdict"], r["fmpy"]["verdict"],
             r["ours"]["detail"], r["fmpy"]["detail"])) + " |")
     missing = shortfall(records)
     counts = {sim: sum(r[sim]["verdict"] == "passes" for r in records) for sim in SIMULATORS}
@@ -461,7 +471,16 @@ def main(argv=None):
         print(f"{os.path.relpath(r['fmu'], args.directory)}: ours {r['ours']['verdict']}, "
               f"fmpy {r['fmpy']['verdict']}", file=sys.stderr, flush=True)
 
-    records = check_all(found, args.timeout, args.jobs, progress)
+    def stop(signum, frame):
+        raise Interrupted(signum)
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    try:
+        records = check_all(found, args.timeout, args.jobs, progress)
+    except Interrupted as exc:  # every child is killed by now
+        print(f"interrupted by {signal.Signals(exc.signum).name}: no report", file=sys.stderr)
+        return 128 + exc.signum
     text = markdown(records, args.directory)
     sys.stdout.write(text)
     if args.out:

@@ -5,8 +5,10 @@ a crashing FMU, a broken archive and an FMU off by 1 % among them."""
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import foreign_fmus as ff
@@ -111,6 +113,10 @@ def corpus(tmp_path_factory):
     return proc, records, report.read_text(), fmus
 
 
+def report_json(corpus):
+    return corpus[3].parent / "report.json"
+
+
 def verdicts(records, name):
     return records[name]["ours"]["verdict"], records[name]["fmpy"]["verdict"]
 
@@ -201,6 +207,8 @@ def test_fmpy_passes_and_ours_does_not_is_counted_and_the_exit_code(corpus):
     assert report.rstrip().splitlines()[-1] == \
         "fmpy passes and ours does not: 1 (counter_step03.fmu)"
     assert proc.returncode == 1, proc.stderr
+    listed = json.loads((report_json(corpus)).read_text())["fmpy_passes_ours_not"]
+    assert [Path(f).name for f in listed] == ["counter_step03.fmu"]
 
 
 def test_exit_code_0_and_usage_errors(tmp_path):
@@ -215,6 +223,55 @@ def test_exit_code_0_and_usage_errors(tmp_path):
         proc = tool(*args)
         assert proc.returncode == 2, args
         assert proc.stdout == ""
+
+
+def test_a_hanging_fmu_is_killed_at_the_timeout(tmp_path):
+    """fault 4: the first fmi2DoStep sleeps an hour in C; both children are killed (their
+    sessions: nothing is left running) and the verdicts say so."""
+    fmu = copy(sf.fault_fmu(sf.FAULTS["sleep"]), tmp_path / "hang" / "hang.fmu", add_units)
+    js = tmp_path / "hang.json"
+    proc = tool(tmp_path / "hang", "--timeout", 8, "--json", js)
+    assert proc.returncode == 0, proc.stdout + proc.stderr  # fmpy does not pass either
+    (r,) = json.loads(js.read_text())["records"]
+    for sim in ("ours", "fmpy"):
+        assert r[sim]["verdict"] == "errors"
+        assert r[sim]["detail"] == "timeout: no result after 8 s; the child was killed"
+    assert running(fmu) == []
+
+
+def running(fmu):
+    """The pids of the processes whose command line names ``fmu`` (the children)."""
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if str(fmu).encode() in cmdline.read_bytes():
+                found.append(int(cmdline.parent.name))
+        except OSError:
+            continue
+    return found
+
+
+def test_sigterm_kills_the_children_and_exits_143(tmp_path):
+    fmu = copy(sf.fault_fmu(sf.FAULTS["sleep"]), tmp_path / "hang" / "hang.fmu", add_units)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    proc = subprocess.Popen([sys.executable, "-m", "doctools.against_fmpy",
+                             str(tmp_path / "hang"), "--timeout", "120"], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(running(fmu)) < 2 and time.monotonic() < deadline:  # both children
+            time.sleep(0.2)
+        assert len(running(fmu)) == 2
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "interrupted by SIGTERM: no report" in err and out == ""
+    assert running(fmu) == []
 
 
 def test_interpolation_across_an_event_and_the_skipped_instants():
