@@ -13,8 +13,7 @@ same settings given explicitly to both (``settings``):
 - Co-Simulation when the FMU has it, else Model Exchange (fmpy's choice);
 - start and stop time from the DefaultExperiment, else 0 and start + 1 s;
 - the output interval (ours: the communication step) from the DefaultExperiment's
-  stepSize, else fmpy's default for the interface; doubled while it gives more than
-  1000 intervals, as fmpy doubles it;
+  stepSize as it is, else fmpy's default for the interface;
 - the relative tolerance from the DefaultExperiment, else fmpy's 1e-5 for Model
   Exchange (Co-Simulation: none given);
 - the input file ``NAME_in.csv`` beside ``NAME.fmu``, else in ``--input-dir``
@@ -63,7 +62,7 @@ import numpy as np
 RELATIVE_BAND = 1e-3  # of the reference's range
 ABSOLUTE_BAND = 1e-6
 EVENT_CLOSE = 1e-9  # relative (to max(1, |t|)): a reference point this close to an event instant
-MAX_INTERVALS = 1000  # fmpy doubles its output interval while it gives more
+MAX_INTERVALS = 1000  # fmpy doubles its default output interval while it gives more
 ME_TOLERANCE = 1e-5  # fmpy's relative tolerance of Model Exchange
 DEFAULT_TIMEOUT = 300.0  # s per FMU and simulator
 SIMULATORS = ("ours", "fmpy")
@@ -95,13 +94,13 @@ def settings(fmu, reference=None, input_file=None):
     t0 = float(de.startTime) if de is not None and de.startTime is not None else 0.0
     t1 = float(de.stopTime) if de is not None and de.stopTime is not None else t0 + 1.0
     if de is not None and de.stepSize is not None:
-        interval = float(de.stepSize)
+        interval = float(de.stepSize)  # as it is (fmpy's defaults would double it, below)
     elif interface == "CS":
         interval = float(auto_interval(t1 - t0))
-    else:  # fmpy's Model Exchange default: its step size, 10^(round(log10 T) - 3)
+    else:  # fmpy's Model Exchange default: its step size 10^(round(log10 T) - 3), doubled
         interval = float(10 ** (np.round(np.log10(t1 - t0)) - 3))
-    while (t1 - t0) / interval > MAX_INTERVALS:
-        interval *= 2
+        while (t1 - t0) / interval > MAX_INTERVALS:
+            interval *= 2
     rtol = float(de.tolerance) if de is not None and de.tolerance is not None else (
         ME_TOLERANCE if interface == "ME" else None)
     output = None

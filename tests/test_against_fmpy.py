@@ -287,3 +287,24 @@ def test_interpolation_across_an_event_and_the_skipped_instants():
     smooth = af.Run(["time", "y"], np.column_stack([[0.0, 1.0, 2.0], [0.0, 1.0, 6.0]]))
     v = af.compare(smooth, ["time", "y"], ref)
     assert v.verdict == "fails" and "off at t = 1.5 s" in v.detail
+
+
+def test_the_settings_from_the_default_experiment_else_fmpys_defaults(tmp_path):
+    import re
+
+    def without_de(xml):
+        return re.sub(r"<DefaultExperiment[^>]*/>", "", xml)
+
+    cs = af.settings(copy(ff.counter_fmu(), tmp_path / "cs.fmu", without_de))
+    me_ = af.settings(copy(me.cos_fmu(), tmp_path / "me.fmu", without_de))
+    # fmpy's defaults over 1 s: CS auto_interval(1) = 2 ms; ME its step size 1 ms
+    assert (cs["interface"], cs["start_time"], cs["stop_time"]) == ("CS", 0.0, 1.0)
+    assert cs["output_interval"] == 0.002 and cs["relative_tolerance"] is None
+    assert me_["interface"] == "ME" and me_["output_interval"] == 0.001
+    assert me_["relative_tolerance"] == 1e-5
+    own = af.settings(copy(me.cos_fmu(), tmp_path / "own.fmu", lambda x: re.sub(
+        r"<DefaultExperiment[^>]*/>", '<DefaultExperiment startTime="1" stopTime="11" '
+        'stepSize="1e-4" tolerance="1e-7"/>', x)))
+    # the DefaultExperiment's, the step not doubled to fewer than 1000 intervals
+    assert (own["start_time"], own["stop_time"], own["output_interval"],
+            own["relative_tolerance"]) == (1.0, 11.0, 1e-4, 1e-7)
