@@ -14,8 +14,9 @@ same settings given explicitly to both (``settings``):
 - start and stop time from the DefaultExperiment, else 0 and start + 1 s;
 - the output interval (ours: the communication step) from the DefaultExperiment's
   stepSize as it is, else fmpy's default for the interface;
-- the relative tolerance from the DefaultExperiment, else fmpy's 1e-5 for Model
-  Exchange (Co-Simulation: none given);
+- the relative tolerance from the DefaultExperiment, else fmpy's 1e-5, for Model
+  Exchange (Co-Simulation: fmpy gives the DefaultExperiment's to fmi2SetupExperiment,
+  ours no tolerance);
 - the input file ``NAME_in.csv`` beside ``NAME.fmu``, else in ``--input-dir``
   (the Reference-FMUs convention), when there is one;
 - the variables: the reference's columns when there is a reference, else the FMU's
@@ -94,7 +95,7 @@ def settings(fmu, reference=None, input_file=None):
     t0 = float(de.startTime) if de is not None and de.startTime is not None else 0.0
     t1 = float(de.stopTime) if de is not None and de.stopTime is not None else t0 + 1.0
     if de is not None and de.stepSize is not None:
-        interval = float(de.stepSize)  # as it is (fmpy's defaults would double it, below)
+        interval = float(de.stepSize)  # as it is; fmpy's own defaults would double it
     elif interface == "CS":
         interval = float(auto_interval(t1 - t0))
     else:  # fmpy's Model Exchange default: its step size 10^(round(log10 T) - 3), doubled
