@@ -120,12 +120,12 @@ def test_fmu_runner_planar_batch_equals_in_process(tmp_path, planar_fmus):
 def test_shipped_planar_spec():
     spec = load_spec("planar")
     assert isinstance(spec, PlanarBatchSpec)
-    assert spec.controllers == ("per-axis", "caster", "classifier", "blend")
+    assert spec.controllers == ("per-axis", "caster", "classifier", "blend", "partner")
     assert len(spec.seeds) >= 10
     assert set(spec.scenarios) == {"straight", "lateral", "rotate", "corridor", "pivot",
                                    "diagonal_turn", "turn180", "slalom", "stop_reverse"}
     runs = spec.runs("planar-fmu")
-    assert len(runs) == spec.n_runs == 9 * 4 * len(spec.seeds)
+    assert len(runs) == spec.n_runs == 9 * 5 * len(spec.seeds)
     assert len({r.run_id for r in runs}) == len(runs)
     assert {r.study for r in runs} == {"planar"}
     generated = load_spec("planar_random")

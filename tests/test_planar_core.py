@@ -174,7 +174,7 @@ def test_the_figures_command_writes_the_study(tmp_path):
     assert main(["--out", str(tmp_path), "--seeds", "1"]) == 0
     import pandas as pd
     metrics = pd.read_csv(tmp_path / "metrics.csv")
-    assert len(metrics) == 9 * 4  # the shipped planar scenarios x the strategies
+    assert len(metrics) == 9 * 5  # the shipped planar scenarios x the strategies
     assert np.isfinite(metrics["ISE"]).all() and np.isfinite(metrics["efficiency"]).all()
     for name in ("top_rotate.png", "profiles.png", "metric_bars.png", "corridor_caster.gif"):
         assert (tmp_path / name).stat().st_size > 1000, name

@@ -1,4 +1,4 @@
-"""The planar haptic controller: four answers to the translate-or-rotate ambiguity.
+"""The planar haptic controller: five answers to the translate-or-rotate ambiguity.
 
 The robot measures, in its own frame (e along the table, n across it) at its grasp,
 the grasp velocity (v_e, v_n), the yaw rate omega and its wrist force/torque
@@ -46,6 +46,18 @@ on (v_e, F_e). Across the table they differ:
   at the robot's grasp is a moment tau_h about the human's; 'translate' also damps the
   yaw, tau_r = -(1 - p_rot) b_rot omega (the heading is to be kept). With ``moment_ifc`` the
   IFC (2.41)-(2.43) also acts on the moment about the centre (``wrench``).
+- ``partner``: the robot's end does what a second carrier's would, from the intent the
+  human's wrench shows. The table is rigid, so both ends move alike along e, and across it
+  the robot's end is displaced by the human's displacement plus L times the turn. A human
+  whose arm is a PD of stiffness K_h and whose wrist one of K_th (the same time constant)
+  pushes F_h,n = K_h dn_h and twists tau_h = K_th dtheta; a partner at the robot's end
+  with the same arm would push K_h (dn_h + L dtheta):
+
+      F_r,e = F_h,e (the axial observer's estimate),   F_r,n = F_h,n + rho L tau_h,
+      tau_r = -b_partner omega,
+
+  rho the arm-to-wrist stiffness ratio K_h/K_th (10 1/m^2 for the virtual human; lower,
+  because the wrist-torque estimate's noise is amplified by rho L).
 """
 
 import math
@@ -106,7 +118,12 @@ class PlanarController:
         self.m_lat = lateral_effective_mass(p.M, I_z, self.half)
         self.lateral = HapticController(p.axial.with_values(M=self.m_lat, b0=p.b0_lat))
         self.translation = HapticController(p.axial)
-        self.rotation = HapticController(p.axial.with_values(M=I_z / (self.half * self.half)))
+        # the rotation observer at m_rot sees R_v (M/m_rot)^2: in momentum and force units it is
+        # then the translation observer's filter, so the wrist torque, a difference of their
+        # two estimates, is the true torque through one filter, not a difference of two lags
+        m_rot = I_z / (self.half * self.half)
+        self.rotation = HapticController(
+            p.axial.with_values(M=m_rot, R_v=p.R_v * (p.M / m_rot) ** 2))
         self.rate_cls = min(1.0, p.Ts / p.T_cls)
         self.reset()
 
@@ -167,12 +184,16 @@ class PlanarController:
             F_n_cmd = _clip(F_n_cmd, p.F_max)
             # 'translate' holds the heading: yaw damping
             tau_cmd = _clip(tau_cmd - (1.0 - self.p_rot) * p.b_rot * omega, p.F_max * half)
+        elif p.strategy == "partner":  # the robot's end as a second carrier's
+            F_n_cmd = _clip(F_h_n + p.rho_partner * p.L * tau_h, p.F_max)
+            tau_cmd = _clip(-p.b_partner * omega, p.F_max * half)
         elif p.strategy == "caster":
             F_n_cmd = _clip(-p.B_lat * v_n, p.F_max)
             tau_cmd = _clip(-p.b_yaw * omega, p.F_max * half)
         else:  # classifier
             F_n_cmd = (1.0 - self.p_rot) * tr.F_r_cmd + self.p_rot * ro.F_r_cmd
-        F_e_cmd = a.F_r_cmd
+        # along the table the partner mirrors the human's force (the thesis's observer (2.22))
+        F_e_cmd = _clip(a.F_h_est, p.F_max) if p.strategy == "partner" else a.F_r_cmd
         c, s = _cos(theta), _sin(theta)
         self.last = out = PlanarControllerOutput(
             F_e_cmd * c - F_n_cmd * s, F_e_cmd * s + F_n_cmd * c, tau_cmd, F_e_cmd, F_n_cmd,

@@ -4,7 +4,7 @@ Every 1D parameter keeps its name, unit, default and check; it sets each 1D
 controller the planar one runs (the axial channel always, and the lateral or
 yaw channel as the strategy says). The planar parameters choose the strategy and
 give the table's dimensions (the robot's model of it), the caster's damping, the
-classifier's scales and the blend's shares.
+classifier's scales, the blend's shares and the partner's gains.
 """
 
 from dataclasses import dataclass, fields, replace
@@ -14,10 +14,10 @@ from ..params import PARAMETERS as PARAMETERS_1D
 from ..params import ControllerParams
 from ..params import _check as _check_1d
 
-STRATEGIES = ("per-axis", "caster", "classifier", "blend")
+STRATEGIES = ("per-axis", "caster", "classifier", "blend", "partner")
 PARAMETERS = {
     "strategy": ("per-axis", "", "choice",
-                 "planar strategy: per-axis, caster, classifier or blend"),
+                 "planar strategy: per-axis, caster, classifier, blend or partner"),
     **PARAMETERS_1D,
     "L": (2.0, "m", "pos", "table length between the grasps (the robot's model)"),
     "W": (1.0, "m", "pos", "table width (the robot's model of the yaw inertia)"),
@@ -34,6 +34,10 @@ PARAMETERS = {
                 "about the human's grasp (1: equal shares)"),
     "b_rot": (20.0, "N.m.s/rad", "nonneg", "blend: yaw damping in 'translate' (the thesis's "
               "b0 at the half-length lever, b0 (L/2)^2)"),
+    "rho_partner": (5.0, "1/m2", "nonneg", "partner: lateral force per unit of wrist torque "
+                    "and length, rho L tau_h (the human's arm-to-wrist stiffness ratio, "
+                    "Kp_h/Kp_th = 10 for the virtual human, lowered for the estimate's noise)"),
+    "b_partner": (20.0, "N.m.s/rad", "nonneg", "partner: yaw damping of the robot's wrist"),
     "moment_ifc": (False, "", "bool", "blend: the IFC (2.41)-(2.43) on the moment about the "
                    "centre too"),
 }
@@ -88,6 +92,8 @@ class PlanarControllerParams:
     k_mirror: float = PARAMETERS["k_mirror"][0]
     k_wrist: float = PARAMETERS["k_wrist"][0]
     b_rot: float = PARAMETERS["b_rot"][0]
+    rho_partner: float = PARAMETERS["rho_partner"][0]
+    b_partner: float = PARAMETERS["b_partner"][0]
     moment_ifc: bool = PARAMETERS["moment_ifc"][0]
 
     def __post_init__(self):

@@ -33,7 +33,7 @@ SCENARIOS = ("straight", "lateral", "rotate", "corridor", "pivot", "diagonal_tur
              "slalom", "stop_reverse")  # the shipped planar scenarios, in display order
 L_TABLE, W_TABLE = 2.0, 1.0  # the default table
 COLOURS = {"per-axis": "tab:red", "caster": "tab:blue", "classifier": "tab:green",
-           "blend": "tab:purple"}
+           "blend": "tab:purple", "partner": "tab:orange"}
 BARS = ("path_dev", "final_pos_err", "F_h_avg", "tau_int_avg", "E_h", "efficiency")
 
 
