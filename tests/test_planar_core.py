@@ -145,7 +145,7 @@ def test_bad_parameters_are_refused_with_clear_errors():
         run_planar_in_process("lateral", "magic", 0)
 
 
-@pytest.mark.parametrize("strategy", ["per-axis", "caster", "classifier", "blend"])
+@pytest.mark.parametrize("strategy", ["per-axis", "caster", "classifier", "blend", "partner"])
 def test_state_rollback_repeats_the_run_bit_for_bit(strategy):
     plant = PlanarTablePlant(PlanarPlantParams(scenario="corridor", seed=5))
     ctrl = PlanarController(PlanarControllerParams(strategy=strategy, variable_impedance=True,
