@@ -5,7 +5,7 @@ Built like HapticController.fmu: inside the FMU this file is
 staged copy of the whole 1D core, ``phri_haptic_controller2d_core_<digest>.planar``.
 Sampling as in HapticController.fmu: one sample at every instant t0 + j Ts in
 [t, t + h) on the held inputs, so h = Ts, n Ts or Ts / n; any other h is refused.
-``strategy`` is a String parameter: per-axis, caster, classifier or blend.
+``strategy`` is a String parameter: per-axis, caster, classifier, blend or partner.
 """
 
 import math
@@ -83,8 +83,9 @@ class HapticController2DSlave(CoreSlave):
     model_identifier = "HapticController2D"
     description = ("Planar pHRI controller: the thesis's haptic controller along the table and "
                    "a strategy across it (per-axis, caster, or an intention classifier feeding "
-                   "per-primitive VIC and IFC, or a blend of mirror and per-axis driven by it), "
-                   "discrete with period Ts")
+                   "per-primitive VIC and IFC, a blend of mirror and per-axis driven by it, or "
+                   "a partner that does at its end what a second carrier would), discrete with "
+                   "period Ts")
     role = "controller"
     parameters = PARAMETERS
     inputs = INPUTS

@@ -35,6 +35,7 @@ def test_the_shipped_planar_system_is_generated():
                                                        ("lateral", "caster", 1),
                                                        ("slalom", "blend", 2),
                                                        ("random:3", "blend", 0),
+                                                       ("corridor", "partner", 3),
                                                        ("turn180", "per-axis", 1)])
 def test_the_master_runs_the_fmus_like_the_in_process_loop(planar_fmus, scenario, strategy,
                                                            seed):
