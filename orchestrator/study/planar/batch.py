@@ -47,8 +47,9 @@ UNSUPPORTED = {
     "system": "a planar batch runs the shipped planar system; swap its FMUs with [fmus]",
     "step": "the planar cores step at the controller period controller.Ts",
     "algorithm": "a planar batch runs Gauss-Seidel, controller first",
-    "controllers": "a planar spec lists 'strategies' (per-axis, caster, classifier, blend); every "
-                   "channel runs VIC+IFC unless [fixed] sets controller.variable_impedance / "
+    "controllers": "a planar spec lists 'strategies' (per-axis, caster, classifier, blend, "
+                   "partner); every channel runs VIC+IFC unless [fixed] sets "
+                   "controller.variable_impedance / "
                    "controller.internal_force_control",
     "human_population": "the population of virtual humans is drawn for the 1D table study; "
                         "a planar spec keeps the planar human's own parameters",
