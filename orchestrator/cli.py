@@ -25,6 +25,7 @@ import traceback
 
 from .commands import batch, bench, build, info, report, run, simulate, tune, validate
 from .commands import list as list_verb
+from .engine import watchdog
 from .engine.errors import ConfigError, PhriCosimError
 
 EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_RUN_FAILED = 1, 2, 3
@@ -73,6 +74,18 @@ def main(argv=None):
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    code = EXIT_INTERNAL
+    try:
+        code = _outcome(args)
+        return code
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        watchdog.exit_if_host(code)  # a forked run host ends here, its work done
+
+
+def _outcome(args):
+    """The verb's exit code: its own, or the one of the error it raised (the table in
+    this module's docstring)."""
     try:
         return args.handler(args) or 0
     except ConfigError as exc:
@@ -92,8 +105,6 @@ def main(argv=None):
         print(f"phri-cosim {args.verb}: internal error (a bug of phri-cosim, please report it "
               "with the traceback above)", file=sys.stderr)
         return EXIT_INTERNAL
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _fail(args, exc, code):

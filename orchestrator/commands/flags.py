@@ -26,26 +26,45 @@ def add_simulation_flags(p):
                         "or a bare name unique among the unconnected inputs); continuous Real "
                         "inputs linear, the others held, a repeated time a jump (docs/master.md)")
     p.add_argument("--run-timeout", type=float, default=None, metavar="S",
-                   help="seconds the run may take: it runs in a child process, killed past "
-                        "S (an FMU error, exit 3; a crashing FMU is one too)")
+                   help="seconds the run may take: its run host is killed past S (an FMU "
+                        "error, exit 3, like a crashing FMU; docs/security.md)")
+    p.add_argument("--save-partial", action="store_true",
+                   help="on a failed run (also a crashed or timed-out one), keep the rows "
+                        "recorded before the failure as timeseries.partial.csv")
     add_integration_flags(p)
 
 
 def watched(args, verb, stale):
-    """``--run-timeout``: the verb's exit code from a watched child run host
-    (``orchestrator.engine.watchdog``), or None when this process runs the work itself."""
+    """The verb's exit code from its run host (``orchestrator.engine.watchdog``: a child
+    forked to do the work, so that a crashing or hanging FMU is an FMU error with its
+    run.json), or None when this process does the work: in the run host itself, for a
+    run that writes no ``--out`` (``--check``, ``--export-ssp`` alone), for
+    ``--in-process`` without ``--run-timeout`` (no FMU code), and where no process can be
+    forked (Windows, ``PHRI_COSIM_FORK=0``)."""
     from ..engine import watchdog
     from ..engine.errors import ConfigError
 
-    if args.run_timeout is None or watchdog.in_run_host():
+    if watchdog.in_host():
         return None
     watchdog.check_timeout(args.run_timeout)
+    timeout = args.run_timeout
     if args.out is None or args.check:
-        raise ConfigError("--run-timeout limits a run that writes --out DIR; it does not "
-                          "apply to --check or to --export-ssp alone")
-    what = ", ".join(args.fmu) or args.system or "the shipped system's"
-    return watchdog.run_watched(args.argv, timeout=args.run_timeout, out=args.out, verb=verb,
-                                what=what, stale=stale)
+        if timeout is not None:
+            raise ConfigError("--run-timeout limits a run that writes --out DIR; it does not "
+                              "apply to --check or to --export-ssp alone")
+        return None
+    if getattr(args, "in_process", False) and timeout is None:
+        return None
+    if not watchdog.can_fork():
+        if timeout is not None:
+            raise ConfigError(f"--run-timeout needs a run host forked from this process, "
+                              f"which this system or {watchdog.FORK_ENV}=0 does not allow; "
+                              "drop --run-timeout")
+        return None
+    what = ", ".join(args.fmu) or getattr(args, "system", None) or "the shipped system's"
+    return watchdog.host(watchdog.Watch(out=args.out, verb=verb, what=what, stale=stale,
+                                        timeout=timeout, save_partial=args.save_partial,
+                                        force=args.force))
 
 
 def add_force_flag(p):

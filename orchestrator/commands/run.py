@@ -18,10 +18,6 @@ from ..engine.errors import ConfigError
 from ..study import kinds
 from .flags import add_force_flag, add_simulation_flags, watched
 
-# what a run writes into --out (removed when its watched host dies)
-RUN_FILES = ("timeseries.csv", "timeseries.parquet", "metrics.csv", "metrics.units.json",
-             "timeseries.partial.csv", "FAILED")
-
 
 def add_parser(subparsers):
     p = subparsers.add_parser("run", help="run one scenario with one controller (the table study)",
@@ -44,9 +40,6 @@ def add_parser(subparsers):
                    help="step the pure-Python cores directly (the reference runner), no FMI")
     p.add_argument("--check", action="store_true", help="only run the pre-flight check")
     p.add_argument("--export-ssp", metavar="PATH", help="write the configured system as an .ssp")
-    p.add_argument("--save-partial", action="store_true",
-                   help="on a failed run, keep the rows recorded before the failure as "
-                        "timeseries.partial.csv")
     p.add_argument("--parquet", action="store_true",
                    help="also write DIR/timeseries.parquet (needs pandas and pyarrow; "
                         "default: the CSV only)")
@@ -77,7 +70,7 @@ def main(args):
     if refused:
         raise ConfigError(f"{refused[0]} does not apply to --study {kind.name}: "
                           f"{kind.refuses[refused[0]]}")
-    code = watched(args, "run", RUN_FILES)
+    code = watched(args, "run", _run_files())
     if code is not None:
         return code
     request = kinds.RunRequest(
@@ -98,3 +91,11 @@ def main(args):
     if line:
         print(line, file=sys.stdout)
     return 0
+
+
+def _run_files():
+    """What a run writes into --out (removed when its run host dies), and the rows it
+    streams there as it runs."""
+    from ..study import api
+
+    return (*api.OUTPUT_FILES, api.FAILED_NAME, api.PARTIAL_NAME, api.STREAM_NAME)

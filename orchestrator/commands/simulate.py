@@ -31,29 +31,40 @@ def main(args):
     from ..engine.single import is_fmu_path
 
     verb = _simulate_one_fmu if is_fmu_path(args.system) else _simulate_system
-    code = watched(args, "simulate", ("timeseries.csv", "timeseries.parquet"))
+    code = watched(args, "simulate", OUTPUT_FILES)
     if code is not None:
         return code
     return verb(args)
 
 
-def _write(sim, out, force=False):
-    """``DIR/timeseries.csv`` (of a complete run) and ``DIR/run.json``, in the folder
-    claimed for ``simulate`` (``orchestrator.engine.outdir``: checked only now, so that a
-    bad flag leaves no folder); raises the run's error after writing them."""
+# what simulate writes into --out besides run.json (removed when a run host dies)
+OUTPUT_FILES = ("timeseries.csv", "timeseries.parquet", "timeseries.partial.csv", "FAILED")
+
+
+def _write(sim, out, force=False, save_partial=False):
+    """``DIR/timeseries.csv`` (of a complete run; of a failed one with ``save_partial``
+    ``DIR/timeseries.partial.csv``) and ``DIR/run.json``, in the folder claimed for
+    ``simulate`` (``orchestrator.engine.outdir``: checked only now, so that a bad flag
+    leaves no folder); raises the run's error after writing them."""
     with outdir.claim(out, "simulate", force=force):
-        return _write_claimed(sim, out)
+        return _write_claimed(sim, out, save_partial)
 
 
-def _write_claimed(sim, out):
+def _write_claimed(sim, out, save_partial=False):
     import json
     from pathlib import Path
 
-    from ..engine.recording import write_timeseries
+    from ..engine.recording import PARTIAL_NAME, write_csv, write_timeseries
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    for stale in OUTPUT_FILES:  # an earlier run's files are not this run's
+        (out / stale).unlink(missing_ok=True)
     files = write_timeseries(sim.timeseries, out) if sim.complete else []
+    if not sim.complete and save_partial:
+        df = sim.timeseries
+        write_csv(out / PARTIAL_NAME, [str(c) for c in df.columns], df.to_numpy(dtype=float))
+        files.append(PARTIAL_NAME)
     record = {"status": "ok" if sim.complete else str(sim.error), "complete": sim.complete,
               "rows": len(sim.timeseries), "config": sim.config, "fmus": sim.fmus,
               "preflight": sim.preflight, "units": dict(sim.timeseries.attrs.get("units", {})),
@@ -102,7 +113,7 @@ def _simulate_system(args):
                           "and --record COMPONENT.VARIABLE")
     sim = simulate(args.system, record=parse_record(args.record),
                    output_interval=args.output_interval, input_file=args.input_file, **common)
-    return _write(sim, args.out, args.force)
+    return _write(sim, args.out, args.force, args.save_partial)
 
 
 def _simulate_one_fmu(args):
@@ -143,4 +154,4 @@ def _simulate_one_fmu(args):
                        step=args.step, output_interval=args.output_interval,
                        relative_tolerance=rtol, input_file=args.input_file, output=output,
                        params=params, interface=interface, solver=args.solver)
-    return _write(sim, args.out, args.force)
+    return _write(sim, args.out, args.force, args.save_partial)

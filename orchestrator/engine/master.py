@@ -65,7 +65,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import interrupts, steploop
+from . import interrupts, spool, steploop, watchdog
 from .errors import ConfigError, FMUError
 from .fmi3 import instance_class, is_fmi3
 from .fmi3_me import FMU3MEInstance
@@ -484,8 +484,8 @@ class Master:
     def _run(self):
         columns_storage = (["time"] + [a for a in self.recorded if a in self.real_index]
                            + [a for a in self.recorded if a in self.int_index])
-        recorder = self.recorder_factory(columns_storage, self.n + 1, units=self.units,
-                                         order=["time"] + self.recorded)
+        recorder = spool.recorder_factory(self.recorder_factory)(
+            columns_storage, self.n + 1, units=self.units, order=["time"] + self.recorded)
         instances = {}
         error = None
         rounds = 0
@@ -501,10 +501,13 @@ class Master:
                                       step=self.step)
                 else:
                     factory = self.instance_factory or instance_class(self.models[name])
+                    self._note("loading the shared library", name)
                     inst = factory(self.models[name], name, logging_on=self.logging_on)
                 instances[name] = inst
+                self._note("{fmi}Instantiate", name)
                 inst.instantiate()
                 if self.start_values.get(name):
+                    self._note("{fmi}Set* (the start values)", name)
                     inst.time = self.start
                     inst.set_values(self.start_values[name])
                 if self.on_instance is not None:
@@ -521,19 +524,33 @@ class Master:
                 self._get_outputs(cc, self.start)
             self._record(data, 0, self.start)
             recorder.rows = 1
+            self._note("{fmi}DoStep or a get/set call", *self.order,
+                       start=self.start, step=self.step)
             self._loop(recorder, [self.compiled[n] for n in self.order])
         except (FMUError, interrupts.Interrupted) as exc:
             error = exc
             log.info("run stopped: %s", exc)
         finally:
-            for inst in instances.values():
+            for name, inst in instances.items():
+                self._note("{fmi}Terminate or {fmi}FreeInstance", name)
                 inst.close()
+            watchdog.note(None)
         self._flush(recorder)
         if not isinstance(error, interrupts.Interrupted):
             error = self._check_finite(error)
         steps_done = max(recorder.rows - 1, 0)
         return MasterResult(recorder, steps_done, self.n, error, list(self.order),
                             _time.perf_counter() - t_wall, rounds, self.loop)
+
+    def _note(self, call, *names, **more):
+        """Say which FMI call of which components runs now, for a run host that dies in
+        it (``watchdog.note``; ``{fmi}``: fmi2 or fmi3, as the components are)."""
+        if not watchdog.in_host():
+            return
+        models = [self.models[n] for n in names]
+        prefix = "/".join(sorted({"fmi3" if is_fmi3(m) else "fmi2" for m in models}))
+        watchdog.note(call.format(fmi=prefix), [(n, m.path.name) for n, m in
+                                                zip(names, models, strict=True)], **more)
 
     def _flush(self, recorder):
         """Scan the rows recorded since the last flush for non-finite values; a
@@ -716,10 +733,14 @@ class Master:
             recorder.rows = k + 2
 
     def _initialize(self, instances):
-        for inst in instances.values():
+        for name, inst in instances.items():
+            if not is_fmi3(self.models[name]):  # FMI 3.0 sets up in EnterInitializationMode
+                self._note("fmi2SetupExperiment", name)
             inst.setup(self.start, self.stop)
-        for inst in instances.values():
+        for name, inst in instances.items():
+            self._note("{fmi}EnterInitializationMode", name)
             inst.enter_initialization()
+        self._note("a {fmi}Get*/{fmi}Set* call of the initialisation", *instances)
         rounds = 0
         prev_r = prev_i = None
         for rounds in range(1, self.max_init_rounds + 1):  # noqa: B007
@@ -735,7 +756,8 @@ class Master:
             if self.system.connections:
                 log.warning("initialisation: outputs still changing after %d rounds of "
                             "propagation; continuing with the last values", self.max_init_rounds)
-        for inst in instances.values():
+        for name, inst in instances.items():
+            self._note("{fmi}ExitInitializationMode", name)
             inst.exit_initialization()
         return rounds
 

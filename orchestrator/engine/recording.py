@@ -34,6 +34,7 @@ import numpy as np
 
 CSV_NAME = "timeseries.csv"
 PARQUET_NAME = "timeseries.parquet"
+PARTIAL_NAME = "timeseries.partial.csv"  # a failed run's rows (``--save-partial``)
 CHUNK_ROWS = 4096  # rows a StreamRecorder holds between flushes (the step loop's chunk)
 
 
@@ -106,10 +107,14 @@ class Recorder:
         self.order = list(order) if order is not None else list(columns)
         if sorted(self.order) != sorted(self.columns):
             raise ValueError("recording order must be a permutation of the columns")
-        self.data = np.full((int(n_rows), len(self.columns)), np.nan)
+        self.data = self._table(int(n_rows), len(self.columns))
         self.rows = 0
         self.base = 0  # the absolute row index of data[0] (a StreamRecorder moves it)
         self.units = dict(units or {})
+
+    def _table(self, n_rows, n_columns):
+        """The table's storage (``orchestrator.engine.spool`` keeps it in a file mapping)."""
+        return np.full((n_rows, n_columns), np.nan)
 
     def permutation(self):
         """Storage column index of each output column."""
@@ -147,12 +152,14 @@ class CsvStream:
         self.rows = 0  # rows written
         self._fh = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115
         self._fh.write(csv_header(self.columns))
+        self._fh.flush()
 
     def write(self, block, first):
         """``block``: rows ``first``, ``first + 1``, ... (output column order)."""
         if self.every > 1:
             block = block[(-first) % self.every::self.every]
         self._fh.write(csv_text(block))
+        self._fh.flush()  # in the file, not in this process: a crash after it keeps them
         self.rows += len(block)
 
     def close(self):

@@ -11,6 +11,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from . import spool
 from .errors import ConfigError, SystemDescriptionError
 from .inputs import system_inputs
 from .integration import master_kwargs, preflight_kwargs
@@ -121,6 +122,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
                     start=t0, stop=t1, order=report.order, record=record,
                     logging_on=logging_on, inputs=signals, **master_kwargs(integration))
     master.interrupt_result = True  # an interrupted run is written, then raised
+    spool.describe(["time", *master.recorded], every)  # the rows of a run host that dies
     res = master.run()
     df = res.recorder.frame()
     if every > 1:

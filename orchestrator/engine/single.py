@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from . import spool
 from .errors import ConfigError
 from .fmu import FMUModel
 from .inputs import bind_columns, read_input_csv
@@ -189,6 +190,7 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
     if events is not None:
         master.on_instance = events.attach
     master.interrupt_result = True  # an interrupted run is written, then raised
+    spool.describe(["time", *names], every)  # the rows of a run host that dies
     res = master.run()
     df = res.recorder.frame()
     units = {("time" if c == "time" else c.split(".", 1)[1]): u

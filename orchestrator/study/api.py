@@ -29,15 +29,15 @@ import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..engine import outdir
+from ..engine import outdir, spool
 from ..engine.errors import ConfigError
 from ..engine.inputs import system_inputs
 from ..engine.integration import master_kwargs
 from ..engine.recording import (
     CSV_NAME,
     PARQUET_NAME,
+    PARTIAL_NAME,
     CsvStream,
-    StreamRecorder,
     read_timeseries,
     write_csv,
     write_csv_records,
@@ -68,7 +68,6 @@ METRICS_NAME = "metrics.csv"
 UNITS_NAME = "metrics.units.json"
 RUN_JSON = "run.json"
 FAILED_NAME = "FAILED"
-PARTIAL_NAME = "timeseries.partial.csv"
 STREAM_NAME = "timeseries.csv.part"  # a streamed run's rows until it ends
 OUTPUT_FILES = (CSV_NAME, PARQUET_NAME, METRICS_NAME, UNITS_NAME)
 
@@ -565,8 +564,8 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
         out.mkdir(parents=True, exist_ok=True)
         sinks.append(CsvStream(out / STREAM_NAME, order, every))
         keep = ["time", *(f"{PLANT}.{v}" for v in METRIC_INPUTS)]
-        return StreamRecorder(columns, n_rows, units=units, order=order, sink=sinks[-1],
-                              keep=keep)
+        return spool.stream_recorder(columns, n_rows, units=units, order=order,
+                                     sink=sinks[-1], keep=keep)
 
     master = Master(cfg.system, models, report.start_values, algorithm=cfg.config["algorithm"],
                     step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
@@ -575,6 +574,7 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
                     recorder_factory=streaming_recorder if stream_to is not None else None,
                     **master_kwargs(integration))
     master.interrupt_result = True  # an interrupted run is written, then raised
+    spool.describe(["time", *master.recorded], every)  # for a run host that dies
     try:
         res = master.run()
     finally:

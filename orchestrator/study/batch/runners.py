@@ -8,16 +8,13 @@ A runner is an object with ``run(cfg) -> DataFrame`` (the time series of
 import contextlib
 import importlib
 import io
-import json
 import math
 import os
 import socket
 import time
 
-import numpy as np
-
 from ...engine.errors import ConfigError
-from ...engine.recording import Recorder
+from ...engine.spool import SpoolRecorder
 from .. import kinds
 from ..inprocess import check_supported
 from ..metrics import METRIC_COLUMNS
@@ -350,64 +347,3 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
 def _failure(status, wall_time=float("nan")):
     return {"metrics": _nan_metrics(), "status": _clip(status), "wall_time": wall_time,
             "timeseries": None, "ts_format": None, "partial": False, "host": None}
-
-
-
-class SpoolRecorder(Recorder):
-    """A :class:`~orchestrator.engine.recording.Recorder` whose table is a shared file mapping.
-
-    Layout of ``path``: one float64 holding ``rows``, then the table (row-major);
-    ``path + ".json"`` holds the columns. The master writes the rows in place and
-    updates ``rows`` after each step, so when the run host dies (a segfault) or is
-    killed (``--run-timeout``), the parent reads back every complete row with
-    :meth:`recover`: the mapping lives in the page cache, not in the dead process.
-    """
-
-    def __init__(self, path, columns, n_rows, units=None, order=None):
-        self.columns = list(columns)
-        self.order = list(order) if order is not None else list(columns)
-        self.units = dict(units or {})
-        self.base = 0
-        n_rows = int(n_rows)
-        self._mm = np.memmap(path, dtype=np.float64, mode="w+",
-                             shape=(1 + n_rows * len(self.columns),))
-        self._mm[0] = 0.0
-        self.rows_slot = self._mm[0:1]  # the compiled step loop updates ``rows`` through it
-        self.data = self._mm[1:].reshape(n_rows, len(self.columns))
-        with open(f"{path}.json", "w", encoding="utf-8") as fh:
-            json.dump({"columns": self.columns, "order": self.order, "units": self.units,
-                       "n_rows": n_rows}, fh)
-
-    @property
-    def rows(self):
-        return int(self._mm[0])
-
-    @rows.setter
-    def rows(self, value):
-        self._mm[0] = value
-
-    @staticmethod
-    def remove(path):
-        for p in (path, f"{path}.json"):
-            with contextlib.suppress(OSError):
-                os.unlink(p)
-
-    @staticmethod
-    def recover(path):
-        """The rows a dead run left in ``path`` as a DataFrame, or None."""
-        try:
-            with open(f"{path}.json", encoding="utf-8") as fh:
-                meta = json.load(fh)
-            width = len(meta["columns"])
-            mm = np.memmap(path, dtype=np.float64, mode="r")
-            rows = int(mm[0])
-            if not 0 <= rows <= meta["n_rows"] or mm.size < 1 + rows * width:
-                return None
-            rec = Recorder(meta["columns"], 0, units=meta["units"], order=meta["order"])
-            rec.data = np.array(mm[1:1 + rows * width]).reshape(rows, width)
-            rec.rows = rows
-            del mm
-            return rec.frame()
-        except (OSError, ValueError, KeyError, TypeError):
-            return None
-
