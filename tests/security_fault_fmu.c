@@ -7,6 +7,7 @@
      fault 2  F_r_cmd becomes NaN (the step itself reports fmi2OK)
      fault 4  fmi2DoStep sleeps sleep_s seconds in C (no Python signal can interrupt it)
      fault 5  fmi2DoStep writes through a null pointer (SIGSEGV)
+     fault 6  fmi2ExitInitializationMode calls abort() (SIGABRT), whatever fault_step
 
    fmi2Instantiate refuses a GUID other than GUID below, as a generated FMU does. */
 #include <signal.h>
@@ -66,7 +67,10 @@ void fmi2FreeInstance(fmi2Component c) { free(c); }
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0,
                                fmi2Boolean sd, fmi2Real t1) { return fmi2OK; }
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    if (((Inst*)c)->fault == 6) abort();
+    return fmi2OK;
+}
 fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) { reset((Inst*)c); return fmi2OK; }
 

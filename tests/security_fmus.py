@@ -5,7 +5,8 @@
   ``F_r_cmd = gain * v_meas``, the two Boolean switches (so every controller name
   binds) and the fault parameters ``fault`` (Integer, ``FAULTS``) and
   ``fault_step`` (Integer k: the fault starts in the k-th fmi2DoStep, at
-  t = (k - 1) h): fmi2Error, NaN output, a sleep in C (``sleep_s``), a segfault.
+  t = (k - 1) h): fmi2Error, NaN output, a sleep in C (``sleep_s``), a segfault; or
+  an abort() in fmi2ExitInitializationMode.
   Its fmi2Instantiate refuses any GUID but its own.
 - ``python_fault_fmu()``: the same stand-in as a pythonfmu FMU whose do_step raises
   a Python exception at step ``fault_step`` when ``fault`` = 3.
@@ -25,7 +26,8 @@ from pathlib import Path
 import master_fmus as mf
 from tools import compiler
 
-FAULTS = {"none": 0, "error": 1, "nan": 2, "exception": 3, "sleep": 4, "segfault": 5}
+FAULTS = {"none": 0, "error": 1, "nan": 2, "exception": 3, "sleep": 4, "segfault": 5,
+          "abort-at-init": 6}
 FAULT_C = Path(__file__).with_name("security_fault_fmu.c")
 FAULT_GUID = "{5ec0f1a7-0000-4000-8000-00000000fa17}"
 

@@ -132,9 +132,11 @@ print(json.dumps({"code": code, "heavy": heavy}))
 
 def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
     """``import orchestrator.cli`` plus everything a ``run`` of the FMUs imports, measured
-    in a fresh interpreter after the run."""
+    in a fresh interpreter after the run. The run's work in this process
+    (``PHRI_COSIM_FORK=0``): with a run host the work, and its imports, are the forked
+    child's, which the probe cannot see."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0"}
     out = tmp_path / "run"
     proc = subprocess.run(
         [sys.executable, "-c", PROBE, "run", "--scenario", "scenario1", "--controller",

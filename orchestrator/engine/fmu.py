@@ -428,10 +428,10 @@ class FMUInstance:
         self.time = None
         try:
             unzipdir = model.unzipdir
-        except SystemDescriptionError as exc:
+        except SystemDescriptionError as exc:  # the archive, not the FMU's code: exit 2
             _unregister_sink(self.instance_name)
-            raise FMUError(f"FMU {name!r} ({model.path.name}): cannot extract it: {exc}",
-                           component=name, call="load") from None
+            raise SystemDescriptionError(f"FMU {name!r} ({model.path.name}): cannot extract "
+                                         f"it: {exc}") from None
         try:
             self.fmu = self._load(unzipdir)
         except Exception as exc:
