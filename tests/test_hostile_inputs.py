@@ -177,15 +177,20 @@ def _faulty_fmu(tmp_path, name, body):
     return str(tmp_path / f"{name}.fmu")
 
 
-@pytest.mark.parametrize("name, body, status", [
-    ("Crashing", "import ctypes; ctypes.string_at(0)", "crashed: the run host was killed by "
-                                                       "SIGSEGV"),
-    ("Hanging", "while True: pass", "timeout: the run exceeded --run-timeout 3 s"),
-])
-def test_a_crashing_or_hanging_fmu_under_run_timeout_is_an_fmu_error_with_run_json(
-        tmp_path, name, body, status):
+@pytest.mark.parametrize("name, body, watchdog, status", [
+    ("Crashing", "import ctypes; ctypes.string_at(0)", ["--run-timeout", "3"],
+     "crashed: the run host was killed by SIGSEGV"),
+    ("Crashing", "import ctypes; ctypes.string_at(0)", [],
+     "crashed: the run host was killed by SIGSEGV"),
+    ("Hanging", "while True: pass", ["--run-timeout", "3"],
+     "timeout: the run exceeded --run-timeout 3 s"),
+], ids=["crashing-under-run-timeout", "crashing", "hanging-under-run-timeout"])
+def test_a_crashing_or_hanging_fmu_is_an_fmu_error_with_run_json(tmp_path, name, body, watchdog,
+                                                                 status):
+    """A Python FMU's crash in its embedded interpreter (the same process as the master):
+    with or without --run-timeout the run host dies, not the verb."""
     fmu = _faulty_fmu(tmp_path, name, body)
-    proc, left = cli(["simulate", fmu, "--stop-time", "2", "--run-timeout", "3", "--out", "o"],
+    proc, left = cli(["simulate", fmu, "--stop-time", "2", *watchdog, "--out", "o"],
                      tmp_path, timeout=120)
     err = proc.stderr.decode("utf-8", "replace")
     assert proc.returncode == 3, err
@@ -193,3 +198,68 @@ def test_a_crashing_or_hanging_fmu_under_run_timeout_is_an_fmu_error_with_run_js
     record = json.loads((tmp_path / "o" / "run.json").read_text())
     assert record["complete"] is False and record["status"].startswith(status)
     assert left == []  # the run host's temp folder (the FMU extracted) is gone
+
+
+# -- the exit-code rule for FMU files (docs/architecture.md, "Errors and exit codes"): a
+# file that is not a usable FMU archive is a usage error (2), found before any of its code
+# runs; an FMU whose code runs and fails (its shared library, its FMI calls) is 3
+
+def _fmu_cases():
+    import security_fmus as sf
+
+    def garbage(t):
+        (t / "garbage.fmu").write_bytes(b"PK\x03\x04 not really a zip")
+        return t / "garbage.fmu"
+
+    def corrupt_member(t):
+        src = sf.edited(sf.fault_fmu(), "fault_big", add=[("resources/data.bin", b"A" * 50_000)])
+        raw = bytearray(src.read_bytes())
+        at = raw.find(b"resources/data.bin") + len("resources/data.bin") + 20
+        raw[at:at + 8] = b"\xff" * 8  # inside the member's compressed data
+        (t / "corrupt.fmu").write_bytes(bytes(raw))
+        return t / "corrupt.fmu"
+
+    def guid(xml):
+        return xml.replace(sf.FAULT_GUID, "{00000000-0000-4000-8000-000000000000}")
+
+    return [
+        ("not-a-zip", garbage, 2, "garbage.fmu: not a readable FMU"),
+        ("a-corrupt-member", corrupt_member, 2, "member 'resources/data.bin' is corrupt"),
+        ("no-binary-for-this-platform",
+         lambda t: sf.edited(sf.fault_fmu(), "fault_nobinary", drop=("binaries/",)), 2,
+         "has no binaries/linux64/fault.so for this platform"),
+        ("a-binary-that-is-not-a-library",
+         lambda t: sf.edited(sf.fault_fmu(), "fault_badso", drop=("binaries/",),
+                             add=[("binaries/linux64/fault.so", b"not a shared library")]), 3,
+         "cannot load its shared library"),
+        ("instantiate-refuses-it",
+         lambda t: sf.edited(sf.fault_fmu(), "fault_guid", edit_xml=guid), 3,
+         "fmi2Instantiate failed"),
+        ("it-crashes", lambda t: sf.fault_fmu(), 3,
+         "crashed: the run host was killed by SIGSEGV"),
+    ]
+
+
+FMU_CASES = ["not-a-zip", "a-corrupt-member", "no-binary-for-this-platform",
+             "a-binary-that-is-not-a-library", "instantiate-refuses-it", "it-crashes"]
+
+
+@pytest.mark.parametrize("case", FMU_CASES)
+def test_an_unreadable_fmu_file_is_2_and_a_failing_fmu_is_3(tmp_path, case):
+    from tools import need
+
+    need("cc")
+    name, make, code, text = next(c for c in _fmu_cases() if c[0] == case)
+    fmu = make(tmp_path)
+    proc, left = cli(["simulate", str(fmu), "--stop-time", "0.5", "--param", "fault=5",
+                      "--out", "o"], tmp_path, timeout=120)
+    err = proc.stderr.decode("utf-8", "replace")
+    assert proc.returncode == code, err
+    assert text in err and "Traceback" not in err
+    assert "phri-fmus-" not in err and "phri-host-" not in err  # the user's file, named
+    errors = [line for line in err.splitlines() if "error:" in line]
+    assert len(errors) == 1, err
+    record = tmp_path / "o" / "run.json"
+    # an FMU that failed has its run.json; a file refused before the run has no folder
+    assert record.is_file() == (code == 3), err
+    assert left == []

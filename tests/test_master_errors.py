@@ -9,6 +9,7 @@ h = 0.1 s for 1 s.
 
 import json
 import logging
+import os
 
 import master_fmus as mf
 import pandas as pd
@@ -109,6 +110,49 @@ def test_corrupt_binary_is_a_load_error(tmp_path):
                                        r"shared library") as info:
         orchestrator.run(system=ssd)
     assert info.value.call == "load"
+
+
+@needs_compiler
+def test_an_archive_that_fails_to_extract_is_a_file_error_not_an_fmu_failure(tmp_path):
+    """Without the pre-flight check (which extracts first) the master meets the corrupt
+    member when it loads the FMU: a SystemDescriptionError (exit 2: nothing of the FMU
+    ran), not an FMUError, and the working directory is where it was."""
+    import security_fmus as sf
+
+    from orchestrator.engine.errors import SystemDescriptionError
+    from orchestrator.engine.fmu import FMUModel
+    from orchestrator.engine.master import Master
+    from orchestrator.engine.ssp import read_system
+
+    src = sf.edited(sf.fault_fmu(), "fault_corrupt", add=[("resources/data.bin", b"A" * 50_000)])
+    raw = bytearray(src.read_bytes())
+    at = raw.find(b"resources/data.bin") + len("resources/data.bin") + 20
+    raw[at:at + 8] = b"\xff" * 8
+    bad = tmp_path / "corrupt.fmu"
+    bad.write_bytes(bytes(raw))
+    system = read_system(mf.write_ssd(tmp_path, components={"c": bad}, connections=[]))
+    models = {"c": FMUModel.load(bad)}
+    cwd = os.getcwd()
+    with pytest.raises(SystemDescriptionError, match=r"FMU 'c' \(corrupt\.fmu\): cannot "
+                                                     r"extract it: .*member 'resources/data\.bin' "
+                                                     r"is corrupt"):
+        Master(system, models, {}, step=0.1, stop=0.5).run()
+    assert os.getcwd() == cwd
+
+
+def test_a_binary_that_fails_to_load_leaves_the_working_directory_and_names_the_fmu(tmp_path):
+    """fmpy changes into the binary's folder to load it and stays there when the load fails:
+    the outputs of the failed run would land in the extraction folder (and be lost)."""
+    bad = mf.variant(mf.gain_fmu(), "gain_corrupt_so", drop=("binaries/linux64/",),
+                     add={"binaries/linux64/mw_gain.so": b"not a shared library"})
+    ssd = mf.write_ssd(tmp_path, components={"g": bad}, connections=[])
+    cwd = os.getcwd()
+    with pytest.raises(FMUError) as info:
+        orchestrator.run(system=ssd, out=tmp_path / "out")
+    assert os.getcwd() == cwd
+    assert "gain_corrupt_so.fmu!/binaries/linux64/mw_gain.so" in str(info.value)
+    assert "phri-fmus-" not in str(info.value)
+    assert json.loads((tmp_path / "out" / "run.json").read_text())["complete"] is False
 
 
 @needs_compiler

@@ -432,12 +432,16 @@ class FMUInstance:
             _unregister_sink(self.instance_name)
             raise SystemDescriptionError(f"FMU {name!r} ({model.path.name}): cannot extract "
                                          f"it: {exc}") from None
+        cwd = os.getcwd()
         try:
             self.fmu = self._load(unzipdir)
         except Exception as exc:
+            os.chdir(cwd)  # fmpy changes into the binary's folder and, when it fails, stays
             _unregister_sink(self.instance_name)
+            why = str(exc).replace(str(unzipdir) + os.sep, f"{model.path.name}!/")  # the
+            # user's file, not the extraction folder, which is gone when the message is read
             raise FMUError(f"FMU {name!r} ({model.path.name}): cannot load its shared library "
-                           f"({exc})", component=name, call="load") from None
+                           f"({why})", component=name, call="load") from None
         self._f = self.fmu._functions
         self.component = None
 
