@@ -291,14 +291,14 @@ def _relay_until_exit(pid, fds, deadline):
                 _emit(streams[fd], decoders[fd].decode(data, final=not data))
             if ready and live:
                 continue
-        elif deadline is None:
+        if not live and deadline is None:  # its pipes closed: it ends now
             return os.waitpid(pid, 0)[1]
         got, status = os.waitpid(pid, os.WNOHANG)
         if got:
             _drain(live, streams, decoders)
             return status
         if not live:
-            time.sleep(min(wait, 0.01))
+            time.sleep(min(wait, 0.001))
 
 
 def _drain(live, streams, decoders):
