@@ -12,8 +12,11 @@ Three figures:
   h = 10 ms) as whole processes, with and without the host, in alternating pairs after one
   untimed warm-up of each: the median wall time of each and the median of the pairs'
   differences. The start-up of the interpreter is in both.
-- ``stepping_*``: the master's own time in those runs (``run.json`` ``elapsed_s``): the
-  host records into its spool (a file mapping) instead of private memory.
+- ``spool_*``: the host records into its spool (a file mapping) instead of private
+  memory: the same run through the Python API in this process (``stream=True``, as the
+  command line runs it), the master's own time (``RunResult.elapsed_s``) with and without
+  a spool, in alternating pairs (``--spool-pairs``): the medians and the median of the
+  pairs' differences.
 
 Without ``--fmus`` the FMUs are built first (``phri-cosim build``, about 40 s).
 """
@@ -55,6 +58,27 @@ def fork_ms(n, workdir):
     return statistics.median(times)
 
 
+def spool_pairs(fmus, n, workdir):
+    """(median ms with a spool, without, median paired difference) of the master's time."""
+    import orchestrator
+    from orchestrator.engine import spool
+
+    kw = {"fmus": {k: str(v) for k, v in fmus.items()}, "stream": True}
+    orchestrator.run("scenario1", "VIC+IFC", 0, out=os.path.join(workdir, "warm"), **kw)
+    times = {True: [], False: []}
+    for _ in range(n):
+        for use in (True, False):
+            spool.use(os.path.join(workdir, "rows.f64") if use else None)
+            try:
+                r = orchestrator.run("scenario1", "VIC+IFC", 0,
+                                     out=os.path.join(workdir, "spooled"), **kw)
+            finally:
+                spool.use(None)
+            times[use].append(r.elapsed_s * 1e3)
+    return (statistics.median(times[True]), statistics.median(times[False]),
+            statistics.median(a - b for a, b in zip(times[True], times[False], strict=True)))
+
+
 def cli_run(fmus, out, fork):
     env = {**os.environ, "PHRI_COSIM_FORK": "1" if fork else "0", "PYTHONPATH": os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
@@ -63,8 +87,7 @@ def cli_run(fmus, out, fork):
            f"controller={fmus['controller']}", "--out", str(out), "--force"]
     t = time.perf_counter()
     subprocess.run(cmd, env=env, check=True, capture_output=True)
-    wall = time.perf_counter() - t
-    return wall, json.loads((Path(out) / "run.json").read_text())["elapsed_s"]
+    return time.perf_counter() - t
 
 
 def main(argv=None):
@@ -73,6 +96,7 @@ def main(argv=None):
                                    "HapticControllerNative.fmu (default: build them)")
     ap.add_argument("--pairs", type=int, default=10)
     ap.add_argument("--forks", type=int, default=50)
+    ap.add_argument("--spool-pairs", type=int, default=30)
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="phri-bench-host-") as work:
@@ -89,20 +113,19 @@ def main(argv=None):
         cli_run(fmus, out, True)  # warm-up: bytecode, page cache, the compiled step loop
         cli_run(fmus, out, False)
         walls = {True: [], False: []}
-        steps = {True: [], False: []}
         for _ in range(args.pairs):
             for fork in (True, False):
-                wall, elapsed = cli_run(fmus, out, fork)
-                walls[fork].append(wall)
-                steps[fork].append(elapsed)
+                walls[fork].append(cli_run(fmus, out, fork))
+        with_spool, without, added = spool_pairs(fmus, args.spool_pairs, work)
         result.update({
             "pairs": args.pairs,
             "cli_wall_s_host": statistics.median(walls[True]),
             "cli_wall_s_in_process": statistics.median(walls[False]),
             "cli_added_ms": 1e3 * statistics.median(
                 a - b for a, b in zip(walls[True], walls[False], strict=True)),
-            "stepping_ms_host": 1e3 * statistics.median(steps[True]),
-            "stepping_ms_in_process": 1e3 * statistics.median(steps[False]),
+            "spool_pairs": args.spool_pairs,
+            "spool_master_ms": with_spool, "memory_master_ms": without,
+            "spool_added_ms": added,
         })
     for key, value in result.items():
         print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")

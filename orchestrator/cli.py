@@ -10,8 +10,11 @@ signals, and maps the outcome to an exit code:
 ====  ==================================================================
 0     success
 1     a check failed (``validate``)
-2     usage or configuration: a bad flag, parameter, scenario, spec, system or file
-3     an FMU or a run failed, or an FMU could not be built
+2     usage or configuration: a bad flag, parameter, scenario, spec, system or file, also
+      an FMU file refused before any of its code runs (not a readable or safe archive, no
+      binary for this platform, not fitting the system)
+3     an FMU or a run failed (its code ran: its library did not load, an FMI call failed,
+      it crashed or passed --run-timeout), or an FMU could not be built
 130   interrupted (Ctrl-C); 143: terminated (SIGTERM)
 70    internal error: a bug of phri-cosim, printed with its traceback
 ====  ==================================================================
