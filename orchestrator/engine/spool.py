@@ -29,12 +29,15 @@ from .recording import CHUNK_ROWS, Recorder, StreamRecorder, csv_header, csv_tex
 HEAD = 2  # float64 slots before the table: rows, base
 
 _current = None  # this process's spool (a path), set by a run host
+_table = None  # where its table is, when not at the path (a memory file's /proc path)
 
 
-def use(path):
-    """Record this process's runs into ``path`` (None: into memory, the default)."""
-    global _current
+def use(path, table=None):
+    """Record this process's runs into ``path`` (None: into memory, the default);
+    ``table``: the file the table goes to instead (its metadata stays at ``path``)."""
+    global _current, _table
     _current = None if path is None else os.fspath(path)
+    _table = None if path is None or table is None else os.fspath(table)
 
 
 def current():
@@ -47,7 +50,8 @@ def recorder_factory(default=Recorder):
     path = _current
     if path is None or default is not Recorder:
         return default
-    return lambda *a, **k: SpoolRecorder(path, *a, **k)
+    table = _table
+    return lambda *a, **k: SpoolRecorder(path, *a, table=table, **k)
 
 
 def stream_recorder(columns, n_rows, units=None, order=None, *, sink, keep=(),
@@ -58,7 +62,7 @@ def stream_recorder(columns, n_rows, units=None, order=None, *, sink, keep=(),
         return StreamRecorder(columns, n_rows, units=units, order=order, sink=sink,
                               keep=keep, chunk=chunk)
     return SpoolStreamRecorder(_current, columns, n_rows, units=units, order=order,
-                               sink=sink, keep=keep, chunk=chunk)
+                               sink=sink, keep=keep, chunk=chunk, table=_table)
 
 
 def describe(header, every=1):
@@ -74,9 +78,10 @@ class _Spooled:
     """A recorder whose table, row count and base are in the file mapping ``path``."""
 
     path = None
+    table_path = None  # the table's file, when not ``path``
 
     def _table(self, n_rows, n_columns):
-        mm = np.memmap(self.path, dtype=np.float64, mode="w+",
+        mm = np.memmap(self.table_path or self.path, dtype=np.float64, mode="w+",
                        shape=(HEAD + n_rows * n_columns,))
         mm[:HEAD] = 0.0
         self._mm = mm
@@ -115,8 +120,8 @@ class _Spooled:
 class SpoolRecorder(_Spooled, Recorder):
     """The whole table in the file mapping ``path`` (see the module's docstring)."""
 
-    def __init__(self, path, columns, n_rows, units=None, order=None):
-        self.path = os.fspath(path)
+    def __init__(self, path, columns, n_rows, units=None, order=None, *, table=None):
+        self.path, self.table_path = os.fspath(path), table
         super().__init__(columns, n_rows, units=units, order=order)
         self._write_meta(n_rows)
 
@@ -138,20 +143,21 @@ class SpoolStreamRecorder(_Spooled, StreamRecorder):
     flushed chunks are in its sink's CSV (flushed to the file at each chunk)."""
 
     def __init__(self, path, columns, n_rows, units=None, order=None, *, sink, keep=(),
-                 chunk=CHUNK_ROWS):
-        self.path = os.fspath(path)
+                 chunk=CHUNK_ROWS, table=None):
+        self.path, self.table_path = os.fspath(path), table
         super().__init__(columns, n_rows, units=units, order=order, sink=sink, keep=keep,
                          chunk=chunk)
         self._write_meta(n_rows, stream=str(sink.path), every=int(sink.every))
 
 
-def _read(path):
-    """(meta, the table's recorded rows in storage order) of the spool ``path``, or None."""
+def _read(path, table=None):
+    """(meta, the table's recorded rows in storage order) of the spool ``path`` (its table
+    in ``table`` when given), or None."""
     try:
         with open(f"{path}.json", encoding="utf-8") as fh:
             meta = json.load(fh)
         width = len(meta["columns"])
-        mm = np.memmap(path, dtype=np.float64, mode="r")
+        mm = np.memmap(table or path, dtype=np.float64, mode="r")
         rows, base = int(mm[0]), int(mm[1])
         n = rows - base
         if not (0 <= base <= rows <= meta["n_rows"] and n <= meta["capacity"]
@@ -165,12 +171,12 @@ def _read(path):
         return None
 
 
-def recover_csv(path):
+def recover_csv(path, table=None):
     """What a dead run left in the spool ``path`` as the verb would have written it:
     ``(CSV text, rows, rows recorded)`` (the rows after ``every``; the rows recorded:
     of every communication point, the master's count), or None when it holds nothing
     readable. A streamed recording's flushed rows are read from its CSV."""
-    got = _read(path)
+    got = _read(path, table)
     if got is None:
         return None
     meta, block = got

@@ -141,6 +141,7 @@ def host(watch):
     second signal killed it, after writing ``watch.out/run.json``."""
     tmp = tempfile.mkdtemp(prefix="phri-host-")
     board = mmap.mmap(-1, NOTE_BYTES)  # shared (MAP_SHARED | MAP_ANONYMOUS) with the child
+    table = _memory_file()
     pipes = [os.pipe(), os.pipe()]  # the child's stdout and stderr
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
@@ -155,11 +156,12 @@ def host(watch):
             os.close(r)
             os.close(w)
         board.close()
+        _close_memory_file(table)
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     if pid == 0:
         try:
-            _become_host(tmp, board, pipes, parent)
+            _become_host(tmp, board, pipes, parent, table)
         except BaseException:  # the host could not start: say so, never return twice
             os.write(2, b"phri-cosim: the run host could not start\n")
             os._exit(70)
@@ -170,13 +172,33 @@ def host(watch):
         os.close(w)
     try:
         return _watch(pid, watch, mask, [r for r, _ in pipes], board,
-                      os.path.join(tmp, "rows.f64"))
+                      (os.path.join(tmp, "rows.f64"), table and table[1]))
     finally:
         board.close()
+        _close_memory_file(table)
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _become_host(tmp, board, pipes, parent):
+def _memory_file():
+    """(fd, path) of a file in memory for the spool's table (Linux: ``memfd_create``; its
+    pages are neither written to disk nor lost with the child, this process holds it), or
+    None: the table then goes to a file in the host's temporary folder."""
+    if not hasattr(os, "memfd_create") or not os.path.isdir("/proc/self/fd"):
+        return None
+    try:
+        fd = os.memfd_create("phri-cosim-spool")
+    except OSError:
+        return None
+    return fd, f"/proc/self/fd/{fd}"
+
+
+def _close_memory_file(table):
+    if table is not None:
+        with contextlib.suppress(OSError):
+            os.close(table[0])
+
+
+def _become_host(tmp, board, pipes, parent, table):
     global _board
     from . import spool  # numpy: not imported by the command line before it forks
 
@@ -186,7 +208,7 @@ def _become_host(tmp, board, pipes, parent):
     _die_with_parent(parent)
     os.environ["TMPDIR"] = tmp  # the FMUs it extracts, and its children's
     tempfile.tempdir = tmp
-    spool.use(os.path.join(tmp, "rows.f64"))
+    spool.use(os.path.join(tmp, "rows.f64"), table and table[1])
     old = (sys.stdout, sys.stderr)
     sys.stdout, sys.stderr = (_text_pipe(w) for _, w in pipes)
     for handler in logging.getLogger().handlers:  # the command line's log lines too
@@ -211,7 +233,7 @@ def _die_with_parent(parent):
         os._exit(70)
 
 
-def _watch(pid, watch, mask, fds, board, spool_path):
+def _watch(pid, watch, mask, fds, board, spool_at):
     signals = []
 
     def forward(signum, frame):
@@ -233,7 +255,7 @@ def _watch(pid, watch, mask, fds, board, spool_path):
             status = os.waitpid(pid, 0)[1]
             if os.waitstatus_to_exitcode(status) >= 0:  # it ended just then, by itself
                 return os.waitstatus_to_exitcode(status)
-            _fail(watch, board, spool_path, "timeout",
+            _fail(watch, board, spool_at, "timeout",
                   f"timeout: the run exceeded --run-timeout {watch.timeout:g} s; its run host "
                   "was killed")
     finally:
@@ -253,12 +275,12 @@ def _watch(pid, watch, mask, fds, board, spool_path):
     name = _signal_name(-code)
     if len(signals) > 1 or (signals and -code == signals[0]):
         first = _signal_name(signals[0])
-        _fail(watch, board, spool_path, "interrupted",
+        _fail(watch, board, spool_at, "interrupted",
               f"interrupted ({first}): the run host did not stop at the first signal and "
               "was killed", interrupted=signals[0])
     why = ("not by phri-cosim: the system's out-of-memory killer or another process"
            if -code == signal.SIGKILL else "an FMU's native code failed")
-    _fail(watch, board, spool_path, "crashed",
+    _fail(watch, board, spool_at, "crashed",
           f"crashed: the run host was killed by {name} ({why})")
 
 
@@ -332,13 +354,13 @@ def _where(board, recorded):
     return f"in {what}", got
 
 
-def _fail(watch, board, spool_path, kind, status, interrupted=None):
+def _fail(watch, board, spool_at, kind, status, interrupted=None):
     """Record the dead host's run in ``watch.out`` (run.json, FAILED, the partial rows with
     ``save_partial``), then raise its error."""
     from . import spool
     from .recording import PARTIAL_NAME
 
-    recovered = spool.recover_csv(spool_path)
+    recovered = spool.recover_csv(*spool_at)
     text, rows, recorded = recovered if recovered is not None else (None, 0, 0)
     found = _where(board, recorded)
     if found is not None:
