@@ -205,3 +205,21 @@ def test_without_a_run_host_a_crash_ends_the_verb_and_run_timeout_is_refused(tmp
     assert not (tmp_path / "out" / "run.json").exists()
     proc, err, _ = cli([*args, "--run-timeout", "5"], tmp_path, PHRI_COSIM_FORK="0")
     assert proc.returncode == 2 and "--run-timeout needs a run host forked" in err, err
+
+
+def test_simulate_keeps_the_rows_of_an_fmi2error_with_save_partial(tmp_path):
+    """The same flag for a failure the host survives (fmi2Error in the 20th step): the rows
+    before it, and an earlier run's timeseries.csv in the folder removed."""
+    fmu = str(sf.fault_fmu())
+    flags = ["--stop-time", "1", "--step", "0.01"]
+    assert cli(["simulate", fmu, *flags, "--out", "out"], tmp_path)[0].returncode == 0
+    reference = lines(tmp_path / "out" / "timeseries.csv")
+    proc, err, left = cli(["simulate", fmu, *flags, "--param", "fault=1", "--param",
+                           "fault_step=20", "--save-partial", "--out", "out"], tmp_path)
+    assert proc.returncode == 3 and "Traceback" not in err, err
+    assert "returned fmi2Error from fmi2DoStep at t = 0.19 s" in error_line(err, "simulate")
+    record = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert record["rows"] == 20 and record["files"] == ["timeseries.partial.csv", "run.json"]
+    assert lines(tmp_path / "out" / "timeseries.partial.csv") == reference[:21]
+    assert not (tmp_path / "out" / "timeseries.csv").exists()
+    assert left == []

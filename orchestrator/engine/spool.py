@@ -11,12 +11,13 @@ process's spool with :func:`use`; the master and the run's writers then record t
 (:func:`describe`).
 
 Layout of ``PATH`` (or of the file :func:`use` names for the table: the run host's is a
-memory file, ``memfd_create``, whose pages never go to disk): ``HEAD`` float64 slots (the rows recorded so far, and the absolute
-row of the table's first row, which moves on in a streamed recording), then the table
-(row-major, the recorder's storage order). ``PATH.json``: the columns, output order,
-units, rows of the whole run and of the table, and for a streamed recording the CSV it
-writes the flushed rows to and the ``every`` it keeps. ``PATH.out.json``
-(:func:`describe`): the header and ``every`` of the rows as the verb writes them.
+memory file, ``memfd_create``, whose pages never go to disk): ``HEAD`` float64 slots (the
+rows recorded so far, and the absolute row of the table's first row, which moves on in a
+streamed recording), then the table (row-major, the recorder's storage order).
+``PATH.json``: the columns, output order, units, rows of the whole run and of the table,
+and for a streamed recording the CSV it writes the flushed rows to and the ``every`` it
+keeps. ``PATH.out.json`` (:func:`describe`): the header and ``every`` of the rows as the
+verb writes them.
 """
 
 import contextlib
