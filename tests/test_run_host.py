@@ -87,7 +87,9 @@ def test_a_segfault_in_run_is_an_fmu_error_that_keeps_its_rows(tmp_path, native_
             f"(fault.fmu) or 'plant' ({os.path.basename(native_plant_fmu)})") in message
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == message and record["complete"] is False
-    assert record["rows"] == rows and record["error"]["kind"] == "crashed"
+    assert record["rows"] == rows and record["error"]["status"] == "crashed"
+    assert record["error"]["signal"] == "SIGSEGV"
+    assert record["error"]["time"] == 0.0 + 9000 * 0.001  # the step from t_9000 = t0 + k h
     assert record["files"] == ["FAILED", "timeseries.partial.csv", "run.json"]
     assert set(os.listdir(out)) - GUARD == {"FAILED", "run.json", "timeseries.partial.csv"}
     partial = lines(out / "timeseries.partial.csv")

@@ -257,7 +257,7 @@ def _watch(pid, watch, mask, fds, board, spool_at):
                 return os.waitstatus_to_exitcode(status)
             _fail(watch, board, spool_at, "timeout",
                   f"timeout: the run exceeded --run-timeout {watch.timeout:g} s; its run host "
-                  "was killed")
+                  "was killed", signum=signal.SIGKILL)
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
@@ -277,11 +277,11 @@ def _watch(pid, watch, mask, fds, board, spool_at):
         first = _signal_name(signals[0])
         _fail(watch, board, spool_at, "interrupted",
               f"interrupted ({first}): the run host did not stop at the first signal and "
-              "was killed", interrupted=signals[0])
+              "was killed", interrupted=signals[0], signum=-code)
     why = ("not by phri-cosim: the system's out-of-memory killer or another process"
            if -code == signal.SIGKILL else "an FMU's native code failed")
     _fail(watch, board, spool_at, "crashed",
-          f"crashed: the run host was killed by {name} ({why})")
+          f"crashed: the run host was killed by {name} ({why})", signum=-code)
 
 
 def _signal_name(signum):
@@ -342,33 +342,34 @@ def _emit(name, text):
 
 
 def _where(board, recorded):
-    """Where the host was, from its note: 'in CALL of FMU ...' (and the step's time)."""
+    """Where the host was, from its note: (text 'in CALL of FMU ...', the call, the
+    components, the time of the step it was in or None), or None when it noted no call."""
     got = _read_note(board)
     if not got or not got.get("call"):
         return None
-    fmus = " or ".join(f"{name!r} ({fmu})" for name, fmu in got.get("components") or ())
+    components = got.get("components") or ()
+    fmus = " or ".join(f"{name!r} ({fmu})" for name, fmu in components)
     what = f"{got['call']} of FMU {fmus}" if fmus else got["call"]
     start, step = got.get("start"), got.get("step")
     if start is not None and step is not None and recorded:
-        return f"in the step from t = {start + (recorded - 1) * step:.9g} s: {what}", got
-    return f"in {what}", got
+        t = start + (recorded - 1) * step  # the master's t_k = t0 + k h
+        return f"in the step from t = {t:.9g} s: {what}", got["call"], components, t
+    return f"in {what}", got["call"], components, None
 
 
-def _fail(watch, board, spool_at, kind, status, interrupted=None):
+def _fail(watch, board, spool_at, kind, status, interrupted=None, signum=None):
     """Record the dead host's run in ``watch.out`` (run.json, FAILED, the partial rows with
-    ``save_partial``), then raise its error."""
+    ``save_partial``), then raise its error (``kind``: crashed, timeout or interrupted;
+    ``signum``: the signal that ended the host)."""
     from . import spool
     from .recording import PARTIAL_NAME
 
     recovered = spool.recover_csv(*spool_at)
     text, rows, recorded = recovered if recovered is not None else (None, 0, 0)
     found = _where(board, recorded)
-    if found is not None:
-        status = f"{status} {found[0]}"
-        components = found[1].get("components") or ()
-    else:
-        status = f"{status}; FMUs: {watch.what}"
-        components = ()
+    call, components, t = (None, (), None) if found is None else found[1:]
+    status = f"{status} {found[0]}" if found is not None else f"{status}; FMUs: {watch.what}"
+    component = components[0][0] if len(components) == 1 else None
     files = ["FAILED"]
     with contextlib.suppress(OSError, ConfigError), outdir.claim(watch.out, watch.verb,
                                                                  force=watch.force):
@@ -380,19 +381,17 @@ def _fail(watch, board, spool_at, kind, status, interrupted=None):
         if watch.save_partial and text is not None:
             _write_atomic(os.path.join(watch.out, PARTIAL_NAME), text)
             files.append(PARTIAL_NAME)
-        component = components[0][0] if len(components) == 1 else None
         record = {"status": status, "complete": False, "rows": rows,
                   "error": {"type": "Interrupted" if interrupted else "FMUError",
-                            "message": status, "component": component,
-                            "call": found[1].get("call") if found else None,
-                            "kind": kind},
+                            "message": status, "component": component, "call": call,
+                            "time": t, "status": kind,
+                            "signal": None if signum is None else _signal_name(signum)},
                   "files": [*files, "run.json"]}
         _write_atomic(os.path.join(watch.out, "run.json"),
                       json.dumps(record, indent=2) + "\n")
     if interrupted is not None:
         raise interrupts.Interrupted(interrupted)
-    raise FMUError(status, component=components[0][0] if len(components) == 1 else None,
-                   call=found[1].get("call") if found else None)
+    raise FMUError(status, component=component, call=call, time=t)
 
 
 def _write_atomic(path, text):
