@@ -39,8 +39,8 @@ def watched(args, verb, stale):
     forked to do the work, so that a crashing or hanging FMU is an FMU error with its
     run.json), or None when this process does the work: in the run host itself, for a
     run that writes no ``--out`` (``--check``, ``--export-ssp`` alone), for
-    ``--in-process`` without ``--run-timeout`` (no FMU code), and where no process can be
-    forked (Windows, ``PHRI_COSIM_FORK=0``)."""
+    ``--in-process`` without ``--run-timeout`` (no FMU code), and where no run host can be
+    forked (Windows, ``PHRI_COSIM_FORK=0``, a thread other than the main one)."""
     from ..engine import watchdog
     from ..engine.errors import ConfigError
 
@@ -58,8 +58,8 @@ def watched(args, verb, stale):
     if not watchdog.can_fork():
         if timeout is not None:
             raise ConfigError(f"--run-timeout needs a run host forked from this process, "
-                              f"which this system or {watchdog.FORK_ENV}=0 does not allow; "
-                              "drop --run-timeout")
+                              f"which this system, {watchdog.FORK_ENV}=0 or a thread other "
+                              "than the main one does not allow; drop --run-timeout")
         return None
     what = ", ".join(args.fmu) or getattr(args, "system", None) or "the shipped system's"
     return watchdog.host(watchdog.Watch(out=args.out, verb=verb, what=what, stale=stale,
