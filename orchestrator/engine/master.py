@@ -494,6 +494,7 @@ class Master:
         t_wall = _time.perf_counter()
         try:
             for name in self.system.components:
+                self._note("loading the shared library", name)
                 if self.interfaces[name] == MODEL_EXCHANGE:
                     me_class = FMU3MEInstance if is_fmi3(self.models[name]) else MEInstance
                     inst = me_class(self.models[name], name, logging_on=self.logging_on,
@@ -501,10 +502,11 @@ class Master:
                                       step=self.step)
                 else:
                     factory = self.instance_factory or instance_class(self.models[name])
-                    self._note("loading the shared library", name)
                     inst = factory(self.models[name], name, logging_on=self.logging_on)
                 instances[name] = inst
-                self._note("{fmi}Instantiate", name)
+                self._note("fmi3Instantiate" + ("ModelExchange" if self.interfaces[name]
+                                                 == MODEL_EXCHANGE else "CoSimulation")
+                           if is_fmi3(self.models[name]) else "fmi2Instantiate", name)
                 inst.instantiate()
                 if self.start_values.get(name):
                     self._note("{fmi}Set* (the start values)", name)
@@ -524,8 +526,10 @@ class Master:
                 self._get_outputs(cc, self.start)
             self._record(data, 0, self.start)
             recorder.rows = 1
-            self._note("{fmi}DoStep or a get/set call", *self.order,
-                       start=self.start, step=self.step)
+            me = any(self.interfaces[n] == MODEL_EXCHANGE for n in self.order)
+            self._note("a Model Exchange solver's call, {fmi}DoStep or a get/set call" if me
+                       else "{fmi}DoStep or a get/set call", *self.order, start=self.start,
+                       step=self.step)
             self._loop(recorder, [self.compiled[n] for n in self.order])
         except (FMUError, interrupts.Interrupted) as exc:
             error = exc
