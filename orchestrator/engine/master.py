@@ -73,7 +73,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import interrupts, steploop
+from . import interrupts, spool, steploop, watchdog
 from .errors import ConfigError, FMUError
 from .events import EventRows, plan_cuts
 from .fmi3 import instance_class, is_fmi3
@@ -498,8 +498,8 @@ class Master:
     def _run(self):
         columns_storage = (["time"] + [a for a in self.recorded if a in self.real_index]
                            + [a for a in self.recorded if a in self.int_index])
-        recorder = self.recorder_factory(columns_storage, self.n + 1, units=self.units,
-                                         order=["time"] + self.recorded)
+        recorder = spool.recorder_factory(self.recorder_factory)(
+            columns_storage, self.n + 1, units=self.units, order=["time"] + self.recorded)
         if self.record_events and recorder.streaming:
             raise ConfigError("event rows are recorded into the whole-table recorder only; "
                               "drop record_events or the streaming recorder")
@@ -512,6 +512,7 @@ class Master:
         t_wall = _time.perf_counter()
         try:
             for name in self.system.components:
+                self._note("loading the shared library", name)
                 if self.interfaces[name] == MODEL_EXCHANGE:
                     me_class = FMU3MEInstance if is_fmi3(self.models[name]) else MEInstance
                     inst = me_class(self.models[name], name, logging_on=self.logging_on,
@@ -521,8 +522,12 @@ class Master:
                     factory = self.instance_factory or instance_class(self.models[name])
                     inst = factory(self.models[name], name, logging_on=self.logging_on)
                 instances[name] = inst
+                self._note("fmi3Instantiate" + ("ModelExchange" if self.interfaces[name]
+                                                 == MODEL_EXCHANGE else "CoSimulation")
+                           if is_fmi3(self.models[name]) else "fmi2Instantiate", name)
                 inst.instantiate()
                 if self.start_values.get(name):
+                    self._note("{fmi}Set* (the start values)", name)
                     inst.time = self.start
                     inst.set_values(self.start_values[name])
                 if self.on_instance is not None:
@@ -541,19 +546,35 @@ class Master:
                 self._get_outputs(cc, self.start)
             self._record(data, 0, self.start)
             recorder.rows = 1
+            me = any(self.interfaces[n] == MODEL_EXCHANGE for n in self.order)
+            self._note("a Model Exchange solver's call, {fmi}DoStep or a get/set call" if me
+                       else "{fmi}DoStep or a get/set call", *self.order, start=self.start,
+                       step=self.step)
             self._loop(recorder, [self.compiled[n] for n in self.order])
         except (FMUError, interrupts.Interrupted) as exc:
             error = exc
             log.info("run stopped: %s", exc)
         finally:
-            for inst in instances.values():
+            for name, inst in instances.items():
+                self._note("{fmi}Terminate or {fmi}FreeInstance", name)
                 inst.close()
+            watchdog.note(None)
         self._flush(recorder)
         if not isinstance(error, interrupts.Interrupted):
             error = self._check_finite(error)
         steps_done = max(recorder.rows - 1, 0)
         return MasterResult(recorder, steps_done, self.n, error, list(self.order),
                             _time.perf_counter() - t_wall, rounds, self.loop, self.event_rows)
+
+    def _note(self, call, *names, **more):
+        """Say which FMI call of which components runs now, for a run host that dies in
+        it (``watchdog.note``; ``{fmi}``: fmi2 or fmi3, as the components are)."""
+        if not watchdog.in_host():
+            return
+        models = [self.models[n] for n in names]
+        prefix = "/".join(sorted({"fmi3" if is_fmi3(m) else "fmi2" for m in models}))
+        watchdog.note(call.format(fmi=prefix), [(n, m.path.name) for n, m in
+                                                zip(names, models, strict=True)], **more)
 
     def _flush(self, recorder):
         """Scan the rows recorded since the last flush for non-finite values; a
@@ -758,10 +779,14 @@ class Master:
         return plan_cuts(self.input_signals, self.start, self.stop, self.step, cs)
 
     def _initialize(self, instances):
-        for inst in instances.values():
+        for name, inst in instances.items():
+            if not is_fmi3(self.models[name]):  # FMI 3.0 sets up in EnterInitializationMode
+                self._note("fmi2SetupExperiment", name)
             inst.setup(self.start, self.stop)
-        for inst in instances.values():
+        for name, inst in instances.items():
+            self._note("{fmi}EnterInitializationMode", name)
             inst.enter_initialization()
+        self._note("a {fmi}Get*/{fmi}Set* call of the initialisation", *instances)
         rounds = 0
         prev_r = prev_i = None
         for rounds in range(1, self.max_init_rounds + 1):  # noqa: B007
@@ -777,7 +802,8 @@ class Master:
             if self.system.connections:
                 log.warning("initialisation: outputs still changing after %d rounds of "
                             "propagation; continuing with the last values", self.max_init_rounds)
-        for inst in instances.values():
+        for name, inst in instances.items():
+            self._note("{fmi}ExitInitializationMode", name)
             inst.exit_initialization()
         return rounds
 

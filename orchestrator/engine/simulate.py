@@ -11,6 +11,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from . import spool
 from .errors import ConfigError, SystemDescriptionError
 from .events import merge
 from .inputs import system_inputs
@@ -126,6 +127,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
                     logging_on=logging_on, inputs=signals, record_events=record_events,
                     **master_kwargs(integration))
     master.interrupt_result = True  # an interrupted run is written, then raised
+    spool.describe(["time", *master.recorded], every)  # the rows of a run host that dies
     res = master.run()
     df = res.recorder.frame()
     if every > 1:

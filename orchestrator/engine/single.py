@@ -24,6 +24,7 @@ import math
 import time as _time
 from pathlib import Path
 
+from . import spool
 from .errors import ConfigError
 from .events import merge
 from .fmu import FMUModel
@@ -125,6 +126,7 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
                     inputs=signals, record_events=record_events, **master_kwargs(integration))
     names = [a.split(".", 1)[1] for a in master.recorded]
     master.interrupt_result = True  # an interrupted run is written, then raised
+    spool.describe(["time", *names], every)  # the rows of a run host that dies
     res = master.run()
     df = res.recorder.frame()
     units = {("time" if c == "time" else c.split(".", 1)[1]): u
