@@ -6,9 +6,11 @@ One ``FMURunner`` (what a run host builds once) runs scenario1 with VIC+IFC N ti
 (seeds 0..N-1) through ``execute_run``, as a host does: configuration, pre-flight, the
 pooled instances (fmi2Reset), the loop, the metrics. ``Master._loop`` is timed by a
 wrapper (master.py itself is not changed), so each run splits into its loop and the
-rest. Two variants alternate run by run: the host as built (the system read once per
-host) and the same host made to read the system again for every run (what it did
-before), so their difference is paired. Medians over the runs; CPU time of the process.
+rest. Three variants alternate run by run, so their differences are paired: the host as
+built (the system read and pre-flight-checked once per host, ``once``), the same host
+made to check the system again for every run (``preflight_each_run``: a fresh
+``PreflightCache``) and made to read it again too (``per_run``). Medians over the runs;
+CPU time of the process.
 """
 
 import argparse
@@ -25,10 +27,13 @@ if not __package__:  # run as a script: find the checkout
 from benchmarks.bench import _prepare_fmus  # noqa: E402
 from benchmarks.common import load_average  # noqa: E402
 
+VARIANTS = ("once", "preflight_each_run", "per_run")
+
 
 def measure(fmus, runs):
     from orchestrator.engine.fmu import FMUModel
     from orchestrator.engine.master import Master
+    from orchestrator.engine.preflight import PreflightCache
     from orchestrator.study.batch.runners import FMURunner, execute_run
     from orchestrator.study.batch.spec import RunConfig
 
@@ -45,13 +50,15 @@ def measure(fmus, runs):
     paths = {"plant": fmus["plant_native"], "controller": fmus["controller_native"]}
     options = {role: (str(p), FMUModel.load(p).sha256) for role, p in paths.items()}
     runner = FMURunner(system=None, fmus=options)
-    figures = {"once": {"run": [], "loop": []}, "per_run": {"run": [], "loop": []}}
+    figures = {v: {"run": [], "loop": []} for v in VARIANTS}
     Master._loop = timed_loop
     try:
         for k in range(2 + runs):  # two untimed warm-up runs
-            for variant in ("once", "per_run"):
+            for variant in VARIANTS:
                 if variant == "per_run":
-                    runner._loaded = None  # read the system again, as before
+                    runner._loaded = None  # read and check the system again
+                elif variant == "preflight_each_run" and runner._loaded is not None:
+                    runner._preflight = PreflightCache()  # check it again
                 cfg = RunConfig(run_id="", scenario="scenario1", scenario_source="scenario1",
                                 controller="VIC+IFC", seed=k)
                 t = time.process_time()
@@ -70,9 +77,22 @@ def measure(fmus, runs):
         run_ms = statistics.median(f["run"]) * 1e3
         loop_ms = statistics.median(f["loop"]) * 1e3
         result[variant] = {"run_ms": run_ms, "loop_ms": loop_ms, "setup_ms": run_ms - loop_ms}
-    result["paired_ratio"] = statistics.median(
-        a / b for a, b in zip(figures["once"]["run"], figures["per_run"]["run"], strict=True))
+    for other in VARIANTS[1:]:
+        result[f"paired_ratio_once_{other}"] = statistics.median(
+            a / b for a, b in zip(figures["once"]["run"], figures[other]["run"], strict=True))
     return result
+
+
+def print_result(r, echo=print):
+    for variant, label in (("once", "system read and checked once per host"),
+                           ("preflight_each_run", "system read once, checked for every run"),
+                           ("per_run", "system read and checked for every run")):
+        f = r[variant]
+        echo(f"   {label}: {f['run_ms']:.2f} ms CPU per run, of which the loop "
+             f"{f['loop_ms']:.2f} ms and the rest (set-up, metrics) {f['setup_ms']:.2f} ms")
+    echo(f"   paired ratios (median of {r['runs']} runs): once / checked every run "
+         f"{r['paired_ratio_once_preflight_each_run']:.2f}, once / read and checked every "
+         f"run {r['paired_ratio_once_per_run']:.2f}")
 
 
 def main(argv=None):
@@ -92,14 +112,8 @@ def main(argv=None):
             return 1
         r = measure(fmus, args.runs)
     r["load"] = {"before": before, "after": load_average()}
-    for variant, label in (("once", "system read once per host"),
-                           ("per_run", "system read for every run")):
-        f = r[variant]
-        print(f"{label}: {f['run_ms']:.2f} ms CPU per run, of which the loop "
-              f"{f['loop_ms']:.2f} ms and the rest (set-up, metrics) {f['setup_ms']:.2f} ms "
-              f"(median of {r['runs']} runs)")
-    print(f"paired ratio once / per run: {r['paired_ratio']:.2f}; load {before} -> "
-          f"{r['load']['after']}")
+    print_result(r)
+    print(f"load {before} -> {r['load']['after']}")
     if args.json:
         Path(args.json).write_text(json.dumps(r, indent=2) + "\n")
     return 0

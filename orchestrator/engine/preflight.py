@@ -17,10 +17,18 @@ warning when some are undeclared); the step against the stop time.
 ``errors``/``warnings``, the coerced start values per component for the master,
 and ``raise_for_errors()``, which raises a ``PreflightError`` listing every
 failed check.
+
+A batch host checks the same system for every run; only its parameter bindings differ.
+A ``PreflightCache`` passed as ``cache=`` keeps what depends on the system and the
+FMU files only (each component's checks, the connection checks, the feedthrough loops
+and the Gauss-Seidel order) and replays it, so a report is the same, check for check
+and in the same order, as one made without it; the bindings, the unconnected inputs'
+values and the stop time are checked for every run.
 """
 
 import difflib
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -98,6 +106,54 @@ class PreflightReport:
             lines = "\n".join(f"  - {c.item}: {c.check}: {c.detail}" for c in self.errors)
             raise PreflightError(f"pre-flight check failed with {len(self.errors)} error(s):\n"
                                  f"{lines}")
+
+
+class PreflightCache:
+    """What ``preflight`` found about a system that the next run's bindings cannot change,
+    keyed by everything it was computed from (component name, FMU file and its size and
+    modification time, connectors, step, interface, solver; the connections and the
+    models). A batch host keeps one for its life; a run host runs one run at a time."""
+
+    def __init__(self):
+        self._components = {}  # key -> (checks, model, interface)
+        self._system = {}  # key -> (connection checks, driven, loops, order or exception)
+
+    @staticmethod
+    def component_key(report, name, comp, step):
+        try:
+            st = os.stat(comp.path)
+        except (OSError, TypeError):
+            return None  # not cached: the check itself reports the file
+        connectors = tuple((c.name, c.kind, c.type, c.unit) for c in comp.connectors)
+        return (name, str(comp.path), st.st_size, st.st_mtime_ns, connectors, step,
+                report.requested.get(name), report.solver)
+
+    def component(self, report, name, comp, step):
+        """``_check_component``, replayed from the cache when its inputs are the same."""
+        key = self.component_key(report, name, comp, step)
+        hit = self._components.get(key) if key is not None else None
+        if hit is None:
+            first = len(report.checks)
+            model = _check_component(report, name, comp, step)
+            if key is None or model is None:  # a failure is checked again next time
+                return model
+            hit = (report.checks[first:], model, report.interfaces.get(name))
+            self._components[key] = hit
+            return model
+        checks, model, interface = hit
+        report.checks.extend(checks)
+        if interface is not None:
+            report.interfaces[name] = interface
+        return model
+
+    def system_part(self, what, system, models, compute):
+        """``compute()`` once per (``what``, components, connections, models): its value."""
+        key = (what, tuple(system.components), tuple(system.connections),
+               tuple((n, id(m)) for n, m in models.items()))
+        hit = self._system.get(key)
+        if hit is None:
+            hit = self._system[key] = (compute(), tuple(models.values()))  # ids kept alive
+        return hit[0]
 
 
 def _names(vars_):
@@ -307,7 +363,21 @@ def _start_value(var):
     return text
 
 
-def _check_connections(report, system, models):
+def _check_connections(report, system, models, cache=None):
+    """The connection checks (cached), then the unconnected inputs (their values are the
+    run's bindings)."""
+    if cache is None:
+        checks, driven = _connection_checks(system, models)
+    else:
+        checks, driven = cache.system_part("connections", system, models,
+                                           lambda: _connection_checks(system, models))
+    report.checks.extend(checks)
+    _check_unconnected(report, models, driven)
+
+
+def _connection_checks(system, models):
+    """(checks, driven inputs) of ``system``'s connections against ``models``."""
+    report = PreflightReport()
     driven = {}
     for c in system.connections:
         item = str(c)
@@ -355,6 +425,10 @@ def _check_connections(report, system, models):
             kind = (vs.type if type_label(ms, vs) == type_label(me, ve)
                     else f"{type_label(ms, vs)} -> {type_label(me, ve)} ({vs.type})")
             report.add(item, "connection", OK, f"{kind}, {unit}")
+    return report.checks, driven
+
+
+def _check_unconnected(report, models, driven):
     for name, model in models.items():
         if model is None:
             continue
@@ -370,13 +444,14 @@ def _check_connections(report, system, models):
 
 
 def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", order=None,
-              user_parameters=(), interfaces=None, solver=DEFAULT_SOLVER):
+              user_parameters=(), interfaces=None, solver=DEFAULT_SOLVER, cache=None):
     """Check ``system`` (component FMU paths resolved) for a run with step ``step``.
 
     ``interfaces`` maps a component to the FMI interface to use (``"ModelExchange"`` for
     an FMU that has both), over the SSD's ``implementation`` attributes; by default
     CoSimulation when the FMU has it, else ModelExchange
     (``orchestrator.engine.model_exchange``), integrated with ``solver``.
+    ``cache``: a ``PreflightCache`` kept across the runs of one system (a batch host).
     """
     report = PreflightReport(requested=requested_interfaces(system, interfaces), solver=solver)
     for name in report.requested:
@@ -393,12 +468,19 @@ def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", o
         step_ok = True
     models = {}
     for name, comp in system.components.items():
-        models[name] = _check_component(report, name, comp, step if step_ok else 0.0)
+        h = step if step_ok else 0.0
+        models[name] = (_check_component(report, name, comp, h) if cache is None
+                        else cache.component(report, name, comp, h))
     report.models = models
     _check_bindings(report, system, models, user_parameters)
-    _check_connections(report, system, models)
+    _check_connections(report, system, models, cache)
     loaded = {n: m for n, m in models.items() if m is not None}
-    declared, possible = feedthrough_loops(system, loaded)
+    if cache is None:
+        declared, possible = feedthrough_loops(system, loaded)
+    else:
+        declared, possible = cache.system_part(
+            "feedthrough loops", system, loaded,
+            lambda: feedthrough_loops(system, loaded))
     for loop in declared:
         report.add("system", "direct-feedthrough loop", ERROR,
                    " -> ".join(loop) + ": every output in this loop depends directly on its "
@@ -435,7 +517,7 @@ def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", o
     if not report.errors:
         try:
             if algorithm == "gauss-seidel":
-                report.order = gauss_seidel_order(system, loaded, order)
+                report.order = _gauss_seidel_order(system, loaded, order, cache)
                 report.add("system", "Gauss-Seidel order", OK, ", ".join(report.order))
             else:
                 report.order = list(system.components)
@@ -443,3 +525,12 @@ def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", o
         except ConfigError as exc:
             report.add("system", "Gauss-Seidel order", ERROR, str(exc))
     return report
+
+
+def _gauss_seidel_order(system, loaded, order, cache):
+    """``gauss_seidel_order``, from ``cache`` when given (an order given is not cached: it
+    is checked against the components every time)."""
+    if cache is None or order is not None:
+        return gauss_seidel_order(system, loaded, order)
+    return list(cache.system_part("gauss-seidel order", system, loaded,
+                                  lambda: tuple(gauss_seidel_order(system, loaded))))

@@ -141,13 +141,14 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
 
 
 def check_system(sys_, step, start, stop, algorithm, user_parameters, integration=None,
-                 order=None):
+                 order=None, cache=None):
     """The pre-flight report of a loaded, bound system (``integration``'s components are
-    checked to exist first)."""
+    checked to exist first); ``cache``: a ``preflight.PreflightCache`` (a batch host's)."""
     if integration is not None:
         integration.check_components(sys_.components)
     return preflight(sys_, step=step, start=start, stop=stop, algorithm=algorithm, order=order,
-                     user_parameters=user_parameters, **preflight_kwargs(integration))
+                     user_parameters=user_parameters, cache=cache,
+                     **preflight_kwargs(integration))
 
 
 def output_every(output_interval, step):

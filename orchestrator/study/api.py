@@ -270,13 +270,15 @@ def _text_duration(scenario):
 @translate_core_errors
 def configure(scenario=None, controller=None, seed=None, params=None, *, system=None, fmus=None,
               algorithm="gauss-seidel", step=None, start_time=None, stop_time=None, order=None,
-              fmu_dirs=(), integration=None, loaded=None):
+              fmu_dirs=(), integration=None, loaded=None, preflight_cache=None):
     """Read, configure and pre-flight-check a system; returns a ``Configured``.
 
     ``integration``: an ``orchestrator.engine.integration.Integration`` (the FMI interface
     per component and the Model Exchange solver); None: the master's default.
     ``loaded``: what ``load_system(system, fmus, fmu_dirs)`` returned for these same
-    arguments (a batch host reads its system once); a copy of it is configured."""
+    arguments (a batch host reads its system once); a copy of it is configured.
+    ``preflight_cache``: an ``orchestrator.engine.preflight.PreflightCache`` kept with
+    ``loaded``: what the pre-flight found about the system itself is not found again."""
     from ..engine.master import check_algorithm
     from ..engine.simulate import bind_parameters, check_system, experiment_times, load_system
     from .data import SSP as DEFAULT_SYSTEM
@@ -316,7 +318,8 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
                           "scenario; give a scenario or stop_time")
     h, t0, t1 = experiment_times(sys_, step, start_time, stop_time, duration)
 
-    report = check_system(sys_, h, t0, t1, algorithm, user, integration, order=order)
+    report = check_system(sys_, h, t0, t1, algorithm, user, integration, order=order,
+                          cache=preflight_cache)
     bindings = sys_.bindings()
     switches = {k.split(".", 1)[1]: v for k, v in bindings.items()
                 if k.startswith(f"{CONTROLLER}.")}

@@ -140,6 +140,7 @@ class FMURunner:
             paths[role] = path
         self._fmus = paths
         self._loaded = None  # the system as read once (load_system), copied for each run
+        self._preflight = None  # what the pre-flight found about it (PreflightCache)
         self.pool = _InstancePool()
         self.spool_path = None  # set by the run host: record into a recoverable file
         self.poisoned = False  # an FMU returned fmi2Fatal: the host must not run again
@@ -151,14 +152,16 @@ class FMURunner:
         return self._system if self._system is not None else DEFAULT_SYSTEM
 
     @staticmethod
-    def _configure(cfg, system, fmus, loaded=None):
+    def _configure(cfg, system, fmus, loaded=None, preflight_cache=None):
         """(system, pre-flight report, step, start, stop) of one run: what the master needs.
-        ``loaded``: the system as ``load_system`` read it (a run host reads it once)."""
+        ``loaded``: the system as ``load_system`` read it (a run host reads it once);
+        ``preflight_cache``: the host's ``PreflightCache`` (the system checked once)."""
         from ..api import configure
 
         configured = configure(cfg.scenario_source, cfg.controller, cfg.seed, cfg.params,
                                system=system, fmus=fmus, algorithm=cfg.algorithm,
-                               step=cfg.step, integration=cfg.integration, loaded=loaded)
+                               step=cfg.step, integration=cfg.integration, loaded=loaded,
+                               preflight_cache=preflight_cache)
         return (configured.system, configured.report, configured.step, configured.start,
                 configured.stop)
 
@@ -166,12 +169,14 @@ class FMURunner:
         from ...engine.integration import master_kwargs
         from ...engine.master import Master
 
-        if self._loaded is None:  # the archive extracted and the SSD parsed once per host
+        if self._loaded is None:  # the archive extracted, the SSD parsed and checked once
+            from ...engine.preflight import PreflightCache
             from ...engine.simulate import load_system
 
             self._loaded = load_system(self._system_source(), self._fmus)
+            self._preflight = PreflightCache()
         system, report, step, start, stop = self._configure(cfg, self._system, self._fmus,
-                                                            self._loaded)
+                                                            self._loaded, self._preflight)
         report.raise_for_errors()
         spool = self.spool_path
         master = Master(

@@ -184,11 +184,12 @@ def _scenario_value(source):
 
 
 @translate_core_errors
-def configure_planar(cfg, fmus=None, loaded=None):
+def configure_planar(cfg, fmus=None, loaded=None, preflight_cache=None):
     """(system, pre-flight report, step, start, stop) of one planar run on the shipped
     planar system; a bad parameter or scenario fails with the core's message first.
     ``loaded``: that system as ``load_system(SSP, fmus)`` read it (a run host reads it
-    once); a copy of it is configured."""
+    once); a copy of it is configured, pre-flight-checked with ``preflight_cache`` (a
+    ``PreflightCache``, the host's) when given."""
     from ...engine.preflight import preflight
     from ...engine.simulate import bind_parameters, experiment_times, load_system
 
@@ -201,7 +202,7 @@ def configure_planar(cfg, fmus=None, loaded=None):
     user = bind_parameters(system, values)
     h, t0, t1 = experiment_times(system, stop_time=plant.scenario.duration)
     report = preflight(system, step=h, start=t0, stop=t1, algorithm="gauss-seidel",
-                       user_parameters=user)
+                       user_parameters=user, cache=preflight_cache)
     return system, report, h, t0, t1
 
 
@@ -215,8 +216,8 @@ class PlanarFMURunner(FMURunner):
         return SSP
 
     @staticmethod
-    def _configure(cfg, system, fmus, loaded=None):
-        return configure_planar(cfg, fmus, loaded)
+    def _configure(cfg, system, fmus, loaded=None, preflight_cache=None):
+        return configure_planar(cfg, fmus, loaded, preflight_cache)
 
 
 def planar_runner_spec(runner, spec, ship=False):
