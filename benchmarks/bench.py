@@ -3,7 +3,7 @@
     phri-cosim bench [--quick] [--json PATH] [--fmus DIR] [--ten-thousand]
     python -m benchmarks.bench [the same flags]     (or python benchmarks/bench.py)
 
-Four sections, each in its own module (docs/performance.md gives the figures and how to
+Seven sections, each in its own module (docs/performance.md gives the figures and how to
 read them):
 
 1. ``benchmarks.step_cost``: the per-step cost of the closed loop, our master against
@@ -14,6 +14,11 @@ read them):
 3. ``benchmarks.batch_throughput``: runs/s, parallel efficiency, peak RSS per worker,
    run time against duration, RSS against runs, 10,000 runs (Python and native FMUs).
 4. ``benchmarks.master_notes``: micro-costs behind the suggestions for the master.
+5. ``benchmarks.cli_end_to_end``: one ``phri-cosim run`` as a whole process against Ecos's
+   CLI on the same system (wall, CPU, peak RSS; native and Python FMUs), and the peak RSS
+   of a long run against a 12 s one.
+6. ``benchmarks.host_setup``: a batch run host's per-run set-up against its loop.
+7. ``benchmarks.instantiate``: ``fmi2Instantiate`` of the Python FMUs in a fresh process.
 
 Then the bench's targets, each met / not met / not measured with its figure. This module
 holds the profiles, the shared context, the driver, the JSON and the targets.
@@ -37,12 +42,18 @@ if not __package__:  # run as a script (python benchmarks/bench.py): find the ch
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks.batch_throughput import print_batch, section_batch  # noqa: E402
+from benchmarks.cli_end_to_end import print_end_to_end, section_end_to_end  # noqa: E402
 from benchmarks.common import (  # noqa: E402
     CONTROLLER,
     FLAT_FRACTION,
     SCENARIO,
     SEED,
+    TARGET_CLI_RSS_MB,
+    TARGET_CLI_WALL_NATIVE,
+    TARGET_CLI_WALL_PYTHON,
+    TARGET_DURATION_RSS_MB,
     TARGET_EFFICIENCY,
+    TARGET_INSTANTIATE_MS,
     TARGET_NATIVE_P99_US,
     TARGET_NATIVE_SECONDS,
     TARGET_NATIVE_STEP_RATIO,
@@ -53,6 +64,8 @@ from benchmarks.common import (  # noqa: E402
     fmu_info,
     load_average,
 )
+from benchmarks.host_setup import print_host_setup, section_host_setup  # noqa: E402
+from benchmarks.instantiate import print_instantiate, section_instantiate  # noqa: E402
 from benchmarks.latency import print_latency, section_latency  # noqa: E402
 from benchmarks.master_notes import print_master_notes, section_master_notes  # noqa: E402
 from benchmarks.step_cost import print_step_cost, section_step_cost  # noqa: E402
@@ -65,19 +78,23 @@ PROFILES = {
     "full": dict(repeats=7, latency_steps=100_000, local_runs_per_worker=150, batch_rounds=3,
                  dask_runs_per_worker=150, memory_runs=1000, durations=(6.0, 12.0, 24.0, 48.0),
                  duration_repeats=3, micro_iterations=100_000, dask=True,
-                 native_runs_per_worker=500),
+                 native_runs_per_worker=500, e2e_pairs=7, e2e_long_s=300.0, host_runs=200,
+                 instantiate_processes=9),
     # --quick: the same measurements, smaller (well under a minute)
     "quick": dict(repeats=2, latency_steps=10_000, local_runs_per_worker=24, batch_rounds=1,
                   dask_runs_per_worker=12, memory_runs=40, durations=(6.0, 12.0, 24.0),
                   duration_repeats=1, micro_iterations=10_000, dask=True,
-                  native_runs_per_worker=100),
+                  native_runs_per_worker=100, e2e_pairs=3, e2e_long_s=300.0, host_runs=40,
+                  instantiate_processes=3),
     # the test suite's smoke run: every key, tiny numbers, no Dask cluster
     "smoke": dict(repeats=1, latency_steps=300, local_runs_per_worker=1, batch_rounds=1,
                   dask_runs_per_worker=1, memory_runs=3, durations=(1.5, 3.0),
                   duration_repeats=1, micro_iterations=200, dask=False,
-                  native_runs_per_worker=2),
+                  native_runs_per_worker=2, e2e_pairs=1, e2e_long_s=24.0, host_runs=3,
+                  instantiate_processes=1),
 }
-SECTIONS = ("step_cost", "latency", "batch", "master_notes")
+SECTIONS = ("step_cost", "latency", "batch", "master_notes", "end_to_end", "host_setup",
+            "instantiate")
 
 
 def _now():
@@ -247,7 +264,52 @@ def evaluate_targets(result):
     add("run_time_linear", "run time grows linearly with the scenario duration (r^2 >= 0.99)",
         f"r^2 = {ds['r_squared']:.4f}, {ds['ms_per_simulated_s']:.2f} ms per simulated s"
         if "r_squared" in ds else "not measured", ds.get("linear"))
+    _end_to_end_targets(result, add)
     return targets
+
+
+def _end_to_end_targets(result, add):
+    """The targets of the end-to-end, host set-up and instantiation sections."""
+    e2e = result.get("end_to_end", {})
+    sets = e2e.get("sets", {})
+    why = e2e.get("reason", "not measured")
+    for fmu_set, bound in (("native", TARGET_CLI_WALL_NATIVE), ("python", TARGET_CLI_WALL_PYTHON)):
+        r = sets.get(fmu_set, {})
+        ok = "ratio_wall_s" in r
+        add(f"cli_{fmu_set}_vs_ecos", f"phri-cosim run, {fmu_set} FMUs, end to end <= {bound:g}x "
+            "Ecos's CLI wall on the same system",
+            f"{r['ratio_wall_s']:.2f}x (medians {r['ours_wall_s']:.3f} vs {r['ecos_wall_s']:.3f} "
+            f"s; CPU {r['ratio_cpu_s']:.2f}x)" if ok else r.get("reason", why),
+            r["ratio_wall_s"] <= bound if ok else None)
+    r = sets.get("native", {})
+    ok = "ours_rss_mb" in r
+    add("cli_native_rss", f"that run's peak RSS < {TARGET_CLI_RSS_MB:g} MB (native FMUs)",
+        f"{r['ours_rss_mb']:.1f} MB (Ecos {r['ecos_rss_mb']:.1f} MB)" if ok
+        else r.get("reason", why), r["ours_rss_mb"] < TARGET_CLI_RSS_MB if ok else None)
+    long = e2e.get("native_long")
+    if long and ok:
+        grow = long["ours_rss_mb"] - r["ours_rss_mb"]
+        add("memory_flat_in_duration", f"peak RSS of a {long['stop_time']:g} s run within "
+            f"{TARGET_DURATION_RSS_MB:g} MB of a {r['stop_time']:g} s run",
+            f"{grow:+.1f} MB ({long['ours_rss_mb']:.1f} vs {r['ours_rss_mb']:.1f} MB)",
+            grow <= TARGET_DURATION_RSS_MB)
+    else:
+        add("memory_flat_in_duration", f"peak RSS of a 300 s run within "
+            f"{TARGET_DURATION_RSS_MB:g} MB of a 12 s run", why, None)
+    hs = result.get("host_setup", {}).get("once", {})
+    add("host_setup_under_loop", "a batch run's set-up under the cost of its loop (one run "
+        "host, both native FMUs, CPU)",
+        f"set-up {hs['setup_ms']:.2f} ms vs loop {hs['loop_ms']:.2f} ms per run" if hs
+        else result.get("host_setup", {}).get("reason", "not measured"),
+        hs["setup_ms"] <= hs["loop_ms"] if hs else None)
+    inst = result.get("instantiate", {})
+    for role in ("controller", "plant"):
+        f = inst.get(role)
+        add(f"instantiate_{role}", f"fmi2Instantiate of the Python {role} FMU < "
+            f"{TARGET_INSTANTIATE_MS:g} ms (first instance in a process)",
+            f"{f['first_ms']:.1f} ms median (second instance {f['second_ms']:.1f} ms)" if f
+            else inst.get("reason", "not measured"),
+            f["first_ms"] < TARGET_INSTANTIATE_MS if f else None)
 
 
 def _print_targets(echo, targets):
@@ -294,7 +356,10 @@ def run_bench(profile="full", json_path=None, fmu_dir=None, sections=SECTIONS,
                     ("step_cost", section_step_cost, print_step_cost),
                     ("latency", section_latency, print_latency),
                     ("batch", lambda c: section_batch(c, ten_thousand), print_batch),
-                    ("master_notes", section_master_notes, print_master_notes)):
+                    ("master_notes", section_master_notes, print_master_notes),
+                    ("end_to_end", section_end_to_end, print_end_to_end),
+                    ("host_setup", section_host_setup, print_host_setup),
+                    ("instantiate", section_instantiate, print_instantiate)):
                 if name not in sections:
                     continue
                 before = load_average()

@@ -30,14 +30,13 @@ from pathlib import Path
 if not __package__:  # run as a script: find the checkout
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.bench import _prepare_fmus  # noqa: E402
-from benchmarks.common import load_average  # noqa: E402
+from benchmarks.common import load_average, not_available  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 STEP = 0.01
-FMU_SETS = {
-    "native": {"plant": "TableHumanPlantNative.fmu", "controller": "HapticControllerNative.fmu"},
-    "python": {"plant": "TableHumanPlant.fmu", "controller": "HapticController.fmu"},
+FMU_SETS = {  # set -> system role -> the role of the bench's FMUs (benchmarks.bench.Context)
+    "native": {"plant": "plant_native", "controller": "controller_native"},
+    "python": {"plant": "plant", "controller": "controller"},
 }
 
 
@@ -110,11 +109,77 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0):
 
 
 def export(fmus, fmu_set, path):
+    """The configured system over ``fmus`` (bench role -> path) of ``fmu_set``, as an .ssp."""
     import orchestrator
 
-    chosen = {role: str(Path(fmus["dir"]) / name) for role, name in FMU_SETS[fmu_set].items()}
+    chosen = {role: str(fmus[key]) for role, key in FMU_SETS[fmu_set].items()}
     orchestrator.run("scenario1", "VIC+IFC", 0, fmus=chosen, export_ssp=path)
     return path
+
+
+def measure(fmus, workdir, pairs, sets=tuple(FMU_SETS), long_stop=None, echo=None):
+    """{'sets': {set: figures or not available}} and, with ``long_stop``, the native set
+    again to ``long_stop`` s (``'native_long'``): peak RSS against duration."""
+    result = {"sets": {}}
+    try:
+        ecos = ecos_binary(workdir)
+    except (ImportError, OSError) as exc:
+        return not_available(f"Ecos's CLI not found (PyPI ecospy, the test extra): {exc}")
+    for fmu_set in sets:
+        missing = [key for key in FMU_SETS[fmu_set].values() if key not in fmus]
+        if missing:
+            result["sets"][fmu_set] = not_available(
+                f"{', '.join(missing)} not built (phri-cosim build needs a C compiler)")
+            continue
+        work = Path(workdir) / fmu_set
+        work.mkdir(exist_ok=True)
+        ssp = export(fmus, fmu_set, work / "system.ssp")
+        r = result["sets"][fmu_set] = measure_pairs(work, ssp, ecos, pairs)
+        if echo:
+            print_set(echo, fmu_set, r)
+        if long_stop and fmu_set == "native":
+            long = result["native_long"] = measure_pairs(work, ssp, ecos, max(1, pairs // 2),
+                                                         stop=long_stop)
+            if echo:
+                print_long(echo, r, long)
+    return result
+
+
+def print_set(echo, fmu_set, r):
+    echo(f"   {fmu_set} FMUs, scenario1 end to end, median of {r['pairs']} pairs: ours "
+         f"{r['ours_wall_s']:.3f} s wall, {r['ours_cpu_s']:.3f} s CPU, {r['ours_rss_mb']:.1f} MB "
+         f"peak; Ecos {r['ecos_wall_s']:.3f} s, {r['ecos_cpu_s']:.3f} s, {r['ecos_rss_mb']:.1f} "
+         f"MB; ratios wall {r['ratio_wall_s']:.2f}, CPU {r['ratio_cpu_s']:.2f}, RSS "
+         f"{r['ratio_rss_mb']:.2f}")
+
+
+def print_long(echo, short, long):
+    echo(f"   native FMUs, {long['stop_time']:g} s: ours {long['ours_rss_mb']:.1f} MB peak "
+         f"({long['ours_rss_mb'] - short['ours_rss_mb']:+.1f} MB over {short['stop_time']:g} s),"
+         f" {long['ours_wall_s']:.3f} s wall; Ecos {long['ecos_rss_mb']:.1f} MB "
+         f"({long['ecos_rss_mb'] - short['ecos_rss_mb']:+.1f} MB), {long['ecos_wall_s']:.3f} s")
+
+
+def section_end_to_end(ctx):
+    """The bench section: ``ctx.p['e2e_pairs']`` pairs per FMU set, the native set again to
+    ``ctx.p['e2e_long_s']`` s."""
+    work = ctx.workdir / "end_to_end"
+    work.mkdir(exist_ok=True)
+    return measure(ctx.fmus, work, ctx.p["e2e_pairs"], long_stop=ctx.p["e2e_long_s"])
+
+
+def print_end_to_end(echo, r):
+    echo("\n5. phri-cosim run end to end against Ecos's CLI (whole processes, paired)")
+    if r.get("available") is False:
+        echo(f"   not available: {r['reason']}")
+        return
+    for fmu_set, figures in r["sets"].items():
+        if figures.get("available") is False:
+            echo(f"   {fmu_set} FMUs: not available: {figures['reason']}")
+        else:
+            print_set(echo, fmu_set, figures)
+    if "native_long" in r:
+        print_long(echo, r["sets"]["native"], r["native_long"])
 
 
 def main(argv=None):
@@ -128,33 +193,18 @@ def main(argv=None):
                         help="also peak RSS against duration (12 s and 300 s)")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv)
-    result = {"load": {"before": load_average()}, "sets": {}}
+    from benchmarks.bench import _prepare_fmus  # here: benchmarks.bench imports this module
+    before = load_average()
     with tempfile.TemporaryDirectory(prefix="phri-bench-cli-") as tmp:
         fmus, notes = _prepare_fmus(args.fmus, tmp)
         for note in notes:
             print(f"note: {note}")
-        fmu_dir = Path(next(iter(fmus.values()))).parent
-        ecos = ecos_binary(tmp)
-        for fmu_set in args.sets.split(","):
-            work = Path(tmp) / fmu_set
-            work.mkdir()
-            ssp = export({"dir": fmu_dir}, fmu_set, work / "system.ssp")
-            r = measure_pairs(work, ssp, ecos, args.pairs)
-            result["sets"][fmu_set] = r
-            print(f"{fmu_set} FMUs, scenario1 end to end, median of {r['pairs']} pairs: "
-                  f"ours {r['ours_wall_s']:.3f} s wall, {r['ours_cpu_s']:.3f} s CPU, "
-                  f"{r['ours_rss_mb']:.1f} MB peak; Ecos {r['ecos_wall_s']:.3f} s, "
-                  f"{r['ecos_cpu_s']:.3f} s, {r['ecos_rss_mb']:.1f} MB; ratios wall "
-                  f"{r['ratio_wall_s']:.2f}, CPU {r['ratio_cpu_s']:.2f}, RSS "
-                  f"{r['ratio_rss_mb']:.2f}")
-            if args.durations and fmu_set == "native":
-                long = measure_pairs(work, ssp, ecos, max(1, args.pairs // 2), stop=300.0)
-                result["sets"]["native_300s"] = long
-                print(f"native FMUs, 300 s: ours {long['ours_rss_mb']:.1f} MB peak "
-                      f"({long['ours_rss_mb'] - r['ours_rss_mb']:+.1f} MB over 12 s), "
-                      f"{long['ours_wall_s']:.3f} s wall; Ecos {long['ecos_rss_mb']:.1f} MB "
-                      f"({long['ecos_rss_mb'] - r['ecos_rss_mb']:+.1f} MB), "
-                      f"{long['ecos_wall_s']:.3f} s")
+        result = measure(fmus, tmp, args.pairs, sets=args.sets.split(","),
+                         long_stop=300.0 if args.durations else None, echo=print)
+    if result.get("available") is False:
+        print(f"not measured: {result['reason']}")
+        return 1
+    result["load"] = {"before": before}
     result["load"]["after"] = load_average()
     print(f"load average {result['load']['before']} -> {result['load']['after']}")
     if args.json:

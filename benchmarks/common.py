@@ -22,6 +22,11 @@ TARGET_NATIVE_SECONDS = 60.0  # the 10,000 runs through both native FMUs
 TARGET_EFFICIENCY = 0.85
 FLAT_FRACTION = 0.10  # "flat": RSS grows by less than this fraction over TARGET_RUNS runs
 MIN_MEMORY_RUNS = 600  # fewer runs may not reach the plateau (measured: 250-420 runs)
+TARGET_CLI_WALL_NATIVE = 1.0  # phri-cosim run / Ecos's CLI, wall, both native FMUs
+TARGET_CLI_RSS_MB = 40.0  # peak RSS of that run
+TARGET_CLI_WALL_PYTHON = 1.2  # the same ratio with the Python FMUs
+TARGET_DURATION_RSS_MB = 10.0  # a 300 s run's peak RSS over a 12 s run's
+TARGET_INSTANTIATE_MS = 50.0  # fmi2Instantiate of a Python FMU, first in a process
 
 
 def load_average():

@@ -24,8 +24,7 @@ from pathlib import Path
 if not __package__:  # run as a script: find the checkout
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.bench import _prepare_fmus  # noqa: E402
-from benchmarks.common import load_average  # noqa: E402
+from benchmarks.common import load_average, not_available  # noqa: E402
 
 VARIANTS = ("once", "preflight_each_run", "per_run")
 
@@ -83,6 +82,22 @@ def measure(fmus, runs):
     return result
 
 
+def section_host_setup(ctx):
+    """The bench section: ``ctx.p['host_runs']`` runs per variant, both native FMUs."""
+    if "plant_native" not in ctx.fmus or "controller_native" not in ctx.fmus:
+        return not_available("the native FMUs were not built (phri-cosim build needs a C "
+                             "compiler on linux64)")
+    return measure(ctx.fmus, ctx.p["host_runs"])
+
+
+def print_host_setup(echo, r):
+    echo("\n6. a batch run host: per-run set-up against the loop (both native FMUs, CPU)")
+    if r.get("available") is False:
+        echo(f"   not available: {r['reason']}")
+        return
+    print_result(r, echo)
+
+
 def print_result(r, echo=print):
     for variant, label in (("once", "system read and checked once per host"),
                            ("preflight_each_run", "system read once, checked for every run"),
@@ -102,6 +117,7 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=200, help="runs per variant (default 200)")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv)
+    from benchmarks.bench import _prepare_fmus  # here: benchmarks.bench imports this module
     before = load_average()
     with tempfile.TemporaryDirectory(prefix="phri-bench-host-") as tmp:
         fmus, notes = _prepare_fmus(args.fmus, tmp)

@@ -40,12 +40,22 @@ def _on_sigterm(signum, frame):
 
 
 def _version():
-    from importlib.metadata import PackageNotFoundError, version
+    from .study.record import dist_version
 
-    try:
-        return version("phri-cosim")
-    except PackageNotFoundError:
-        return "unknown (not installed)"
+    return dist_version("phri-cosim") or "unknown (not installed)"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked for (a run does
+    not pay for it)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(f"phri-cosim {_version()}\n", sys.stdout)
+        parser.exit()
 
 
 # one module per verb, in the order of ``phri-cosim --help``
@@ -59,7 +69,7 @@ def make_parser():
                     "with a co-simulation master, batch runs and reports.",
         epilog="exit codes: 0 ok, 1 a check failed, 2 usage or configuration, 3 an FMU or "
                "run failed, 130/143 interrupted, 70 internal error")
-    parser.add_argument("--version", action="version", version=f"phri-cosim {_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
     for command in COMMANDS:

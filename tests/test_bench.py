@@ -23,7 +23,9 @@ from orchestrator.commands import bench as bench_verb
 TARGETS = {"master_vs_floor", "master_native_vs_floor", "master_vs_libcosim",
            "controller_p99_c_harness", "controller_native_p99_c_harness", "ten_thousand_runs",
            "ten_thousand_runs_native", "parallel_efficiency", "worker_memory_flat",
-           "run_time_linear"}
+           "run_time_linear", "cli_native_vs_ecos", "cli_python_vs_ecos", "cli_native_rss",
+           "memory_flat_in_duration", "host_setup_under_loop", "instantiate_controller",
+           "instantiate_plant"}
 STEP_VARIANTS = {"in_process", "master_python_fmus_gauss_seidel", "master_python_fmus_jacobi",
                  "master_native_plant_gauss_seidel", "master_native_fmus_gauss_seidel",
                  "libcosim", "ecos", "c_host_harness_python_fmus"}
@@ -122,6 +124,35 @@ def test_batch_section_has_throughput_memory_and_scaling(smoke):
         assert native["batch"]["runs"] == 2 * PROFILES["smoke"]["native_runs_per_worker"]
 
 
+def test_end_to_end_host_setup_and_instantiate_sections_print_their_rows(smoke):
+    _, data, lines = smoke
+    text = "\n".join(lines)
+    e2e = data["end_to_end"]
+    if _figure_or_reason(e2e):  # Ecos's CLI found
+        for fmu_set in ("native", "python"):
+            r = e2e["sets"][fmu_set]
+            if _figure_or_reason(r):
+                assert r["pairs"] == PROFILES["smoke"]["e2e_pairs"] and r["stop_time"] == 12.0
+                for key in ("wall_s", "cpu_s", "rss_mb"):
+                    assert r[f"ours_{key}"] > 0 and r[f"ecos_{key}"] > 0
+                assert f"{fmu_set} FMUs, scenario1 end to end" in text
+        if "ratio_wall_s" in e2e["sets"]["native"]:
+            assert e2e["native_long"]["stop_time"] == PROFILES["smoke"]["e2e_long_s"]
+            assert e2e["native_long"]["ours_rss_mb"] > 0
+    assert "5. phri-cosim run end to end against Ecos's CLI" in text
+    hs = data["host_setup"]
+    if _figure_or_reason(hs):
+        assert hs["runs"] == PROFILES["smoke"]["host_runs"]
+        for variant in ("once", "preflight_each_run", "per_run"):
+            assert 0 < hs[variant]["loop_ms"] < hs[variant]["run_ms"], hs
+        assert "system read and checked once per host:" in text
+    inst = data["instantiate"]
+    if _figure_or_reason(inst):
+        for role in ("controller", "plant"):
+            assert inst[role]["first_ms"] > 0 and inst[role]["second_ms"] > 0
+        assert "first instance" in text and "second in the same process" in text
+
+
 def test_every_target_is_reported_met_not_met_or_not_measured(smoke):
     _, data, lines = smoke
     names = {t["name"] for t in data["targets"]}
@@ -216,9 +247,10 @@ def test_host_setup_splits_a_run_into_its_loop_and_the_rest(tmp_path, native_pla
     assert host_setup.main(["--fmus", str(Path(native_plant_fmu).parent), "--runs", "3",
                             "--json", str(out)]) == 0
     r = json.loads(out.read_text())
-    for variant in ("once", "per_run"):
+    for variant in host_setup.VARIANTS:
         assert 0 < r[variant]["loop_ms"] < r[variant]["run_ms"], r
-    assert r["runs"] == 3 and r["paired_ratio"] > 0
+    assert r["runs"] == 3
+    assert r["paired_ratio_once_per_run"] > 0 and r["paired_ratio_once_preflight_each_run"] > 0
 
 
 def test_cli_end_to_end_times_both_clis(tmp_path, native_plant_fmu, native_controller_fmu):

@@ -126,7 +126,7 @@ import json, sys
 from orchestrator.cli import main
 code = main(sys.argv[1:])
 heavy = sorted({m.split(".")[0] for m in sys.modules} & {"pandas", "pyarrow", "matplotlib"})
-print(json.dumps({"code": code, "heavy": heavy}))
+print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules}))
 """
 
 
@@ -143,7 +143,7 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     probe = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert probe == {"code": 0, "heavy": []}, proc.stderr
+    assert probe == {"code": 0, "heavy": [], "metadata": False}, proc.stderr
     assert (out / "timeseries.csv").is_file() and not (out / "timeseries.parquet").exists()
     # and the Parquet opt-in does import them: the probe sees what is imported
     proc = subprocess.run(
@@ -153,3 +153,28 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "pandas" in json.loads(proc.stdout.strip().splitlines()[-1])["heavy"]
+
+
+def test_versions_read_from_dist_info_folders_are_importlib_metadatas(tmp_path, monkeypatch):
+    """run.json's package versions, read from the ``.dist-info`` folder names, are the
+    versions ``importlib.metadata`` gives, also for a name spelled otherwise."""
+    from importlib import metadata
+
+    from orchestrator.study import record
+
+    for dist in record.VERSIONED:
+        try:
+            expected = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            expected = None
+        assert record.dist_version(dist) == expected, dist
+    (tmp_path / "My_Odd_Pkg-1.2.3rc1.dist-info").mkdir()
+    (tmp_path / "My_Odd_Pkg-1.2.3rc1.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: My.Odd-Pkg\nVersion: 1.2.3rc1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    record._dist_info_versions.cache_clear()
+    try:
+        assert record.dist_version("my.odd-pkg") == metadata.version("my.odd-pkg") == "1.2.3rc1"
+        assert record.dist_version("no-such-distribution-here") is None
+    finally:
+        record._dist_info_versions.cache_clear()

@@ -27,14 +27,15 @@ new bytes (pythonfmu stamps the build time), and a batch must resume across it.
 """
 
 import datetime
+import functools
 import hashlib
 import json
 import math
 import os
 import platform
+import re
 import subprocess
 import sys
-from importlib import metadata
 
 from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
 from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
@@ -143,15 +144,51 @@ def utc_now():
     return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
+def _normalised(name):
+    """A distribution name as a wheel's ``.dist-info`` folder spells it (PEP 427, 503)."""
+    return re.sub(r"[-_.]+", "_", name).lower()
+
+
+@functools.cache
+def _dist_info_versions():
+    """{normalised name: version} of the ``NAME-VERSION.dist-info`` folders on sys.path,
+    the first one of a name winning, as ``importlib.metadata`` finds them."""
+    found = {}
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for folder in names:
+            if not folder.endswith(".dist-info"):
+                continue
+            name, sep, version = folder[:-len(".dist-info")].partition("-")
+            if sep and version:
+                found.setdefault(_normalised(name), version)
+    return found
+
+
+def dist_version(dist):
+    """The installed version of distribution ``dist``, or None: read from the name of its
+    ``.dist-info`` folder (a listing of sys.path, not importlib.metadata's parse of every
+    METADATA file); importlib.metadata for a distribution installed any other way."""
+    version = _dist_info_versions().get(_normalised(dist))
+    if version is not None:
+        return version
+    from importlib import metadata
+
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return None
+
+
 def package_versions():
     """Python, platform, the versions of the packages a result depends on, and the git
     commit of a source checkout (with whether its code is modified)."""
     out = {"python": platform.python_version(), "platform": platform.platform()}
     for dist in VERSIONED:
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = None
+        out[dist] = dist_version(dist)
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     if os.path.exists(os.path.join(root, ".git")):  # a directory, or a worktree's file
         try:
