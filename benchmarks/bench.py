@@ -63,6 +63,7 @@ from benchmarks.common import (  # noqa: E402
     TARGET_STEP_RATIO,
     fmu_info,
     load_average,
+    prepare_fmus,
 )
 from benchmarks.host_setup import print_host_setup, section_host_setup  # noqa: E402
 from benchmarks.instantiate import print_instantiate, section_instantiate  # noqa: E402
@@ -130,39 +131,6 @@ class Context:
                              export_ssp=path)
             self._ssp = path
         return self._ssp
-
-
-def _prepare_fmus(fmu_dir, workdir):
-    """role -> path of the FMUs to measure, and notes (what is missing and why)."""
-    notes = []
-    if fmu_dir is None:
-        from orchestrator.fmukit.build import build_fmus
-
-        out = Path(workdir) / "fmus"
-        built = {k: Path(v) for k, v in build_fmus(out).items()}
-        fmus = {"plant": built["plant"], "controller": built["controller"]}
-        for role, name in (("plant_native", "TableHumanPlantNative.fmu"),
-                           ("controller_native", "HapticControllerNative.fmu")):
-            if role in built:
-                fmus[role] = built[role]
-            else:
-                notes.append(f"{name} was not built (phri-cosim build needs a C compiler on "
-                             "linux64)")
-        return fmus, notes
-    d = Path(fmu_dir)
-    fmus = {}
-    for role, name in (("plant", "TableHumanPlant.fmu"), ("controller", "HapticController.fmu"),
-                       ("plant_native", "TableHumanPlantNative.fmu"),
-                       ("controller_native", "HapticControllerNative.fmu")):
-        if (d / name).is_file():
-            fmus[role] = d / name
-        elif not role.endswith("_native"):
-            raise ConfigError(f"--fmus {fmu_dir}: no {name} there; run phri-cosim build "
-                              f"--out {fmu_dir}, or leave --fmus out to build into a "
-                              "temporary directory")
-        else:
-            notes.append(f"no {name} in {fmu_dir}")
-    return fmus, notes
 
 
 @contextlib.contextmanager
@@ -343,7 +311,7 @@ def run_bench(profile="full", json_path=None, fmu_dir=None, sections=SECTIONS,
               "load": {}}
     result["machine"]["git"] = result["machine"]["versions"].get("git")
     with tempfile.TemporaryDirectory(prefix="phri-bench-") as tmp:
-        fmus, notes = _prepare_fmus(fmu_dir, tmp)
+        fmus, notes = prepare_fmus(fmu_dir, tmp)
         result["fmus"] = {role: fmu_info(p) for role, p in fmus.items()}
         result["notes"] = notes
         ctx = Context(profile, tmp, fmus, echo)

@@ -30,7 +30,7 @@ from pathlib import Path
 if not __package__:  # run as a script: find the checkout
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.common import load_average, not_available  # noqa: E402
+from benchmarks.common import load_average, not_available, prepare_fmus  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 STEP = 0.01
@@ -92,6 +92,7 @@ def commands(workdir, ssp, ecos, stop):
 def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # the warm-up writes the bytecode, as installed
     ours_cmd, ecos_cmd, ecos_dir = commands(workdir, ssp, ecos, stop)
     timed(ours_cmd, workdir, env)  # warm-up: bytecode, page cache
     timed(ecos_cmd, ecos_dir)
@@ -193,10 +194,9 @@ def main(argv=None):
                         help="also peak RSS against duration (12 s and 300 s)")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv)
-    from benchmarks.bench import _prepare_fmus  # here: benchmarks.bench imports this module
     before = load_average()
     with tempfile.TemporaryDirectory(prefix="phri-bench-cli-") as tmp:
-        fmus, notes = _prepare_fmus(args.fmus, tmp)
+        fmus, notes = prepare_fmus(args.fmus, tmp)
         for note in notes:
             print(f"note: {note}")
         result = measure(fmus, tmp, args.pairs, sets=args.sets.split(","),

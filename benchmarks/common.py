@@ -96,3 +96,38 @@ def plain_c_host_env(*drop):
     """The environment for a plain C host: no PYTHONPATH, no LD_PRELOAD (and ``drop``)."""
     gone = {"PYTHONPATH", "LD_PRELOAD", *drop}
     return {k: v for k, v in os.environ.items() if k not in gone}
+
+
+def prepare_fmus(fmu_dir, workdir):
+    """role -> path of the FMUs to measure, and notes (what is missing and why)."""
+    from orchestrator.engine.errors import ConfigError
+
+    notes = []
+    if fmu_dir is None:
+        from orchestrator.fmukit.build import build_fmus
+
+        out = Path(workdir) / "fmus"
+        built = {k: Path(v) for k, v in build_fmus(out).items()}
+        fmus = {"plant": built["plant"], "controller": built["controller"]}
+        for role, name in (("plant_native", "TableHumanPlantNative.fmu"),
+                           ("controller_native", "HapticControllerNative.fmu")):
+            if role in built:
+                fmus[role] = built[role]
+            else:
+                notes.append(f"{name} was not built (phri-cosim build needs a C compiler on "
+                             "linux64)")
+        return fmus, notes
+    d = Path(fmu_dir)
+    fmus = {}
+    for role, name in (("plant", "TableHumanPlant.fmu"), ("controller", "HapticController.fmu"),
+                       ("plant_native", "TableHumanPlantNative.fmu"),
+                       ("controller_native", "HapticControllerNative.fmu")):
+        if (d / name).is_file():
+            fmus[role] = d / name
+        elif not role.endswith("_native"):
+            raise ConfigError(f"--fmus {fmu_dir}: no {name} there; run phri-cosim build "
+                              f"--out {fmu_dir}, or leave --fmus out to build into a "
+                              "temporary directory")
+        else:
+            notes.append(f"no {name} in {fmu_dir}")
+    return fmus, notes

@@ -24,7 +24,7 @@ from pathlib import Path
 if not __package__:  # run as a script: find the checkout
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.common import load_average, not_available  # noqa: E402
+from benchmarks.common import load_average, not_available, prepare_fmus  # noqa: E402
 
 VARIANTS = ("once", "preflight_each_run", "per_run")
 
@@ -117,10 +117,9 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=200, help="runs per variant (default 200)")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv)
-    from benchmarks.bench import _prepare_fmus  # here: benchmarks.bench imports this module
     before = load_average()
     with tempfile.TemporaryDirectory(prefix="phri-bench-host-") as tmp:
-        fmus, notes = _prepare_fmus(args.fmus, tmp)
+        fmus, notes = prepare_fmus(args.fmus, tmp)
         for note in notes:
             print(f"note: {note}")
         if "plant_native" not in fmus or "controller_native" not in fmus:

@@ -24,7 +24,7 @@ from pathlib import Path
 if not __package__:  # run as a script: find the checkout
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchmarks.common import ROOT, load_average, not_available  # noqa: E402
+from benchmarks.common import ROOT, load_average, not_available, prepare_fmus  # noqa: E402
 
 ROLES = ("controller", "plant")
 
@@ -52,6 +52,7 @@ def measure(fmus, processes):
     paths = {role: str(fmus[role]) for role in ROLES if role in fmus}
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # the warm-up writes the bytecode, as installed
     runs = []
     for _ in range(processes + 1):  # the first one untimed: bytecode, page cache
         proc = subprocess.run([sys.executable, "-c", CHILD, json.dumps(paths)], env=env,
@@ -92,8 +93,6 @@ def print_instantiate(echo, r):
 
 
 def main(argv=None):
-    from benchmarks.bench import _prepare_fmus
-
     parser = argparse.ArgumentParser(prog="python -m benchmarks.instantiate",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--fmus", metavar="DIR", help="built FMUs (default: build them)")
@@ -103,7 +102,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     before = load_average()
     with tempfile.TemporaryDirectory(prefix="phri-bench-inst-") as tmp:
-        fmus, _ = _prepare_fmus(args.fmus, tmp)
+        fmus, _ = prepare_fmus(args.fmus, tmp)
         r = measure(fmus, args.processes)
     r["load"] = {"before": before, "after": load_average()}
     print_instantiate(print, r)

@@ -19,8 +19,13 @@ if not __package__:  # run as a script: find the checkout
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks.batch_throughput import _ten_thousand_native  # noqa: E402
-from benchmarks.bench import Context, _fmu_dir_env, _prepare_fmus  # noqa: E402
-from benchmarks.common import TARGET_NATIVE_SECONDS, TARGET_RUNS, load_average  # noqa: E402
+from benchmarks.bench import Context, _fmu_dir_env  # noqa: E402
+from benchmarks.common import (  # noqa: E402
+    TARGET_NATIVE_SECONDS,
+    TARGET_RUNS,
+    load_average,
+    prepare_fmus,  # noqa: E402
+)
 
 
 def main(argv=None):
@@ -30,7 +35,7 @@ def main(argv=None):
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="phri-bench-10k-") as tmp:
-        fmus, notes = _prepare_fmus(args.fmus, tmp)
+        fmus, notes = prepare_fmus(args.fmus, tmp)
         for note in notes:
             print(f"note: {note}")
         ctx = Context("full", tmp, fmus, print)

@@ -18,13 +18,12 @@ signals, and maps the outcome to an exit code:
 """
 
 import argparse
+import importlib
 import logging
 import signal
 import sys
 import traceback
 
-from .commands import batch, bench, build, info, report, run, simulate, tune, validate
-from .commands import list as list_verb
 from .engine.errors import ConfigError, PhriCosimError
 
 EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_RUN_FAILED = 1, 2, 3
@@ -58,11 +57,23 @@ class _VersionAction(argparse.Action):
         parser.exit()
 
 
-# one module per verb, in the order of ``phri-cosim --help``
-COMMANDS = (build, validate, info, simulate, run, batch, report, list_verb, tune, bench)
+# one module of orchestrator.commands per verb, in the order of ``phri-cosim --help``
+VERBS = ("build", "validate", "info", "simulate", "run", "batch", "report", "list", "tune",
+         "bench")
 
 
-def make_parser():
+def _chosen_verb(argv):
+    """The verb ``argv`` names before any other option, or None (then every verb's parser
+    is built: ``phri-cosim --help`` lists them, a misspelt verb is named among them)."""
+    for arg in argv:
+        if arg in ("-v", "--verbose"):
+            continue
+        return arg if arg in VERBS else None
+    return None
+
+
+def make_parser(verbs=VERBS):
+    """The ``phri-cosim`` parser with the sub-parsers of ``verbs`` (default: all)."""
     parser = argparse.ArgumentParser(
         prog="phri-cosim",
         description="Haptic pHRI controller and table-plus-human plant as FMI 2.0 CS FMUs, "
@@ -72,14 +83,16 @@ def make_parser():
     parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
-    for command in COMMANDS:
-        command.add_parser(sub)
+    for verb in verbs:
+        importlib.import_module(f".commands.{verb}", __package__).add_parser(sub)
     return parser
 
 
 def main(argv=None):
-    args = make_parser().parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)  # for a watched run host
+    argv = list(sys.argv[1:] if argv is None else argv)
+    verb = _chosen_verb(argv)  # only its parser: a run does not build (import) the others'
+    args = make_parser(VERBS if verb is None else (verb,)).parse_args(argv)
+    args.argv = argv  # for a watched run host
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     previous = signal.signal(signal.SIGTERM, _on_sigterm)

@@ -178,3 +178,27 @@ def test_versions_read_from_dist_info_folders_are_importlib_metadatas(tmp_path, 
         assert record.dist_version("no-such-distribution-here") is None
     finally:
         record._dist_info_versions.cache_clear()
+
+
+def test_the_recorded_commit_and_dirty_flag_are_gits(tmp_path):
+    """run.json's ``git`` from one ``git status --porcelain=v2 --branch``: the commit
+    ``git rev-parse HEAD`` names, dirty when ``git status --porcelain`` lists a change."""
+    from orchestrator.study.record import package_versions
+
+    if not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+
+    def git(*args):
+        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True,
+                              text=True, timeout=30).stdout
+    paths = ("--", "orchestrator", "controller_fmu", "plant_fmu")
+    recorded = package_versions()["git"]
+    assert recorded == {"commit": git("rev-parse", "HEAD").strip(),
+                        "dirty": bool(git("status", "--porcelain", *paths).strip())}
+    if not recorded["dirty"]:  # a clean checkout: an untracked file makes it dirty
+        probe = ROOT / "plant_fmu" / f"untracked-{os.getpid()}.tmp"
+        probe.write_text("x")
+        try:
+            assert package_versions()["git"]["dirty"] is True
+        finally:
+            probe.unlink()

@@ -191,15 +191,15 @@ def package_versions():
         out[dist] = dist_version(dist)
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     if os.path.exists(os.path.join(root, ".git")):  # a directory, or a worktree's file
-        try:
-            commit = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"],
+        try:  # one git: the commit on its "# branch.oid" line, a change on any other line
+            status = subprocess.run(["git", "-C", root, "status", "--porcelain=v2", "--branch",
+                                     "--", "orchestrator", "controller_fmu", "plant_fmu"],
                                     capture_output=True, text=True, timeout=5)
-            dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--",
-                                    "orchestrator", "controller_fmu", "plant_fmu"],
-                                   capture_output=True, text=True, timeout=5)
-            if commit.returncode == 0:
-                out["git"] = {"commit": commit.stdout.strip(),
-                              "dirty": bool(dirty.stdout.strip())}
+            lines = status.stdout.splitlines()
+            oid = [line.split()[2] for line in lines if line.startswith("# branch.oid ")]
+            if status.returncode == 0 and oid and oid[0] != "(initial)":
+                out["git"] = {"commit": oid[0],
+                              "dirty": any(not line.startswith("#") for line in lines)}
         except (OSError, subprocess.SubprocessError):
             pass
     out["executable"] = sys.executable
