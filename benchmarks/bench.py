@@ -1,6 +1,6 @@
 """``phri-cosim bench``: what a step, an FMU call and a batch cost, measured in one run.
 
-    phri-cosim bench [--quick] [--json PATH] [--fmus DIR] [--ten-thousand]
+    phri-cosim bench [--quick] [--json PATH] [--fmus DIR] [--ten-thousand] [--section NAME]
     python -m benchmarks.bench [the same flags]     (or python benchmarks/bench.py)
 
 Seven sections, each in its own module (docs/performance.md gives the figures and how to
@@ -349,12 +349,14 @@ def run_bench(profile="full", json_path=None, fmu_dir=None, sections=SECTIONS,
 
 
 def bench_command(args, command=None):
-    """CLI handler of ``phri-cosim bench [--quick] [--json PATH] [--fmus DIR] [--ten-thousand]``."""
+    """CLI handler of ``phri-cosim bench [--quick] [--json PATH] [--fmus DIR] [--ten-thousand]
+    [--section NAME ...]``."""
     def echo(text):
         print(text, flush=True)
 
     run_bench("quick" if getattr(args, "quick", False) else "full",
               json_path=getattr(args, "json", None), fmu_dir=getattr(args, "fmus", None),
+              sections=tuple(getattr(args, "section", None) or SECTIONS),
               ten_thousand=getattr(args, "ten_thousand", False), echo=echo, command=command)
     return 0
 

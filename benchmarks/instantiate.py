@@ -7,7 +7,8 @@ Each of N fresh interpreters loads HapticController.fmu and TableHumanPlant.fmu 
 engine (``FMUModel``, extracted before the clock starts), then times
 ``FMUInstance.instantiate()`` (``fmi2Instantiate``: pythonfmu starts its interpreter
 state, imports the slave and builds the Python object) of the first instance of each
-FMU, then of a second instance of it. Wall time per call (``time.perf_counter``); the
+FMU, then of a second instance of it. Wall time per call (``time.perf_counter``) and the
+process's CPU time (``time.process_time``, what a loaded machine disturbs less); the
 medians over the processes are reported. The first instance in a process pays for
 importing the slave's modules; a second one reuses them.
 """
@@ -38,9 +39,9 @@ for role, path in json.loads(sys.argv[1]).items():
     times = []
     for k in range(2):
         inst = FMUInstance(model, f"{role}{k}", logging_on=False)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         inst.instantiate()
-        times.append(time.perf_counter() - t)
+        times.append((time.perf_counter() - t, time.process_time() - c))
         inst.close()
     out[role] = times
 print(json.dumps(out))
@@ -64,10 +65,12 @@ def measure(fmus, processes):
     runs = runs[1:]
     out = {"processes": processes}
     for role in paths:
-        first = [r[role][0] * 1e3 for r in runs]
-        second = [r[role][1] * 1e3 for r in runs]
+        first = [r[role][0][0] * 1e3 for r in runs]
+        second = [r[role][1][0] * 1e3 for r in runs]
         out[role] = {"first_ms": statistics.median(first), "first_ms_min": min(first),
-                     "first_ms_max": max(first), "second_ms": statistics.median(second)}
+                     "first_ms_max": max(first), "second_ms": statistics.median(second),
+                     "first_cpu_ms": statistics.median(r[role][0][1] * 1e3 for r in runs),
+                     "second_cpu_ms": statistics.median(r[role][1][1] * 1e3 for r in runs)}
     return out
 
 
@@ -88,8 +91,10 @@ def print_instantiate(echo, r):
         if role in r:
             f = r[role]
             echo(f"   {role:10s} first instance {f['first_ms']:6.1f} ms (min "
-                 f"{f['first_ms_min']:.1f}, max {f['first_ms_max']:.1f}), second in the same "
-                 f"process {f['second_ms']:6.1f} ms  [{r['processes']} processes]")
+                 f"{f['first_ms_min']:.1f}, max {f['first_ms_max']:.1f}; CPU "
+                 f"{f['first_cpu_ms']:.1f} ms), second in the same process "
+                 f"{f['second_ms']:6.1f} ms (CPU {f['second_cpu_ms']:.1f})  "
+                 f"[{r['processes']} processes]")
 
 
 def main(argv=None):

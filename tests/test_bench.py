@@ -172,7 +172,33 @@ def test_targets_of_an_empty_result_are_not_measured():
 def test_cli_flags():
     args = make_parser().parse_args(["bench", "--quick", "--json", "b.json", "--fmus", "d"])
     assert (args.quick, args.json, args.fmus, args.ten_thousand) == (True, "b.json", "d", False)
-    assert args.handler is bench_verb.main
+    assert args.handler is bench_verb.main and args.section is None
+    args = make_parser().parse_args(["bench", "--section", "end_to_end", "--section",
+                                     "instantiate"])
+    assert args.section == ["end_to_end", "instantiate"]
+
+
+def test_only_the_sections_asked_for_run(monkeypatch):
+    """``--section``: the driver runs those sections and no other, and refuses an unknown one."""
+    import benchmarks.bench as bench_module
+
+    ran = []
+    monkeypatch.setattr(bench_module, "prepare_fmus",
+                        lambda fmu_dir, tmp: ({"plant": Path("p.fmu"),
+                                               "controller": Path("c.fmu")}, []))
+    monkeypatch.setattr(bench_module, "fmu_info", lambda path: {"path": str(path)})
+    monkeypatch.setattr(bench_module, "section_instantiate",
+                        lambda ctx: ran.append("instantiate") or {"available": False,
+                                                                  "reason": "stubbed"})
+    args = make_parser().parse_args(["bench", "--quick", "--section", "instantiate"])
+    lines = []
+    monkeypatch.setattr("builtins.print", lambda *a, **k: lines.append(" ".join(map(str, a))))
+    assert bench_module.bench_command(args) == 0
+    assert ran == ["instantiate"]
+    assert any("7. fmi2Instantiate" in line for line in lines)
+    assert not any("per-step cost" in line for line in lines)
+    with pytest.raises(Exception, match="unknown bench section"):
+        bench_module.run_bench("smoke", sections=("instantiate", "nope"))
 
 
 def test_outside_a_source_checkout_the_bench_is_a_configuration_error(tmp_path, monkeypatch,

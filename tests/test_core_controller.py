@@ -89,6 +89,52 @@ def test_steady_state_gain_matches_scipy_dare(M, Ts, R_v, R_w, W_x, W_v):
     np.testing.assert_allclose(P_prior[1:, 1:], P2_ref, rtol=1e-9, atol=0.0)
 
 
+def _matmul_by_index(a, b):
+    """linalg.matmul as it was written first: sum() over a generator, index by index."""
+    return [[sum(a[i][k] * b[k][j] for k in range(len(b))) for j in range(len(b[0]))]
+            for i in range(len(a))]
+
+
+def test_matmul_is_bit_for_bit_the_index_by_index_sum():
+    """The map-based product adds the same products in the same order (the C twins
+    reproduce that sum), including signed zeros, infinities and NaN."""
+    import random
+    import struct
+
+    from controller_fmu.core import linalg
+
+    rng = random.Random(30)
+    specials = [0.0, -0.0, math.inf, -math.inf, math.nan, 5e-324, 1e308]
+
+    def value():
+        return rng.choice(specials) if rng.random() < 0.1 else rng.uniform(-1e3, 1e3) * \
+            10.0 ** rng.randint(-12, 12)
+    for _ in range(400):
+        r, k, c = rng.randint(1, 4), rng.randint(1, 4), rng.randint(1, 4)
+        a = [[value() for _ in range(k)] for _ in range(r)]
+        b = [[value() for _ in range(c)] for _ in range(k)]
+        got, ref = linalg.matmul(a, b), _matmul_by_index(a, b)
+        assert [[struct.pack("<d", x) for x in row] for row in got] == \
+            [[struct.pack("<d", x) for x in row] for row in ref]
+    with pytest.raises(ValueError, match="matmul"):
+        linalg.matmul([[1.0, 2.0]], [[1.0], [2.0], [3.0]])
+
+
+@pytest.mark.parametrize("M, Ts, R_v, R_w, W_x, W_v", GAIN_CASES[:5])
+def test_steady_state_gain_is_the_index_by_index_iterations(monkeypatch, M, Ts, R_v, R_w,
+                                                            W_x, W_v):
+    """The Riccati iteration with the map-based product gives the gain, covariances and
+    iteration count of the index-by-index one, to the last bit."""
+    from controller_fmu.core import observer
+
+    A, _, C, W = discrete_model(M, Ts, W_x, W_v)
+    Wt = [list(r) for r in zip(*W, strict=True)]
+    Q = [[x * R_w for x in row] for row in _matmul_by_index(W, Wt)]
+    fast = steady_state_gain(A, C, Q, R_v)
+    monkeypatch.setattr(observer, "matmul", _matmul_by_index)
+    assert steady_state_gain(A, C, Q, R_v) == fast
+
+
 def test_gain_uses_measurement_matrix_not_state_matrix():
     """(2.20)-(2.21) print A where C belongs; with A the 'gain' would be 3x3."""
     A, _, C, W = discrete_model(44.0, 0.01)

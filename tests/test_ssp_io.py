@@ -292,3 +292,37 @@ def test_extracted_archive_is_removed_with_the_system(tmp_path):
     gc.collect()
     assert not where.exists()
     assert os.path.exists(out)
+
+
+def test_a_copy_equals_a_deep_copy_and_shares_nothing_a_run_changes(built_fmus):
+    """``System.copy`` (a batch host's copy per run) is equal to ``copy.deepcopy``, field
+    for field, and binding, checking or exporting the copy leaves the original alone."""
+    import copy as copy_module
+
+    from orchestrator.engine.simulate import bind_parameters, load_system
+    from orchestrator.study.data import SSP
+
+    original = load_system(SSP, {r: built_fmus[r] for r in ("plant", "controller")})
+    extracted = original.__dict__.pop("_extracted", None)
+    deep = copy_module.deepcopy(original)
+    if extracted is not None:
+        original._extracted = extracted
+    dup = original.copy()
+    assert getattr(dup, "_extracted", None) is extracted  # the archive is shared
+    for field in ("name", "components", "connections", "experiment", "origin", "base_dir"):
+        assert getattr(dup, field) == getattr(deep, field), field
+    assert dup.components is not original.components
+    assert dup.experiment is not original.experiment
+    for name, comp in dup.components.items():
+        first = original.components[name]
+        assert comp is not first and comp.parameters is not first.parameters
+        assert comp.connectors is not first.connectors
+        assert all(a is not b for a, b in zip(comp.connectors, first.connectors, strict=True))
+        assert all(comp.parameters[k] is not first.parameters[k] for k in comp.parameters)
+    before = copy_module.deepcopy(original.components)
+    bind_parameters(dup, {"plant.seed": 7, "controller.b0": 15.0})
+    next(iter(dup.components.values())).connectors.clear()
+    for p in dup.components["plant"].parameters.values():
+        p.value = "changed"
+    dup.experiment.stop_time = 99.0
+    assert original.components == before and original.experiment == deep.experiment

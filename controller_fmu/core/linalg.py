@@ -6,10 +6,17 @@ interpreter, so it cannot depend on numpy. The observer is 3x3 and the predictor
 """
 
 
+from operator import mul
+
+
 def matmul(a, b):
-    """Matrix product a @ b."""
-    return [[sum(a[i][k] * b[k][j] for k in range(len(b))) for j in range(len(b[0]))]
-            for i in range(len(a))]
+    """Matrix product a @ b: element (i, j) is ``sum()`` of a[i][k] * b[k][j] in index order
+    k (the products and the sum the C twins reproduce), the products made by ``map``."""
+    n = len(b)
+    if any(len(row) != n for row in a):
+        raise ValueError(f"matmul: rows of {[len(r) for r in a]} elements against {n} rows")
+    columns = list(zip(*b, strict=True))
+    return [[sum(map(mul, row, column)) for column in columns] for row in a]
 
 
 def transpose(a):

@@ -44,6 +44,7 @@ def steady_state_gain(A, C, Q, R, tol=1e-15, max_iter=20_000):
     (C is 1 x n).
     """
     n = len(A)
+    eye = identity(n)
     P_post = identity(n)
     At = transpose(A)
     Ct = transpose(C)
@@ -53,7 +54,7 @@ def steady_state_gain(A, C, Q, R, tol=1e-15, max_iter=20_000):
         S = matmul(matmul(C, P_prior), Ct)[0][0] + R  # innovation variance
         K = [row[0] / S for row in matmul(P_prior, Ct)]  # (2.20), C for A
         KC = [[k * c for c in C[0]] for k in K]
-        P_post = matmul(sub(identity(n), KC), P_prior)  # (2.21), C for A
+        P_post = matmul(sub(eye, KC), P_prior)  # (2.21), C for A
         if K_old is not None and all(abs(a - b) <= tol * max(abs(a), abs(b), 1e-300)
                                      for a, b in zip(K, K_old, strict=True)):
             return K, P_prior, P_post, iteration

@@ -35,6 +35,9 @@ def add_parser(subparsers):
                         "into a temporary directory)")
     p.add_argument("--ten-thousand", action="store_true",
                    help="run the whole 10,000-run batch instead of extrapolating (minutes)")
+    p.add_argument("--section", action="append", default=None, metavar="NAME",
+                   help="run only this section (repeatable): step_cost, latency, batch, "
+                        "master_notes, end_to_end, host_setup, instantiate (default: all)")
     p.set_defaults(handler=main)
     return p
 

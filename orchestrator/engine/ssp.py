@@ -30,6 +30,7 @@ refused. See docs/security.md.
 
 import contextlib
 import copy
+import dataclasses
 import logging
 import math
 import os
@@ -162,15 +163,17 @@ class System:
                 f"{', '.join(self.components) or '(none)'}") from None
 
     def copy(self):
-        """A deep copy sharing the extracted archive (if any) with the original."""
-        extracted = self.__dict__.pop("_extracted", None)
-        try:
-            dup = copy.deepcopy(self)
-        finally:
-            if extracted is not None:
-                self._extracted = extracted
-        if extracted is not None:
-            dup._extracted = extracted
+        """A copy to configure, sharing the extracted archive (if any) with the original:
+        new components, connectors, parameters and experiment (what configuring a run
+        changes); the connections (frozen) and the values (numbers, strings) shared. A
+        batch host makes one per run: ``copy.deepcopy`` took about 1 ms of it."""
+        dup = copy.copy(self)
+        dup.components = {name: dataclasses.replace(
+            c, connectors=[copy.copy(k) for k in c.connectors],
+            parameters={n: copy.copy(p) for n, p in c.parameters.items()})
+            for name, c in self.components.items()}
+        dup.connections = list(self.connections)
+        dup.experiment = copy.copy(self.experiment)
         return dup
 
     def replace_fmu(self, component, path):

@@ -11,9 +11,10 @@ FMU.
 
 Inside an FMU this module uses the ``pythonfmu`` package shipped beside it in
 ``resources/`` (``_own_pythonfmu``): the one already imported in the process only
-if it is the same release, else its own copy, loaded without registering it as
-``pythonfmu`` in ``sys.modules``, so the FMU neither runs another release's
-pythonfmu nor leaves its copy to shadow the host's. After each instantiation the
+if it is the same release, else its own copy (the modules a slave uses, shared by
+our FMUs shipping that release), loaded without registering it as ``pythonfmu`` in
+``sys.modules``, so the FMU neither runs another release's pythonfmu nor leaves its
+copy to shadow the host's. After each instantiation the
 FMU's ``resources/`` is moved to the end of ``sys.path`` (``_demote_resources``).
 
 What pythonfmu 0.7.0 lets a Python slave return, measured on its linux64 binary:
@@ -78,6 +79,15 @@ def _is_pythonfmu(name):
     return name == "pythonfmu" or name.startswith("pythonfmu.")
 
 
+# what a slave uses of pythonfmu: its package's names, from these of its modules
+_PYTHONFMU_PARTS = {"_version": ("__version__",),
+                    "enums": ("Fmi2Causality", "Fmi2Initial", "Fmi2Variability"),
+                    "variables": ("Boolean", "Integer", "Real", "String"),
+                    "default_experiment": ("DefaultExperiment",),
+                    "fmi2slave": ("Fmi2Slave",)}
+_SHARED_PYTHONFMU = "_phri_cosim_shipped_pythonfmu_"  # + release: sys.modules key
+
+
 def _own_pythonfmu(resources):
     """pythonfmu for this FMU: the ``pythonfmu/`` shipped in ``resources``.
 
@@ -85,7 +95,11 @@ def _own_pythonfmu(resources):
     builder's own, while ``phri-cosim build`` instantiates the slave). Otherwise
     the shipped copy is imported and then taken out of ``sys.modules`` again (the
     modules stay alive through this module), restoring whatever was there: the
-    host keeps its own pythonfmu, and another FMU gets its own.
+    host keeps its own pythonfmu, and an FMU shipping another release gets its own.
+    Only the modules a slave uses are imported (pythonfmu's ``__init__`` would import
+    its builder too: argparse, inspect, minidom, ...), and the copy is kept under
+    ``_phri_cosim_shipped_pythonfmu_<release>`` in ``sys.modules``, a name no import
+    statement reaches, so the next of our FMUs shipping that release reuses it.
     """
     shipped = _shipped_version(os.path.join(resources, "pythonfmu"))
     loaded = sys.modules.get("pythonfmu")
@@ -93,17 +107,32 @@ def _own_pythonfmu(resources):
         import pythonfmu
 
         return pythonfmu
+    key = _SHARED_PYTHONFMU + shipped
+    if key in sys.modules:
+        return sys.modules[key]
+    import importlib.machinery
+    import types
+
+    folder = os.path.join(resources, "pythonfmu")
+    package = types.ModuleType("pythonfmu")
+    package.__file__ = os.path.join(folder, "__init__.py")
+    package.__path__ = [folder]
+    package.__package__ = "pythonfmu"
+    package.__spec__ = importlib.machinery.ModuleSpec("pythonfmu", None, is_package=True)
+    package.__spec__.submodule_search_locations = [folder]
     saved = {name: sys.modules.pop(name) for name in list(sys.modules) if _is_pythonfmu(name)}
-    sys.path.insert(0, resources)
+    sys.modules["pythonfmu"] = package
     try:
-        import pythonfmu
-        import pythonfmu.enums  # noqa: F401  (the submodules used below, loaded now)
+        for module, names in _PYTHONFMU_PARTS.items():
+            imported = importlib.import_module(f"pythonfmu.{module}")
+            for name in names:
+                setattr(package, name, getattr(imported, name))
     finally:
-        sys.path.remove(resources)  # the first copy: the one inserted above
         for name in [name for name in sys.modules if _is_pythonfmu(name)]:
             del sys.modules[name]
         sys.modules.update(saved)
-    return pythonfmu
+    sys.modules[key] = package
+    return package
 
 
 if __package__:  # in the host, as orchestrator.fmukit.shell

@@ -115,8 +115,8 @@ def compute_metrics(time, x, x_des, v, F_h, F_r):
 
 
 def metrics_from_timeseries(df, plant="plant"):
-    """Metrics from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns (its
-    columns read from one array: the same numbers, without a Series per column)."""
+    """Metrics from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns, read one
+    column at a time (the same numbers; selecting the six columns as one frame first
+    cost a batch run about 2 ms more, pandas' look-up of a list of labels)."""
     names = ["time", *(f"{plant}.{name}" for name in METRIC_INPUTS)]
-    table = df[names].to_numpy(dtype=float)
-    return compute_metrics(*(table[:, j] for j in range(len(names))))
+    return compute_metrics(*(df[name].to_numpy(dtype=float) for name in names))
