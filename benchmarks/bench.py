@@ -275,14 +275,31 @@ def _end_to_end_targets(result, add):
         f = inst.get(role)
         add(f"instantiate_{role}", f"fmi2Instantiate of the Python {role} FMU < "
             f"{TARGET_INSTANTIATE_MS:g} ms (first instance in a process)",
-            f"{f['first_ms']:.1f} ms median (second instance {f['second_ms']:.1f} ms)" if f
+            f"{f['first_ms']:.1f} ms median wall, {f['first_cpu_ms']:.1f} ms CPU (second "
+            f"instance {f['second_ms']:.1f} ms)" if f
             else inst.get("reason", "not measured"),
             f["first_ms"] < TARGET_INSTANTIATE_MS if f else None)
 
 
-def _print_targets(echo, targets):
+# the section whose figures each target reads (a run of some sections prints their targets)
+TARGET_SECTIONS = {
+    "step_cost": ("master_vs_floor", "master_native_vs_floor", "master_vs_libcosim"),
+    "latency": ("controller_p99_c_harness", "controller_native_p99_c_harness"),
+    "batch": ("ten_thousand_runs", "ten_thousand_runs_native", "parallel_efficiency",
+              "parallel_efficiency_dask", "worker_memory_flat", "run_time_linear"),
+    "end_to_end": ("cli_native_vs_ecos", "cli_python_vs_ecos", "cli_native_rss",
+                   "memory_flat_in_duration"),
+    "host_setup": ("host_setup_under_loop",),
+    "instantiate": ("instantiate_controller", "instantiate_plant"),
+}
+
+
+def _print_targets(echo, targets, sections=SECTIONS):
+    shown = {name for section in sections for name in TARGET_SECTIONS.get(section, ())}
     echo("\ntargets")
     for t in targets:
+        if t["name"] not in shown:
+            continue
         state = {True: "met", False: "NOT MET", None: "not measured"}[t["met"]]
         echo(f"   [{state:12s}] {t['target']}: {t['figure']}")
 
@@ -337,7 +354,7 @@ def run_bench(profile="full", json_path=None, fmu_dir=None, sections=SECTIONS,
                                         "seconds": round(time.perf_counter() - t, 2)}
                 show(echo, result[name])
     result["targets"] = evaluate_targets(result)
-    _print_targets(echo, result["targets"])
+    _print_targets(echo, result["targets"], sections)
     result["machine"]["load_after"] = load_average()
     result["elapsed_s"] = time.perf_counter() - t_start
     echo(f"\nbench took {result['elapsed_s']:.0f} s; load {result['machine']['load_after']}")

@@ -165,6 +165,14 @@ def test_every_target_is_reported_met_not_met_or_not_measured(smoke):
     assert "targets" in text and "per-step cost" in text
 
 
+def test_every_target_belongs_to_one_section():
+    from benchmarks.bench import TARGET_SECTIONS
+
+    named = [n for names in TARGET_SECTIONS.values() for n in names]
+    assert len(named) == len(set(named)) and set(TARGET_SECTIONS) <= set(SECTIONS)
+    assert {t["name"] for t in evaluate_targets({})} <= set(named)
+
+
 def test_targets_of_an_empty_result_are_not_measured():
     assert {t["met"] for t in evaluate_targets({})} == {None}
 

@@ -116,7 +116,7 @@ class PreflightCache:
 
     def __init__(self):
         self._components = {}  # key -> (checks, model, interface)
-        self._system = {}  # key -> (connection checks, driven, loops, order or exception)
+        self._system = {}  # key -> (value, the models it was computed from)
 
     @staticmethod
     def component_key(report, name, comp, step):
