@@ -60,9 +60,11 @@ class RunRequest:
 class StudyKind:
     """What one study kind is made of.
 
-    ``spec_class``: its :class:`~orchestrator.study.batch.spec.BatchSpec` subclass,
+    ``spec``: its :class:`~orchestrator.study.batch.spec.BatchSpec` subclass (``spec_class``),
     which also holds its metric columns, units and summary metrics.
     ``runners``: runner name -> factory ``(**options) -> runner`` for the run hosts.
+    ``spec`` and a runner may be given as ``"module:name"``, imported on first use (so
+    ``phri-cosim run`` does not import the batch machinery).
     ``runner_spec``: ``(runner, spec, ship) -> ((runner, options), fmus)``, the
     parent side of a batch. ``run_metrics``: ``(timeseries, cfg) -> {metric: value}``.
     ``write_report``: ``(batch_dir, out_dir, metrics) -> index.md path``.
@@ -76,7 +78,7 @@ class StudyKind:
 
     name: str
     description: str
-    spec_class: type
+    spec: type | str
     runners: dict
     runner_spec: Callable
     run_metrics: Callable
@@ -85,6 +87,17 @@ class StudyKind:
     refuses: dict = field(default_factory=dict)
     recognises: Callable = staticmethod(lambda header: False)
     listing: Callable | None = None
+
+    @property
+    def spec_class(self):
+        """The spec class (``spec``, imported when given as ``"module:name"``)."""
+        return resolve(self.spec)
+
+    def runner(self, name):
+        """The factory of runner ``name`` (imported when given as ``"module:name"``), or
+        None."""
+        factory = self.runners.get(name)
+        return None if factory is None else resolve(factory)
 
     @property
     def metric_columns(self):
@@ -97,6 +110,14 @@ class StudyKind:
     @property
     def summary_metrics(self):
         return self.spec_class.summary_metrics
+
+
+def resolve(ref):
+    """``ref`` itself, or the object a ``"module:name"`` string names."""
+    if not isinstance(ref, str):
+        return ref
+    module, _, name = ref.partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def names():
@@ -117,7 +138,7 @@ def runner_factory(runner):
     """The factory of a runner name any kind defines, or None (kinds in registry order,
     so the default kind's runners never load another kind)."""
     for name in KINDS:
-        factory = get(name).runners.get(runner)
+        factory = get(name).runner(runner)
         if factory is not None:
             return factory
     return None

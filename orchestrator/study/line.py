@@ -9,15 +9,18 @@ registry (:mod:`orchestrator.study.kinds`).
 """
 
 from ..engine.errors import ConfigError
-from .batch.runners import FMURunner, InProcessRunner
-from .batch.spec import BatchSpec, BatchSpecError
-from .inprocess import check_supported
 from .kinds import StudyKind
 from .metrics import METRIC_UNITS, metrics_from_timeseries
+
+RUNNERS = "orchestrator.study.batch.runners"
 
 
 def runner_spec(runner, spec, ship=False):
     """(runner, options) sent to every run host (picklable), and the FMUs for batch.json."""
+    from .batch.runners import FMURunner
+    from .batch.spec import BatchSpecError
+    from .inprocess import check_supported
+
     if runner == "in-process":
         check_supported({"the spec's 'system'": spec.system is not None,
                          "the spec's 'algorithm'": spec.algorithm != "gauss-seidel",
@@ -59,6 +62,8 @@ def run(request):
     output = {"out": request.out, "record": request.record,
               "output_interval": request.output_interval, "parquet": request.parquet}
     if request.in_process:
+        from .inprocess import check_supported
+
         check_supported({"--system": request.system, "--fmu": bool(request.fmus),
                          "--algorithm": request.algorithm != "gauss-seidel",
                          "--input-file": request.input_file})
@@ -81,8 +86,8 @@ def _write_report(batch_dir, out_dir, metrics):
 KIND = StudyKind(
     name="1d",
     description="the table along a line: the thesis's scenarios and controllers",
-    spec_class=BatchSpec,
-    runners={"fmu": FMURunner, "in-process": InProcessRunner},
+    spec="orchestrator.study.batch.spec:BatchSpec",  # imported by a batch, not by a run
+    runners={"fmu": f"{RUNNERS}:FMURunner", "in-process": f"{RUNNERS}:InProcessRunner"},
     runner_spec=runner_spec,
     run_metrics=lambda df, cfg: metrics_from_timeseries(df),
     write_report=_write_report,

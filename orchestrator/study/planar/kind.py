@@ -77,7 +77,7 @@ def _listing(topic):
 KIND = StudyKind(
     name="planar",
     description="the table in the plane: planar scenarios and strategies (docs/planar.md)",
-    spec_class=PlanarBatchSpec,
+    spec=PlanarBatchSpec,
     runners={"planar-fmu": PlanarFMURunner, "planar-in-process": PlanarInProcessRunner},
     runner_spec=planar_runner_spec,
     run_metrics=planar_run_metrics,
