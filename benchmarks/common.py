@@ -22,6 +22,11 @@ TARGET_NATIVE_SECONDS = 60.0  # the 10,000 runs through both native FMUs
 TARGET_EFFICIENCY = 0.85
 FLAT_FRACTION = 0.10  # "flat": RSS grows by less than this fraction over TARGET_RUNS runs
 MIN_MEMORY_RUNS = 600  # fewer runs may not reach the plateau (measured: 250-420 runs)
+TARGET_CLI_WALL_NATIVE = 1.0  # phri-cosim run / Ecos's CLI, wall, both native FMUs
+TARGET_CLI_RSS_MB = 40.0  # peak RSS of that run
+TARGET_CLI_WALL_PYTHON = 1.2  # the same ratio with the Python FMUs
+TARGET_DURATION_RSS_MB = 10.0  # a 300 s run's peak RSS over a 12 s run's
+TARGET_INSTANTIATE_MS = 50.0  # fmi2Instantiate of a Python FMU, first in a process
 
 
 def load_average():
@@ -91,3 +96,38 @@ def plain_c_host_env(*drop):
     """The environment for a plain C host: no PYTHONPATH, no LD_PRELOAD (and ``drop``)."""
     gone = {"PYTHONPATH", "LD_PRELOAD", *drop}
     return {k: v for k, v in os.environ.items() if k not in gone}
+
+
+def prepare_fmus(fmu_dir, workdir):
+    """role -> path of the FMUs to measure, and notes (what is missing and why)."""
+    from orchestrator.engine.errors import ConfigError
+
+    notes = []
+    if fmu_dir is None:
+        from orchestrator.fmukit.build import build_fmus
+
+        out = Path(workdir) / "fmus"
+        built = {k: Path(v) for k, v in build_fmus(out).items()}
+        fmus = {"plant": built["plant"], "controller": built["controller"]}
+        for role, name in (("plant_native", "TableHumanPlantNative.fmu"),
+                           ("controller_native", "HapticControllerNative.fmu")):
+            if role in built:
+                fmus[role] = built[role]
+            else:
+                notes.append(f"{name} was not built (phri-cosim build needs a C compiler on "
+                             "linux64)")
+        return fmus, notes
+    d = Path(fmu_dir)
+    fmus = {}
+    for role, name in (("plant", "TableHumanPlant.fmu"), ("controller", "HapticController.fmu"),
+                       ("plant_native", "TableHumanPlantNative.fmu"),
+                       ("controller_native", "HapticControllerNative.fmu")):
+        if (d / name).is_file():
+            fmus[role] = d / name
+        elif not role.endswith("_native"):
+            raise ConfigError(f"--fmus {fmu_dir}: no {name} there; run phri-cosim build "
+                              f"--out {fmu_dir}, or leave --fmus out to build into a "
+                              "temporary directory")
+        else:
+            notes.append(f"no {name} in {fmu_dir}")
+    return fmus, notes

@@ -21,13 +21,12 @@ signals, and maps the outcome to an exit code:
 """
 
 import argparse
+import importlib
 import logging
 import signal
 import sys
 import traceback
 
-from .commands import batch, bench, build, info, report, run, simulate, tune, validate
-from .commands import list as list_verb
 from .engine import watchdog
 from .engine.errors import ConfigError, PhriCosimError
 
@@ -44,36 +43,60 @@ def _on_sigterm(signum, frame):
 
 
 def _version():
-    from importlib.metadata import PackageNotFoundError, version
+    from .study.record import dist_version
 
-    try:
-        return version("phri-cosim")
-    except PackageNotFoundError:
-        return "unknown (not installed)"
+    return dist_version("phri-cosim") or "unknown (not installed)"
 
 
-# one module per verb, in the order of ``phri-cosim --help``
-COMMANDS = (build, validate, info, simulate, run, batch, report, list_verb, tune, bench)
+class _VersionAction(argparse.Action):
+    """``--version``: the installed version, looked up only when asked for (a run does
+    not pay for it)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(f"phri-cosim {_version()}\n", sys.stdout)
+        parser.exit()
 
 
-def make_parser():
+# one module of orchestrator.commands per verb, in the order of ``phri-cosim --help``
+VERBS = ("build", "validate", "info", "simulate", "run", "batch", "report", "list", "tune",
+         "bench")
+
+
+def _chosen_verb(argv):
+    """The verb ``argv`` names before any other option, or None (then every verb's parser
+    is built: ``phri-cosim --help`` lists them, a misspelt verb is named among them)."""
+    for arg in argv:
+        if arg in ("-v", "--verbose"):
+            continue
+        return arg if arg in VERBS else None
+    return None
+
+
+def make_parser(verbs=VERBS):
+    """The ``phri-cosim`` parser with the sub-parsers of ``verbs`` (default: all)."""
     parser = argparse.ArgumentParser(
         prog="phri-cosim",
         description="Haptic pHRI controller and table-plus-human plant as FMI 2.0 CS FMUs, "
                     "with a co-simulation master, batch runs and reports.",
         epilog="exit codes: 0 ok, 1 a check failed, 2 usage or configuration, 3 an FMU or "
                "run failed, 130/143 interrupted, 70 internal error")
-    parser.add_argument("--version", action="version", version=f"phri-cosim {_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
-    for command in COMMANDS:
-        command.add_parser(sub)
+    for verb in verbs:
+        importlib.import_module(f".commands.{verb}", __package__).add_parser(sub)
     return parser
 
 
 def main(argv=None):
-    args = make_parser().parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)  # for a watched run host
+    argv = list(sys.argv[1:] if argv is None else argv)
+    verb = _chosen_verb(argv)  # only its parser: a run does not build (import) the others'
+    args = make_parser(VERBS if verb is None else (verb,)).parse_args(argv)
+    args.argv = argv  # for a watched run host
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
