@@ -16,6 +16,14 @@ outputs it is connected to, then ``fmi2DoStep(t_k, h)`` is called:
   t_k-1 (a one-step coupling delay), the semantics of libcosim's
   ``fixed_step_algorithm``.
 
+The stop time (``step_grid``): n whole steps of h, n = (stop - t0) / h when that is
+within 1e-9 (relative) of an integer, else floor((stop - t0) / h) whole steps and then
+one last, shorter step of r = stop - (t0 + n h) for every component (Gauss-Seidel and
+Jacobi alike), recorded as one more row at exactly ``stop``: the run ends at its stop
+time, as ``fmpy.simulate_fmu`` ends it. A Co-Simulation component that does not declare
+``canHandleVariableCommunicationStepSize`` may not be given that step (fmpy then ends at
+t0 + n h too): the run then ends at t0 + n h, and says so in a log line.
+
 Gauss-Seidel order, from the connection graph: for a connection A.y -> B.u,
 
 1. y depends directly on A's inputs (FMI ``ModelStructure/Outputs``
@@ -50,7 +58,7 @@ fmi2SetupExperiment, fmi2EnterInitializationMode, then propagate outputs to
 inputs until a fixed point (bit-identical outputs in two consecutive rounds) or
 ``len(components) + 1`` rounds, fmi2ExitInitializationMode. Row 0 of the
 recording is every output after initialisation; row k+1 every output after
-the step to t_k+1.
+the step to t_k+1; after a last, shorter step row n+1 is at the stop time (n + 2 rows).
 
 Speed: one value table holds every Real output (one ``fmi2GetReal`` per
 component per step writes straight into it), inputs are gathered from it with
@@ -62,7 +70,8 @@ The compiled step loop (``orchestrator.engine.steploop``, ``steploop.c``) runs t
 steps in C when every component is a co-simulation ``FMUInstance``: the same calls in the
 same order, doubles only moved, so the results are bit-identical to the Python loop
 (``_loop_python``, the reference, which runs otherwise: Model Exchange components,
-``PHRI_COSIM_STEP_LOOP=python``, no C compiler, Windows).
+``PHRI_COSIM_STEP_LOOP=python``, no C compiler, Windows). The last, shorter step to the
+stop time is taken by ``_loop_python`` after the compiled loop's whole steps.
 """
 
 import ctypes
@@ -114,11 +123,19 @@ def too_many_steps(n, step):
             "larger step or a shorter run")
 
 
-def n_steps(start, stop, step):
-    """Number of steps of size ``step`` from ``start`` to ``stop`` (rounded, drift-free).
+WHOLE = 1e-9  # relative: a ratio (stop - start) / h this close to an integer is whole
 
-    At most ``MAX_STEPS``: a run's time and its recording are bounded before anything
-    is allocated (a stop time of 1e9 s or a step of 1e-9 s is refused, not attempted).
+
+def step_grid(start, stop, step):
+    """(n, last): ``n`` whole steps of ``step`` on the grid t0 + k h, then one last, shorter
+    step of ``last`` s to ``stop`` (0.0 when ``stop`` is a whole number of steps).
+
+    A ratio (stop - start) / h within ``WHOLE`` (relative) of an integer n is n whole steps,
+    ending at t0 + n h; otherwise n = floor((stop - start) / h) and the remainder
+    ``stop - (t0 + n h)`` is the last step, as ``fmpy.simulate_fmu`` ends a run at its stop
+    time. At most ``MAX_STEPS`` steps: a run's time and its recording are bounded before
+    anything is allocated (a stop time of 1e9 s or a step of 1e-9 s is refused, not
+    attempted).
     """
     if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0.0):
         raise ConfigError(f"communication step must be a finite number > 0, got {step!r}")
@@ -126,13 +143,36 @@ def n_steps(start, stop, step):
         raise ConfigError(f"stop time must be a finite number, got {stop!r}")
     if not math.isfinite(start):
         raise ConfigError(f"start time must be a finite number, got {start!r}")
-    n = int(round((stop - start) / step))
-    if too_many_steps(n, step):
-        raise ConfigError(too_many_steps(n, step))
+    n, last = whole_steps(start, stop, step)
+    if too_many_steps(n + (last > 0.0), step):
+        raise ConfigError(too_many_steps(n + (last > 0.0), step))
     if n < 1:
         raise ConfigError(f"the run from {start} s to {stop} s is shorter than one step of "
                           f"{step} s; give a longer scenario or a smaller --step")
-    return n
+    return n, last
+
+
+def whole_steps(start, stop, step):
+    """(n, last) of :func:`step_grid` without its checks (finite numbers, ``step`` > 0)."""
+    ratio = (stop - start) / step
+    n = round(ratio)
+    if abs(ratio - n) <= WHOLE * max(1.0, abs(ratio)):
+        return int(n), 0.0
+    n = math.floor(ratio)
+    return int(n), stop - (start + n * step)
+
+
+def n_steps(start, stop, step):
+    """The number of whole steps of :func:`step_grid` (the last, shorter step not counted)."""
+    return step_grid(start, stop, step)[0]
+
+
+def fixed_step_components(models, interfaces):
+    """The Co-Simulation components that cannot take a step of another size
+    (``canHandleVariableCommunicationStepSize`` not true)."""
+    return [n for n, m in models.items() if interfaces.get(n) != MODEL_EXCHANGE
+            and not getattr(getattr(m.md, "coSimulation", None),
+                            "canHandleVariableCommunicationStepSize", False)]
 
 
 # ---------------------------------------------------------------------------
@@ -282,6 +322,14 @@ class MasterResult:
     init_rounds: int
     loop: str | None = None  # the step loop that ran: "c" (steploop.c) or "python"
     events: EventRows | None = None  # the rows between communication points (record_events)
+    # the size of the last, shorter step to the stop time (0.0: whole steps only); its row,
+    # at the stop time, is the last one (``final_row``)
+    last_step: float = 0.0
+
+    @property
+    def final_row(self):
+        """The index of the row after the last, shorter step (None without one)."""
+        return self.n_steps if self.last_step else None
 
     @property
     def complete(self):
@@ -310,8 +358,8 @@ class Master:
         self.algorithm = check_algorithm(algorithm)
         self.step = float(step)
         self.start = float(start)
-        self.n = n_steps(self.start, stop, self.step)
-        self.stop = self.start + self.n * self.step
+        # n whole steps on t0 + k h, then (``last`` > 0) one last, shorter step to ``stop``
+        self.n, self.last = step_grid(self.start, stop, self.step)
         names = list(system.components)
         self.order = (gauss_seidel_order(system, models, order)
                       if self.algorithm == "gauss-seidel" else names)
@@ -324,6 +372,16 @@ class Master:
             raise ConfigError(f"interfaces given for unknown component(s) {', '.join(unknown)}; "
                               f"components: {', '.join(names)}")
         self.interfaces = {n: choose_interface(models[n], interfaces.get(n), n) for n in names}
+        fixed = fixed_step_components(models, self.interfaces) if self.last else []
+        if fixed:  # fmpy.simulate_fmu too ends such an FMU's run at its last whole step
+            log.info("the run ends at t0 + %d h = %.9g s, %.9g s before the stop time %.9g s: "
+                     "component %r cannot take the last, shorter step "
+                     "(canHandleVariableCommunicationStepSize is not true)", self.n,
+                     self.start + self.n * self.step, self.last, float(stop), fixed[0])
+            self.last = 0.0
+        # the run's end: t0 + n h, or the stop time itself after the last, shorter step
+        self.stop = float(stop) if self.last else self.start + self.n * self.step
+        self.steps = self.n + (1 if self.last else 0)  # every step, the last, shorter one too
         self.solver, self.solver_options = check_solver(solver, solver_options)
         # (model, component name, logging_on=) -> an FMUInstance-like object; a batch
         # runner can hand out reset instances instead of fresh ones
@@ -333,10 +391,10 @@ class Master:
         self.recorder_factory = recorder_factory or Recorder
         self._plan_variables(record)
         columns = 1 + len(self.recorded)
-        size = (self.n + 1) * columns * 8
+        size = (self.steps + 1) * columns * 8
         if size > MAX_RECORDING_BYTES:
             raise ConfigError(
-                f"recording {self.n + 1} rows of {columns} columns needs {size} bytes, more "
+                f"recording {self.steps + 1} rows of {columns} columns needs {size} bytes, more "
                 f"than the limit of {MAX_RECORDING_BYTES}; give a larger step, a shorter run "
                 "or record fewer variables")
 
@@ -498,7 +556,7 @@ class Master:
     def _run(self):
         columns_storage = (["time"] + [a for a in self.recorded if a in self.real_index]
                            + [a for a in self.recorded if a in self.int_index])
-        recorder = self.recorder_factory(columns_storage, self.n + 1, units=self.units,
+        recorder = self.recorder_factory(columns_storage, self.steps + 1, units=self.units,
                                          order=["time"] + self.recorded)
         if self.record_events and recorder.streaming:
             raise ConfigError("event rows are recorded into the whole-table recorder only; "
@@ -552,8 +610,9 @@ class Master:
         if not isinstance(error, interrupts.Interrupted):
             error = self._check_finite(error)
         steps_done = max(recorder.rows - 1, 0)
-        return MasterResult(recorder, steps_done, self.n, error, list(self.order),
-                            _time.perf_counter() - t_wall, rounds, self.loop, self.event_rows)
+        return MasterResult(recorder, steps_done, self.steps, error, list(self.order),
+                            _time.perf_counter() - t_wall, rounds, self.loop, self.event_rows,
+                            self.last)
 
     def _flush(self, recorder):
         """Scan the rows recorded since the last flush for non-finite values; a
@@ -648,6 +707,8 @@ class Master:
                 cc, call, status, phase = failed
                 t = t0 + (k + 1) * h if phase == steploop.PHASE_GET else t0 + k * h
                 raise cc.inst.error(call, status, t)
+        if self.last:  # the last, shorter step to the stop time: the same calls, in Python
+            self._loop_python(recorder, ordered, first=self.n)
 
     def _compiled_loop(self, recorder, ordered):
         """(C function, packed plan, None), or (None, None, why the Python loop runs)."""
@@ -675,9 +736,11 @@ class Master:
             return None, None, str(exc)
         return fn, plan, None
 
-    def _loop_python(self, recorder, ordered):
+    def _loop_python(self, recorder, ordered, first=0):
         """The communication steps in Python: the reference, with everything looked up once.
-        A step with an input event of the file inside it is cut there (``_cuts``)."""
+        A step with an input event of the file inside it is cut there (``_cuts``). The
+        steps from step ``first`` on (the compiled loop hands the last, shorter one here);
+        the last, shorter step (``self.last``) goes from t0 + n h to the stop time."""
         jacobi = self.algorithm == "jacobi"
         data, R, I = recorder.data, self.R, self.I
         rec_r, rec_i = self.rec_real, self.rec_int
@@ -692,18 +755,21 @@ class Master:
         # limit at a jump) over [t, t + h]; a Model Exchange one applies its own
         from_file = {id(cc.inst): self.input_signals[cc.name] for cc in ordered
                      if cc.name in self.input_signals and not isinstance(cc.inst, MEInstance)}
-        cuts = self._cuts()
+        h, t0 = self.step, self.start
+        cuts = [c for c in self._cuts() if c > t0 + first * h]
         next_cut = cuts.pop(0) if cuts else math.inf
         events = self.event_rows
-        h, t0 = self.step, self.start
         base, capacity = recorder.base, len(data)  # a streaming recorder holds one chunk
         stop = self._stop
-        for k in range(self.n):
+        n_whole, t_stop, last = self.n, self.stop, self.last
+        for k in range(first, self.steps):
             if stop.signum is not None:
                 raise interrupts.Interrupted(stop.signum)
             t = t0 + k * h  # drift-free: never a running sum
             t1 = t0 + (k + 1) * h
             hs = h
+            if k == n_whole:  # the last, shorter step: to exactly the stop time
+                t1, hs = t_stop, last
             while True:  # once, but for a step cut at input events of the file
                 ts = t1
                 if next_cut < t1:  # step exactly to the event, then on

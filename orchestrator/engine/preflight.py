@@ -27,7 +27,14 @@ from pathlib import Path
 from .errors import ConfigError, PreflightError, SystemDescriptionError
 from .fmi3_types import type_label
 from .fmu import SSV_TYPE_OF, FMUModel, coerce_value, fmi_version_of
-from .master import NUMERIC, feedthrough_loops, gauss_seidel_order, too_many_steps
+from .master import (
+    NUMERIC,
+    feedthrough_loops,
+    fixed_step_components,
+    gauss_seidel_order,
+    too_many_steps,
+    whole_steps,
+)
 from .model_exchange import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
@@ -408,30 +415,7 @@ def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", o
         report.add("system", "direct-feedthrough loop", WARNING,
                    " -> ".join(loop) + ": possible algebraic loop (some FMUs do not declare "
                    "output dependencies); Gauss-Seidel breaks it by component order")
-    n = None
-    if step_ok and stop is not None:
-        if not (math.isfinite(start) and math.isfinite(stop)):
-            report.add("system", "stop time", ERROR,
-                       f"the run from {start:g} s to {stop:g} s: start and stop must be finite")
-        else:
-            n = round((stop - start) / step)
-            if too_many_steps(n, step):
-                report.add("system", "stop time", ERROR, too_many_steps(n, step))
-                n = None
-    if n is not None:
-        if n < 1:
-            report.add("system", "stop time", ERROR,
-                       f"the run from {start:g} s to {stop:g} s is shorter than one step of "
-                       f"{step:g} s")
-        else:
-            end = start + n * step
-            if abs(end - stop) > 1e-9 * max(1.0, abs(stop)):
-                report.add("system", "stop time", WARNING,
-                           f"{stop:g} s is not a whole number of steps of {step:g} s; the run "
-                           f"ends at t0 + {n} h = {end:.9g} s")
-            else:
-                report.add("system", "stop time", OK,
-                           f"{n} steps of {step:g} s from {start:g} s to {end:.9g} s")
+    _check_stop_time(report, step if step_ok else None, start, stop, loaded)
     if not report.errors:
         try:
             if algorithm == "gauss-seidel":
@@ -443,3 +427,39 @@ def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", o
         except ConfigError as exc:
             report.add("system", "Gauss-Seidel order", ERROR, str(exc))
     return report
+
+
+def _check_stop_time(report, step, start, stop, models):
+    """The "stop time" rule: the run's steps (``master.step_grid``)."""
+    if step is None or stop is None:
+        return
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        report.add("system", "stop time", ERROR,
+                   f"the run from {start:g} s to {stop:g} s: start and stop must be finite")
+        return
+    n, last = whole_steps(start, stop, step)
+    if too_many_steps(n + (last > 0.0), step):
+        report.add("system", "stop time", ERROR, too_many_steps(n + (last > 0.0), step))
+        return
+    if n < 1:
+        report.add("system", "stop time", ERROR,
+                   f"the run from {start:g} s to {stop:g} s is shorter than one step of "
+                   f"{step:g} s")
+        return
+    end = start + n * step
+    if not last:
+        report.add("system", "stop time", OK,
+                   f"{n} steps of {step:g} s from {start:g} s to {end:.9g} s")
+        return
+    fixed = fixed_step_components(models, report.interfaces)
+    if fixed:
+        report.add("system", "stop time", WARNING,
+                   f"{stop:g} s is not a whole number of steps of {step:g} s, and component "
+                   f"{fixed[0]!r} cannot take a shorter last step "
+                   "(canHandleVariableCommunicationStepSize is not true); the run ends at "
+                   f"t0 + {n} h = {end:.9g} s, as fmpy ends it")
+    else:
+        report.add("system", "stop time", WARNING,
+                   f"{stop:g} s is not a whole number of steps of {step:g} s; the run takes "
+                   f"{n} steps to t0 + {n} h = {end:.9g} s, then a last, shorter step of "
+                   f"{last:.9g} s to {stop:.9g} s")
