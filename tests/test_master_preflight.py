@@ -325,7 +325,8 @@ def test_stop_time_not_a_whole_number_of_steps(tmp_path):
     report = report_for(tmp_path, step=0.3, stop=1.0, components={"a": mf.gain_fmu()},
                         connections=[])
     assert only(report, "warning", "stop time").detail == \
-        "1 s is not a whole number of steps of 0.3 s; the run ends at t0 + 3 h = 0.9 s"
+        ("1 s is not a whole number of steps of 0.3 s; the run takes 3 steps to "
+         "t0 + 3 h = 0.9 s, then a last, shorter step of 0.1 s to 1 s")
 
 
 def test_bad_gauss_seidel_order(tmp_path):

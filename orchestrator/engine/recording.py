@@ -6,7 +6,8 @@ run the table holds exactly what was recorded before the failure.
 
 Two recorders:
 
-- :class:`Recorder` preallocates the whole table (``n_steps`` + 1 rows); the API's
+- :class:`Recorder` preallocates the whole table (``n_steps`` + 1 rows, a last, shorter
+  step to the stop time included in ``n_steps``: n whole steps then n + 2 rows); the API's
   ``RunResult.timeseries`` and a batch run host read it.
 - :class:`StreamRecorder` holds one chunk of rows (``CHUNK_ROWS``): the master
   calls :meth:`StreamRecorder.flush` after each chunk of steps and the rows go to a
@@ -136,14 +137,38 @@ class Recorder:
         return df
 
 
+def kept(first, n, every, final_row=None):
+    """The positions in a block of ``n`` rows (absolute rows ``first``, ``first + 1``, ...)
+    that ``--output-interval`` keeps: the rows ``i`` with ``i % every == 0``, and the row
+    ``final_row`` (the row at the stop time after a last, shorter step, which lies off the
+    interval's grid; None: none)."""
+    idx = np.arange((-first) % every, n, every)
+    if final_row is not None and first <= final_row < first + n and final_row % every:
+        idx = np.append(idx, final_row - first)
+    return idx
+
+
+def every_row(df, every, final_row=None):
+    """The rows of ``df`` (from row 0 of a run) that ``--output-interval`` keeps (``kept``);
+    the units kept."""
+    if every <= 1:
+        return df
+    units = df.attrs.get("units", {})
+    df = df.iloc[kept(0, len(df), every, final_row)].reset_index(drop=True)
+    df.attrs["units"] = units
+    return df
+
+
 class CsvStream:
     """A timeseries CSV written as rows come: the header at once, then each block; keeps
-    only the absolute rows ``i`` with ``i % every == 0`` (``--output-interval``)."""
+    only the absolute rows ``i`` with ``i % every == 0`` (``--output-interval``), and the
+    row ``final_row`` at the stop time after a last, shorter step (``kept``)."""
 
-    def __init__(self, path, columns, every=1):
+    def __init__(self, path, columns, every=1, final_row=None):
         self.path = Path(path)
         self.columns = list(columns)
         self.every = int(every)
+        self.final_row = final_row
         self.rows = 0  # rows written
         self._fh = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115
         self._fh.write(csv_header(self.columns))
@@ -151,7 +176,7 @@ class CsvStream:
     def write(self, block, first):
         """``block``: rows ``first``, ``first + 1``, ... (output column order)."""
         if self.every > 1:
-            block = block[(-first) % self.every::self.every]
+            block = block[kept(first, len(block), self.every, self.final_row)]
         self._fh.write(csv_text(block))
         self.rows += len(block)
 

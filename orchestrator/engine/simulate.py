@@ -17,6 +17,7 @@ from .inputs import system_inputs
 from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
+from .recording import every_row
 from .ssp import Parameter, in_archive, read_system
 
 
@@ -128,10 +129,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     master.interrupt_result = True  # an interrupted run is written, then raised
     res = master.run()
     df = res.recorder.frame()
-    if every > 1:
-        units = df.attrs.get("units", {})
-        df = df.iloc[::every].reset_index(drop=True)
-        df.attrs["units"] = units
+    df = every_row(df, every, res.final_row)  # the row at the stop time is kept
     df = merge(df, res.events)
     config = {"system": str(system), "fmu_overrides": {k: str(v) for k, v in (fmus or {}).items()},
               "params": dict(params or {}), "algorithm": algorithm, "step": h,

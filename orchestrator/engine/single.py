@@ -30,6 +30,7 @@ from .fmu import FMUModel
 from .inputs import bind_columns, read_input_csv
 from .integration import Integration, master_kwargs
 from .master import Master
+from .recording import every_row
 from .simulate import Simulation, bind, output_every
 from .ssp import Component, DefaultExperiment, System
 
@@ -129,8 +130,7 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
     df = res.recorder.frame()
     units = {("time" if c == "time" else c.split(".", 1)[1]): u
              for c, u in df.attrs.get("units", {}).items()}
-    if every > 1:
-        df = df.iloc[::every].reset_index(drop=True)
+    df = every_row(df, every, res.final_row)  # the row at the stop time is kept
     df = merge(df, res.events)
     df.columns = ["time"] + names
     df.attrs["units"] = units

@@ -38,6 +38,8 @@ from ..engine.recording import (
     PARQUET_NAME,
     CsvStream,
     StreamRecorder,
+    every_row,
+    kept,
     read_timeseries,
     write_csv,
     write_csv_records,
@@ -563,7 +565,9 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
     def streaming_recorder(columns, n_rows, units=None, order=None):
         out = Path(stream_to)
         out.mkdir(parents=True, exist_ok=True)
-        sinks.append(CsvStream(out / STREAM_NAME, order, every))
+        # the row at the stop time after a last, shorter step is kept too
+        sinks.append(CsvStream(out / STREAM_NAME, order, every,
+                               final_row=n_rows - 1 if master.last else None))
         keep = ["time", *(f"{PLANT}.{v}" for v in METRIC_INPUTS)]
         return StreamRecorder(columns, n_rows, units=units, order=order, sink=sinks[-1],
                               keep=keep)
@@ -599,18 +603,9 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
         result = RunResult(None, metrics, rows=sinks[0].rows, **common)
         result.streamed = sinks[0].path
         return result
-    return RunResult(None, metrics, source=lambda: _every_row(rec.frame(), every),
-                     rows=len(range(0, rec.rows, every)), **common)
-
-
-def _every_row(df, every):
-    """One row in ``every`` of ``df`` (its units kept)."""
-    if every <= 1:
-        return df
-    units = df.attrs.get("units", {})
-    df = df.iloc[::every].reset_index(drop=True)
-    df.attrs["units"] = units
-    return df
+    final = res.final_row if every > 1 else None
+    return RunResult(None, metrics, source=lambda: every_row(rec.frame(), every, final),
+                     rows=len(kept(0, rec.rows, every, final)), **common)
 
 
 def _run_in_process(scenario, controller, seed, params, *, system, fmus, algorithm, step,
