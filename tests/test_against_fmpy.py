@@ -106,6 +106,9 @@ def corpus(tmp_path_factory):
     copy(sf.fault_fmu(sf.FAULTS["segfault"]), fmus / "crash.fmu", add_units)  # in fmi2DoStep
     copy(ff.counter_fmu(), fmus / "counter_step03.fmu",
          lambda x: x.replace('stepSize="0.1"', 'stepSize="0.3"'))
+    # a run shorter than one step: fmpy takes one step of stop - start, ours refuses it
+    copy(ff.counter_fmu(), fmus / "counter_short.fmu",
+         lambda x: x.replace('stopTime="1" stepSize="0.1"', 'stopTime="0.2" stepSize="0.3"'))
     report, js = d / "report.md", d / "report.json"
     proc = tool(fmus, "--input-dir", inputs, "--out", report, "--json", js, "--timeout", 120)
     print(proc.stdout)  # the report (pytest -s shows it; docs/master.md quotes it)
@@ -124,8 +127,8 @@ def verdicts(records, name):
 def test_every_fmu_has_both_verdicts(corpus):
     proc, records, report, _ = corpus
     assert sorted(records) == ["broken.fmu", "counter.fmu", "counter_off.fmu",
-                               "counter_step03.fmu", "crash.fmu", "mass_ramp.fmu", "me_mass.fmu",
-                               "switch.fmu"]
+                               "counter_short.fmu", "counter_step03.fmu", "crash.fmu",
+                               "mass_ramp.fmu", "me_mass.fmu", "switch.fmu"]
     assert proc.stdout == report  # the report is printed and written
     for name in records:
         assert f"| {name} |" in report or f"| sub/{name} |" in report
@@ -198,17 +201,26 @@ def test_a_crash_and_a_broken_archive_cost_only_their_own_verdicts(corpus):
     assert "binaries" in records["broken.fmu"]["ours"]["detail"]
 
 
+def test_a_stop_time_off_the_grid_passes_both(corpus):
+    """A stop time that is not a whole number of steps (stepSize 0.3, stop 1): fmpy steps a
+    last, shorter step to it, and so does our master (docs/master.md); it used to end at
+    t0 + n h = 0.9 s and fail the band there."""
+    _, records, _, _ = corpus
+    assert verdicts(records, "counter_step03.fmu") == ("passes", "passes")
+    assert "ends at t =" not in records["counter_step03.fmu"]["ours"]["detail"]
+
+
 def test_fmpy_passes_and_ours_does_not_is_counted_and_the_exit_code(corpus):
-    """A stop time that is not a whole number of steps: fmpy steps a last, shorter step
-    to it, our master ends at t0 + n h (docs/master.md) and fails the band there."""
+    """A run shorter than one step (stepSize 0.3, stop 0.2): fmpy takes one step of 0.2 s,
+    our pre-flight check refuses the run (docs/master.md)."""
     proc, records, report, _ = corpus
-    assert verdicts(records, "counter_step03.fmu") == ("fails", "passes")
-    assert "ends at t = 0.9 s" in records["counter_step03.fmu"]["ours"]["detail"]
+    assert verdicts(records, "counter_short.fmu") == ("errors", "passes")
+    assert "shorter than one step" in records["counter_short.fmu"]["ours"]["detail"]
     assert report.rstrip().splitlines()[-1] == \
-        "fmpy passes and ours does not: 1 (counter_step03.fmu)"
+        "fmpy passes and ours does not: 1 (counter_short.fmu)"
     assert proc.returncode == 1, proc.stderr
     listed = json.loads((report_json(corpus)).read_text())["fmpy_passes_ours_not"]
-    assert [Path(f).name for f in listed] == ["counter_step03.fmu"]
+    assert [Path(f).name for f in listed] == ["counter_short.fmu"]
 
 
 def test_exit_code_0_and_usage_errors(tmp_path):
