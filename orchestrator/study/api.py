@@ -561,13 +561,14 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
     models = report.models
     every = output_every(output_interval, cfg.step)
     sinks = []
+    last_step = {}  # the master's last, shorter step (no reference to the master: no cycle)
 
     def streaming_recorder(columns, n_rows, units=None, order=None):
         out = Path(stream_to)
         out.mkdir(parents=True, exist_ok=True)
         # the row at the stop time after a last, shorter step is kept too
         sinks.append(CsvStream(out / STREAM_NAME, order, every,
-                               final_row=n_rows - 1 if master.last else None))
+                               final_row=n_rows - 1 if last_step["s"] else None))
         keep = ["time", *(f"{PLANT}.{v}" for v in METRIC_INPUTS)]
         return StreamRecorder(columns, n_rows, units=units, order=order, sink=sinks[-1],
                               keep=keep)
@@ -579,6 +580,7 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
                     recorder_factory=streaming_recorder if stream_to is not None else None,
                     **master_kwargs(integration))
     master.interrupt_result = True  # an interrupted run is written, then raised
+    last_step["s"] = master.last
     try:
         res = master.run()
     finally:
