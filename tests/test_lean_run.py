@@ -153,3 +153,28 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "pandas" in json.loads(proc.stdout.strip().splitlines()[-1])["heavy"]
+
+
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_a_stop_time_off_the_grid_streams_the_row_at_the_stop_time(tmp_path, native,
+                                                                    monkeypatch, loop):
+    """8.205 s in steps of 2 ms: 4102 steps (two chunks), then a last one of 1 ms (Ts / 10:
+    the controller refuses a step that is no integer fraction or multiple of its period); a
+    row kept in five, and the row at the stop time, streamed as the in-memory run keeps
+    them."""
+    if loop == "python":
+        monkeypatch.setenv("PHRI_COSIM_STEP_LOOP", "python")
+    kw = {"fmus": native, "step": 0.002, "output_interval": 0.01, "stop_time": 8.205}
+    whole = orchestrator.run("scenario2", "VIC+IFC", 4, out=tmp_path / "whole", **kw)
+    streamed = orchestrator.run("scenario2", "VIC+IFC", 4, out=tmp_path / "stream", stream=True,
+                                **kw)
+    assert whole.complete and streamed.complete, (whole.error, streamed.error)
+    assert whole.config["loop"] == streamed.config["loop"] == loop
+    assert whole.config["n_steps"] == whole.config["steps_done"] == 4103
+    assert whole.rows == streamed.rows == 4100 // 5 + 1 + 1
+    assert (tmp_path / "whole" / "timeseries.csv").read_bytes() == \
+        (tmp_path / "stream" / "timeseries.csv").read_bytes()
+    t = whole.timeseries["time"]
+    assert t.iloc[-1] == 8.205 and t.iloc[-2] == 4100 * 0.002
+    assert (tmp_path / "whole" / "metrics.csv").read_bytes() == \
+        (tmp_path / "stream" / "metrics.csv").read_bytes()
