@@ -216,3 +216,21 @@ def test_model_exchange_integrates_to_the_stop_time():
     np.testing.assert_allclose(df["time"], theirs["time"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(df["x"], theirs["x"], rtol=0, atol=1e-6)
     assert df["x"].iloc[-1] == pytest.approx(-0.35, abs=1e-6)
+
+
+def test_an_input_event_inside_the_last_step_cuts_it_like_fmpy(tmp_path):
+    """u jumps from 1 to 3 at 0.95 s, inside the last step [0.9, 1.0]: cut there."""
+    from fmpy.util import read_csv
+
+    csv = tmp_path / "in.csv"
+    csv.write_text("time,u\n0,1\n0.95,1\n0.95,3\n1,3\n")
+    path = ff.counter_fmu()
+    sim = simulate_fmu(path, stop_time=1.0, step=0.3, input_file=csv)
+    assert sim.complete, sim.error
+    ours = sim.timeseries
+    theirs = fmpy_frame(path, stop_time=1.0, output_interval=0.3, input=read_csv(str(csv)))
+    np.testing.assert_allclose(ours["time"], [0, 0.3, 0.6, 0.9, 0.95, 1.0], rtol=0, atol=1e-12)
+    assert len(ours) == len(theirs) and sim.config["cuts"] == 1
+    np.testing.assert_allclose(ours["time"], theirs["time"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ours["x"], theirs["x"], rtol=0, atol=1e-12)
+    assert ours["x"].iloc[-1] == pytest.approx(0.95 + 3 * 0.05, abs=1e-12)
