@@ -102,6 +102,26 @@ def test_harness_runs_the_native_plant_equal_to_our_master(
     assert gap_python <= TOL
 
 
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_harness_takes_the_last_shorter_step_as_our_master(harness, tmp_path, built_fmus,
+                                                           native_plant_fmu, algorithm):
+    """A stop time of 1.005 s in steps of 10 ms: 100 steps, then one of 5 ms (Ts / 2) to
+    1.005 s, in the C host as in our master."""
+    fmus = {"plant": native_plant_fmu, "controller": built_fmus["controller"]}
+    ours = orchestrator.run("scenario1", "VIC+IFC", 0, fmus=fmus, algorithm=algorithm,
+                            step=0.01, stop_time=1.005)
+    assert ours.complete, ours.error
+    cfg = ours.config
+    out = tmp_path / "harness.csv"
+    _, timing = run_harness(harness, fmus["plant"], fmus["controller"], out,
+                            start=cfg["start_time"], stop=cfg["stop_time"], step=cfg["step"],
+                            algorithm=algorithm, order=cfg["order"], values=ours.bindings)
+    theirs = read_csv(out)
+    assert timing["steps"] == len(ours.timeseries) - 1 == 101
+    assert ours.timeseries["time"].iloc[-1] == theirs["time"].iloc[-1] == 1.005
+    assert max_abs_difference(ours.timeseries, theirs) <= TOL
+
+
 def test_many_runs_in_one_host_process(harness, tmp_path, built_fmus, native_plant_fmu):
     """Instantiate ... free, 40 times: the shim's interpreter outlives the instances."""
     values = {"plant.scenario": "scenario2", "plant.seed": 9,

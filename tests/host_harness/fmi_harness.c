@@ -11,7 +11,8 @@
  * and steps them with the same algorithm as phri-cosim's master
  * (orchestrator/engine/master.py): start values, fmi2SetupExperiment, initialisation rounds
  * that propagate outputs to inputs until nothing changes, then fixed steps at the
- * drift-free times t_k = t0 + k h, Gauss-Seidel in a given component order (each
+ * drift-free times t_k = t0 + k h (a stop time off that grid: a last, shorter step to
+ * it, as the master takes it), Gauss-Seidel in a given component order (each
  * component reads its inputs from the latest outputs, steps, and publishes) or
  * Jacobi (everyone steps on the values at t_k, then all publish). It writes every
  * Real output of both FMUs at every communication point to a CSV file with the
@@ -492,12 +493,20 @@ int main(int argc, char **argv)
             "[--set C.V=VALUE ...] --out FILE.csv [--quiet]");
     if (!(h > 0.0))
         die("--step must be > 0");
-    /* the master's step count: round((t1 - t0) / h), the stop time must lie on the grid */
+    /* the master's steps (master.step_grid): n whole steps when (t1 - t0) / h is within
+       1e-9 (relative) of an integer n, else floor((t1 - t0) / h) whole steps and a last,
+       shorter one of t1 - (t0 + n h) to the stop time */
     double ratio = (t1 - t0) / h;
     long n = (long)(ratio + 0.5);
-    if (n < 1 || (ratio - (double)n) > 1e-9 * (ratio > 1 ? ratio : 1) ||
-        ((double)n - ratio) > 1e-9 * (ratio > 1 ? ratio : 1))
-        die("the stop time %.17g is not start + n * step (n = %.6f)", t1, ratio);
+    double last = 0.0;
+    if ((ratio - (double)n) > 1e-9 * (ratio > 1 ? ratio : 1) ||
+        ((double)n - ratio) > 1e-9 * (ratio > 1 ? ratio : 1)) {
+        n = (long)ratio; /* floor: ratio > 0 when n >= 1 */
+        last = t1 - (t0 + (double)n * h);
+    }
+    if (n < 1)
+        die("the run from %.17g s to %.17g s is shorter than one step of %.17g s", t0, t1, h);
+    long n_all = n + (last > 0.0 ? 1 : 0);
 
     static Fmu plant, controller;
     Fmu *fmus[2] = {&plant, &controller};
@@ -573,7 +582,7 @@ int main(int argc, char **argv)
                 fprintf(out, ",%s.%s", fmus[k]->role, v->name);
         }
     fputc('\n', out);
-    size_t row_bytes = sizeof(double) * (size_t)(n + 1) * (size_t)(ncols + 1);
+    size_t row_bytes = sizeof(double) * (size_t)(n_all + 1) * (size_t)(ncols + 1);
     double *rows = malloc(row_bytes), *first_rows = repeat > 1 ? malloc(row_bytes) : NULL;
     long nrows = 0, first_nrows = 0;
     for (int j = 0; j < nsets; j++)
@@ -629,7 +638,7 @@ int main(int argc, char **argv)
         nrows++; \
     } while (0)
 
-    double t_stop = t0 + (double)n * h;
+    double t_stop = last > 0.0 ? t1 : t0 + (double)n * h;
     for (int k = 0; k < 2 && !error; k++)
         error = failed(fmus[k], "fmi2SetupExperiment",
                        fmus[k]->setup_experiment(fmus[k]->c, fmi2False, 0.0, t0, fmi2True,
@@ -658,15 +667,20 @@ int main(int argc, char **argv)
     t_init = t_loop - t_init;
     plant.busy = controller.busy = 0.0;
 
-    for (long k = 0; k < n && !error; k++) {
+    for (long k = 0; k < n_all && !error; k++) {
         double t = t0 + (double)k * h;
         double t_next = t0 + (double)(k + 1) * h;
+        double hs = h;
+        if (k == n) { /* the last, shorter step: to exactly the stop time */
+            t_next = t1;
+            hs = last;
+        }
         if (!jacobi) {
             for (int m = 0; m < 2 && !error; m++) {
                 Fmu *f = order[m];
                 double t_call = now();
                 SET_INPUTS(f, t);
-                if (error || failed(f, "fmi2DoStep", f->do_step(f->c, t, h, fmi2True), t)) {
+                if (error || failed(f, "fmi2DoStep", f->do_step(f->c, t, hs, fmi2True), t)) {
                     error = 1;
                     break;
                 }
@@ -678,7 +692,7 @@ int main(int argc, char **argv)
                 Fmu *f = order[m];
                 double t_call = now();
                 SET_INPUTS(f, t);
-                if (error || failed(f, "fmi2DoStep", f->do_step(f->c, t, h, fmi2True), t))
+                if (error || failed(f, "fmi2DoStep", f->do_step(f->c, t, hs, fmi2True), t))
                     error = 1;
                 f->busy += now() - t_call;
             }
