@@ -1,4 +1,4 @@
-"""A stop time that is not a whole number of communication steps (``master.step_grid``):
+"""A stop time that is not a whole number of communication steps (``grid.step_grid``):
 n whole steps on t0 + k h, then one last, shorter step to the stop time for every
 component and a row there, as ``fmpy.simulate_fmu`` ends a run; a Co-Simulation FMU
 without canHandleVariableCommunicationStepSize ends at t0 + n h, as in fmpy. With the C
@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 from tools import needs_compiler
 
+from orchestrator.engine import grid as G
 from orchestrator.engine import master as M
 from orchestrator.engine.errors import ConfigError
 from orchestrator.engine.preflight import preflight
@@ -51,12 +52,12 @@ def counter_closed_form(stop, h):
     (0.0, 1.0 - 1e-6, 0.1, (9, (1.0 - 1e-6) - 9 * 0.1)),
 ])
 def test_step_grid(start, stop, step, expected):
-    assert M.step_grid(start, stop, step) == expected
+    assert G.step_grid(start, stop, step) == expected
 
 
 def test_shorter_than_one_step_is_still_refused():
     with pytest.raises(ConfigError, match="shorter than one step"):
-        M.step_grid(0.0, 0.07, 0.1)
+        G.step_grid(0.0, 0.07, 0.1)
 
 
 # -- Co-Simulation --------------------------------------------------------------------------

@@ -27,14 +27,8 @@ from pathlib import Path
 from .errors import ConfigError, PreflightError, SystemDescriptionError
 from .fmi3_types import type_label
 from .fmu import SSV_TYPE_OF, FMUModel, coerce_value, fmi_version_of
-from .master import (
-    NUMERIC,
-    feedthrough_loops,
-    fixed_step_components,
-    gauss_seidel_order,
-    too_many_steps,
-    whole_steps,
-)
+from .grid import fixed_step_components, too_many_steps, whole_steps
+from .master import NUMERIC, feedthrough_loops, gauss_seidel_order
 from .model_exchange import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
@@ -430,7 +424,7 @@ def preflight(system, *, step, start=0.0, stop=None, algorithm="gauss-seidel", o
 
 
 def _check_stop_time(report, step, start, stop, models):
-    """The "stop time" rule: the run's steps (``master.step_grid``)."""
+    """The "stop time" rule: the run's steps (``grid.step_grid``)."""
     if step is None or stop is None:
         return
     if not (math.isfinite(start) and math.isfinite(stop)):

@@ -106,7 +106,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
 
     ``output_interval``: keep every n-th communication point, n = interval / step (an
     integer, else a ConfigError naming both), and the row at the stop time after a last,
-    shorter step (``master.step_grid``).
+    shorter step (``grid.step_grid``).
     ``integration``: an :class:`~orchestrator.engine.integration.Integration` (FMI interface
     per component, Model Exchange solver); None: the master's default.
     ``input_file``: a CSV of inputs no connection drives (``orchestrator.engine.inputs``);

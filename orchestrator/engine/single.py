@@ -12,7 +12,7 @@ for it they are only output points; fmpy steps a Co-Simulation FMU by its output
 interval too), a coarser one must be a whole multiple of the step. ``relative_tolerance``
 is CVode's ``rtol`` (Model Exchange; default 1e-6, fmpy's default 1e-5 does not apply).
 The run ends at the stop time as fmpy's does: a stop time that is not a whole number of
-steps gets a last, shorter step and its row (``master.step_grid``; kept by a coarser
+steps gets a last, shorter step and its row (``grid.step_grid``; kept by a coarser
 output interval too), except for a Co-Simulation FMU without
 ``canHandleVariableCommunicationStepSize``, which ends at its last whole step, as in fmpy.
 

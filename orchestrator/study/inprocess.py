@@ -14,7 +14,7 @@ from controller_fmu.core import ControllerOutput, ControllerParams, HapticContro
 from plant_fmu.core import PlantOutputs, PlantParams, TableHumanPlant
 
 from ..engine.errors import ConfigError
-from ..engine.master import too_many_steps
+from ..engine.grid import too_many_steps
 from .controllers import controller_switches
 from .errors import translate_core_errors
 from .parameters import by_component

@@ -493,7 +493,7 @@ int main(int argc, char **argv)
             "[--set C.V=VALUE ...] --out FILE.csv [--quiet]");
     if (!(h > 0.0))
         die("--step must be > 0");
-    /* the master's steps (master.step_grid): n whole steps when (t1 - t0) / h is within
+    /* the master's steps (grid.step_grid): n whole steps when (t1 - t0) / h is within
        1e-9 (relative) of an integer n, else floor((t1 - t0) / h) whole steps and a last,
        shorter one of t1 - (t0 + n h) to the stop time */
     double ratio = (t1 - t0) / h;
