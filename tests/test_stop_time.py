@@ -235,3 +235,13 @@ def test_an_input_event_inside_the_last_step_cuts_it_like_fmpy(tmp_path):
     np.testing.assert_allclose(ours["time"], theirs["time"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(ours["x"], theirs["x"], rtol=0, atol=1e-12)
     assert ours["x"].iloc[-1] == pytest.approx(0.95 + 3 * 0.05, abs=1e-12)
+
+
+def test_model_exchange_without_event_rows_still_records_the_stop_time():
+    """fmpy 0.3.32 with record_events=False samples a Model Exchange FMU only on its output
+    grid and so leaves out the row at a stop time off it; ours keeps it."""
+    sim = simulate_fmu(ff.switch_fmu(), stop_time=1.0, step=0.3, record_events=False)
+    assert sim.complete, sim.error
+    np.testing.assert_allclose(sim.timeseries["time"], [0, 0.3, 0.6, 0.9, 1.0], rtol=0,
+                               atol=1e-12)
+    assert sim.timeseries["x"].iloc[-1] == pytest.approx(-0.35, abs=1e-6)
