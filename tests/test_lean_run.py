@@ -178,3 +178,16 @@ def test_a_stop_time_off_the_grid_streams_the_row_at_the_stop_time(tmp_path, nat
     assert t.iloc[-1] == 8.205 and t.iloc[-2] == 4100 * 0.002
     assert (tmp_path / "whole" / "metrics.csv").read_bytes() == \
         (tmp_path / "stream" / "metrics.csv").read_bytes()
+
+
+def test_the_controller_refuses_a_last_step_that_is_no_fraction_of_its_period(native):
+    """0.3051 s in steps of 2 ms: the last step of 1.1 ms is neither an integer multiple nor
+    an integer fraction of Ts = 10 ms; the controller refuses it (0.305 s runs)."""
+    from orchestrator.engine.errors import FMUError
+
+    with pytest.raises(FMUError, match=r"fmi2DoStep at t = 0\.304 s: .*neither an integer "
+                                       r"multiple nor an integer fraction"):
+        orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002, stop_time=0.3051)
+    ok = orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002, stop_time=0.305)
+    assert ok.complete and ok.config["n_steps"] == 153
+    assert ok.timeseries["time"].iloc[-1] == 0.305
