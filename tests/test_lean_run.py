@@ -204,3 +204,42 @@ def test_the_recorded_commit_and_dirty_flag_are_gits(tmp_path):
             assert package_versions()["git"]["dirty"] is True
         finally:
             probe.unlink()
+
+
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_a_stop_time_off_the_grid_streams_the_row_at_the_stop_time(tmp_path, native,
+                                                                    monkeypatch, loop):
+    """8.205 s in steps of 2 ms: 4102 steps (two chunks), then a last one of 1 ms (Ts / 10:
+    the controller refuses a step that is no integer fraction or multiple of its period); a
+    row kept in five, and the row at the stop time, streamed as the in-memory run keeps
+    them."""
+    if loop == "python":
+        monkeypatch.setenv("PHRI_COSIM_STEP_LOOP", "python")
+    kw = {"fmus": native, "step": 0.002, "output_interval": 0.01, "stop_time": 8.205}
+    whole = orchestrator.run("scenario2", "VIC+IFC", 4, out=tmp_path / "whole", **kw)
+    streamed = orchestrator.run("scenario2", "VIC+IFC", 4, out=tmp_path / "stream", stream=True,
+                                **kw)
+    assert whole.complete and streamed.complete, (whole.error, streamed.error)
+    assert whole.config["loop"] == streamed.config["loop"] == loop
+    assert whole.config["n_steps"] == whole.config["steps_done"] == 4103
+    assert whole.rows == streamed.rows == 4100 // 5 + 1 + 1
+    assert (tmp_path / "whole" / "timeseries.csv").read_bytes() == \
+        (tmp_path / "stream" / "timeseries.csv").read_bytes()
+    t = whole.timeseries["time"]
+    assert t.iloc[-1] == 8.205 and t.iloc[-2] == 4100 * 0.002
+    assert (tmp_path / "whole" / "metrics.csv").read_bytes() == \
+        (tmp_path / "stream" / "metrics.csv").read_bytes()
+
+
+def test_the_controller_refuses_a_last_step_that_is_no_fraction_of_its_period(native):
+    """0.3051 s in steps of 2 ms: the last step of 1.1 ms is neither an integer multiple nor
+    an integer fraction of Ts = 10 ms; the controller refuses it (0.305 s runs)."""
+    from orchestrator.engine.errors import FMUError
+
+    with pytest.raises(FMUError, match=r"fmi2DoStep at t = 0\.304 s: .*neither an integer "
+                                       r"multiple nor an integer fraction"):
+        orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002, stop_time=0.3051)
+    ok = orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002, stop_time=0.305)
+    assert ok.complete and ok.config["n_steps"] == 153
+    assert ok.timeseries["time"].iloc[-1] == 0.305
+

@@ -16,6 +16,14 @@ outputs it is connected to, then ``fmi2DoStep(t_k, h)`` is called:
   t_k-1 (a one-step coupling delay), the semantics of libcosim's
   ``fixed_step_algorithm``.
 
+The stop time (``grid.step_grid``): n whole steps of h, n = (stop - t0) / h when that is
+within 1e-9 (relative) of an integer, else floor((stop - t0) / h) whole steps and then
+one last, shorter step of r = stop - (t0 + n h) for every component (Gauss-Seidel and
+Jacobi alike), recorded as one more row at exactly ``stop``: the run ends at its stop
+time, as ``fmpy.simulate_fmu`` ends it. A Co-Simulation component that does not declare
+``canHandleVariableCommunicationStepSize`` may not be given that step (fmpy then ends at
+t0 + n h too): the run then ends at t0 + n h, and says so in a log line.
+
 Gauss-Seidel order, from the connection graph: for a connection A.y -> B.u,
 
 1. y depends directly on A's inputs (FMI ``ModelStructure/Outputs``
@@ -50,7 +58,7 @@ fmi2SetupExperiment, fmi2EnterInitializationMode, then propagate outputs to
 inputs until a fixed point (bit-identical outputs in two consecutive rounds) or
 ``len(components) + 1`` rounds, fmi2ExitInitializationMode. Row 0 of the
 recording is every output after initialisation; row k+1 every output after
-the step to t_k+1.
+the step to t_k+1; after a last, shorter step row n+1 is at the stop time (n + 2 rows).
 
 Speed: one value table holds every Real output (one ``fmi2GetReal`` per
 component per step writes straight into it), inputs are gathered from it with
@@ -62,7 +70,8 @@ The compiled step loop (``orchestrator.engine.steploop``, ``steploop.c``) runs t
 steps in C when every component is a co-simulation ``FMUInstance``: the same calls in the
 same order, doubles only moved, so the results are bit-identical to the Python loop
 (``_loop_python``, the reference, which runs otherwise: Model Exchange components,
-``PHRI_COSIM_STEP_LOOP=python``, no C compiler, Windows).
+``PHRI_COSIM_STEP_LOOP=python``, no C compiler, Windows). The last, shorter step to the
+stop time is taken by ``_loop_python`` after the compiled loop's whole steps.
 """
 
 import ctypes
@@ -79,6 +88,7 @@ from .events import EventRows, plan_cuts
 from .fmi3 import instance_class, is_fmi3
 from .fmi3_me import FMU3MEInstance
 from .fmu import FMUInstance
+from .grid import fixed_step_components, n_steps, step_grid  # noqa: F401 (n_steps: re-exported)
 from .model_exchange import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
@@ -92,7 +102,6 @@ from .recording import Recorder
 ALGORITHMS = ("gauss-seidel", "jacobi")
 DEFAULT_STEP = 0.01  # s, when neither the caller nor the system's DefaultExperiment gives one
 NUMERIC = ("Real", "Integer", "Enumeration", "Boolean")
-MAX_STEPS = 10_000_000  # communication steps of one run (a day at 10 ms is 8.64e6)
 MAX_RECORDING_BYTES = 2**30  # the preallocated recording table of one run
 
 log = logging.getLogger(__name__)
@@ -103,36 +112,6 @@ def check_algorithm(name):
         raise ConfigError(f"unknown master algorithm {name!r}; choose one of "
                           f"{', '.join(ALGORITHMS)}")
     return name
-
-
-def too_many_steps(n, step):
-    """The message for a run of more than ``MAX_STEPS`` steps (None when within it)."""
-    if n <= MAX_STEPS:
-        return None
-    count = f"{n}" if n < 10**15 else f"about {float(n):.3g}"  # not 300 digits
-    return (f"{count} steps of {step:g} s, more than the limit of {MAX_STEPS} steps; give a "
-            "larger step or a shorter run")
-
-
-def n_steps(start, stop, step):
-    """Number of steps of size ``step`` from ``start`` to ``stop`` (rounded, drift-free).
-
-    At most ``MAX_STEPS``: a run's time and its recording are bounded before anything
-    is allocated (a stop time of 1e9 s or a step of 1e-9 s is refused, not attempted).
-    """
-    if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0.0):
-        raise ConfigError(f"communication step must be a finite number > 0, got {step!r}")
-    if stop is None or not math.isfinite(stop):
-        raise ConfigError(f"stop time must be a finite number, got {stop!r}")
-    if not math.isfinite(start):
-        raise ConfigError(f"start time must be a finite number, got {start!r}")
-    n = int(round((stop - start) / step))
-    if too_many_steps(n, step):
-        raise ConfigError(too_many_steps(n, step))
-    if n < 1:
-        raise ConfigError(f"the run from {start} s to {stop} s is shorter than one step of "
-                          f"{step} s; give a longer scenario or a smaller --step")
-    return n
 
 
 # ---------------------------------------------------------------------------
@@ -282,6 +261,14 @@ class MasterResult:
     init_rounds: int
     loop: str | None = None  # the step loop that ran: "c" (steploop.c) or "python"
     events: EventRows | None = None  # the rows between communication points (record_events)
+    # the size of the last, shorter step to the stop time (0.0: whole steps only); its row,
+    # at the stop time, is the last one (``final_row``)
+    last_step: float = 0.0
+
+    @property
+    def final_row(self):
+        """The index of the row after the last, shorter step (None without one)."""
+        return self.n_steps if self.last_step else None
 
     @property
     def complete(self):
@@ -310,8 +297,8 @@ class Master:
         self.algorithm = check_algorithm(algorithm)
         self.step = float(step)
         self.start = float(start)
-        self.n = n_steps(self.start, stop, self.step)
-        self.stop = self.start + self.n * self.step
+        # n whole steps on t0 + k h, then (``last`` > 0) one last, shorter step to ``stop``
+        self.n, self.last = step_grid(self.start, stop, self.step)
         names = list(system.components)
         self.order = (gauss_seidel_order(system, models, order)
                       if self.algorithm == "gauss-seidel" else names)
@@ -324,6 +311,16 @@ class Master:
             raise ConfigError(f"interfaces given for unknown component(s) {', '.join(unknown)}; "
                               f"components: {', '.join(names)}")
         self.interfaces = {n: choose_interface(models[n], interfaces.get(n), n) for n in names}
+        fixed = fixed_step_components(models, self.interfaces) if self.last else []
+        if fixed:  # fmpy.simulate_fmu too ends such an FMU's run at its last whole step
+            log.info("the run ends at t0 + %d h = %.9g s, %.9g s before the stop time %.9g s: "
+                     "component %r cannot take the last, shorter step "
+                     "(canHandleVariableCommunicationStepSize is not true)", self.n,
+                     self.start + self.n * self.step, self.last, float(stop), fixed[0])
+            self.last = 0.0
+        # the run's end: t0 + n h, or the stop time itself after the last, shorter step
+        self.stop = float(stop) if self.last else self.start + self.n * self.step
+        self.steps = self.n + (1 if self.last else 0)  # every step, the last, shorter one too
         self.solver, self.solver_options = check_solver(solver, solver_options)
         # (model, component name, logging_on=) -> an FMUInstance-like object; a batch
         # runner can hand out reset instances instead of fresh ones
@@ -333,10 +330,10 @@ class Master:
         self.recorder_factory = recorder_factory or Recorder
         self._plan_variables(record)
         columns = 1 + len(self.recorded)
-        size = (self.n + 1) * columns * 8
+        size = (self.steps + 1) * columns * 8
         if size > MAX_RECORDING_BYTES:
             raise ConfigError(
-                f"recording {self.n + 1} rows of {columns} columns needs {size} bytes, more "
+                f"recording {self.steps + 1} rows of {columns} columns needs {size} bytes, more "
                 f"than the limit of {MAX_RECORDING_BYTES}; give a larger step, a shorter run "
                 "or record fewer variables")
 
@@ -499,7 +496,7 @@ class Master:
         columns_storage = (["time"] + [a for a in self.recorded if a in self.real_index]
                            + [a for a in self.recorded if a in self.int_index])
         recorder = spool.recorder_factory(self.recorder_factory)(
-            columns_storage, self.n + 1, units=self.units, order=["time"] + self.recorded)
+            columns_storage, self.steps + 1, units=self.units, order=["time"] + self.recorded)
         if self.record_events and recorder.streaming:
             raise ConfigError("event rows are recorded into the whole-table recorder only; "
                               "drop record_events or the streaming recorder")
@@ -563,8 +560,9 @@ class Master:
         if not isinstance(error, interrupts.Interrupted):
             error = self._check_finite(error)
         steps_done = max(recorder.rows - 1, 0)
-        return MasterResult(recorder, steps_done, self.n, error, list(self.order),
-                            _time.perf_counter() - t_wall, rounds, self.loop, self.event_rows)
+        return MasterResult(recorder, steps_done, self.steps, error, list(self.order),
+                            _time.perf_counter() - t_wall, rounds, self.loop, self.event_rows,
+                            self.last)
 
     def _note(self, call, *names, **more):
         """Say which FMI call of which components runs now, for a run host that dies in
@@ -669,6 +667,8 @@ class Master:
                 cc, call, status, phase = failed
                 t = t0 + (k + 1) * h if phase == steploop.PHASE_GET else t0 + k * h
                 raise cc.inst.error(call, status, t)
+        if self.last:  # the last, shorter step to the stop time: the same calls, in Python
+            self._loop_python(recorder, ordered, first=self.n)
 
     def _compiled_loop(self, recorder, ordered):
         """(C function, packed plan, None), or (None, None, why the Python loop runs)."""
@@ -696,9 +696,11 @@ class Master:
             return None, None, str(exc)
         return fn, plan, None
 
-    def _loop_python(self, recorder, ordered):
+    def _loop_python(self, recorder, ordered, first=0):
         """The communication steps in Python: the reference, with everything looked up once.
-        A step with an input event of the file inside it is cut there (``_cuts``)."""
+        A step with an input event of the file inside it is cut there (``_cuts``). The
+        steps from step ``first`` on (the compiled loop hands the last, shorter one here);
+        the last, shorter step (``self.last``) goes from t0 + n h to the stop time."""
         jacobi = self.algorithm == "jacobi"
         data, R, I = recorder.data, self.R, self.I
         rec_r, rec_i = self.rec_real, self.rec_int
@@ -713,18 +715,21 @@ class Master:
         # limit at a jump) over [t, t + h]; a Model Exchange one applies its own
         from_file = {id(cc.inst): self.input_signals[cc.name] for cc in ordered
                      if cc.name in self.input_signals and not isinstance(cc.inst, MEInstance)}
-        cuts = self._cuts()
+        h, t0 = self.step, self.start
+        cuts = [c for c in self._cuts() if c > t0 + first * h]
         next_cut = cuts.pop(0) if cuts else math.inf
         events = self.event_rows
-        h, t0 = self.step, self.start
         base, capacity = recorder.base, len(data)  # a streaming recorder holds one chunk
         stop = self._stop
-        for k in range(self.n):
+        n_whole, t_stop, last = self.n, self.stop, self.last
+        for k in range(first, self.steps):
             if stop.signum is not None:
                 raise interrupts.Interrupted(stop.signum)
             t = t0 + k * h  # drift-free: never a running sum
             t1 = t0 + (k + 1) * h
             hs = h
+            if k == n_whole:  # the last, shorter step: to exactly the stop time
+                t1, hs = t_stop, last
             while True:  # once, but for a step cut at input events of the file
                 ts = t1
                 if next_cut < t1:  # step exactly to the event, then on

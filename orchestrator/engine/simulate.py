@@ -18,6 +18,7 @@ from .inputs import system_inputs
 from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
+from .recording import every_row
 from .ssp import Parameter, in_archive, read_system
 
 
@@ -105,7 +106,8 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     ``error`` holds the FMUError and ``timeseries`` the rows recorded before it).
 
     ``output_interval``: keep every n-th communication point, n = interval / step (an
-    integer, else a ConfigError naming both).
+    integer, else a ConfigError naming both), and the row at the stop time after a last,
+    shorter step (``grid.step_grid``).
     ``integration``: an :class:`~orchestrator.engine.integration.Integration` (FMI interface
     per component, Model Exchange solver); None: the master's default.
     ``input_file``: a CSV of inputs no connection drives (``orchestrator.engine.inputs``);
@@ -130,10 +132,7 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     spool.describe(["time", *master.recorded], every)  # the rows of a run host that dies
     res = master.run()
     df = res.recorder.frame()
-    if every > 1:
-        units = df.attrs.get("units", {})
-        df = df.iloc[::every].reset_index(drop=True)
-        df.attrs["units"] = units
+    df = every_row(df, every, res.final_row)  # the row at the stop time is kept
     df = merge(df, res.events)
     config = {"system": str(system), "fmu_overrides": {k: str(v) for k, v in (fmus or {}).items()},
               "params": dict(params or {}), "algorithm": algorithm, "step": h,

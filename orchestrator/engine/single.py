@@ -11,6 +11,10 @@ communication step (a single FMU exchanges nothing between communication points,
 for it they are only output points; fmpy steps a Co-Simulation FMU by its output
 interval too), a coarser one must be a whole multiple of the step. ``relative_tolerance``
 is CVode's ``rtol`` (Model Exchange; default 1e-6, fmpy's default 1e-5 does not apply).
+The run ends at the stop time as fmpy's does: a stop time that is not a whole number of
+steps gets a last, shorter step and its row (``grid.step_grid``; kept by a coarser
+output interval too), except for a Co-Simulation FMU without
+``canHandleVariableCommunicationStepSize``, which ends at its last whole step, as in fmpy.
 
 Events are recorded as extra rows (``orchestrator.engine.events``), as fmpy's
 ``record_events`` and the cross-check's result files do: a Model Exchange FMU's event
@@ -31,6 +35,7 @@ from .fmu import FMUModel
 from .inputs import bind_columns, read_input_csv
 from .integration import Integration, master_kwargs
 from .master import Master
+from .recording import every_row
 from .simulate import Simulation, bind, output_every
 from .ssp import Component, DefaultExperiment, System
 
@@ -131,8 +136,7 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
     df = res.recorder.frame()
     units = {("time" if c == "time" else c.split(".", 1)[1]): u
              for c, u in df.attrs.get("units", {}).items()}
-    if every > 1:
-        df = df.iloc[::every].reset_index(drop=True)
+    df = every_row(df, every, res.final_row)  # the row at the stop time is kept
     df = merge(df, res.events)
     df.columns = ["time"] + names
     df.attrs["units"] = units
