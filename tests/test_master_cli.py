@@ -95,6 +95,46 @@ def test_export_ssp_is_self_contained_and_reproduces_the_run(fmu_env, tmp_path, 
     assert (again.config["controller"], again.config["seed"]) == ("VIC", 8)
 
 
+def test_two_exports_are_byte_identical(built_fmus, tmp_path, monkeypatch):
+    """--export-ssp is reproducible: fixed member times and modes, whatever the FMU files'
+    mtimes and the clock say; SOURCE_DATE_EPOCH sets the time (orchestrator/engine/zipstamp.py)."""
+    import os
+    import shutil
+
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    for path in built_fmus.values():
+        shutil.copy(path, fmus)
+    monkeypatch.setenv("PHRI_COSIM_FMU_DIR", str(fmus))
+    monkeypatch.delenv("SOURCE_DATE_EPOCH", raising=False)
+    monkeypatch.chdir(tmp_path)
+    args = ["run", "--scenario", "scenario2", "--controller", "VIC+IFC", "--seed", "4",
+            "--export-ssp"]
+
+    def export(name):
+        assert main([*args, str(tmp_path / name)]) == 0
+        return (tmp_path / name).read_bytes()
+
+    first = export("a.ssp")
+    for fmu in fmus.iterdir():  # other mtimes: an archive that took them would differ
+        os.utime(fmu, (1_600_000_000, 1_600_000_000))
+    assert export("b.ssp") == first
+    with zipfile.ZipFile(tmp_path / "a.ssp") as zf:
+        infos = zf.infolist()
+    assert [i.filename for i in infos] == ["SystemStructure.ssd",
+                                           "resources/HapticController.fmu",
+                                           "resources/TableHumanPlant.fmu"]
+    assert {(i.date_time, i.external_attr >> 16, i.compress_type) for i in infos} == {
+        ((1980, 1, 1, 0, 0, 0), 0o100644, zipfile.ZIP_DEFLATED)}
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")  # 2023-11-14T22:13:20Z
+    dated = export("c.ssp")
+    assert dated != first
+    with zipfile.ZipFile(tmp_path / "c.ssp") as zf:
+        assert {i.date_time for i in zf.infolist()} == {(2023, 11, 14, 22, 13, 20)}
+        assert zf.read("resources/TableHumanPlant.fmu") == (fmus / "TableHumanPlant.fmu"
+                                                              ).read_bytes()
+
+
 def test_export_only(fmu_env, tmp_path, capsys):
     ssp = tmp_path / "only.ssp"
     assert main(["run", "--scenario", "scenario1", "--controller", "SIC", "--export-ssp",

@@ -685,8 +685,14 @@ def write_ssv(name, parameters, path):
 def write_ssp(system, path, include_fmus=True, ssv=False):
     """Write ``system`` as an ``.ssp`` archive: SystemStructure.ssd plus, with
     ``include_fmus``, each component's FMU under ``resources/`` (shared FMUs
-    stored once); with ``ssv``, the bindings as ``resources/COMPONENT.ssv``."""
+    stored once); with ``ssv``, the bindings as ``resources/COMPONENT.ssv``.
+
+    Reproducible: SystemStructure.ssd first, the other members sorted by name, each
+    stamped by ``zipstamp.member_info`` (``SOURCE_DATE_EPOCH`` or 1980-01-01, mode
+    0644), so one system and one set of FMUs give the same bytes."""
     import hashlib
+
+    from .zipstamp import build_epoch, member_info
 
     path = Path(path)
     sources, members, by_hash = {}, {}, {}
@@ -719,14 +725,15 @@ def write_ssp(system, path, include_fmus=True, ssv=False):
     if path.is_dir():
         raise ConfigError(f"{str(path)!r} is a directory; give the path of the .ssp file "
                           "to write")
+    epoch = build_epoch()
+    contents = {**ssv_members, **{member: src.read_bytes() for member, src in members.items()}}
     tmp = path.with_name(path.name + ".tmp")
     try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr(SSD_NAME, _tree_bytes(ssd_tree(system, sources, ssv_files)))
-            for member, data in ssv_members.items():
-                zf.writestr(member, data)
-            for member, src in members.items():
-                zf.write(src, member)
+        with zipfile.ZipFile(tmp, "w") as zf:
+            zf.writestr(member_info(SSD_NAME, epoch),
+                        _tree_bytes(ssd_tree(system, sources, ssv_files)))
+            for member in sorted(contents):
+                zf.writestr(member_info(member, epoch), contents[member])
         os.replace(tmp, path)
     except BaseException:  # a full disk, a signal: no temporary file left behind
         tmp.unlink(missing_ok=True)

@@ -3,12 +3,13 @@
 Every archive ``phri-cosim build`` writes goes through :func:`normalize` as its last step:
 
 - the members are written in a fixed order (``modelDescription.xml`` first, then the rest
-  sorted by name), each with one fixed timestamp, permission bits (0644) and creator
-  system, and deflated;
-- ``generationDateAndTime`` in ``modelDescription.xml`` is :func:`build_time`: the
-  ``SOURCE_DATE_EPOCH`` environment variable (seconds since 1970, the convention of
-  reproducible-builds.org) when set, else the fixed ``FIXED_EPOCH``, 1980-01-01T00:00:00Z,
-  the earliest time a zip member can carry. The zip members carry the same time;
+  sorted by name), each stamped by ``orchestrator.engine.zipstamp.member_info`` (one fixed
+  time, permission bits 0644, creator system unix, deflated), as the SSP archives are;
+- ``generationDateAndTime`` in ``modelDescription.xml`` is :func:`build_time` of
+  ``zipstamp.build_epoch``: the ``SOURCE_DATE_EPOCH`` environment variable (seconds since
+  1970, the convention of reproducible-builds.org) when set, else ``FIXED_EPOCH``,
+  1980-01-01T00:00:00Z, the earliest time a zip member can carry. The zip members carry
+  the same time;
 - the pythonfmu FMUs' GUID (pythonfmu draws a new ``uuid1`` per build) is replaced by one
   derived from the content (:func:`content_guid`): a UUID-5 of the SHA-256 over every
   member's name and bytes, the description's GUID and date blanked out. The native FMUs
@@ -27,37 +28,18 @@ import uuid
 import zipfile
 from pathlib import Path
 
-FIXED_EPOCH = 315532800  # 1980-01-01T00:00:00Z: the zip format's earliest date
+from ..engine.zipstamp import FIXED_EPOCH, ReproducibleError, build_epoch, member_info
+
+__all__ = ["FIXED_EPOCH", "ReproducibleError", "build_epoch", "build_time", "content_guid",
+           "normalize"]
 DESCRIPTION = "modelDescription.xml"
 _GUID = re.compile(rb'(\sguid=")([^"]*)(")')
 _DATE = re.compile(rb'(\sgenerationDateAndTime=")([^"]*)(")')
 
 
-class ReproducibleError(ValueError):
-    """An archive that cannot be normalised (no modelDescription.xml, a bad SOURCE_DATE_EPOCH)."""
-
-
-def build_epoch(environ=None):
-    """Seconds since 1970 stamped into the build: ``SOURCE_DATE_EPOCH`` or ``FIXED_EPOCH``."""
-    value = (os.environ if environ is None else environ).get("SOURCE_DATE_EPOCH", "").strip()
-    if not value:
-        return FIXED_EPOCH
-    try:
-        epoch = int(value)
-    except ValueError:
-        raise ReproducibleError(f"SOURCE_DATE_EPOCH={value!r} is not a whole number of seconds "
-                                "since 1970; unset it or give e.g. "
-                                "SOURCE_DATE_EPOCH=$(git log -1 --format=%ct)") from None
-    return max(epoch, FIXED_EPOCH)  # a zip member cannot be dated before 1980
-
-
 def build_time(epoch):
     """``generationDateAndTime`` of ``epoch`` (UTC, ISO 8601 with a Z)."""
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(epoch))
-
-
-def _zip_time(epoch):
-    return time.gmtime(epoch)[:6]
 
 
 def content_guid(members):
@@ -99,10 +81,6 @@ def normalize(path, derive_guid=True, epoch=None):
     partial = path.with_suffix(".fmu.partial")
     with zipfile.ZipFile(partial, "w") as dst:
         for name in order:
-            info = zipfile.ZipInfo(name, _zip_time(epoch))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.create_system = 3  # unix, whatever the building system
-            info.external_attr = 0o100644 << 16
-            dst.writestr(info, members[name])
+            dst.writestr(member_info(name, epoch), members[name])
     os.replace(partial, path)
     return guid.group(2).decode() if guid else None

@@ -12,6 +12,8 @@ self-contained archive with the FMUs inside.
 import zipfile
 from pathlib import Path
 
+from ...engine.zipstamp import FIXED_EPOCH, member_info
+
 HERE = Path(__file__).resolve().parent
 SSD = HERE / "table_transport.ssd"
 SSP = HERE / "table_transport.ssp"
@@ -19,10 +21,9 @@ SSP = HERE / "table_transport.ssp"
 
 def write_default_archive(ssd=SSD, ssp=SSP):
     """Rebuild ``table_transport.ssp`` from ``table_transport.ssd`` (deterministic bytes);
-    any ``ssd``/``ssp`` pair, the shipped planar system's too."""
-    info = zipfile.ZipInfo("SystemStructure.ssd", date_time=(2024, 1, 1, 0, 0, 0))
-    info.compress_type = zipfile.ZIP_DEFLATED
-    info.external_attr = 0o100644 << 16
+    any ``ssd``/``ssp`` pair, the shipped planar system's too. The member is stamped as
+    every archive we write (``zipstamp.member_info``), at ``FIXED_EPOCH`` whatever
+    ``SOURCE_DATE_EPOCH`` says, so the committed file does not depend on the environment."""
     with zipfile.ZipFile(ssp, "w") as zf:
-        zf.writestr(info, Path(ssd).read_bytes())
+        zf.writestr(member_info("SystemStructure.ssd", FIXED_EPOCH), Path(ssd).read_bytes())
     return ssp
