@@ -7,6 +7,10 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 OUT ?= results
+# the suite's worker processes (pytest-xdist; each test file runs whole in one of them):
+# 2, for the 2-core machines CI runs on (docs/ci.md, "Test run time"); TEST_JOBS=0 runs
+# the suite in the pytest process alone
+TEST_JOBS ?= 2
 
 # Debian packages, in two sets (README.md, "Set-up cost", says what each costs here):
 # - BUILD_PACKAGES, for `make all` too: the C compiler and libc headers, for the loader shim
@@ -61,7 +65,7 @@ all: build-packages $(STAMP)
 
 test: debian-packages $(TEST_STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check .

@@ -94,12 +94,14 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
     ours_cmd, ecos_cmd, ecos_dir = commands(workdir, ssp, ecos, stop)
+    # Ecos extracts the SSP into TMPDIR/ecos_ssp_* and never removes it: into ecos_dir
+    ecos_env = {**os.environ, "TMPDIR": str(ecos_dir)}
     timed(ours_cmd, workdir, env)  # warm-up: bytecode, page cache
-    timed(ecos_cmd, ecos_dir)
+    timed(ecos_cmd, ecos_dir, ecos_env)
     ours, theirs = [], []
     for _ in range(pairs):
         ours.append(timed(ours_cmd, workdir, env))
-        theirs.append(timed(ecos_cmd, ecos_dir))
+        theirs.append(timed(ecos_cmd, ecos_dir, ecos_env))
     out = {"pairs": pairs, "stop_time": stop}
     for key in ("wall_s", "cpu_s", "rss_mb"):
         out[f"ours_{key}"] = statistics.median(r[key] for r in ours)

@@ -14,10 +14,12 @@ cores); ``run_ms`` is the whole call.
 
 import contextlib
 import json
+import os
 import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -110,9 +112,13 @@ def _exit_status(returncode):
 
 def _measure_child(label, child, job):
     """One JSON line of figures from a child process (``child``): a crash there, at exit
-    included, raises this variant's error with the child's message."""
-    proc = subprocess.run([sys.executable, str(child)], input=json.dumps(job),
-                          capture_output=True, text=True, timeout=600)
+    included, raises this variant's error with the child's message. The child's TMPDIR
+    is a folder of its own, removed afterwards: Ecos extracts the SSP into
+    ``TMPDIR/ecos_ssp_*`` and never removes it, and a crashed child cannot."""
+    with tempfile.TemporaryDirectory(prefix="phri-bench-child-") as tmp:
+        proc = subprocess.run([sys.executable, str(child)], input=json.dumps(job),
+                              capture_output=True, text=True, timeout=600,
+                              env={**os.environ, "TMPDIR": tmp})
     if proc.returncode != 0:
         tail = " | ".join(proc.stderr.strip().splitlines()[-3:])
         printed = " after printing its figures" if proc.stdout.strip() else ""

@@ -8,6 +8,7 @@ import tempdir
 from tools import MISSING_TOOL, compiler, on_ci
 
 _TMP = {}  # "private", "machine": the session's temporary folders (tests/tempdir.py)
+_LIBCOSIM_WORKERS = []  # the pytest-xdist workers libcosim was loaded into
 
 
 def pytest_configure(config):
@@ -39,16 +40,26 @@ def pytest_runtest_makereport(item, call):
 
 
 def pytest_sessionfinish(session, exitstatus):
+    if hasattr(session.config, "workerinput"):  # a pytest-xdist worker (`make test`: -n 2)
+        tempdir.release()  # a worker may end without its exit handlers
+        session.config.workeroutput["libcosim_loaded"] = _libcosim_loaded()
+        return
     _check_libcosim(session)
     _check_temporary_folder(session)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """A pytest-xdist worker ended: remember whether libcosim was loaded into it."""
+    if getattr(node, "workeroutput", {}).get("libcosim_loaded"):
+        _LIBCOSIM_WORKERS.append(node.gateway.id)
 
 
 def _check_temporary_folder(session):
     """The suite leaves the machine's temporary folder as it found it: the private folder
     goes, whatever is in it. What a test, a child or the code under test left there is
-    named; with PHRI_STRICT_TMP=1 it also fails the session. Not by default yet: Ecos's
-    own ``ecos_ssp_*`` folders and the FMU extractions of run hosts killed with SIGKILL
-    still land there (docs/ci.md, "Temporary files")."""
+    named and fails the session (``PHRI_STRICT_TMP=0`` only names it: to see the rest of
+    a run while a leftover is being hunted; docs/ci.md, "The suite's temporary files")."""
     if "private" not in _TMP:
         return
     left = tempdir.leftovers(_TMP["private"])
@@ -57,21 +68,27 @@ def _check_temporary_folder(session):
         shown = ", ".join(left[:20]) + (f" and {len(left) - 20} more" if len(left) > 20 else "")
         print(f"\nthe tests left {len(left)} entries in the temporary folder ({shown}); "
               "remove what a test makes, or make it under tmp_path (tests/tempdir.py)")
-        if os.environ.get("PHRI_STRICT_TMP") == "1":
+        if os.environ.get("PHRI_STRICT_TMP", "1") != "0":
             session.exitstatus = 1
+
+
+def _libcosim_loaded():
+    try:
+        with open("/proc/self/maps") as fh:
+            return "libcosimc" in fh.read()
+    except OSError:
+        return False
 
 
 def _check_libcosim(session):
     """libcosim runs only in child processes: libcosimpy, fmpy and pythonfmu FMUs in one
     process could abort at exit (docs/interop.md), which would fail a run whose every test
-    passed. A test that loads libcosim into this process fails the session here, named."""
-    try:
-        with open("/proc/self/maps") as fh:
-            loaded = "libcosimc" in fh.read()
-    except OSError:
-        return
-    if loaded:
-        print("\nlibcosim (libcosimc.so) was loaded into the pytest process: run it through "
+    passed. A test that loads libcosim into the pytest process (or one of its xdist
+    workers) fails the session here, named."""
+    where = (["the pytest process"] if _libcosim_loaded() else []) + [
+        f"pytest-xdist worker {w}" for w in _LIBCOSIM_WORKERS]
+    if where:
+        print(f"\nlibcosim (libcosimc.so) was loaded into {', '.join(where)}: run it through "
               "tests/host_libcosim.py in a child process instead")
         session.exitstatus = 1
 

@@ -1,5 +1,5 @@
 """The suite's temporary folder: what it may leave behind (one documented cache) and the
-check that it leaves nothing else (docs/ci.md, "Temporary files").
+check that it leaves nothing else (docs/ci.md, "The suite's temporary files").
 
 ``pytest_configure`` (tests/conftest.py) points ``TMPDIR`` (this process and every child
 it starts) at a fresh private folder inside the machine's temporary folder, and pytest's
@@ -35,17 +35,23 @@ def open_private():
     return private, machine
 
 
-def leftovers(private):
-    """Entries left in the private folder (names, sorted), after this process released
-    what it would release at exit anyway (the engine's FMU extractions, the test FMUs)."""
+def release():
+    """Remove what this process would remove at exit anyway (the engine's FMU extractions,
+    the test FMUs): a pytest-xdist worker may end without running its exit handlers."""
+    import sys
+
     from orchestrator.engine.fmu import release_extractions
 
     release_extractions()
     for module in ("master_fmus", "fmu_testing"):
-        import sys
-
         if module in sys.modules and hasattr(sys.modules[module], "cleanup"):
             sys.modules[module].cleanup()
+
+
+def leftovers(private):
+    """Entries left in the private folder (names, sorted), after this process released
+    what it would release at exit anyway (:func:`release`)."""
+    release()
     try:
         return sorted(os.listdir(private))
     except FileNotFoundError:

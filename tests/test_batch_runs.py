@@ -232,7 +232,11 @@ def test_resume_after_ctrl_c_and_after_kill_no_duplicates_nothing_lost(tmp_path)
                                 'seeds = 12\n', duration=4.0)
     out = str(tmp_path / "out")
     gate = tmp_path / "gate"
-    env = dict(os.environ, PHRI_TEST_GATE=str(gate), PHRI_TEST_OUT=out)
+    # the batch is killed with SIGKILL below and cannot remove its temporary files: they
+    # go under tmp_path (tests/tempdir.py)
+    (tmp_path / "tmp").mkdir()
+    env = dict(os.environ, PHRI_TEST_GATE=str(gate), PHRI_TEST_OUT=out,
+               TMPDIR=str(tmp_path / "tmp"))
     expected = {r.run_id for r in load_spec(spec).runs("test_batch_runs:gated")}
     args = (spec, "--out", out, "--workers", "2")
 

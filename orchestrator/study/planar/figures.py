@@ -17,7 +17,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from controller_fmu.core.planar import STRATEGIES  # noqa: E402
 
@@ -160,7 +159,12 @@ def metric_bars(summary, out, scenarios=SCENARIOS, strategies=STRATEGIES):
 
 
 def animation(df, path, colour, title, fps=10, every=0.2):
-    """A GIF of one run: the table, the reference outline and both grasp points."""
+    """A GIF of one run: the table, the reference outline and both grasp points.
+
+    The axes, ticks and grid are drawn once and each frame draws only what moves on a copy
+    of them (blitting), about ten times faster than redrawing the whole figure per frame."""
+    from PIL import Image
+
     t = df["time"].to_numpy()
     frames = np.searchsorted(t, np.arange(0.0, t[-1] + 1e-9, every))
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
@@ -168,24 +172,34 @@ def animation(df, path, colour, title, fps=10, every=0.2):
     ax.set_xlim(df["plant.x_des"].min() - 2.0, df["plant.x_des"].max() + 2.0)
     ax.set_ylim(df["plant.y_des"].min() - 2.0, df["plant.y_des"].max() + 2.0)
     ax.grid(alpha=0.3)
-    ref, = ax.plot([], [], color="0.6", ls="--", lw=1)
-    body, = ax.plot([], [], color=colour, lw=2)
-    human, = ax.plot([], [], "o", color="k", ms=6)
-    robot, = ax.plot([], [], "s", color=colour, ms=6)
+    ref, = ax.plot([], [], color="0.6", ls="--", lw=1, animated=True)
+    body, = ax.plot([], [], color=colour, lw=2, animated=True)
+    human, = ax.plot([], [], "o", color="k", ms=6, animated=True)
+    robot, = ax.plot([], [], "s", color=colour, ms=6, animated=True)
     label = ax.set_title(title)
-
-    def draw(k):
-        r = df.iloc[k]
-        ref.set_data(*outline(r["plant.x_des"], r["plant.y_des"], r["plant.theta_des"]))
-        body.set_data(*outline(r["plant.x"], r["plant.y"], r["plant.theta"]))
-        human.set_data([r["plant.xh"]], [r["plant.yh"]])
-        robot.set_data([r["plant.xr"]], [r["plant.yr"]])
-        label.set_text(f"{title}  t = {r['time']:.1f} s")
-        return ref, body, human, robot, label
-
-    FuncAnimation(fig, draw, frames=frames, blit=False).save(path, writer=PillowWriter(fps=fps))
-    tick(Path(path).name)
+    label.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()  # the still parts, once
+    still = canvas.copy_from_bbox(fig.bbox)
+    columns = ("plant.x_des", "plant.y_des", "plant.theta_des", "plant.x", "plant.y",
+               "plant.theta", "plant.xh", "plant.yh", "plant.xr", "plant.yr", "time")
+    rows = df[list(columns)].to_numpy()[frames]
+    images = []
+    for x_des, y_des, th_des, x, y, th, xh, yh, xr, yr, time in rows:
+        ref.set_data(*outline(x_des, y_des, th_des))
+        body.set_data(*outline(x, y, th))
+        human.set_data([xh], [yh])
+        robot.set_data([xr], [yr])
+        label.set_text(f"{title}  t = {time:.1f} s")
+        canvas.restore_region(still)
+        for artist in (ref, body, human, robot, label):
+            fig.draw_artist(artist)
+        images.append(Image.frombuffer("RGBA", canvas.get_width_height(),
+                                       bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1))
     plt.close(fig)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps),
+                   loop=0)
+    tick(Path(path).name)
     return path
 
 
