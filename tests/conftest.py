@@ -94,12 +94,28 @@ def _check_libcosim(session):
 
 
 @pytest.fixture(scope="session")
-def _built_all(tmp_path_factory):
-    """Everything ``build_fmus`` builds here, once: {'plant', 'controller'[, 'plant_native']}."""
+def _built_all(request, tmp_path_factory):
+    """Everything ``build_fmus`` builds here, once per run: {'plant', 'controller', ...}.
+
+    Under pytest-xdist (`make test`) the workers share one build: the first to need it
+    builds into the run's common folder under a lock, the others wait and take its FMUs
+    (``fmus.json``), so the 15-30 s build is not repeated per worker."""
+    import fcntl
+    import json
+
     from orchestrator.fmukit.build import build_fmus
 
-    out = tmp_path_factory.mktemp("fmus")
-    return {role: str(path) for role, path in build_fmus(out).items()}
+    if not hasattr(request.config, "workerinput"):
+        out = tmp_path_factory.mktemp("fmus")
+        return {role: str(path) for role, path in build_fmus(out).items()}
+    shared = tmp_path_factory.getbasetemp().parent  # pytest-N, above every worker's folder
+    with open(shared / "fmus.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        record = shared / "fmus.json"
+        if not record.is_file():
+            built = {role: str(path) for role, path in build_fmus(shared / "fmus").items()}
+            record.write_text(json.dumps(built))
+        return json.loads(record.read_text())
 
 
 @pytest.fixture(scope="session")
@@ -144,3 +160,21 @@ def planar_fmus(_built_all):
     """TableHumanPlant2D.fmu and HapticController2D.fmu from the same build:
     {'plant': path, 'controller': path}."""
     return {"plant": _built_all["plant2d"], "controller": _built_all["controller2d"]}
+
+
+@pytest.fixture(scope="session")
+def native_fmus(_built_all):
+    """The native FMUs of the session's build, FMI 2.0 and their FMI 3.0 twins:
+    {'plant2', 'controller2', 'plant3', 'controller3'} (Paths), not compiled again."""
+    from pathlib import Path
+
+    if compiler() is None:
+        pytest.skip(f"{MISSING_TOOL}cc (Debian package gcc): phri-cosim build made no "
+                    "native FMUs")
+    keys = {"plant2": "plant_native", "controller2": "controller_native",
+            "plant3": "plant_native3", "controller3": "controller_native3"}
+    missing = [key for key in keys.values() if key not in _built_all]
+    if missing:
+        pytest.fail(f"phri-cosim build made no {', '.join(missing)} although a C compiler "
+                    f"({compiler()}) is on PATH")
+    return {mine: Path(_built_all[key]) for mine, key in keys.items()}

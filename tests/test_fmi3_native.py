@@ -14,24 +14,18 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
-from tools import need
 
 import orchestrator
-from orchestrator.fmukit.native_controller import NATIVE_CONTROLLER, build_native_controller
-from orchestrator.fmukit.native_fmi3 import PLATFORM, build_native_fmu3
-from orchestrator.fmukit.native_plant import NATIVE_PLANT, build_native_plant
+from orchestrator.fmukit.native_fmi3 import PLATFORM
 
 STOP, H = 12.0, 0.01
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    """{'plant2', 'controller2', 'plant3', 'controller3'}: the native FMUs of this tree."""
-    cc = need("cc", "the test compiles the native FMUs")
-    out = tmp_path_factory.mktemp("native3")
-    return {"plant2": build_native_plant(out, cc), "controller2": build_native_controller(out, cc),
-            "plant3": build_native_fmu3(NATIVE_PLANT, out, cc),
-            "controller3": build_native_fmu3(NATIVE_CONTROLLER, out, cc)}
+def fmus(native_fmus):
+    """{'plant2', 'controller2', 'plant3', 'controller3'}: the native FMUs of this tree (the
+    session's build, tests/conftest.py)."""
+    return native_fmus
 
 
 def _inputs(path, seed):

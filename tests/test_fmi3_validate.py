@@ -12,19 +12,14 @@ from tools import need
 
 from orchestrator import cli
 from orchestrator.engine.validate import fmi3_rules, validate_fmu
-from orchestrator.fmukit.native_controller import NATIVE_CONTROLLER
-from orchestrator.fmukit.native_fmi3 import build_native_fmu3
-from orchestrator.fmukit.native_plant import NATIVE_PLANT
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def fmus3(tmp_path_factory):
-    cc = need("cc", "the test compiles the native FMUs")
-    out = tmp_path_factory.mktemp("fmus3")
-    return {"controller": build_native_fmu3(NATIVE_CONTROLLER, out, cc),
-            "plant": build_native_fmu3(NATIVE_PLANT, out, cc)}
+def fmus3(native_fmus):
+    """The FMI 3.0 twins of the session's build (tests/conftest.py)."""
+    return {"controller": native_fmus["controller3"], "plant": native_fmus["plant3"]}
 
 
 @pytest.fixture(scope="module")
