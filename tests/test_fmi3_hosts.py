@@ -13,26 +13,23 @@ from tools import need
 
 import orchestrator
 from orchestrator.fmukit.native import fmi2_headers
-from orchestrator.fmukit.native_controller import NATIVE_CONTROLLER, build_native_controller
-from orchestrator.fmukit.native_fmi3 import PLATFORM, build_native_fmu3
-from orchestrator.fmukit.native_plant import NATIVE_PLANT, build_native_plant
+from orchestrator.fmukit.native_fmi3 import PLATFORM
 
 HERE = Path(__file__).resolve().parent
 STOP, H = 12.0, 0.01
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    cc = need("cc", "the test compiles the native FMUs and the host")
+def built(tmp_path_factory, native_fmus):
+    """The C FMI 3.0 host, compiled here, and the native FMUs of the session's build
+    (tests/conftest.py)."""
+    cc = need("cc", "the test compiles the host")
     out = tmp_path_factory.mktemp("hosts3")
     host = out / "fmi3_host"
     subprocess.run([cc, "-O2", "-std=c11", "-D_POSIX_C_SOURCE=200809L", f"-I{fmi2_headers()}",
                     str(HERE / "host_harness" / "fmi3_host.c"), "-o", str(host), "-ldl"],
                    check=True, capture_output=True, text=True)
-    return {"host": host, "cc": cc, "out": out,
-            "plant2": build_native_plant(out, cc), "controller2": build_native_controller(out, cc),
-            "plant3": build_native_fmu3(NATIVE_PLANT, out, cc),
-            "controller3": build_native_fmu3(NATIVE_CONTROLLER, out, cc)}
+    return {"host": host, "cc": cc, "out": out, **native_fmus}
 
 
 def _fmu(path, tmp):
