@@ -14,7 +14,6 @@ system C compiler and fmpy's FMI 2.0 headers (like ``me_fmus``), one per behavio
   writes fmi2EventInfo; ``forever=True``: it always asks for another round.
 """
 
-import functools
 import hashlib
 import os
 import subprocess
@@ -111,7 +110,7 @@ def switch_xml(mi):
 '''
 
 
-@functools.cache
+@mf.built_once
 def _library(mi, *defines):
     import fmpy
 
@@ -136,7 +135,7 @@ def _pack(name, xml, so, mi):
 VARIANTS = ("clean", "source_files", "alias_no_unit", "integer_no_variability", "reset_leaks")
 
 
-@functools.cache
+@mf.built_once
 def counter_fmu(variant="clean"):
     if variant not in VARIANTS:
         raise ValueError(variant)
@@ -146,7 +145,7 @@ def counter_fmu(variant="clean"):
     return _pack(f"counter_{variant}", counter_xml(variant), so, mi)
 
 
-@functools.cache
+@mf.built_once
 def switch_fmu(silent=False, forever=False):
     mi = "switch_forever" if forever else "switch_silent" if silent else "switch"
     defines = ["NEEDS_FOREVER"] if forever else ["SILENT_EVENT_INFO"] if silent else []

@@ -27,6 +27,16 @@ from pathlib import Path
 from tools import compiler
 
 _ROOT = None
+_BUILT = []  # the caches of the builders below: cleared with the folder they point into
+
+
+def built_once(builder):
+    """``functools.cache`` for a builder of files under :func:`root`: :func:`cleanup`
+    clears it, so that a second test session in the same process (mutmut runs several)
+    builds again instead of returning paths into a removed folder."""
+    cached = functools.cache(builder)
+    _BUILT.append(cached)
+    return cached
 
 
 def root():
@@ -44,6 +54,8 @@ def cleanup():
     if _ROOT is not None:
         shutil.rmtree(_ROOT, ignore_errors=True)
         _ROOT = None
+    for cached in _BUILT:
+        cached.cache_clear()
 
 
 def build_pythonfmu(source, class_name):
@@ -133,19 +145,19 @@ class {name}(Fmi2Slave):
 '''
 
 
-@functools.cache
+@built_once
 def live_gain_fmu():
     """y = k u evaluated on every read, with y's dependency on u declared."""
     built = build_pythonfmu(LIVE_GAIN.format(name="mw_live_gain"), "mw_live_gain")
     return variant(built, "live_gain", edit_xml=lambda x: set_dependencies(x, {"y": ["u"]}))
 
 
-@functools.cache
+@built_once
 def gain_fmu():
     return build_pythonfmu(GAIN.format(name="mw_gain"), "mw_gain")
 
 
-@functools.cache
+@built_once
 def integrator_fmu():
     return build_pythonfmu(INTEGRATOR.format(name="mw_integrator"), "mw_integrator")
 
@@ -200,7 +212,7 @@ FAULTY_XML = '''<?xml version="1.0" encoding="UTF-8"?>
 '''
 
 
-@functools.cache
+@built_once
 def _faulty_library():
     import fmpy
 

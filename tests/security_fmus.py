@@ -17,7 +17,6 @@
   and members added or removed.
 """
 
-import functools
 import subprocess
 import zipfile
 from pathlib import Path
@@ -62,7 +61,7 @@ FAULT_XML = f'''<?xml version="1.0" encoding="UTF-8"?>
 '''
 
 
-@functools.cache
+@mf.built_once
 def fault_fmu():
     """The C fault controller (compiled once per test process with the system compiler)."""
     import fmpy
@@ -120,7 +119,7 @@ class {name}(Fmi2Slave):
 '''
 
 
-@functools.cache
+@mf.built_once
 def python_fault_fmu():
     """The pythonfmu stand-in whose do_step raises (built once per test process)."""
     return mf.build_pythonfmu(PYTHON_FAULT.format(name="sec_python_fault"), "sec_python_fault")

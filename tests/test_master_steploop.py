@@ -7,7 +7,6 @@ rows. ``PHRI_COSIM_STEP_LOOP=python`` selects the Python loop (the reference); a
 of a few steps makes the C loop cross chunk boundaries inside these short runs.
 """
 
-import functools
 import logging
 
 import master_fmus as mf
@@ -61,7 +60,7 @@ class {name}(Fmi2Slave):
 '''
 
 
-@functools.cache
+@mf.built_once
 def counter_fmu():
     return mf.build_pythonfmu(COUNTER.format(name="mw_counter"), "mw_counter")
 
