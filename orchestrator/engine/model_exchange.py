@@ -222,6 +222,7 @@ class MEInstance(FMUInstance):
         self.nz = int(model.md.numberOfEventIndicators or 0)
         self.needs_completed = bool(me.needsCompletedIntegratorStep)
         self.solver = None
+        self._callback_error = None  # an FMUError inside CVode's callbacks (_kept)
         self.events = {"time": 0, "state": 0, "step": 0, "input": 0}
         self._z = np.zeros(self.nz)
         self._pz = self._z.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -291,12 +292,27 @@ class MEInstance(FMUInstance):
             return
         from fmpy.sundials import CVodeSolver
 
+        kept = self._kept
         self.solver = CVodeSolver(
-            nx=self.nx, nz=self.nz, get_x=self._get_x, set_x=self._set_x,
-            get_dx=self._get_dx, get_z=self._get_z, get_nominals=self._get_nominals,
-            set_time=self._set_time, input=_HeldInputs(), startTime=t0,
+            nx=self.nx, nz=self.nz, get_x=self._get_x, set_x=kept(self._set_x),
+            get_dx=kept(self._get_dx), get_z=kept(self._get_z),
+            get_nominals=self._get_nominals, set_time=kept(self._set_time),
+            input=_HeldInputs(), startTime=t0,
             maxStep=self.options.get("max_step", h), relativeTolerance=self.options.get(
                 "rtol", 1e-6), maxNumSteps=100_000)
+
+    def _kept(self, call):
+        """``call`` for CVode's callbacks (the right-hand side, the root function): ctypes
+        would print an ``FMUError`` raised there and drop it, and CVode would go on with
+        the values left in its buffers. The first is kept instead, no later callback
+        reaches the FMU, and ``_do_step`` raises it when CVode returns."""
+        def guarded(*args):
+            if self._callback_error is None:
+                try:
+                    call(*args)
+                except FMUError as exc:
+                    self._callback_error = exc
+        return guarded
 
     def _event_iteration(self, t):
         """fmi2NewDiscreteStates until the FMU needs no more (FMI 2.0 section 3.2.2)."""
@@ -332,10 +348,11 @@ class MEInstance(FMUInstance):
         self.state = "error"
         return exc
 
-    def _terminated(self, t):
+    def _terminated(self, t, call="fmi2NewDiscreteStates"):
+        """The ``FMUError`` for the FMU's terminateSimulation, returned by ``call``."""
         exc = FMUError(f"FMU {self.name!r} ({self.model.path.name}) requested termination "
                        f"(terminateSimulation) at t = {t:.9g} s", component=self.name,
-                       call="fmi2NewDiscreteStates", time=t)
+                       call=call, time=t)
         exc.status = "terminated"
         exc.fmu = str(self.model.path)
         return exc
@@ -396,9 +413,16 @@ class MEInstance(FMUInstance):
             input_event = abs(t_next - nxt_input) <= close
             try:
                 state_event, _, time = solver.step(time, t_next)
+                failed = None
+            except FMUError:  # a call of the FMU's failed: its own words, status and state
+                raise
             except RuntimeError as exc:  # CVode's failure
+                failed = exc
+            if self._callback_error is not None:  # a call of the FMU's failed inside CVode
+                raise self._callback_error
+            if failed is not None:
                 raise self._master_error("the integration", time,
-                                         f"{self.solver_name} failed: {exc}") from None
+                                         f"{self.solver_name} failed: {failed}") from None
             if not state_event and abs(time - t_end) <= close:
                 time = t_end
             self._set_time(time)
@@ -407,7 +431,7 @@ class MEInstance(FMUInstance):
                 self._call("fmi2CompletedIntegratorStep", self.component, 1,
                            ctypes.byref(flag), ctypes.byref(terminate))
                 if terminate.value:
-                    raise self._terminated(time)
+                    raise self._terminated(time, "fmi2CompletedIntegratorStep")
                 step_event = bool(flag.value)
             input_event = input_event and not state_event
             if time_event or state_event or step_event or input_event:
