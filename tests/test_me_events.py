@@ -277,8 +277,12 @@ def test_a_step_event(probe):
 
 # -- chattering ---------------------------------------------------------------------------------
 
-def test_events_per_step_up_to_the_limit(probe):
-    n = model_exchange.MAX_EVENTS_PER_STEP - 1  # one more pass of the loop ends the step
+LIMIT = 100  # MAX_EVENTS_PER_STEP for the two tests below (10 000 events take seconds)
+
+
+def test_events_per_step_up_to_the_limit(probe, monkeypatch):
+    monkeypatch.setattr(model_exchange, "MAX_EVENTS_PER_STEP", LIMIT)
+    n = LIMIT - 1  # one more pass of the loop ends the step
     inst = probe({"t_first": 1.0 / n, "dt_event": 1.0 / n}, options={"rk4_step": 1.0},
                  step=1.0)
     inst.do_step(0.0, 1.0)
@@ -286,8 +290,9 @@ def test_events_per_step_up_to_the_limit(probe):
     assert read(inst, "n_time") == n
 
 
-def test_chattering_past_the_limit_stops_the_run(probe):
-    n = model_exchange.MAX_EVENTS_PER_STEP
+def test_chattering_past_the_limit_stops_the_run(probe, monkeypatch):
+    monkeypatch.setattr(model_exchange, "MAX_EVENTS_PER_STEP", LIMIT)
+    n = LIMIT
     inst = probe({"t_first": 1.0 / n, "dt_event": 1.0 / n}, options={"rk4_step": 1.0},
                  step=1.0)
     with pytest.raises(FMUError) as err:
@@ -312,19 +317,20 @@ def test_cvode_failing_stops_the_run_with_its_words(probe):
     assert (e.status, e.call, e.time) == ("stopped by the master", "the integration", 0.0)
 
 
-@pytest.mark.parametrize(("solver", "logging_on"), [("RK4", True), ("RK4", False),
+@pytest.mark.parametrize(("solver", "logging_on"), [("RK4", None), ("RK4", False),
                                                     ("CVode", True)])
 def test_a_failing_call_inside_a_step_is_the_fmus_error(probe, solver, logging_on):
     """fmi2GetDerivatives returns fmi2Error from t = 0.25 on: the run stops with that
     error (its words, status and call; the step's start), not the solver's, and with
     CVode not later (its right-hand side is a ctypes callback, where an exception would
     be printed and dropped)."""
-    inst = probe({"t_fail": 0.25}, solver=solver, logging_on=logging_on)
+    logging = {} if logging_on is None else {"logging_on": logging_on}  # None: the default
+    inst = probe({"t_fail": 0.25}, solver=solver, **logging)
     run(inst, 0.2)
     with pytest.raises(FMUError) as err:
         inst.do_step(0.2, 0.1)
     e = err.value
-    said = ": probe: the derivatives fail from t_fail on" if logging_on else ""
+    said = "" if logging_on is False else ": probe: the derivatives fail from t_fail on"
     assert str(e) == ("FMU 'probe' (me_probe.fmu) returned fmi2Error from "
                       f"fmi2GetDerivatives at t = 0.2 s{said}")
     assert (e.status, e.call, e.time) == ("fmi2Error", "fmi2GetDerivatives", 0.2)
