@@ -69,6 +69,7 @@ typedef struct {
     double t;
     const fmi2CallbackFunctions* cb;  /* the probe logs through it when logging is on */
     int log;
+    char name[64];  /* its instance name, which it logs under (the master files by it) */
 } Inst;
 
 static void derivatives(Inst* m) {
@@ -166,6 +167,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     memcpy(m->r, START, sizeof START);
     m->cb = cb;
     m->log = log;
+    strncpy(m->name, name ? name : "", sizeof m->name - 1);
     return m;
 }
 void fmi2FreeInstance(fmi2Component c) { free(c); }
@@ -264,7 +266,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx) {
 #if defined(MODEL_PROBE)
     if (m->t >= m->r[T_FAIL]) {
         if (m->log && m->cb && m->cb->logger)
-            m->cb->logger(m->cb->componentEnvironment, "probe", fmi2Error, "error",
+            m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Error, "error",
                           "probe: the derivatives fail from t_fail on");
         return fmi2Error;
     }

@@ -337,6 +337,15 @@ def test_a_failing_call_inside_a_step_is_the_fmus_error(probe, solver, logging_o
     assert inst.state == "error"
 
 
+def test_cvode_may_take_many_internal_steps_in_one_communication_step(probe):
+    """1000 internal steps of at most 1 ms in a step of 1 s (CVode's own limit is 500)."""
+    inst = probe({"z_at": 0.5}, solver="CVode", options={"max_step": 1e-3}, step=1.0,
+                 inputs=held())
+    inst.do_step(0.0, 1.0)
+    assert read(inst, "x") == pytest.approx(1.0, abs=1e-9)
+    assert inst.events == {**NO_EVENTS, "state": 1}
+
+
 def test_the_solvers_defaults(probe):
     assert probe(step=0.5).solver.h == 0.05  # RK4: a tenth of the communication step
     assert probe(step=None).solver.h == 0.1  # no step given: of 1 s
