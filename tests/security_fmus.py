@@ -19,7 +19,6 @@
   and members added or removed.
 """
 
-import functools
 import subprocess
 import zipfile
 from pathlib import Path
@@ -65,7 +64,7 @@ FAULT_XML = f'''<?xml version="1.0" encoding="UTF-8"?>
 '''
 
 
-@functools.cache
+@mf.built_once
 def fault_fmu(default_fault=0):
     """The C fault controller (compiled once per test process with the system compiler);
     ``default_fault``: a ``FAULTS`` value the binary starts with, without any parameter
@@ -127,7 +126,7 @@ class {name}(Fmi2Slave):
 '''
 
 
-@functools.cache
+@mf.built_once
 def python_fault_fmu():
     """The pythonfmu stand-in whose do_step raises (built once per test process)."""
     return mf.build_pythonfmu(PYTHON_FAULT.format(name="sec_python_fault"), "sec_python_fault")
