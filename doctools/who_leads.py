@@ -22,7 +22,7 @@ from orchestrator.study.claims import timeseries_metrics
 from orchestrator.study.controllers import CONTROLLERS
 from orchestrator.study.inprocess import run_in_process
 from orchestrator.study.leadership import follow_lag_from_timeseries, leadership_from_timeseries
-from orchestrator.study.premise import human_alone, verdicts
+from orchestrator.study.premise import CONDITIONS, human_alone, verdicts
 
 SCENARIOS = ("scenario1", "scenario2")
 
@@ -159,19 +159,24 @@ def count_held(scenarios, seed, params=None):
                 held += ok
                 if not ok:
                     failing.append((s, c, name))
-    return held, 3 * len(scenarios) * len(CONTROLLERS), failing
+    return held, len(CONDITIONS) * len(scenarios) * len(CONTROLLERS), failing
+
+
+def search_points(trials, rng_seed=0):
+    """(k, params) of the seeded random search of SEARCH_BOX, one decimal per value."""
+    import random
+
+    rng = random.Random(rng_seed)
+    for k in range(trials):
+        yield k, {name: round(rng.uniform(lo, hi), 1) for name, (lo, hi) in SEARCH_BOX.items()}
 
 
 def search(scenarios, trials, seed=0, rng_seed=0):
     """A seeded random search of SEARCH_BOX for a point where the human leads everywhere."""
-    import random
-
-    rng = random.Random(rng_seed)
     lines = ["| trial | " + " | ".join(SEARCH_BOX) + " | held | failing |",
              "|" + " --- |" * (len(SEARCH_BOX) + 3)]
     best = None
-    for k in range(trials):
-        params = {name: round(rng.uniform(lo, hi), 1) for name, (lo, hi) in SEARCH_BOX.items()}
+    for k, params in search_points(trials, rng_seed):
         held, total, failing = count_held(scenarios, seed, params)
         kinds = sorted({f for _, _, f in failing})
         lines.append(f"| {k} | " + " | ".join(f"{v:g}" for v in params.values())
@@ -185,20 +190,16 @@ def search(scenarios, trials, seed=0, rng_seed=0):
 def search_claims(scenarios, trials, seeds=3, rng_seed=0):
     """The same seeded search, scoring the claim catalogue where the human leads everywhere.
 
-    For each point of SEARCH_BOX drawn as ``search`` draws them: the conditions held and,
-    where all hold, the (claim, scenario) verdicts that hold on the mean over ``seeds``.
+    For each point of ``search_points``: the conditions held and, where all hold, the
+    (claim, scenario) verdicts that hold on the mean over ``seeds``.
     """
-    import random
-
     from orchestrator.study import claims
     from orchestrator.study.tune import run_and_check
 
-    rng = random.Random(rng_seed)
     lines = ["| trial | " + " | ".join(SEARCH_BOX) + " | held | claims on the mean |",
              "|" + " --- |" * (len(SEARCH_BOX) + 3)]
     best = None
-    for k in range(trials):
-        params = {name: round(rng.uniform(lo, hi), 1) for name, (lo, hi) in SEARCH_BOX.items()}
+    for k, params in search_points(trials, rng_seed):
         held, total, _ = count_held(scenarios, 0, params)
         score = "-"
         if held == total:
