@@ -2,6 +2,7 @@
 temporary-folder check (tests/tempdir.py)."""
 
 import os
+import signal
 
 import pytest
 import tempdir
@@ -15,6 +16,27 @@ def pytest_configure(config):
     """Every test and child process writes its temporary files into one private folder."""
     if not hasattr(config, "workerinput"):
         _TMP["private"], _TMP["machine"] = tempdir.open_private()
+
+def _signal_state():
+    return ({s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)},
+            signal.pthread_sigmask(signal.SIG_BLOCK, []))
+
+
+@pytest.fixture(autouse=True)
+def _signals_as_found():
+    """A test that leaves SIGINT's or SIGTERM's handler, or the main thread's signal mask,
+    changed fails here (and they are put back): the next test in this process, whichever
+    it is, would see them (a Ctrl-C ignored, a KeyboardInterrupt never raised)."""
+    before = _signal_state()
+    yield
+    after = _signal_state()
+    if after != before:
+        for s, handler in before[0].items():
+            signal.signal(s, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, before[1])
+        pytest.fail(f"the test changed the signal handlers or mask: {before} -> {after}; "
+                    "restore them where they are changed", pytrace=False)
+
 
 # pytest.importorskip's reason: a Python package of the test extra that is not installed
 MISSING_MODULE = "could not import "
