@@ -144,6 +144,9 @@ def test_a_signal_during_a_rows_write_waits_until_the_row_is_counted(tmp_path, m
 
     store = MetricStore(str(tmp_path / "metrics.csv")).open()
     real_fsync = os.fsync
+    # Ctrl-C as an interactive Python has it: a suite started from a background job
+    # inherits SIGINT ignored, and an ignored signal rightly stays ignored by the store
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def fsync_then_signal(fd):
         t = threading.Thread(target=os.kill, args=(os.getpid(), signal.SIGINT))
@@ -153,8 +156,11 @@ def test_a_signal_during_a_rows_write_waits_until_the_row_is_counted(tmp_path, m
         real_fsync(fd)
 
     monkeypatch.setattr(os, "fsync", fsync_then_signal)
-    with pytest.raises(KeyboardInterrupt):
-        store.append({"run_id": "r1", "status": "ok"})
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            store.append({"run_id": "r1", "status": "ok"})
+    finally:
+        signal.signal(signal.SIGINT, previous)
     monkeypatch.setattr(os, "fsync", real_fsync)
     store.close()
     assert list(store.rows) == ["r1"]
