@@ -9,7 +9,7 @@ import pytest
 import orchestrator
 from orchestrator import ConfigError
 from orchestrator.engine.fmu import FMUModel
-from orchestrator.engine.master import gauss_seidel_order
+from orchestrator.engine.order import gauss_seidel_order
 from orchestrator.engine.ssp import read_system
 from orchestrator.study.controllers import CONTROLLERS
 from orchestrator.study.data import SSP as DEFAULT_SYSTEM

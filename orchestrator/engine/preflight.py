@@ -36,13 +36,14 @@ from .errors import ConfigError, PreflightError, SystemDescriptionError
 from .fmi3_types import type_label
 from .fmu import SSV_TYPE_OF, FMUModel, coerce_value, fmi_version_of
 from .grid import fixed_step_components, too_many_steps, whole_steps
-from .master import NUMERIC, feedthrough_loops, gauss_seidel_order
+from .master import NUMERIC
 from .model_exchange import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
     choose_interface,
     requested_interfaces,
 )
+from .order import feedthrough_loops, gauss_seidel_order
 from .units import compare_units
 
 OK, WARNING, ERROR = "ok", "warning", "error"
