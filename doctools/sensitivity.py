@@ -6,8 +6,11 @@ reproduce (``docs/claims.md``) but one
 (``NOT_SEARCHED``; means over 8 seeds, parameters rounded to two significant
 digits at every step, damping bounds at +-80 N.s/m); ``--search N``
 reruns it from the starting point below. Without ``--search`` the module prints the
-margins at the defaults on two disjoint seed sets, then the smallest margins when
-each parameter in turn is scaled by 0.8 and 1.25 (6 seeds). A margin is the
+margins at the point the search chose, on two disjoint seed sets, then the smallest
+margins when each parameter in turn is scaled by 0.8 and 1.25 (6 seeds). That point is
+the defaults with the nominal damping the search ended on, b0 = +20 N.s/m: the shipped
+``robot_drives`` profile (the defaults now have a passive b0 = -20 N.s/m, at which the
+human leads and most of these orderings fail; docs/who-leads.md). A margin is the
 relative amount by which an ordering holds: negative means it fails.
 docs/parameters.md quotes this output.
 """
@@ -38,6 +41,13 @@ BOUNDS = {"controller.Kp": (100, 3000), "controller.b0": (2, 40), "controller.K_
           "plant.human_delay": (0.05, 0.2), "plant.act_delay": (0.01, 0.05),
           "plant.act_tau": (0.01, 0.08)}
 SCENARIOS = ("scenario1", "scenario2")
+
+
+def _robot_drives():
+    """The [fixed] parameters of the shipped robot_drives batch spec."""
+    from orchestrator.study.batch.spec import load_spec, resolve_spec_path
+
+    return dict(load_spec(resolve_spec_path("robot_drives")).fixed)
 # Left out of the search's objective and checked afterwards: a first search over all
 # orderings ended on a point where this one held by chance and flipped when the
 # parameters were rounded; it moves by several percent for 20 % parameter changes.
@@ -129,9 +139,10 @@ def main(argv=None):
     if args.search:
         search(args.search)
         return 0
+    base = _robot_drives()
     for label, seeds in (("seeds 0-9", range(10)), ("seeds 10-19", range(10, 20))):
-        print(f"defaults, {label}: smallest margins")
-        for name, value in _worst({}, seeds, n=4):
+        print(f"robot_drives, {label}: smallest margins")
+        for name, value in _worst(base, seeds, n=4):
             print(f"  {value:+.3f}  {name}")
     print("one parameter scaled (seeds 0-5): the two smallest margins")
     from controller_fmu.core import ControllerParams
@@ -140,8 +151,8 @@ def main(argv=None):
     for address in BOUNDS:
         component, name = address.split(".")
         for factor in (0.8, 1.25):
-            value = getattr(defaults[component], name) * factor
-            worst = _worst({address: value}, range(6), n=2)
+            value = base.get(address, getattr(defaults[component], name)) * factor
+            worst = _worst({**base, address: value}, range(6), n=2)
             cells = "; ".join(f"{v:+.3f} {n}" for n, v in worst)
             print(f"  {address} x{factor}: {cells}", flush=True)
     return 0

@@ -130,7 +130,7 @@ def test_bad_toml_and_shipped_default_spec(tmp_path):
     with pytest.raises(BatchSpecError, match="is not valid TOML"):
         load_spec(str(bad))
     with pytest.raises(BatchSpecError, match=r"not a file, nor a shipped spec "
-                       r"\(default, human_leads, planar, planar_random, population\)"):
+                       r"\(default, planar, planar_random, population, robot_drives\)"):
         load_spec("nonexistent")
     default = load_spec("default")
     assert resolve_spec_path("default").endswith(os.path.join("data", "default_batch.toml"))

@@ -414,7 +414,8 @@ def test_vic_wiring_b_k_2_35_and_force_rate_filter():
 
 def test_sic_keeps_constant_damping():
     ctrl = HapticController(ControllerParams(variable_impedance=False))
-    assert all(ctrl.step(v, F).b == 20.0 for v, F in input_sequence(200))
+    p = ctrl.params
+    assert all(ctrl.step(v, F).b == p.b0 for v, F in input_sequence(200))
 
 
 def conflict_inputs(F_h, F_r, n, v0=0.0, M=44.0, Ts=0.01):

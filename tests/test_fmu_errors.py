@@ -153,11 +153,12 @@ def test_bad_parameter_fixed_before_initialisation_is_no_error(controller):
 
 def test_fixed_parameter_cannot_change_after_initialisation(controller):
     assert controller.initialize() == OK
+    b0 = CONTROLLER_PARAMETERS["b0"][0]
     assert controller.set(b0=5.0) == OK
-    assert logged(controller, "parameter 'b0' is fixed after initialisation: got 5.0, keeps 20.0")
+    assert logged(controller, f"parameter 'b0' is fixed after initialisation: got 5.0, keeps {b0}")
     assert controller.step(0.0, 0.01) == DISCARD
-    assert controller.get("b0") == [20.0]
-    assert controller.set(b0=20.0) == OK  # setting the value it has is allowed
+    assert controller.get("b0") == [b0]
+    assert controller.set(b0=b0) == OK  # setting the value it has is allowed
     assert controller.step(0.0, 0.01) == OK
 
 

@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from tools import need
 
 import orchestrator
-from controller_fmu.core import ControllerOutput
+from controller_fmu.core import ControllerOutput, ControllerParams
 from controller_fmu.slave import HapticControllerSlave
 from orchestrator.study.controllers import controller_switches
 from plant_fmu.core import PlantParams, TableHumanPlant
@@ -198,7 +198,8 @@ def test_rollback_serialisation_and_reset_restep_bit_identically(native_controll
         assert fresh.instance.call("deSerializeFMUstate", b"not a state") > OK
         native.fmu.freeFMUstate(state)
         assert native.instance.call("reset") == OK  # back to the start values
-        assert native.outputs() == [0.0, 0.0, 0.0, 0.0, 5.0, 20.0, 0.0, 0.0]
+        p = ControllerParams()  # the outputs' start values: K_RRG_low and b0
+        assert native.outputs() == [0.0, 0.0, 0.0, 0.0, p.K_RRG_low, p.b0, 0.0, 0.0]
         assert native.initialize(**params) == OK, native.errors()
         again = np.vstack([run_inputs(native, 0, 300), run_inputs(native, 300, 200)])
         assert np.array_equal(bits(again.ravel()), bits(expected.ravel()))
@@ -287,7 +288,8 @@ MISUSE = [
     ("Ts out of range", [("set", {"Ts": 2.0}), ("init",), ("step", 0.0, TS)], REFUSED_AT_INIT,
      "controller parameter 'Ts' must be in [0.0001, 1] s, got 2.0"),
     ("damping bounds", [("set", {"b_min": 30.0}), ("init",), ("step", 0.0, TS)],
-     REFUSED_AT_INIT, "b_min <= b0 <= b_max, got b_min=30.0, b0=20.0, b_max=80.0"),
+     REFUSED_AT_INIT,
+     f"b_min <= b0 <= b_max, got b_min=30.0, b0={ControllerParams().b0!r}, b_max=80.0"),
     ("reaction gains", [("set", {"K_RRG_low": 50.0}), ("init",), ("step", 0.0, TS)],
      REFUSED_AT_INIT, "K_RRG_low (50.0) must not exceed K_RRG_high (40.0)"),
     ("stalled Riccati", [("set", {"R_v": 1e6, "R_w": 1e-9}), ("init",), ("step", 0.0, TS)],

@@ -149,13 +149,21 @@ def test_closed_loop_work_split_against_a_plain_loop(scenario, controller):
     assert net == pytest.approx(dke, abs=1e-9 * (drive_h + brake_h + drive_r + brake_r))
 
 
+def _robot_drives():
+    """The [fixed] parameters of the shipped robot_drives batch spec (b0 = +20 N.s/m)."""
+    from orchestrator.study.batch.spec import load_spec, resolve_spec_path
+
+    return dict(load_spec(resolve_spec_path("robot_drives")).fixed)
+
+
 def test_closed_loop_lead_against_the_waypoints():
     # scenario1: moves 0.5-4.5 s (+x, peak at 2.5 s) and 7-10 s (-x, peak at 8.5 s)
     df = run_in_process("scenario1", "SIC", 0)
     m = leadership_from_timeseries(df)
     t = df["time"].to_numpy()
     lead = df["plant.x"].to_numpy() - df["plant.x_des"].to_numpy()
-    acc = ((t > 0.5 + 1e-9) & (t < 2.5 - 1e-9), (t > 7.0 + 1e-9) & (t < 8.5 - 1e-9))
+    # a move's accelerate phase starts at its first point (the reference still at rest)
+    acc = ((t > 0.5 - 1e-9) & (t < 2.5 - 1e-9), (t > 7.0 - 1e-9) & (t < 8.5 - 1e-9))
     dec = ((t > 2.5 + 1e-9) & (t <= 4.5 + 1e-9), (t > 8.5 + 1e-9) & (t <= 10.0 + 1e-9))
     assert m["lead_acc"] == pytest.approx(max(lead[acc[0]].max(), -lead[acc[1]].min()),
                                           abs=1e-12)
@@ -164,8 +172,11 @@ def test_closed_loop_lead_against_the_waypoints():
     hold = ((t > 4.5 + 1e-9) & (t < 7.0 - 1e-9), t > 10.0 + 1e-9)
     assert m["lead_hold"] == pytest.approx(max(lead[hold[0]].max(), -lead[hold[1]].min()),
                                            abs=1e-12)
-    # the robot drives the table at the defaults (docs/who-leads.md): the human brakes more
-    assert m["W_h_brake"] > m["W_h_drive"]
+    # at the defaults the human drives the table (docs/who-leads.md) ...
+    assert m["W_h_drive"] > m["W_h_brake"]
+    # ... and with the active damping of the robot_drives profile it brakes more than it drives
+    pushed = leadership_from_timeseries(run_in_process("scenario1", "SIC", 0, _robot_drives()))
+    assert pushed["W_h_brake"] > pushed["W_h_drive"]
 
 
 def test_report_section_has_one_row_per_run():
@@ -260,15 +271,14 @@ def test_follow_lag_of_an_anticipating_robot_is_negative():
     assert lag == pytest.approx(-0.08, abs=1e-12) and kappa == pytest.approx(0.4, rel=1e-3)
 
 
-def test_the_shipped_human_leads_spec_makes_the_human_lead_everywhere():
-    # the premise profile (orchestrator/study/data/human_leads_batch.toml): every condition
-    # of docs/who-leads.md holds in both shipped scenarios under every controller
+def test_the_defaults_make_the_human_lead_everywhere():
+    # every condition of docs/who-leads.md holds in both shipped scenarios under every
+    # controller at the default parameters
     from doctools.who_leads import count_held
-    from orchestrator.study.batch.spec import load_spec, resolve_spec_path
 
-    spec = load_spec(resolve_spec_path("human_leads"))
-    held, total, failing = count_held(("scenario1", "scenario2"), 0, dict(spec.fixed))
+    held, total, failing = count_held(("scenario1", "scenario2"), 0, {})
     assert (held, total, failing) == (24, 24, [])
-    # and at the defaults it does not: the robot puts energy into every transport
-    _, _, failing = count_held(("scenario1",), 0, {})
+    # and with the shipped robot_drives profile it does not: the robot puts energy into
+    # every transport
+    _, _, failing = count_held(("scenario1",), 0, _robot_drives())
     assert {f for _, _, f in failing} >= {"H1"}

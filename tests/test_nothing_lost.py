@@ -342,7 +342,9 @@ def test_run_over_the_python_fmus_stops_on_a_signal_and_says_so(tmp_path, built_
     name = signal.Signals(signum).name
     assert record["status"] == f"interrupted ({name})" and record["complete"] is False
     partial = pd.read_csv(out / "timeseries.partial.csv")
-    assert len(partial) == record["rows"] > 1
+    # every row counted is kept; on a loaded machine the signal can land before the
+    # second step, so the start row alone is a valid outcome
+    assert len(partial) == record["rows"] >= 1
     assert (out / "FAILED").exists() and not (out / "timeseries.csv").exists()
 
 

@@ -1,13 +1,17 @@
-"""Chapter 4's findings, reproduced with the default parameters (docs/claims.md).
+"""Chapter 4's findings, reproduced with the shipped robot_drives profile (docs/claims.md).
 
-Means over 10 noise seeds, both scenarios, in-process runs (the FMU loop is
-shown equal to these elsewhere). Each assertion would fail if its ordering
+The profile is the default batch with an active nominal damping, b0 = +20 N.s/m
+(orchestrator/study/data/robot_drives_batch.toml): the robot drives the table, and the
+orderings of Chapter 4 appear; at the defaults the human leads and most of them fail
+(docs/who-leads.md). Means over 10 noise seeds, both scenarios, in-process runs (the FMU
+loop is shown equal to these elsewhere). Each assertion would fail if its ordering
 broke; the thesis's remaining claims are reported, not asserted, by
 ``phri-cosim report`` (index.md, "Chapter 4 orderings").
 """
 
 import pytest
 
+from orchestrator.study.batch.spec import load_spec, resolve_spec_path
 from orchestrator.study.controllers import CONTROLLERS
 from orchestrator.study.inprocess import run_in_process
 from orchestrator.study.metrics import metrics_from_timeseries
@@ -19,12 +23,13 @@ SCENARIOS = ("scenario1", "scenario2")
 @pytest.fixture(scope="module")
 def means():
     """{scenario: {controller: {metric: mean over seeds}}}."""
+    robot_drives = dict(load_spec(resolve_spec_path("robot_drives")).fixed)
     table = {}
     for scenario in SCENARIOS:
         table[scenario] = {}
         for controller in CONTROLLERS:
-            rows = [metrics_from_timeseries(run_in_process(scenario, controller, seed))
-                    for seed in SEEDS]
+            rows = [metrics_from_timeseries(
+                run_in_process(scenario, controller, seed, robot_drives)) for seed in SEEDS]
             table[scenario][controller] = {k: sum(r[k] for r in rows) / len(rows)
                                            for k in rows[0]}
     return table

@@ -110,7 +110,11 @@ def test_tune_with_the_premise_counts_its_failures_and_chooses_a_trial_where_it_
         assert all(run_verdicts(df, alone).values())
     summary = json.loads((out / "heldout.json").read_text())["summary"]
     assert summary["chosen/tuning"]["premise_failures"] == 0
-    assert summary["defaults/tuning"]["premise_failures"] > 0  # the robot leads at b0 = 20
+    # the defaults' count is the premise's verdicts at the defaults (the human leads there)
+    alone = human_alone("scenario1", 0)
+    failing = sum(not ok for c in ("SIC", "VIC", "SIC+IFC", "VIC+IFC")
+                  for ok in run_verdicts(run_in_process("scenario1", c, 0), alone).values())
+    assert summary["defaults/tuning"]["premise_failures"] == failing == 0
     assert "Conditions of the premise" in (out / "heldout.md").read_text()
 
 

@@ -72,7 +72,7 @@ CONTROLLER_BAD = [
     ({"internal_force_control": "yes"}, r"'internal_force_control' must be a Boolean"),
     # cross-field consistency
     ({"b_min": 30.0}, r"b_min <= b0 <= b_max.*widen the bounds"),
-    ({"b_max": 10.0}, r"b_min <= b0 <= b_max"),
+    ({"b_max": -30.0}, r"b_min <= b0 <= b_max"),
     ({"K_RRG_low": 50.0}, r"K_RRG_low \(50\.0\) must not exceed K_RRG_high \(40\.0\)"),
 ]
 

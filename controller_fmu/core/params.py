@@ -25,7 +25,7 @@ PARAMETERS = {
     "W_v": (0.0, "m/(s.N)", "real", "effect of the state noise on the velocity, W_d[1] (2.11)"),
     "Kp": (1200.0, "N.s/m", "nonneg", "proportional gain of the impedance law (2.32)"),
     "Ki": (0.0, "N/m", "nonneg", "integral gain of the impedance law (2.32)"),
-    "b0": (20.0, "N.s/m", "real", "nominal damping of the impedance law (2.35)"),
+    "b0": (-20.0, "N.s/m", "real", "nominal damping of the impedance law (2.35)"),
     "variable_impedance": (False, "", "bool", "VIC: vary the damping with the intention (2.35)"),
     "internal_force_control": (False, "", "bool", "add the internal force controller (2.45)"),
     "K_RRG_low": (5.0, "N.s/m", "nonneg", "robot reaction gain when the robot agrees (Table 2.2)"),
