@@ -2,6 +2,7 @@
 streamed to the file as they are made (the same file and metrics as the in-memory table),
 and a ``phri-cosim run`` that imports neither pandas nor matplotlib."""
 
+import gc
 import json
 import math
 import os
@@ -14,6 +15,7 @@ import pandas as pd
 import pytest
 
 import orchestrator
+from orchestrator.engine.errors import FMUError
 from orchestrator.engine.recording import (
     csv_header,
     csv_text,
@@ -234,8 +236,6 @@ def test_a_stop_time_off_the_grid_streams_the_row_at_the_stop_time(tmp_path, nat
 def test_the_controller_refuses_a_last_step_that_is_no_fraction_of_its_period(native):
     """0.3051 s in steps of 2 ms: the last step of 1.1 ms is neither an integer multiple nor
     an integer fraction of Ts = 10 ms; the controller refuses it (0.305 s runs)."""
-    from orchestrator.engine.errors import FMUError
-
     with pytest.raises(FMUError, match=r"fmi2DoStep at t = 0\.304 s: .*neither an integer "
                                        r"multiple nor an integer fraction"):
         orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002, stop_time=0.3051)
@@ -243,3 +243,18 @@ def test_the_controller_refuses_a_last_step_that_is_no_fraction_of_its_period(na
     assert ok.complete and ok.config["n_steps"] == 153
     assert ok.timeseries["time"].iloc[-1] == 0.305
 
+
+
+def test_a_run_shorter_than_one_step_keeps_the_controllers_rule(native):
+    """A run shorter than one step is one step of stop - start (as fmpy takes it); the
+    controller still refuses a step that is no integer fraction of Ts = 10 ms: 1.1 ms is
+    refused, row 0 kept; 1 ms (Ts / 10) runs."""
+    with pytest.raises(FMUError, match=r"fmi2DoStep at t = 0 s: .*neither an integer "
+                                       r"multiple nor an integer fraction"):
+        orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002, stop_time=0.0011)
+    # the error's traceback is a reference cycle that holds the run's extracted system
+    # folder until the next collection (two such errors in a row outlive a short session)
+    gc.collect()
+    ok = orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002, stop_time=0.001)
+    assert ok.complete and ok.config["n_steps"] == 1
+    assert ok.timeseries["time"].tolist() == [0.0, 0.001]

@@ -315,10 +315,21 @@ def test_bad_communication_step(tmp_path, step):
 
 
 def test_stop_time_shorter_than_one_step(tmp_path):
+    """One step of 0.2 s, as fmpy takes it (tests/test_short_runs.py runs it)."""
     report = report_for(tmp_path, step=0.5, stop=0.2, components={"a": mf.gain_fmu()},
                         connections=[])
+    assert only(report, "warning", "stop time").detail == \
+        ("the run from 0 s to 0.2 s is shorter than one step of 0.5 s; it takes one step "
+         "of 0.2 s to 0.2 s, as fmpy does")
+    assert not report.errors
+
+
+@pytest.mark.parametrize("stop", [0.0, -1.0])
+def test_stop_time_not_after_the_start(tmp_path, stop):
+    report = report_for(tmp_path, step=0.5, stop=stop, components={"a": mf.gain_fmu()},
+                        connections=[])
     assert only(report, "error", "stop time").detail == \
-        "the run from 0 s to 0.2 s is shorter than one step of 0.5 s"
+        f"the run from 0 s to {stop:g} s: the stop time must be after the start time"
 
 
 def test_stop_time_not_a_whole_number_of_steps(tmp_path):

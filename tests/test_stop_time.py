@@ -55,9 +55,13 @@ def test_step_grid(start, stop, step, expected):
     assert G.step_grid(start, stop, step) == expected
 
 
-def test_shorter_than_one_step_is_still_refused():
-    with pytest.raises(ConfigError, match="shorter than one step"):
-        G.step_grid(0.0, 0.07, 0.1)
+def test_shorter_than_one_step_is_one_short_step_and_no_duration_is_refused():
+    """A run shorter than one step is no whole step and one step of stop - start (fmpy
+    takes it; tests/test_short_runs.py); a stop time not after the start is refused."""
+    assert G.step_grid(0.0, 0.07, 0.1) == (0, 0.07)
+    for stop in (0.0, -0.05):
+        with pytest.raises(ConfigError, match="the stop time must be after the start time"):
+            G.step_grid(0.0, stop, 0.1)
 
 
 # -- Co-Simulation --------------------------------------------------------------------------

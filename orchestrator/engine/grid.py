@@ -27,7 +27,8 @@ def step_grid(start, stop, step):
     A ratio (stop - start) / h within ``WHOLE`` (relative) of an integer n is n whole steps,
     ending at t0 + n h; otherwise n = floor((stop - start) / h) and the remainder
     ``stop - (t0 + n h)`` is the last step, as ``fmpy.simulate_fmu`` ends a run at its stop
-    time. At most ``MAX_STEPS`` steps: a run's time and its recording are bounded before
+    time. A run shorter than one step is n = 0 whole steps and that one step of
+    ``stop - start`` (fmpy takes it too). At most ``MAX_STEPS`` steps: a run's time and its recording are bounded before
     anything is allocated (a stop time of 1e9 s or a step of 1e-9 s is refused, not
     attempted).
     """
@@ -37,12 +38,12 @@ def step_grid(start, stop, step):
         raise ConfigError(f"stop time must be a finite number, got {stop!r}")
     if not math.isfinite(start):
         raise ConfigError(f"start time must be a finite number, got {start!r}")
+    if not stop > start:
+        raise ConfigError(f"the run from {start} s to {stop} s: the stop time must be after "
+                          "the start time; give a later --stop-time")
     n, last = whole_steps(start, stop, step)
     if too_many_steps(n + (last > 0.0), step):
         raise ConfigError(too_many_steps(n + (last > 0.0), step))
-    if n < 1:
-        raise ConfigError(f"the run from {start} s to {stop} s is shorter than one step of "
-                          f"{step} s; give a longer scenario or a smaller --step")
     return n, last
 
 

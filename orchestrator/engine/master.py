@@ -20,9 +20,11 @@ The stop time (``grid.step_grid``): n whole steps of h, n = (stop - t0) / h when
 within 1e-9 (relative) of an integer, else floor((stop - t0) / h) whole steps and then
 one last, shorter step of r = stop - (t0 + n h) for every component (Gauss-Seidel and
 Jacobi alike), recorded as one more row at exactly ``stop``: the run ends at its stop
-time, as ``fmpy.simulate_fmu`` ends it. A Co-Simulation component that does not declare
+time, as ``fmpy.simulate_fmu`` ends it. A run shorter than one step is that step alone
+(n = 0, one step of stop - t0, as fmpy takes it), in the Python loop. A Co-Simulation component that does not declare
 ``canHandleVariableCommunicationStepSize`` may not be given that step (fmpy then ends at
-t0 + n h too): the run then ends at t0 + n h, and says so in a log line.
+t0 + n h too): the run then ends at t0 + n h, and says so in a log line; with n = 0 (fmpy
+would take no step at all) the run is refused with a ``ConfigError``.
 
 Gauss-Seidel order, from the connection graph: for a connection A.y -> B.u,
 
@@ -191,6 +193,12 @@ class Master:
                               f"components: {', '.join(names)}")
         self.interfaces = {n: choose_interface(models[n], interfaces.get(n), n) for n in names}
         fixed = fixed_step_components(models, self.interfaces) if self.last else []
+        if fixed and not self.n:  # fmpy would take no step at all
+            raise ConfigError(
+                f"the run from {self.start} s to {stop} s is shorter than one step of "
+                f"{self.step} s, and component {fixed[0]!r} cannot take a step of another size "
+                "(canHandleVariableCommunicationStepSize is not true); give a step of at most "
+                f"{float(stop) - self.start:.9g} s")
         if fixed:  # fmpy.simulate_fmu too ends such an FMU's run at its last whole step
             log.info("the run ends at t0 + %d h = %.9g s, %.9g s before the stop time %.9g s: "
                      "component %r cannot take the last, shorter step "
@@ -525,7 +533,10 @@ class Master:
         """The communication steps: the compiled loop (``steploop``) when every component
         is a plain co-simulation ``FMUInstance``, else the Python loop. Both stop with the
         same ``FMUError`` and the same rows; their results are bit-identical."""
-        fn, plan, why = self._compiled_loop(recorder, ordered)
+        if self.n:
+            fn, plan, why = self._compiled_loop(recorder, ordered)
+        else:  # a run shorter than one step: its only step is the last, shorter one
+            fn, plan, why = None, None, "no whole step (the run is shorter than one step)"
         self.loop = "python" if plan is None else "c"
         log.debug("step loop: %s%s", self.loop, f" ({why})" if why else "")
         if plan is None:

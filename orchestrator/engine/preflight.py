@@ -523,14 +523,14 @@ def _check_stop_time(report, step, start, stop, models):
         report.add("system", "stop time", ERROR,
                    f"the run from {start:g} s to {stop:g} s: start and stop must be finite")
         return
+    if not stop > start:
+        report.add("system", "stop time", ERROR,
+                   f"the run from {start:g} s to {stop:g} s: the stop time must be after the "
+                   "start time")
+        return
     n, last = whole_steps(start, stop, step)
     if too_many_steps(n + (last > 0.0), step):
         report.add("system", "stop time", ERROR, too_many_steps(n + (last > 0.0), step))
-        return
-    if n < 1:
-        report.add("system", "stop time", ERROR,
-                   f"the run from {start:g} s to {stop:g} s is shorter than one step of "
-                   f"{step:g} s")
         return
     end = start + n * step
     if not last:
@@ -538,7 +538,18 @@ def _check_stop_time(report, step, start, stop, models):
                    f"{n} steps of {step:g} s from {start:g} s to {end:.9g} s")
         return
     fixed = fixed_step_components(models, report.interfaces)
-    if fixed:
+    if n == 0 and fixed:  # fmpy takes no step at all: a run of no step is refused
+        report.add("system", "stop time", ERROR,
+                   f"the run from {start:g} s to {stop:g} s is shorter than one step of "
+                   f"{step:g} s, and component {fixed[0]!r} cannot take a step of another "
+                   "size (canHandleVariableCommunicationStepSize is not true); give a step "
+                   f"of at most {stop - start:.9g} s (--step)")
+    elif n == 0:
+        report.add("system", "stop time", WARNING,
+                   f"the run from {start:g} s to {stop:g} s is shorter than one step of "
+                   f"{step:g} s; it takes one step of {last:.9g} s to {stop:.9g} s, as "
+                   "fmpy does")
+    elif fixed:
         report.add("system", "stop time", WARNING,
                    f"{stop:g} s is not a whole number of steps of {step:g} s, and component "
                    f"{fixed[0]!r} cannot take a shorter last step "
