@@ -122,8 +122,8 @@ def _simulate(simulator, s):
         from orchestrator.engine.single import simulate_fmu
 
         sim = simulate_fmu(s["fmu"], start_time=s["start_time"], stop_time=s["stop_time"],
-                           step=s["output_interval"], relative_tolerance=s["relative_tolerance"]
-                           if s["interface"] == "ME" else None, input_file=s["input_file"],
+                           step=s["output_interval"], relative_tolerance=s["relative_tolerance"],
+                           input_file=s["input_file"],
                            output=s["output"], interface=s["interface"])
         if not sim.complete:
             raise RuntimeError(f"incomplete run: {type(sim.error).__name__}: {sim.error}")

@@ -11,21 +11,34 @@
                     Input u (Real, start 1), d (Integer); outputs x, mode, yd = d.
                     -DSILENT_EVENT_INFO: fmi2NewDiscreteStates never writes fmi2EventInfo
                     (as some exporters' FMUs do). -DNEEDS_FOREVER: it always asks for
-                    another round (newDiscreteStatesNeeded), returning fmi2OK. */
+                    another round (newDiscreteStatesNeeded), returning fmi2OK.
+                    -DSTRICT_MODES: a discrete input set in Continuous-Time Mode is an
+                    fmi2Error (refused(), below), as the FMI 2.0 state machine has it.
+   -DRECORD_TOLERANCE (either model): outputs tol and tol_defined, the relative tolerance
+                    fmi2SetupExperiment was given (-1 and 0 when toleranceDefined is false). */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 
-#if defined(MODEL_COUNTER)
+#if defined(MODEL_COUNTER) && defined(RECORD_TOLERANCE)
+enum { U, X, F, TOL, NR };
+enum { N, COUNT, M, TOL_DEFINED, NI };
+#elif defined(MODEL_COUNTER)
 enum { U, X, F, NR };
 enum { N, COUNT, M, NI };
+#elif defined(MODEL_SWITCH) && defined(RECORD_TOLERANCE)
+enum { X, DX, MODE, U, TOL, NR };
+enum { D, YD, TOL_DEFINED, NI };
+#elif defined(MODEL_SWITCH)
+enum { X, DX, MODE, U, NR };
+enum { D, YD, NI };
+#endif
+#if defined(MODEL_COUNTER)
 enum { SW, SWO, NB };
 #define NX 0
 #define NZ 0
 static const double RSTART[NR] = {1.0, 0.0, 0.0};
 #elif defined(MODEL_SWITCH)
-enum { X, DX, MODE, U, NR };
-enum { D, YD, NI };
 enum { NB = 1 };
 #define NX 1
 #define NZ 1
@@ -34,18 +47,40 @@ static const double RSTART[NR] = {0.0, 1.0, 0.0, 1.0};
 #error "define MODEL_COUNTER or MODEL_SWITCH"
 #endif
 
+enum { INSTANTIATED, INITIALIZATION, EVENT_MODE, CONTINUOUS_TIME };
+
 typedef struct {
     double r[NR];
     int i[NI];
     int b[NB];
     double t;
+    int state;  /* the FMI 2.0 Model Exchange state: INSTANTIATED ... CONTINUOUS_TIME */
+    const fmi2CallbackFunctions* cb;
+    char name[64];
 } Inst;
+
+/* -DSTRICT_MODES: fmi2SetInteger and fmi2SetBoolean (the discrete inputs) return fmi2Error
+   in Continuous-Time Mode, which the FMI 2.0 state machine forbids (a discrete input may be
+   set in Initialization Mode and Event Mode only). */
+static int refused(Inst* m, const char* call) {
+#if defined(STRICT_MODES)
+    if (m->state == CONTINUOUS_TIME) {
+        if (m->cb && m->cb->logger)
+            m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Error, "logStatusError",
+                          "%s of a discrete input in Continuous-Time Mode", call);
+        return 1;
+    }
+#endif
+    (void)m; (void)call;
+    return 0;
+}
 
 static void reset(Inst* m) {
     memcpy(m->r, RSTART, sizeof RSTART);
     memset(m->i, 0, sizeof m->i);
     memset(m->b, 0, sizeof m->b);
     m->t = 0.0;
+    m->state = INSTANTIATED;
 }
 
 static void update(Inst* m) {  /* the variables computed from the others */
@@ -68,13 +103,25 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
                               const fmi2CallbackFunctions* cb, fmi2Boolean vis, fmi2Boolean log) {
     Inst* m = (Inst*)calloc(1, sizeof(Inst));
     reset(m);
+    m->cb = cb;
+    strncpy(m->name, name ? name : "", sizeof m->name - 1);
     return m;
 }
 void fmi2FreeInstance(fmi2Component c) { free(c); }
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0,
-                               fmi2Boolean sd, fmi2Real t1) { ((Inst*)c)->t = t0; return fmi2OK; }
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { update((Inst*)c); return fmi2OK; }
+                               fmi2Boolean sd, fmi2Real t1) {
+    Inst* m = (Inst*)c;
+    m->t = t0;
+#if defined(RECORD_TOLERANCE)  /* outputs tol (-1 when not defined) and tol_defined */
+    m->r[TOL] = td ? tol : -1.0;
+    m->i[TOL_DEFINED] = td ? 1 : 0;
+#endif
+    return fmi2OK;
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    ((Inst*)c)->state = INITIALIZATION; return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    update((Inst*)c); ((Inst*)c)->state = EVENT_MODE; return fmi2OK; }
 fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) {
     Inst* m = (Inst*)c;
@@ -90,18 +137,19 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return fmi2OK;
 }
 
-#define GETSET(NAME, CTYPE, ARR, N)                                                        \
+#define GETSET(NAME, CTYPE, ARR, N, DISCRETE)                                                      \
 fmi2Status fmi2Get##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, CTYPE v[]) { \
     Inst* m = (Inst*)c; update(m);                                                         \
     for (size_t k = 0; k < n; k++) { if (vr[k] >= N) return fmi2Error; v[k] = m->ARR[vr[k]]; } \
     return fmi2OK; }                                                                       \
 fmi2Status fmi2Set##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, const CTYPE v[]) { \
     Inst* m = (Inst*)c;                                                                    \
+    if (DISCRETE && n && refused(m, "fmi2Set" #NAME)) return fmi2Error;                  \
     for (size_t k = 0; k < n; k++) { if (vr[k] >= N) return fmi2Error; m->ARR[vr[k]] = v[k]; } \
     return fmi2OK; }
-GETSET(Real, fmi2Real, r, NR)
-GETSET(Integer, fmi2Integer, i, NI)
-GETSET(Boolean, fmi2Boolean, b, NB)
+GETSET(Real, fmi2Real, r, NR, 0)
+GETSET(Integer, fmi2Integer, i, NI, 1)
+GETSET(Boolean, fmi2Boolean, b, NB, 1)
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
@@ -134,7 +182,7 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* v) { return fmi2Error; }
 
 /* Model Exchange */
-fmi2Status fmi2EnterEventMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2EnterEventMode(fmi2Component c) { ((Inst*)c)->state = EVENT_MODE; return fmi2OK; }
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* info) {
     Inst* m = (Inst*)c;
 #if defined(MODEL_SWITCH)
@@ -151,7 +199,8 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* info) {
 #endif
     return fmi2OK;
 }
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    ((Inst*)c)->state = CONTINUOUS_TIME; return fmi2OK; }
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean nsp, fmi2Boolean* enter,
                                        fmi2Boolean* terminate) {
     *enter = fmi2False; *terminate = fmi2False; return fmi2OK; }

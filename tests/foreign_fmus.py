@@ -10,10 +10,14 @@ system C compiler and fmpy's FMI 2.0 headers (like ``me_fmus``), one per behavio
   variability attribute: continuous by the schema's default, illegal);
   ``"reset_leaks"`` (the binary's fmi2Reset keeps the state: outputs differ after it);
   ``"fixed_step"`` (canHandleVariableCommunicationStepSize="false": no step of another
-  size, so an input event between two communication points waits for the next one).
+  size, so an input event between two communication points waits for the next one);
+  ``"tolerance"`` (outputs tol and tol_defined: the tolerance fmi2SetupExperiment was
+  given; its DefaultExperiment has tolerance ``TOLERANCE``).
 - ``switch_fmu(silent=False)``, Model Exchange: a state event inside a step
   (x' = u, then x' = -2 u from x = 0.55); ``silent=True``: fmi2NewDiscreteStates never
-  writes fmi2EventInfo; ``forever=True``: it always asks for another round.
+  writes fmi2EventInfo; ``forever=True``: it always asks for another round;
+  ``strict=True``: a discrete input set in Continuous-Time Mode is fmi2Error, as the FMI
+  2.0 state machine has it; ``record_tolerance=True``: outputs tol and tol_defined.
 """
 
 import hashlib
@@ -40,8 +44,21 @@ def _sv(name, vr, causality, variability, body, initial=None):
     return f"    <ScalarVariable {attrs}>{body}</ScalarVariable>\n"
 
 
+TOLERANCE = 1e-7  # the DefaultExperiment tolerance of the "tolerance" variant
+
+
+def _tolerance_outputs(first_index, vr_real, vr_int):
+    """The outputs tol and tol_defined (-DRECORD_TOLERANCE) and their ModelStructure rows."""
+    variables = (_sv("tol", vr_real, "output", "discrete", "<Real/>", "calculated")
+                 + _sv("tol_defined", vr_int, "output", "discrete", "<Integer/>",
+                       "calculated"))
+    rows = "".join(f'<Unknown index="{first_index + k}" dependencies=""/>' for k in (0, 1))
+    return variables, rows
+
+
 def counter_xml(variant="clean"):
-    mi = "counter_leaky" if variant == "reset_leaks" else "counter"
+    mi = {"reset_leaks": "counter_leaky", "tolerance": "counter_tolerance"}.get(variant,
+                                                                             "counter")
     tool = {"source_files": "Simulink R2023b with FMI Kit 3.1 (grtfmi.tlc)"}.get(
         variant, "phri-cosim tests")
     sources = ("\n    <SourceFiles><File name=\"counter.c\"/><File name=\"rt_main.c\"/>"
@@ -59,6 +76,12 @@ def counter_xml(variant="clean"):
         _sv("m", 2, "output", "discrete", "<Integer/>", "calculated"),
         _sv("swo", 1, "output", "discrete", "<Boolean/>", "calculated"),
     ])
+    extra_rows = tolerance = ""
+    if variant == "tolerance":
+        extra, extra_rows = _tolerance_outputs(10, 3, 3)
+        variables += extra
+        tolerance = f' tolerance="{TOLERANCE!r}"'
+
     return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="counter"
   guid="{{6a0c3f52-1d2e-4b7a-9c41-{_tag(mi)}}}" generationTool="{tool}"
@@ -68,23 +91,25 @@ def counter_xml(variant="clean"):
     sources}</CoSimulation>
   <UnitDefinitions><Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/></Unit></UnitDefinitions>
-  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>
+  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"{tolerance}/>
   <ModelVariables>
 {variables}  </ModelVariables>
   <ModelStructure>
     <Outputs><Unknown index="4" dependencies=""/><Unknown index="5" dependencies="1"/>
       <Unknown index="6" dependencies="1"/><Unknown index="7" dependencies=""/>
-      <Unknown index="8" dependencies="2"/><Unknown index="9" dependencies="3"/></Outputs>
+      <Unknown index="8" dependencies="2"/><Unknown index="9" dependencies="3"/>{
+      extra_rows}</Outputs>
     <InitialUnknowns><Unknown index="4"/><Unknown index="5" dependencies="1"/>
       <Unknown index="6" dependencies="1"/><Unknown index="7"/>
-      <Unknown index="8" dependencies="2"/><Unknown index="9" dependencies="3"/>
+      <Unknown index="8" dependencies="2"/><Unknown index="9" dependencies="3"/>{
+      extra_rows}
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
 '''
 
 
-def switch_xml(mi):
+def switch_xml(mi, record_tolerance=False):
     variables = "".join([
         _sv("x", 0, "output", "continuous", '<Real start="0"/>', "exact"),
         _sv("der(x)", 1, "local", "continuous", '<Real derivative="1"/>', "calculated"),
@@ -93,21 +118,27 @@ def switch_xml(mi):
         _sv("d", 0, "input", "discrete", '<Integer start="0"/>'),
         _sv("yd", 1, "output", "discrete", "<Integer/>", "calculated"),
     ])
+    extra_rows = tolerance = ""
+    if record_tolerance:
+        extra, extra_rows = _tolerance_outputs(7, 4, 2)
+        variables += extra
+        tolerance = f' tolerance="{TOLERANCE!r}"'
+
     return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{mi}"
   guid="{{6a0c3f52-1d2e-4b7a-9c41-{_tag(mi)}}}"
   generationTool="phri-cosim tests" variableNamingConvention="structured"
   numberOfEventIndicators="1">
   <ModelExchange modelIdentifier="{mi}"/>
-  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>
+  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"{tolerance}/>
   <ModelVariables>
 {variables}  </ModelVariables>
   <ModelStructure>
     <Outputs><Unknown index="1" dependencies=""/><Unknown index="3" dependencies=""/>
-      <Unknown index="6" dependencies="5"/></Outputs>
+      <Unknown index="6" dependencies="5"/>{extra_rows}</Outputs>
     <Derivatives><Unknown index="2" dependencies="4"/></Derivatives>
     <InitialUnknowns><Unknown index="2" dependencies="4"/>
-      <Unknown index="6" dependencies="5"/></InitialUnknowns>
+      <Unknown index="6" dependencies="5"/>{extra_rows}</InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
 '''
@@ -136,22 +167,28 @@ def _pack(name, xml, so, mi):
 
 
 VARIANTS = ("clean", "source_files", "alias_no_unit", "integer_no_variability", "reset_leaks",
-            "fixed_step")
+            "fixed_step", "tolerance")
+DEFINES = {"reset_leaks": ["RESET_LEAKS"], "tolerance": ["RECORD_TOLERANCE"]}
 
 
 @mf.built_once
 def counter_fmu(variant="clean"):
     if variant not in VARIANTS:
         raise ValueError(variant)
-    leaky = variant == "reset_leaks"
-    mi = "counter_leaky" if leaky else "counter"
-    so = _library(mi, "MODEL_COUNTER", *(["RESET_LEAKS"] if leaky else []))
+    mi = {"reset_leaks": "counter_leaky", "tolerance": "counter_tolerance"}.get(variant,
+                                                                             "counter")
+    so = _library(mi, "MODEL_COUNTER", *DEFINES.get(variant, []))
     return _pack(f"counter_{variant}", counter_xml(variant), so, mi)
 
 
 @mf.built_once
-def switch_fmu(silent=False, forever=False):
-    mi = "switch_forever" if forever else "switch_silent" if silent else "switch"
-    defines = ["NEEDS_FOREVER"] if forever else ["SILENT_EVENT_INFO"] if silent else []
+def switch_fmu(silent=False, forever=False, strict=False, record_tolerance=False):
+    """``strict``: a discrete input set in Continuous-Time Mode is fmi2Error (-DSTRICT_MODES);
+    ``record_tolerance``: outputs tol and tol_defined (-DRECORD_TOLERANCE)."""
+    mi = ("switch_forever" if forever else "switch_silent" if silent else "switch_strict"
+          if strict else "switch_tolerance" if record_tolerance else "switch")
+    defines = (["NEEDS_FOREVER"] if forever else ["SILENT_EVENT_INFO"] if silent else
+               ["STRICT_MODES"] if strict else ["RECORD_TOLERANCE"] if record_tolerance
+               else [])
     so = _library(mi, "MODEL_SWITCH", *defines)
-    return _pack(mi, switch_xml(mi), so, mi)
+    return _pack(mi, switch_xml(mi, record_tolerance), so, mi)

@@ -106,7 +106,7 @@ def corpus(tmp_path_factory):
     copy(sf.fault_fmu(sf.FAULTS["segfault"]), fmus / "crash.fmu", add_units)  # in fmi2DoStep
     copy(ff.counter_fmu(), fmus / "counter_step03.fmu",
          lambda x: x.replace('stepSize="0.1"', 'stepSize="0.3"'))
-    # a run shorter than one step: fmpy takes one step of stop - start, ours refuses it
+    # a run shorter than one step: fmpy and ours take one step of stop - start
     copy(ff.counter_fmu(), fmus / "counter_short.fmu",
          lambda x: x.replace('stopTime="1" stepSize="0.1"', 'stopTime="0.2" stepSize="0.3"'))
     report, js = d / "report.md", d / "report.json"
@@ -210,16 +210,35 @@ def test_a_stop_time_off_the_grid_passes_both(corpus):
     assert "ends at t =" not in records["counter_step03.fmu"]["ours"]["detail"]
 
 
-def test_fmpy_passes_and_ours_does_not_is_counted_and_the_exit_code(corpus):
+def test_a_run_shorter_than_one_step_passes_both(corpus):
     """A run shorter than one step (stepSize 0.3, stop 0.2): fmpy takes one step of 0.2 s,
-    our pre-flight check refuses the run (docs/master.md)."""
+    and so does our master now (docs/master.md); its pre-flight check used to refuse it,
+    the one FMU of this corpus that fmpy passed and ours did not."""
     proc, records, report, _ = corpus
-    assert verdicts(records, "counter_short.fmu") == ("errors", "passes")
-    assert "shorter than one step" in records["counter_short.fmu"]["ours"]["detail"]
-    assert report.rstrip().splitlines()[-1] == \
+    assert verdicts(records, "counter_short.fmu") == ("passes", "passes")
+    assert records["counter_short.fmu"]["against"] == "fmpy"
+    assert report.rstrip().splitlines()[-1] == "fmpy passes and ours does not: 0"
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((report_json(corpus)).read_text())["fmpy_passes_ours_not"] == []
+
+
+def test_fmpy_passes_and_ours_does_not_is_counted_and_the_exit_code(corpus, monkeypatch,
+                                                                   capsys, tmp_path):
+    """The count and exit code 1, on the corpus's own records with one of ours made an
+    error (no FMU of the corpus is one that fmpy passes and ours does not any more)."""
+    _, _, _, fmus = corpus
+    records = json.loads(report_json(corpus).read_text())["records"]
+    for r in records:
+        if Path(r["fmu"]).name == "counter_short.fmu":
+            r["ours"] = {"verdict": "errors", "detail": "planted for this test"}
+    monkeypatch.setattr(af, "check_all", lambda found, timeout, jobs, progress=None: records)
+    monkeypatch.setattr(af.signal, "signal", lambda signum, handler: None)  # left as it is
+    js = tmp_path / "planted.json"
+    assert af.main([str(fmus), "--json", str(js)]) == 1
+    out = capsys.readouterr().out
+    assert out.rstrip().splitlines()[-1] == \
         "fmpy passes and ours does not: 1 (counter_short.fmu)"
-    assert proc.returncode == 1, proc.stderr
-    listed = json.loads((report_json(corpus)).read_text())["fmpy_passes_ours_not"]
+    listed = json.loads(js.read_text())["fmpy_passes_ours_not"]
     assert [Path(f).name for f in listed] == ["counter_short.fmu"]
 
 

@@ -17,7 +17,9 @@ def add_parser(subparsers):
                         "fmpy simulate: the DefaultExperiment gives the defaults)")
     add_simulation_flags(p)
     p.add_argument("--relative-tolerance", type=float, default=None, metavar="RTOL",
-                   help="MODEL.fmu only: CVode's relative tolerance (Model Exchange)")
+                   help="MODEL.fmu only: CVode's relative tolerance (Model Exchange), the "
+                   "tolerance of fmi2SetupExperiment (Co-Simulation; default the "
+                   "DefaultExperiment's)")
     p.add_argument("--output-variables", action="append", default=None, metavar="V[,V...]",
                    help="MODEL.fmu only: the variables to record (default every output)")
     p.add_argument("--no-events", action="store_true",

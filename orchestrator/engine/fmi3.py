@@ -187,15 +187,15 @@ class FMU3Instance(FMUInstance):
             raise self.error(name, status, self.time)
         return status
 
-    def setup(self, start, stop=None):
+    def setup(self, start, stop=None, tolerance=None):
         self.time = start
-        self._experiment = (start, stop)
+        self._experiment = (start, stop, tolerance)
 
     def enter_initialization(self):
-        start, stop = getattr(self, "_experiment", (0.0, None))
+        start, stop, tol = getattr(self, "_experiment", (0.0, None, None))
         self._call3("fmi2EnterInitializationMode", self._f["fmi3EnterInitializationMode"],
-                    self.component, False, 0.0, start, stop is not None,
-                    0.0 if stop is None else stop)
+                    self.component, tol is not None, 0.0 if tol is None else float(tol),
+                    start, stop is not None, 0.0 if stop is None else stop)
 
     def exit_initialization(self):
         self._call3("fmi2ExitInitializationMode", self._f["fmi3ExitInitializationMode"],

@@ -570,9 +570,12 @@ class FMUInstance:
                 buf = (ctypes.c_char_p * n)(*(str(v).encode("utf-8") for _, v in items))
                 self._call("fmi2SetString", self.component, vrs, n, buf)
 
-    def setup(self, start, stop=None):
+    def setup(self, start, stop=None, tolerance=None):
+        """fmi2SetupExperiment; ``tolerance``: the relative tolerance (toleranceDefined
+        false when None)."""
         self.time = start
-        self._call("fmi2SetupExperiment", self.component, 0, 0.0, start,
+        self._call("fmi2SetupExperiment", self.component, 0 if tolerance is None else 1,
+                   0.0 if tolerance is None else float(tolerance), start,
                    1 if stop is not None else 0, 0.0 if stop is None else stop)
 
     def enter_initialization(self):

@@ -164,8 +164,12 @@ class Master:
                  start=0.0, stop=None, order=None, record=None, max_init_rounds=None,
                  logging_on=True, instance_factory=None, recorder_factory=None,
                  interfaces=None, solver=DEFAULT_SOLVER, solver_options=None, inputs=None,
-                 on_instance=None, record_events=False):
+                 on_instance=None, record_events=False, tolerance=None):
         self.system = system
+        # the relative tolerance a Co-Simulation component gets in fmi2SetupExperiment
+        # (fmi3EnterInitializationMode): ``tolerance``, else its FMU's DefaultExperiment
+        # tolerance, else none (toleranceDefined false), as fmpy.simulate_fmu sets one up
+        self.tolerance = None if tolerance is None else float(tolerance)
         # rows at event instants and at cuts (``orchestrator.engine.events``), kept in
         # ``MasterResult.events``; they need the whole-table recorder
         self.record_events = bool(record_events)
@@ -673,11 +677,27 @@ class Master:
               if self.interfaces[n] != MODEL_EXCHANGE}
         return plan_cuts(self.input_signals, self.start, self.stop, self.step, cs)
 
+    def tolerance_of(self, name):
+        """The relative tolerance component ``name`` is set up with (None: not defined).
+        Co-Simulation only: fmpy gives a Model Exchange FMU none (its solver's rtol is
+        ours, ``solver_options``)."""
+        if self.interfaces[name] == MODEL_EXCHANGE:
+            return None
+        if self.tolerance is not None:
+            return self.tolerance
+        de = getattr(self.models[name].md, "defaultExperiment", None)
+        tol = getattr(de, "tolerance", None)
+        return None if tol is None else float(tol)
+
     def _initialize(self, instances):
         for name, inst in instances.items():
             if not is_fmi3(self.models[name]):  # FMI 3.0 sets up in EnterInitializationMode
                 self._note("fmi2SetupExperiment", name)
-            inst.setup(self.start, self.stop)
+            tol = self.tolerance_of(name)
+            if tol is None:
+                inst.setup(self.start, self.stop)
+            else:
+                inst.setup(self.start, self.stop, tolerance=tol)
         for name, inst in instances.items():
             self._note("{fmi}EnterInitializationMode", name)
             inst.enter_initialization()

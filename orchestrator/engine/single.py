@@ -10,7 +10,10 @@ interval). The output interval defaults to the step; a finer one becomes the
 communication step (a single FMU exchanges nothing between communication points, so
 for it they are only output points; fmpy steps a Co-Simulation FMU by its output
 interval too), a coarser one must be a whole multiple of the step. ``relative_tolerance``
-is CVode's ``rtol`` (Model Exchange; default 1e-6, fmpy's default 1e-5 does not apply).
+is CVode's ``rtol`` (Model Exchange; default 1e-6, fmpy's default 1e-5 does not apply), and
+for a Co-Simulation FMU the tolerance of ``fmi2SetupExperiment`` (toleranceDefined true;
+without it the DefaultExperiment's tolerance, else none: what fmpy passes,
+``Master.tolerance_of``).
 The run ends at the stop time as fmpy's does: a stop time that is not a whole number of
 steps gets a last, shorter step and its row (``grid.step_grid``; kept by a coarser
 output interval too), except for a Co-Simulation FMU without
@@ -128,7 +131,8 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
     start = _time.perf_counter()
     master = Master(system, report.models, report.start_values, step=h, start=t0, stop=t1,
                     order=report.order, record=record, logging_on=logging_on,
-                    inputs=signals, record_events=record_events, **master_kwargs(integration))
+                    inputs=signals, record_events=record_events, tolerance=relative_tolerance,
+                    **master_kwargs(integration))
     names = [a.split(".", 1)[1] for a in master.recorded]
     master.interrupt_result = True  # an interrupted run is written, then raised
     spool.describe(["time", *names], every)  # the rows of a run host that dies
