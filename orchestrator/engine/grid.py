@@ -28,9 +28,9 @@ def step_grid(start, stop, step):
     ending at t0 + n h; otherwise n = floor((stop - start) / h) and the remainder
     ``stop - (t0 + n h)`` is the last step, as ``fmpy.simulate_fmu`` ends a run at its stop
     time. A run shorter than one step is n = 0 whole steps and that one step of
-    ``stop - start`` (fmpy takes it too). At most ``MAX_STEPS`` steps: a run's time and its recording are bounded before
-    anything is allocated (a stop time of 1e9 s or a step of 1e-9 s is refused, not
-    attempted).
+    ``stop - start`` (fmpy takes it too). At most ``MAX_STEPS`` steps: a run's time and
+    its recording are bounded before anything is allocated (a stop time of 1e9 s or a step
+    of 1e-9 s is refused, not attempted).
     """
     if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0.0):
         raise ConfigError(f"communication step must be a finite number > 0, got {step!r}")

@@ -21,10 +21,11 @@ within 1e-9 (relative) of an integer, else floor((stop - t0) / h) whole steps an
 one last, shorter step of r = stop - (t0 + n h) for every component (Gauss-Seidel and
 Jacobi alike), recorded as one more row at exactly ``stop``: the run ends at its stop
 time, as ``fmpy.simulate_fmu`` ends it. A run shorter than one step is that step alone
-(n = 0, one step of stop - t0, as fmpy takes it), in the Python loop. A Co-Simulation component that does not declare
-``canHandleVariableCommunicationStepSize`` may not be given that step (fmpy then ends at
-t0 + n h too): the run then ends at t0 + n h, and says so in a log line; with n = 0 (fmpy
-would take no step at all) the run is refused with a ``ConfigError``.
+(n = 0, one step of stop - t0, as fmpy takes it), in the Python loop. A Co-Simulation
+component that does not declare ``canHandleVariableCommunicationStepSize`` may not be
+given that step (fmpy then ends at t0 + n h too): the run then ends at t0 + n h, and says
+so in a log line; with n = 0 (fmpy would take no step at all) the run is refused with a
+``ConfigError``.
 
 Gauss-Seidel order, from the connection graph: for a connection A.y -> B.u,
 
