@@ -19,6 +19,10 @@ Two kinds of rows, each with every recorded variable of every component:
   cut, every component read after the step to it and before the inputs' right limit is
   set, as ``fmpy.simulate_fmu`` records a Co-Simulation FMU's input event (one row).
 
+- **An input event at the start time** (``--input-file`` jumps at t0, handled when the first
+  step begins): one row at t0, the right limit, after row 0 (the initialisation's values,
+  its left limit).
+
 Merged by time: at one instant an event's left and right limits come before the
 communication point (or cut) recorded after them, and a communication point identical to
 the right limit just before it is dropped (a Model Exchange FMU alone: the right limit of
@@ -32,7 +36,7 @@ import math
 import numpy as np
 
 CLOSE = 1e-12  # relative: an event this close to a communication point is at it
-EVENT, CUT = 0, 1
+EVENT, CUT, AFTER = 0, 1, 2  # AFTER: the right limit of an event at the start time
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +92,8 @@ class EventRows:
         return grid
 
     def event(self, name, t, limit):
-        """A Model Exchange component's event at ``t``: its ``limit`` ("left", "right")."""
+        """A Model Exchange component's event at ``t``: its ``limit`` ("left", "right"; or
+        "start", the right limit of an input event at the start time, after row 0)."""
         row = np.array(self._last_point(), dtype=np.float64)
         row[0] = t
         inst, samplers = self._samplers[name]
@@ -98,8 +103,8 @@ class EventRows:
                 raise inst.error(call, status, t)
             row[cols] = buf[:n]
         self.rows.append(row)
-        self.kinds.append(EVENT)
-        if limit == "right":
+        self.kinds.append(AFTER if limit == "start" else EVENT)
+        if limit in ("right", "start"):
             self.events += 1
 
     def communication(self, t):
@@ -148,7 +153,9 @@ def merge(df, events):
             te = np.where(near, grid[j], te)
     extra["time"] = te
     # the grid's points after the events at their instant (the cuts are in insertion order)
-    key = np.concatenate([np.zeros(len(extra)), np.ones(len(df))])
+    # (the right limit of an input event at the start time after row 0)
+    key = np.concatenate([np.where(np.asarray(events.kinds) == AFTER, 2.0, 0.0),
+                          np.ones(len(df))])
     kind = np.concatenate([np.asarray(events.kinds), np.full(len(df), CUT)])
     merged = pd.concat([extra, df], ignore_index=True)
     order = np.lexsort((np.arange(len(merged)), key, merged["time"].to_numpy()))

@@ -15,7 +15,13 @@ Between the time stamps (``InputSignals``, the rules of ``fmpy.simulation.Input`
 - a time stamp written twice is a jump: the first row is the left limit, the second the
   right limit. Such a time stamp, and every time stamp where a discrete input changes,
   is an input event (``events``): the master enters Event Mode there (Model Exchange)
-  and applies the right limit (``after_event=True``).
+  and applies the right limit (``after_event=True``);
+- a jump at the run's start time t0 (the file's first stamp written twice): the FMU is
+  initialised with the left limit (fmpy's rule). A Model Exchange FMU then has an input
+  event at t0 when its first step begins and gets the right limit in Event Mode, which is
+  what fmpy's results show after t0. A Co-Simulation FMU's first step holds the first
+  row, as fmpy's does (``fmpy.simulation.Input.interpolate`` returns the first row at the
+  first stamp, also after an event); the right limit from its second step on.
 """
 
 import csv
@@ -120,14 +126,25 @@ class InputSignals:
                 return float(te)
         return math.inf
 
-    def values(self, time, after_event=False):
-        """Every input's value at ``time`` (the right limit at a jump when ``after_event``)."""
+    def values(self, time, after_event=False, at_start=False):
+        """Every input's value at ``time`` (the right limit at a jump when ``after_event``).
+
+        At the file's first time stamp the first row, also after an event, as
+        ``fmpy.simulation.Input.interpolate`` has it (a Co-Simulation FMU's first step
+        holds it); ``at_start`` with ``after_event``: the right limit there too (the last
+        row of a repeated first stamp; a Model Exchange FMU's input event at t0)."""
         t = self.t
         out = np.empty(len(self.names))
         if t.size < 2:
             out[:] = self.table[:, 0]
             return out
         i0 = int(np.searchsorted(t, time))  # first stamp >= time
+        if i0 == 0 and after_event and at_start and isclose(time, t[0]):
+            j = 0
+            while j < t.size - 1 and isclose(t[j], t[j + 1]):
+                j += 1
+            out[:] = self.table[:, j]
+            return out
         if i0 == 0 or i0 == t.size:
             out[:] = self.table[:, 0 if i0 == 0 else -1]
             return out
@@ -152,8 +169,10 @@ class InputSignals:
         out[:] = np.where(self.continuous, linear, held)
         return out
 
-    def apply(self, inst, time, continuous=True, discrete=True, after_event=False):
-        """Set the inputs of the instantiated ``inst`` (an ``FMUInstance``) at ``time``."""
+    def apply(self, inst, time, continuous=True, discrete=True, after_event=False,
+              at_start=False):
+        """Set the inputs of the instantiated ``inst`` (an ``FMUInstance``) at ``time``
+        (``after_event``, ``at_start``: :meth:`values`)."""
         import ctypes
 
         if self._setters is None:
@@ -167,7 +186,7 @@ class InputSignals:
                 vrs = (ctypes.c_uint * len(idx))(*(self.vars[j].valueReference for j in idx))
                 self._setters.append((f"fmi2Set{kind}", cont, np.array(idx), vrs,
                                       (ctype * len(idx))(), kind))
-        values = self.values(time, after_event)
+        values = self.values(time, after_event, at_start)
         for call, cont, idx, vrs, buf, kind in self._setters:
             if (cont and not continuous) or (not cont and not discrete):
                 continue

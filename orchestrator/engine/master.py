@@ -92,6 +92,7 @@ from .fmi3 import instance_class, is_fmi3
 from .fmi3_me import FMU3MEInstance
 from .fmu import FMUInstance
 from .grid import fixed_step_components, n_steps, step_grid  # noqa: F401 (n_steps: re-exported)
+from .inputs import is_continuous
 from .model_exchange import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
@@ -304,22 +305,29 @@ class Master:
                 vrs = (ctypes.c_uint * n)(*(model.variables[v].valueReference for v in vars_))
                 buf = (ctype * n).from_buffer(table_c, idx[0] * ctypes.sizeof(ctype))
                 cc.gets.append((inst.raw(call), vrs, n, buf, call))
-            # sets: connected inputs, grouped by type
+            # sets: connected inputs, grouped by type; a Model Exchange FMU's discrete
+            # inputs apart, set through ``MEInstance.event_setter`` (in Event Mode only)
+            me = isinstance(inst, MEInstance)
             for type_, call, ctype, table_c, index in (
                     ("Real", "fmi2SetReal", ctypes.c_double, self.R_c, self.real_index),
                     ("Integer", "fmi2SetInteger", ctypes.c_int, self.I_c, self.int_index),
                     ("Boolean", "fmi2SetBoolean", ctypes.c_int, self.I_c, self.int_index)):
                 conns = [(inp, src) for inp, src in self.inputs[name]
                          if _ftype(model.variables[inp].type) == type_]
-                if not conns:
-                    continue
-                n = len(conns)
-                vrs = (ctypes.c_uint * n)(*(model.variables[i].valueReference for i, _ in conns))
-                buf = (ctype * n)()
-                # (position in buf, position in the table): a set has one or two values, and
-                # element copies between ctypes arrays cost a fraction of one np.take call
-                pairs = tuple(enumerate(index[s] for _, s in conns))
-                cc.sets.append((inst.raw(call), vrs, n, buf, table_c, pairs, call))
+                for discrete in (False, True):
+                    part = [(inp, src) for inp, src in conns
+                            if not me or discrete != is_continuous(model.variables[inp])]
+                    if not part or (discrete and not me):
+                        continue
+                    n = len(part)
+                    vrs = (ctypes.c_uint * n)(*(model.variables[i].valueReference
+                                                for i, _ in part))
+                    buf = (ctype * n)()
+                    # (position in buf, position in the table): a set has one or two values,
+                    # and element copies between ctypes arrays cost a fraction of np.take
+                    pairs = tuple(enumerate(index[s] for _, s in part))
+                    f = inst.event_setter(call) if discrete else inst.raw(call)
+                    cc.sets.append((f, vrs, n, buf, table_c, pairs, call))
             compiled[name] = cc
         self.compiled = compiled
         # recording: time, then Real columns, then integer columns (reordered at the end)

@@ -230,9 +230,13 @@ class MEInstance(FMUInstance):
         self._has_inputs = bool(model.inputs())
         self.input_signals = None  # inputs.InputSignals of the inputs read from a file
         self._input_event_at = None  # the time of the last input event handled
+        self._started = False  # whether the first step began (``_do_step``)
         # callable(t, limit) for every event inside the run: limit "left" before the
         # event's discrete update, "right" after it (the single-FMU runner records both)
         self.event_sink = None
+        # Continuous-Time Mode (FMI 2.0 section 3.2): no discrete input may be set there
+        self.in_continuous_time = False
+        self._pending = []  # discrete inputs the master set in it: (setter, vrs, n, values)
 
     def use_inputs(self, signals, connected):
         """Take some inputs from ``signals`` (``inputs.InputSignals``): continuous ones are
@@ -241,6 +245,32 @@ class MEInstance(FMUInstance):
         communication point stays an input event, as without a file)."""
         self.input_signals = signals
         self._has_inputs = bool(connected)
+
+    def event_setter(self, call):
+        """The setter ``call`` (fmi2SetReal, fmi2SetInteger, fmi2SetBoolean) for discrete
+        inputs, with the signature of the FMI function: outside Continuous-Time Mode
+        (Initialization Mode, Event Mode) it sets them at once; in Continuous-Time Mode,
+        where FMI 2.0 forbids it, it keeps a copy of the values, and the next event, the
+        input event at the start of the next step (``_do_step``), sets them in Event Mode
+        before its event iteration, as fmpy sets a discrete input at an input event."""
+        setter = self.raw(call)
+
+        def set_discrete(component, vrs, n, values):
+            if not self.in_continuous_time:
+                return setter(component, vrs, n, values)
+            held = (values._type_ * n)()  # the master's buffer is refilled every step
+            ctypes.memmove(held, values, ctypes.sizeof(values._type_) * n)
+            self._pending.append((setter, call, vrs, n, held))
+            return 0
+        return set_discrete
+
+    def _set_pending(self, t):
+        """Set the discrete inputs kept in Continuous-Time Mode (in Event Mode now)."""
+        pending, self._pending = self._pending, []
+        for setter, call, vrs, n, values in pending:
+            status = setter(self.component, vrs, n, values)
+            if status > 1:
+                raise self.error(call, status, t)
 
     def _load(self, unzipdir):
         from fmpy.fmi2 import FMU2Model
@@ -258,7 +288,7 @@ class MEInstance(FMUInstance):
             # at the instant of an input event already handled: the right limit
             done = self._input_event_at
             after = done is not None and abs(t - done) <= 1e-12 * max(1.0, abs(t))
-            self.input_signals.apply(self, t, discrete=False, after_event=after)
+            self.input_signals.apply(self, t, discrete=False, after_event=after, at_start=True)
 
     def _get_x(self, px, nx):
         self._call("fmi2GetContinuousStates", self.component, px, nx)
@@ -281,6 +311,7 @@ class MEInstance(FMUInstance):
         super().exit_initialization()
         self._event_iteration(self.time)
         self._call("fmi2EnterContinuousTimeMode", self.component)
+        self.in_continuous_time = True
         self._make_solver(self.time)
         if self.nz:
             self._get_z(self._pz, self.nz)
@@ -357,19 +388,25 @@ class MEInstance(FMUInstance):
         exc.fmu = str(self.model.path)
         return exc
 
-    def _event(self, t, kind, record=True, file_input=False):
+    def _event(self, t, kind, record=True, file_input=False, at_start=False):
+        """One event at ``t``; ``at_start``: the input event of the file at the start time,
+        whose left limit is row 0 (only its right limit is recorded)."""
         self.events[kind] += 1
         sink = self.event_sink if record else None
-        if sink is not None:
+        if sink is not None and not at_start:
             sink(t, "left")
         self._call("fmi2EnterEventMode", self.component)
+        self.in_continuous_time = False
+        if self._pending:  # discrete inputs the master set in Continuous-Time Mode
+            self._set_pending(t)
         if file_input:  # the right limit of the file's inputs, in Event Mode
-            self.input_signals.apply(self, t, after_event=True)
+            self.input_signals.apply(self, t, after_event=True, at_start=True)
             self._input_event_at = t
         self._event_iteration(t)
         self._call("fmi2EnterContinuousTimeMode", self.component)
+        self.in_continuous_time = True
         if sink is not None:
-            sink(t, "right")
+            sink(t, "start" if at_start else "right")
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -389,7 +426,12 @@ class MEInstance(FMUInstance):
         self._set_time(t)
         solver = self.solver
         signals = self.input_signals
-        if self._has_inputs:  # the held inputs may jump at t: an input event there
+        if not self._started:  # an input event of the file at the start time
+            self._started = True
+            if signals is not None and any(abs(te - t) <= close for te in signals.events):
+                self._event(t, "input", file_input=True, at_start=True)
+                solver.reset(t)
+        if self._has_inputs or self._pending:  # the inputs may jump at t: an input event
             self._event(t, "input", record=False, file_input=signals is not None)
             solver.reset(t)
         time = t
