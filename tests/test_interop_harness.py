@@ -102,14 +102,17 @@ def test_harness_runs_the_native_plant_equal_to_our_master(
     assert gap_python <= TOL
 
 
+@pytest.mark.parametrize(("stop", "steps"), [(1.005, 101), (0.005, 1)])
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_harness_takes_the_last_shorter_step_as_our_master(harness, tmp_path, built_fmus,
-                                                           native_plant_fmu, algorithm):
+                                                           native_plant_fmu, algorithm, stop,
+                                                           steps):
     """A stop time of 1.005 s in steps of 10 ms: 100 steps, then one of 5 ms (Ts / 2) to
-    1.005 s, in the C host as in our master."""
+    1.005 s, in the C host as in our master; 0.005 s: that one step alone (a run shorter
+    than one step)."""
     fmus = {"plant": native_plant_fmu, "controller": built_fmus["controller"]}
     ours = orchestrator.run("scenario1", "VIC+IFC", 0, fmus=fmus, algorithm=algorithm,
-                            step=0.01, stop_time=1.005)
+                            step=0.01, stop_time=stop)
     assert ours.complete, ours.error
     cfg = ours.config
     out = tmp_path / "harness.csv"
@@ -117,8 +120,8 @@ def test_harness_takes_the_last_shorter_step_as_our_master(harness, tmp_path, bu
                             start=cfg["start_time"], stop=cfg["stop_time"], step=cfg["step"],
                             algorithm=algorithm, order=cfg["order"], values=ours.bindings)
     theirs = read_csv(out)
-    assert timing["steps"] == len(ours.timeseries) - 1 == 101
-    assert ours.timeseries["time"].iloc[-1] == theirs["time"].iloc[-1] == 1.005
+    assert timing["steps"] == len(ours.timeseries) - 1 == steps
+    assert ours.timeseries["time"].iloc[-1] == theirs["time"].iloc[-1] == stop
     assert max_abs_difference(ours.timeseries, theirs) <= TOL
 
 

@@ -501,11 +501,12 @@ int main(int argc, char **argv)
     double last = 0.0;
     if ((ratio - (double)n) > 1e-9 * (ratio > 1 ? ratio : 1) ||
         ((double)n - ratio) > 1e-9 * (ratio > 1 ? ratio : 1)) {
-        n = (long)ratio; /* floor: ratio > 0 when n >= 1 */
+        n = (long)ratio; /* floor: ratio > 0 */
         last = t1 - (t0 + (double)n * h);
     }
-    if (n < 1)
-        die("the run from %.17g s to %.17g s is shorter than one step of %.17g s", t0, t1, h);
+    if (!(t1 > t0))  /* shorter than one step: n = 0 and that one step of t1 - t0 */
+        die("the run from %.17g s to %.17g s: the stop time must be after the start time",
+            t0, t1);
     long n_all = n + (last > 0.0 ? 1 : 0);
 
     static Fmu plant, controller;
