@@ -92,3 +92,19 @@ def test_in_a_system_each_cs_component_gets_its_fmus_default_tolerance(tmp_path,
                       connections=[], stop=0.5, step=0.1)
     df = simulate(me).timeseries
     assert set(df["s.tol_defined"]) == {0}
+
+
+def test_relative_tolerance_from_the_command_line(tmp_path, capsys):
+    """``simulate MODEL.fmu --relative-tolerance``: the CS FMU's tolerance, in run.json's
+    config too."""
+    import json
+
+    from orchestrator import cli
+
+    out = tmp_path / "out"
+    code = cli.main(["simulate", str(ff.counter_fmu("tolerance")), "--relative-tolerance",
+                     "1e-5", "--output-variables", "tol,tol_defined", "--out", str(out)])
+    assert code == 0, capsys.readouterr()
+    df = pd.read_csv(out / "timeseries.csv")
+    assert set(df["tol"]) == {1e-5} and set(df["tol_defined"]) == {1}
+    assert json.loads((out / "run.json").read_text())["config"]["relative_tolerance"] == 1e-5
