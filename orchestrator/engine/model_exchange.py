@@ -35,7 +35,10 @@ Event handling, FMI 2.0 section 3.1 (the loop of FMPy's ``simulateME``):
   handled after the master has set the inputs at t and before integrating, so that
   the FMU sees them in Event Mode (a sampled-data model samples them there, state
   events caused by them are settled there) and its solver restarts at t; an FMU
-  without inputs integrates on;
+  without inputs integrates on. Discrete inputs (Integer, Boolean, a discrete Real) are
+  set in that Event Mode, not when the master sets them in Continuous-Time Mode, where
+  FMI 2.0 forbids it (``event_setter``); an input event of the file at the start time is
+  handled when the first step begins;
 - ``terminateSimulation`` from the FMU ends the run with an ``FMUError``.
 """
 
