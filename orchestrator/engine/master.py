@@ -20,9 +20,12 @@ The stop time (``grid.step_grid``): n whole steps of h, n = (stop - t0) / h when
 within 1e-9 (relative) of an integer, else floor((stop - t0) / h) whole steps and then
 one last, shorter step of r = stop - (t0 + n h) for every component (Gauss-Seidel and
 Jacobi alike), recorded as one more row at exactly ``stop``: the run ends at its stop
-time, as ``fmpy.simulate_fmu`` ends it. A Co-Simulation component that does not declare
-``canHandleVariableCommunicationStepSize`` may not be given that step (fmpy then ends at
-t0 + n h too): the run then ends at t0 + n h, and says so in a log line.
+time, as ``fmpy.simulate_fmu`` ends it. A run shorter than one step is that step alone
+(n = 0, one step of stop - t0, as fmpy takes it), in the Python loop. A Co-Simulation
+component that does not declare ``canHandleVariableCommunicationStepSize`` may not be
+given that step (fmpy then ends at t0 + n h too): the run then ends at t0 + n h, and says
+so in a log line; with n = 0 (fmpy would take no step at all) the run is refused with a
+``ConfigError``.
 
 Gauss-Seidel order, from the connection graph: for a connection A.y -> B.u,
 
@@ -89,6 +92,7 @@ from .fmi3 import instance_class, is_fmi3
 from .fmi3_me import FMU3MEInstance
 from .fmu import FMUInstance
 from .grid import fixed_step_components, n_steps, step_grid  # noqa: F401 (n_steps: re-exported)
+from .inputs import is_continuous
 from .model_exchange import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
@@ -162,8 +166,12 @@ class Master:
                  start=0.0, stop=None, order=None, record=None, max_init_rounds=None,
                  logging_on=True, instance_factory=None, recorder_factory=None,
                  interfaces=None, solver=DEFAULT_SOLVER, solver_options=None, inputs=None,
-                 on_instance=None, record_events=False):
+                 on_instance=None, record_events=False, tolerance=None):
         self.system = system
+        # the relative tolerance a Co-Simulation component gets in fmi2SetupExperiment
+        # (fmi3EnterInitializationMode): ``tolerance``, else its FMU's DefaultExperiment
+        # tolerance, else none (toleranceDefined false), as fmpy.simulate_fmu sets one up
+        self.tolerance = None if tolerance is None else float(tolerance)
         # rows at event instants and at cuts (``orchestrator.engine.events``), kept in
         # ``MasterResult.events``; they need the whole-table recorder
         self.record_events = bool(record_events)
@@ -191,6 +199,12 @@ class Master:
                               f"components: {', '.join(names)}")
         self.interfaces = {n: choose_interface(models[n], interfaces.get(n), n) for n in names}
         fixed = fixed_step_components(models, self.interfaces) if self.last else []
+        if fixed and not self.n:  # fmpy would take no step at all
+            raise ConfigError(
+                f"the run from {self.start} s to {stop} s is shorter than one step of "
+                f"{self.step} s, and component {fixed[0]!r} cannot take a step of another size "
+                "(canHandleVariableCommunicationStepSize is not true); give a step of at most "
+                f"{float(stop) - self.start:.9g} s")
         if fixed:  # fmpy.simulate_fmu too ends such an FMU's run at its last whole step
             log.info("the run ends at t0 + %d h = %.9g s, %.9g s before the stop time %.9g s: "
                      "component %r cannot take the last, shorter step "
@@ -291,22 +305,29 @@ class Master:
                 vrs = (ctypes.c_uint * n)(*(model.variables[v].valueReference for v in vars_))
                 buf = (ctype * n).from_buffer(table_c, idx[0] * ctypes.sizeof(ctype))
                 cc.gets.append((inst.raw(call), vrs, n, buf, call))
-            # sets: connected inputs, grouped by type
+            # sets: connected inputs, grouped by type; a Model Exchange FMU's discrete
+            # inputs apart, set through ``MEInstance.event_setter`` (in Event Mode only)
+            me = isinstance(inst, MEInstance)
             for type_, call, ctype, table_c, index in (
                     ("Real", "fmi2SetReal", ctypes.c_double, self.R_c, self.real_index),
                     ("Integer", "fmi2SetInteger", ctypes.c_int, self.I_c, self.int_index),
                     ("Boolean", "fmi2SetBoolean", ctypes.c_int, self.I_c, self.int_index)):
                 conns = [(inp, src) for inp, src in self.inputs[name]
                          if _ftype(model.variables[inp].type) == type_]
-                if not conns:
-                    continue
-                n = len(conns)
-                vrs = (ctypes.c_uint * n)(*(model.variables[i].valueReference for i, _ in conns))
-                buf = (ctype * n)()
-                # (position in buf, position in the table): a set has one or two values, and
-                # element copies between ctypes arrays cost a fraction of one np.take call
-                pairs = tuple(enumerate(index[s] for _, s in conns))
-                cc.sets.append((inst.raw(call), vrs, n, buf, table_c, pairs, call))
+                for discrete in (False, True):
+                    part = [(inp, src) for inp, src in conns
+                            if not me or discrete != is_continuous(model.variables[inp])]
+                    if not part or (discrete and not me):
+                        continue
+                    n = len(part)
+                    vrs = (ctypes.c_uint * n)(*(model.variables[i].valueReference
+                                                for i, _ in part))
+                    buf = (ctype * n)()
+                    # (position in buf, position in the table): a set has one or two values,
+                    # and element copies between ctypes arrays cost a fraction of np.take
+                    pairs = tuple(enumerate(index[s] for _, s in part))
+                    f = inst.event_setter(call) if discrete else inst.raw(call)
+                    cc.sets.append((f, vrs, n, buf, table_c, pairs, call))
             compiled[name] = cc
         self.compiled = compiled
         # recording: time, then Real columns, then integer columns (reordered at the end)
@@ -525,7 +546,10 @@ class Master:
         """The communication steps: the compiled loop (``steploop``) when every component
         is a plain co-simulation ``FMUInstance``, else the Python loop. Both stop with the
         same ``FMUError`` and the same rows; their results are bit-identical."""
-        fn, plan, why = self._compiled_loop(recorder, ordered)
+        if self.n:
+            fn, plan, why = self._compiled_loop(recorder, ordered)
+        else:  # a run shorter than one step: its only step is the last, shorter one
+            fn, plan, why = None, None, "no whole step (the run is shorter than one step)"
         self.loop = "python" if plan is None else "c"
         log.debug("step loop: %s%s", self.loop, f" ({why})" if why else "")
         if plan is None:
@@ -662,11 +686,27 @@ class Master:
               if self.interfaces[n] != MODEL_EXCHANGE}
         return plan_cuts(self.input_signals, self.start, self.stop, self.step, cs)
 
+    def tolerance_of(self, name):
+        """The relative tolerance component ``name`` is set up with (None: not defined).
+        Co-Simulation only: fmpy gives a Model Exchange FMU none (its solver's rtol is
+        ours, ``solver_options``)."""
+        if self.interfaces[name] == MODEL_EXCHANGE:
+            return None
+        if self.tolerance is not None:
+            return self.tolerance
+        de = getattr(self.models[name].md, "defaultExperiment", None)
+        tol = getattr(de, "tolerance", None)
+        return None if tol is None else float(tol)
+
     def _initialize(self, instances):
         for name, inst in instances.items():
             if not is_fmi3(self.models[name]):  # FMI 3.0 sets up in EnterInitializationMode
                 self._note("fmi2SetupExperiment", name)
-            inst.setup(self.start, self.stop)
+            tol = self.tolerance_of(name)
+            if tol is None:
+                inst.setup(self.start, self.stop)
+            else:
+                inst.setup(self.start, self.stop, tolerance=tol)
         for name, inst in instances.items():
             self._note("{fmi}EnterInitializationMode", name)
             inst.enter_initialization()
