@@ -66,6 +66,23 @@ def test_a_model_exchange_fmu_gets_none_like_fmpy(rtol):
     assert sim.timeseries["x"].iloc[-1] == pytest.approx(-0.35, abs=1e-5)
 
 
+def test_a_model_exchange_fmu_is_solved_at_its_default_tolerance_like_fmpy():
+    """Without --relative-tolerance, CVode's rtol is the DefaultExperiment's tolerance (as
+    fmpy takes it), else ours, 1e-6."""
+    path = ff.switch_fmu(record_tolerance=True)  # DefaultExperiment tolerance 1e-7
+    bare = mf.variant(path, "switch_no_tolerance", edit_xml=no_default_tolerance)
+
+    def x(p, rtol=None):
+        sim = simulate_fmu(p, relative_tolerance=rtol, output=["x"])
+        assert sim.complete, sim.error
+        return sim.timeseries["x"].to_numpy()
+
+    at_default = x(path)
+    assert (at_default == x(path, ff.TOLERANCE)).all()
+    assert (x(bare) == x(bare, 1e-6)).all()
+    assert not (at_default == x(bare)).all()  # the tolerance reached the solver
+
+
 @pytest.mark.parametrize("loop", ["c", "python"])
 def test_in_a_system_each_cs_component_gets_its_fmus_default_tolerance(tmp_path, monkeypatch,
                                                                        loop):

@@ -10,7 +10,8 @@ interval). The output interval defaults to the step; a finer one becomes the
 communication step (a single FMU exchanges nothing between communication points, so
 for it they are only output points; fmpy steps a Co-Simulation FMU by its output
 interval too), a coarser one must be a whole multiple of the step. ``relative_tolerance``
-is CVode's ``rtol`` (Model Exchange; default 1e-6, fmpy's default 1e-5 does not apply), and
+is CVode's ``rtol`` (Model Exchange; without it the DefaultExperiment's tolerance, as fmpy
+takes it, else our 1e-6, where fmpy's fallback is 1e-5), and
 for a Co-Simulation FMU the tolerance of ``fmi2SetupExperiment`` (toleranceDefined true;
 without it the DefaultExperiment's tolerance, else none: what fmpy passes,
 ``Master.tolerance_of``).
@@ -54,6 +55,12 @@ def component_name(path):
     """The component's name: the file's stem, made an identifier."""
     stem = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in Path(path).stem)
     return stem if stem and not stem[0].isdigit() else f"m_{stem}"
+
+
+def default_tolerance(model):
+    """The DefaultExperiment's tolerance of ``model`` (None when it gives none)."""
+    tol = getattr(model.md.defaultExperiment, "tolerance", None)
+    return None if tol is None else float(tol)
 
 
 def experiment(model, start_time=None, stop_time=None, step=None, output_interval=None):
@@ -106,12 +113,13 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
     name = component_name(path)
     system = System(name=name, components={name: Component(name, path.name, path=path.resolve())},
                     connections=[], experiment=DefaultExperiment(), origin=str(path))
-    options = {"rtol": float(relative_tolerance)} if relative_tolerance is not None else {}
+    model = FMUModel.load(path)
+    rtol = relative_tolerance if relative_tolerance is not None else default_tolerance(model)
+    options = {"rtol": float(rtol)} if rtol is not None else {}
     integration = Integration({name: interface} if interface else {},
                               solver or "CVode", options)
     for var, value in dict(params or {}).items():
         bind(system.components[name], var, value)
-    model = FMUModel.load(path)
     h, t0, t1, every = experiment(model, start_time, stop_time, step, output_interval)
     system.experiment = DefaultExperiment(t0, t1, h)
     report = preflight(system, step=h, start=t0, stop=t1,
