@@ -56,8 +56,10 @@ on (v_e, F_e). Across the table they differ:
       F_r,e = F_h,e (the axial observer's estimate),   F_r,n = F_h,n + rho L tau_h,
       tau_r = -b_partner omega,
 
-  rho the arm-to-wrist stiffness ratio K_h/K_th (10 1/m^2 for the virtual human; lower,
-  because the wrist-torque estimate's noise is amplified by rho L).
+  rho the arm-to-wrist stiffness ratio K_h/K_th (10 1/m^2 for the virtual human). F_h,n is
+  the translation observer's; tau_h, which rho L amplifies, is the thesis's observer on the
+  angular momentum about the human's grasp, which F_h,n does not drive, with a wrist's
+  random walk R_w_tau (``observer.WristObserver``), not the two primitives' difference.
 """
 
 import math
@@ -65,6 +67,7 @@ from typing import NamedTuple
 
 from ..controller import MAX_ABS_FORCE, MAX_ABS_VELOCITY, HapticController
 from ..errors import ControllerInputError, ControllerStateError
+from .observer import WristObserver
 from .params import PlanarControllerParams
 from .wrench import centre_moment, lateral_effective_mass, robot_internal_part
 
@@ -95,7 +98,7 @@ INPUTS = ("theta_meas", "vr_e_meas", "vr_n_meas", "omega_meas", "F_r_e_meas", "F
           "tau_r_meas")
 MAX_ABS_ANGLE = 1e4  # rad
 MAX_ABS_RATE = 1e3  # rad/s
-_STATE_KEYS = ("axial", "lateral", "translation", "rotation", "p_rot", "T_int_prev",
+_STATE_KEYS = ("axial", "lateral", "translation", "rotation", "wrist", "p_rot", "T_int_prev",
                "T_ifc_integral", "last")
 _isfinite = math.isfinite
 _cos, _sin = math.cos, math.sin
@@ -124,11 +127,14 @@ class PlanarController:
         m_rot = I_z / (self.half * self.half)
         self.rotation = HapticController(
             p.axial.with_values(M=m_rot, R_v=p.R_v * (p.M / m_rot) ** 2))
+        # the partner's wrist torque: the thesis's observer on the angular momentum about the
+        # human's grasp (which the human's lateral force does not drive), a wrist's random walk
+        self.wrist = WristObserver(p.M, I_z, self.half, p.Ts, p.R_v, p.R_omega, p.R_w_tau)
         self.rate_cls = min(1.0, p.Ts / p.T_cls)
         self.reset()
 
     def reset(self):
-        for c in (self.axial, self.lateral, self.translation, self.rotation):
+        for c in (self.axial, self.lateral, self.translation, self.rotation, self.wrist):
             c.reset()
         self.p_rot = 0.5  # no evidence yet
         self.T_int_prev = self.T_ifc_integral = 0.0
@@ -185,6 +191,7 @@ class PlanarController:
             # 'translate' holds the heading: yaw damping
             tau_cmd = _clip(tau_cmd - (1.0 - self.p_rot) * p.b_rot * omega, p.F_max * half)
         elif p.strategy == "partner":  # the robot's end as a second carrier's
+            tau_h = self.wrist.update(v_e, v_n, omega, F_n, tau)
             F_n_cmd = _clip(F_h_n + p.rho_partner * p.L * tau_h, p.F_max)
             tau_cmd = _clip(-p.b_partner * omega, p.F_max * half)
         elif p.strategy == "caster":
@@ -206,7 +213,8 @@ class PlanarController:
         """The whole run state as plain JSON-serialisable values."""
         return {"axial": self.axial.get_state(), "lateral": self.lateral.get_state(),
                 "translation": self.translation.get_state(),
-                "rotation": self.rotation.get_state(), "p_rot": self.p_rot,
+                "rotation": self.rotation.get_state(), "wrist": self.wrist.get_state(),
+                "p_rot": self.p_rot,
                 "T_int_prev": self.T_int_prev, "T_ifc_integral": self.T_ifc_integral,
                 "last": list(self.last)}
 
@@ -214,10 +222,12 @@ class PlanarController:
         if not isinstance(state, dict) or set(state) != set(_STATE_KEYS):
             raise ControllerStateError(f"planar controller state must have exactly the keys "
                                        f"{sorted(_STATE_KEYS)}, got {sorted(state)}")
-        if len(state["last"]) != len(PlanarControllerOutput._fields):
+        if (len(state["last"]) != len(PlanarControllerOutput._fields)
+                or len(state["wrist"]) != 3):
             raise ControllerStateError("planar controller state has wrong vector sizes")
         for name in ("axial", "lateral", "translation", "rotation"):
             getattr(self, name).set_state(state[name])
+        self.wrist.set_state(state["wrist"])
         self.p_rot = float(state["p_rot"])
         self.T_int_prev = float(state["T_int_prev"])
         self.T_ifc_integral = float(state["T_ifc_integral"])

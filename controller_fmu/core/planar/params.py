@@ -38,6 +38,10 @@ PARAMETERS = {
                     "and length, rho L tau_h (the human's arm-to-wrist stiffness ratio, "
                     "Kp_h/Kp_th = 10 for the virtual human, lowered for the estimate's noise)"),
     "b_partner": (20.0, "N.m.s/rad", "nonneg", "partner: yaw damping of the robot's wrist"),
+    "R_omega": (2.5e-5, "rad2/s2", "pos", "partner: measurement noise variance of the yaw rate "
+                "in the wrist-torque observer (as R_v (2.10) for the velocity)"),
+    "R_w_tau": (3.0, "N2.m2", "pos", "partner: variance of the human wrist-torque random "
+                "walk per step in its observer (R_w (2.8) is the arm force's)"),
     "moment_ifc": (False, "", "bool", "blend: the IFC (2.41)-(2.43) on the moment about the "
                    "centre too"),
 }
@@ -94,6 +98,8 @@ class PlanarControllerParams:
     b_rot: float = PARAMETERS["b_rot"][0]
     rho_partner: float = PARAMETERS["rho_partner"][0]
     b_partner: float = PARAMETERS["b_partner"][0]
+    R_omega: float = PARAMETERS["R_omega"][0]
+    R_w_tau: float = PARAMETERS["R_w_tau"][0]
     moment_ifc: bool = PARAMETERS["moment_ifc"][0]
 
     def __post_init__(self):
