@@ -56,3 +56,77 @@ def test_the_partner_parameters_are_checked():
     from controller_fmu.core.errors import ControllerParameterError
     with pytest.raises(ControllerParameterError, match="rho_partner"):
         PlanarControllerParams(strategy="partner", rho_partner=-1.0)
+
+
+def _table_frame_run(ctrl, n, tau_h, push, robot, noise=None):
+    """The table in its own frame with no motion along it (v_e = 0: the frame equations are
+    then exact for forces held over a step). Over step j the human pushes push(j) across at
+    his grasp and twists tau_h, the robot's wrist applies robot(j) = (F_n, tau); sample k
+    gets the twist at k and the wrist reading of the step before, plus noise[k] if given
+    (v_n, omega, F_n, tau). Returns the partner's and the primitives' wrist estimates."""
+    p = ctrl.params
+    half, I_z = 0.5 * p.L, p.M * (p.L ** 2 + p.W ** 2) / 12.0
+    v_c = omega = 0.0
+    F_n = tau = 0.0
+    est = []
+    for k in range(n):
+        d = noise[k] if noise is not None else (0.0, 0.0, 0.0, 0.0)
+        out = ctrl.step(0.0, 0.0, v_c + half * omega + d[0], omega + d[1], 0.0, F_n + d[2],
+                        tau + d[3])
+        est.append(out.tau_h_est)
+        F_h_n = push(k)
+        F_n, tau = robot(k)
+        v_c += p.Ts * (F_h_n + F_n) / p.M
+        omega += p.Ts * (tau_h - half * F_h_n + tau + half * F_n) / I_z
+    return np.array(est)
+
+
+def test_the_wrist_estimate_is_the_thesis_observer_on_a_mass_J_whatever_the_push():
+    """Closed form: the angular momentum about the human's grasp is driven by the wrist torque
+    alone, so under a push that changes as fast as an arm and a moving robot wrist the
+    partner's wrist estimate is, sample by sample, the 1D observer (2.22) of mass
+    J = I_z + M (L/2)^2 on that torque alone, with R_s (docs/planar.md)."""
+    from controller_fmu.core.observer import KalmanObserver
+    p = PlanarControllerParams(strategy="partner")
+    n, tau_h = 600, 4.0
+    est = _table_frame_run(PlanarController(p), n, tau_h,
+                           push=lambda j: 60.0 * np.sin(2.0 * np.pi * 0.7 * j * p.Ts) + 15.0,
+                           robot=lambda j: (-30.0 * np.cos(2.0 * np.pi * 0.4 * j * p.Ts),
+                                            3.0 * np.sin(2.0 * np.pi * 0.9 * j * p.Ts)))
+    half, I_z = 0.5 * p.L, p.M * (p.L ** 2 + p.W ** 2) / 12.0
+    J = I_z + p.M * half ** 2
+    R_s = ((half * p.M) ** 2 * p.R_v + (I_z - p.M * half ** 2) ** 2 * p.R_omega) / J ** 2
+    ref_obs = KalmanObserver(J, p.Ts, R_s, p.R_w_tau)
+    ref = np.array([ref_obs.update(k * p.Ts * tau_h / J, 0.0)[2] for k in range(n)])
+    np.testing.assert_allclose(est, ref, rtol=0, atol=1e-9)
+    # a constant wrist torque is estimated without bias, and the push is not in it
+    assert abs(est[-1] - tau_h) < 1e-9
+    assert np.abs(est[300:] - tau_h).max() < 1e-6
+
+
+def test_a_wrist_sized_random_walk_is_quieter_than_the_primitives_difference():
+    """The same seeded sensor noise (the plant's levels) on a table under a constant push and
+    torque: the wrist estimate is unbiased for every R_w_tau, its variance grows with R_w_tau,
+    and with a wrist's random walk (0.3 N^2 m^2 per step) it is less than half that of the two
+    primitives' difference, which the partner used before. (The default, 3, chosen on held-out
+    tasks, is not quieter than the old estimate: docs/planar.md, "partner".)"""
+    rng = np.random.default_rng(7)
+    n = 4000
+    noise = rng.standard_normal((n, 4)) * np.array([0.005, 0.005, 0.5, 0.2])
+    args = dict(tau_h=3.0, push=lambda j: 10.0, robot=lambda j: (-10.0, -3.0), noise=noise)
+    old = _table_frame_run(PlanarController(PlanarControllerParams(strategy="classifier")), n,
+                           **args)[1000:]
+    new = {r: _table_frame_run(PlanarController(PlanarControllerParams(
+        strategy="partner", R_w_tau=r)), n, **args)[1000:] for r in (0.3, 1.0, 3.0)}
+    assert abs(old.mean() - 3.0) < 0.2
+    for est in new.values():
+        assert abs(est.mean() - 3.0) < 0.2
+    assert new[0.3].var() < new[1.0].var() < new[3.0].var()
+    assert new[0.3].var() < 0.5 * old.var()
+
+
+def test_the_wrist_observer_parameters_are_checked():
+    from controller_fmu.core.errors import ControllerParameterError
+    for name in ("R_w_tau", "R_omega"):
+        with pytest.raises(ControllerParameterError, match=name):
+            PlanarControllerParams(strategy="partner", **{name: 0.0})
