@@ -5,6 +5,7 @@ import pytest
 
 from controller_fmu.core.controller import HapticController
 from controller_fmu.core.planar import PlanarController, PlanarControllerParams
+from doctools.planar_wrist import NOISE_STD, table_frame_run
 from orchestrator.study.planar.inprocess import run_planar_in_process
 
 
@@ -58,29 +59,6 @@ def test_the_partner_parameters_are_checked():
         PlanarControllerParams(strategy="partner", rho_partner=-1.0)
 
 
-def _table_frame_run(ctrl, n, tau_h, push, robot, noise=None):
-    """The table in its own frame with no motion along it (v_e = 0: the frame equations are
-    then exact for forces held over a step). Over step j the human pushes push(j) across at
-    his grasp and twists tau_h, the robot's wrist applies robot(j) = (F_n, tau); sample k
-    gets the twist at k and the wrist reading of the step before, plus noise[k] if given
-    (v_n, omega, F_n, tau). Returns the partner's and the primitives' wrist estimates."""
-    p = ctrl.params
-    half, I_z = 0.5 * p.L, p.M * (p.L ** 2 + p.W ** 2) / 12.0
-    v_c = omega = 0.0
-    F_n = tau = 0.0
-    est = []
-    for k in range(n):
-        d = noise[k] if noise is not None else (0.0, 0.0, 0.0, 0.0)
-        out = ctrl.step(0.0, 0.0, v_c + half * omega + d[0], omega + d[1], 0.0, F_n + d[2],
-                        tau + d[3])
-        est.append(out.tau_h_est)
-        F_h_n = push(k)
-        F_n, tau = robot(k)
-        v_c += p.Ts * (F_h_n + F_n) / p.M
-        omega += p.Ts * (tau_h - half * F_h_n + tau + half * F_n) / I_z
-    return np.array(est)
-
-
 def test_the_wrist_estimate_is_the_thesis_observer_on_a_mass_J_whatever_the_push():
     """Closed form: the angular momentum about the human's grasp is driven by the wrist torque
     alone, so under a push that changes as fast as an arm and a moving robot wrist the
@@ -89,7 +67,7 @@ def test_the_wrist_estimate_is_the_thesis_observer_on_a_mass_J_whatever_the_push
     from controller_fmu.core.observer import KalmanObserver
     p = PlanarControllerParams(strategy="partner")
     n, tau_h = 600, 4.0
-    est = _table_frame_run(PlanarController(p), n, tau_h,
+    est = table_frame_run(PlanarController(p), n, tau_h,
                            push=lambda j: 60.0 * np.sin(2.0 * np.pi * 0.7 * j * p.Ts) + 15.0,
                            robot=lambda j: (-30.0 * np.cos(2.0 * np.pi * 0.4 * j * p.Ts),
                                             3.0 * np.sin(2.0 * np.pi * 0.9 * j * p.Ts)))
@@ -112,11 +90,11 @@ def test_a_wrist_sized_random_walk_is_quieter_than_the_primitives_difference():
     tasks, is not quieter than the old estimate: docs/planar.md, "partner".)"""
     rng = np.random.default_rng(7)
     n = 4000
-    noise = rng.standard_normal((n, 4)) * np.array([0.005, 0.005, 0.5, 0.2])
+    noise = rng.standard_normal((n, 4)) * np.array(NOISE_STD)
     args = dict(tau_h=3.0, push=lambda j: 10.0, robot=lambda j: (-10.0, -3.0), noise=noise)
-    old = _table_frame_run(PlanarController(PlanarControllerParams(strategy="classifier")), n,
+    old = table_frame_run(PlanarController(PlanarControllerParams(strategy="classifier")), n,
                            **args)[1000:]
-    new = {r: _table_frame_run(PlanarController(PlanarControllerParams(
+    new = {r: table_frame_run(PlanarController(PlanarControllerParams(
         strategy="partner", R_w_tau=r)), n, **args)[1000:] for r in (0.3, 1.0, 3.0)}
     assert abs(old.mean() - 3.0) < 0.2
     for est in new.values():
