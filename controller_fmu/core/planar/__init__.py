@@ -1,4 +1,6 @@
-"""The planar controller: the 1D haptic controller per channel, and three strategies.
+"""The planar controller: the 1D haptic controller per channel, and five strategies.
+
+per-axis, caster, classifier, blend and partner (``STRATEGIES``; docs/planar.md).
 
 A sub-package of the 1D core: it runs ``HapticController`` by relative import and
 ships inside HapticController2D.fmu with it.
