@@ -1,7 +1,8 @@
 """What an FMI 2.0 static rule is, and the helpers the rules share.
 
 A ``Rule`` has an id (``fmi2-...``), the section of the FMI 2.0 standard it comes
-from, a title, a one-line fix and a function ``check(model) -> [Finding]``. A
+from, a title, a one-line fix and a function ``check(model) -> [Finding]``; each rule
+module lists its rules in a table ``RULES`` at its end, in the order they run. A
 ``Finding`` names the variable or element it is about and says what is wrong.
 The 2.2.7 causality x variability x initial table lives here because several
 rules (initial, start, InitialUnknowns, dependencies) need a variable's
@@ -27,14 +28,6 @@ class Finding:
     subject: str   # the variable, element or file it is about
     message: str
     warning: bool = False  # said, but does not fail the check
-
-
-def rule(registry, rule_id, section, title, fix):
-    """Decorator: register ``check(model)`` as a Rule in the list ``registry``."""
-    def wrap(check):
-        registry.append(Rule(rule_id, section, title, fix, check))
-        return check
-    return wrap
 
 
 # -- the table of 2.2.7 -------------------------------------------------------------

@@ -4,9 +4,7 @@ capability flags (3.3.1, 4.3.1) and what the archive ships (2.3).
 
 import re
 
-from .fmi2_rulebase import Finding, effective_initial, rule
-
-RULES = []
+from .fmi2_rulebase import Finding, Rule, effective_initial
 
 DEPENDENCY_KINDS = ("dependent", "constant", "fixed", "tunable", "discrete")
 BOOLEAN_VALUES = ("true", "false", "1", "0")
@@ -50,9 +48,6 @@ def _listed(model, unknowns):
     return [(u, model.variable(u.index)) for u in unknowns]
 
 
-@rule(RULES, "fmi2-outputs", "2.2.8", "ModelStructure/Outputs lists every output once",
-      "list each causality=\"output\" variable once in <Outputs> (by its ScalarVariable "
-      "index) and nothing else")
 def check_outputs(model):
     out = []
     seen = set()
@@ -83,9 +78,6 @@ def _states(model):
     return states
 
 
-@rule(RULES, "fmi2-derivative", "2.2.7, 2.2.8", "derivative references and Derivatives",
-      "make Real/@derivative the ScalarVariable index of the state's (Real) variable, and "
-      "list in <Derivatives> only variables that have a derivative attribute")
 def check_derivative(model):
     out = []
     for v in model.variables:
@@ -135,9 +127,6 @@ def required_initial_unknowns(model):
     return required
 
 
-@rule(RULES, "fmi2-initial-unknowns", "2.2.8", "ModelStructure/InitialUnknowns complete",
-      "list in <InitialUnknowns>, ascending by index, exactly the outputs, states and "
-      "derivatives with initial approx/calculated and the calculatedParameters")
 def check_initial_unknowns(model):
     out = []
     listed = []
@@ -177,9 +166,6 @@ def _known(model, list_name, v, states):
     return v.index in states
 
 
-@rule(RULES, "fmi2-dependencies", "2.2.8", "dependencies in range, ascending, Knowns only",
-      "list as dependencies the ascending ScalarVariable indices of Knowns only (inputs, "
-      "states, the independent variable; at initialisation also initial=exact variables)")
 def check_dependencies(model):
     out = []
     states = _states(model)
@@ -210,9 +196,6 @@ def check_dependencies(model):
     return out
 
 
-@rule(RULES, "fmi2-dependencies-kind", "2.2.8", "dependenciesKind matches dependencies",
-      "give dependenciesKind only with dependencies, one kind per dependency, each of "
-      "dependent/constant/fixed/tunable/discrete")
 def check_dependencies_kind(model):
     out = []
     for list_name, unknowns in _lists(model):
@@ -240,9 +223,6 @@ def check_dependencies_kind(model):
 _C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
 
 
-@rule(RULES, "fmi2-capabilities", "3.3.1, 4.3.1", "capability flags well formed and consistent",
-      "write the flags as true/false, a valid C identifier as modelIdentifier, and set "
-      "canSerializeFMUstate only together with canGetAndSetFMUstate")
 def check_capabilities(model):
     out = []
     for iface, attrs in model.interfaces.items():
@@ -288,9 +268,6 @@ def _exports(data, function):
     return (function.encode() + b"\0") in data or (b"_" + function.encode() + b"\0") in data
 
 
-@rule(RULES, "fmi2-binaries", "2.3", "a binary or the sources for each declared interface",
-      "ship binaries/<platform>/<modelIdentifier>.so|.dll|.dylib exporting the functions the "
-      "declared interface and capabilities need (or the listed sources), or drop the declaration")
 def check_binaries(model):
     out = []
     for iface, attrs in model.interfaces.items():
@@ -322,3 +299,34 @@ def check_binaries(model):
                            "meaningful for a source code FMU)" if complete else ""),
                         warning=bool(complete)) for s in missing_sources]
     return out
+
+
+# -- the registry: the rules in the order they run and `validate --rules` lists them
+
+RULES = [
+    Rule("fmi2-outputs", "2.2.8", "ModelStructure/Outputs lists every output once",
+         "list each causality=\"output\" variable once in <Outputs> (by its ScalarVariable "
+         "index) and nothing else", check_outputs),
+    Rule("fmi2-derivative", "2.2.7, 2.2.8", "derivative references and Derivatives",
+         "make Real/@derivative the ScalarVariable index of the state's (Real) variable, and "
+         "list in <Derivatives> only variables that have a derivative attribute", check_derivative),
+    Rule("fmi2-initial-unknowns", "2.2.8", "ModelStructure/InitialUnknowns complete",
+         "list in <InitialUnknowns>, ascending by index, exactly the outputs, states and "
+         "derivatives with initial approx/calculated and the calculatedParameters",
+         check_initial_unknowns),
+    Rule("fmi2-dependencies", "2.2.8", "dependencies in range, ascending, Knowns only",
+         "list as dependencies the ascending ScalarVariable indices of Knowns only (inputs, "
+         "states, the independent variable; at initialisation also initial=exact variables)",
+         check_dependencies),
+    Rule("fmi2-dependencies-kind", "2.2.8", "dependenciesKind matches dependencies",
+         "give dependenciesKind only with dependencies, one kind per dependency, each of "
+         "dependent/constant/fixed/tunable/discrete", check_dependencies_kind),
+    Rule("fmi2-capabilities", "3.3.1, 4.3.1", "capability flags well formed and consistent",
+         "write the flags as true/false, a valid C identifier as modelIdentifier, and set "
+         "canSerializeFMUstate only together with canGetAndSetFMUstate", check_capabilities),
+    Rule("fmi2-binaries", "2.3", "a binary or the sources for each declared interface",
+         "ship binaries/<platform>/<modelIdentifier>.so|.dll|.dylib exporting the functions the "
+         "declared interface and capabilities need (or the listed sources), or drop the "
+         "declaration",
+         check_binaries),
+]

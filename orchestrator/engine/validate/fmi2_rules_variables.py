@@ -14,16 +14,15 @@ from .fmi2_rulebase import (
     INITIAL_ALLOWED,
     VARIABILITIES,
     Finding,
+    Rule,
     cell,
     effective_attr,
     effective_initial,
     invalid_cell_reason,
     is_finite,
     parse_number,
-    rule,
 )
 
-RULES = []
 MAX_VR = 2**32 - 1  # fmi2ValueReference is an unsigned int
 
 
@@ -31,9 +30,6 @@ def _f(rule_id, subject, message):
     return Finding(rule_id, subject, message)
 
 
-@rule(RULES, "fmi2-guid", "2.2.1", "guid present",
-      "write the FMU's GUID (the same string the binary checks in fmi2Instantiate) "
-      "into fmiModelDescription/@guid")
 def check_guid(model):
     guid = model.attrs.get("guid")
     if guid is None or not guid.strip():
@@ -42,9 +38,6 @@ def check_guid(model):
     return []
 
 
-@rule(RULES, "fmi2-default-experiment", "2.2.5", "DefaultExperiment values",
-      "give startTime/stopTime/tolerance/stepSize as numbers with stopTime >= startTime, "
-      "tolerance > 0 and stepSize > 0")
 def check_default_experiment(model):
     de = model.default_experiment
     if de is None:
@@ -69,8 +62,6 @@ def check_default_experiment(model):
     return out
 
 
-@rule(RULES, "fmi2-name-unique", "2.2.7", "variable names unique",
-      "rename one of the variables: a name identifies one ScalarVariable")
 def check_name_unique(model):
     seen = {}
     out = []
@@ -93,9 +84,6 @@ _IDENT = rf"{_B_NAME}(?:{_INDICES})?(?:\.{_B_NAME}(?:{_INDICES})?)*"
 STRUCTURED_NAME = re.compile(rf"(?:{_IDENT}|der\({_IDENT}(?:,[0-9]+)?\))")
 
 
-@rule(RULES, "fmi2-naming", "2.2.9", "names follow variableNamingConvention",
-      "use names of the structured grammar (a.b[1].c, der(x), quoted 'names' for other "
-      "characters) or declare variableNamingConvention=\"flat\"")
 def check_naming(model):
     convention = model.attrs.get("variableNamingConvention", "flat")
     if convention not in ("flat", "structured"):
@@ -111,8 +99,6 @@ def check_naming(model):
     return out
 
 
-@rule(RULES, "fmi2-value-reference", "2.2.7", "valueReference present and an unsigned int",
-      "give every ScalarVariable a valueReference between 0 and 4294967295")
 def check_value_reference(model):
     out = []
     for v in model.variables:
@@ -125,10 +111,6 @@ def check_value_reference(model):
     return out
 
 
-@rule(RULES, "fmi2-causality-variability", "2.2.7",
-      "causality x variability is a cell of the table",
-      "pick a combination the table allows (parameter: fixed/tunable; input: "
-      "discrete/continuous; output: constant/discrete/continuous; independent: continuous)")
 def check_causality_variability(model):
     out = []
     for v in model.variables:
@@ -145,8 +127,6 @@ def check_causality_variability(model):
     return out
 
 
-@rule(RULES, "fmi2-continuous-real", "2.2.7", "only Real variables are continuous",
-      "give a non-Real variable variability=\"discrete\" (or another non-continuous one)")
 def check_continuous_real(model):
     return [_f("fmi2-continuous-real", v.name,
                f"a {v.type} variable has variability=\"continuous\""
@@ -156,8 +136,6 @@ def check_continuous_real(model):
             if v.type is not None and v.type != "Real" and v.variability == "continuous"]
 
 
-@rule(RULES, "fmi2-independent", "2.2.7", "at most one independent variable, a Real",
-      "declare one Real variable with causality=\"independent\" (time), or none")
 def check_independent(model):
     ind = [v for v in model.variables if v.causality == "independent"]
     out = []
@@ -169,9 +147,6 @@ def check_independent(model):
     return out
 
 
-@rule(RULES, "fmi2-initial", "2.2.7", "initial allowed for the causality x variability cell",
-      "drop initial or use one the table allows (parameter/constant: exact; "
-      "calculatedParameter, fixed/tunable local: approx/calculated; input, independent: none)")
 def check_initial(model):
     out = []
     for v in model.variables:
@@ -188,9 +163,6 @@ def check_initial(model):
     return out
 
 
-@rule(RULES, "fmi2-start", "2.2.7", "start given exactly where required",
-      "give a start value when initial is exact/approx or causality is input; drop it when "
-      "initial is calculated or causality is independent")
 def check_start(model):
     out = []
     for v in model.variables:
@@ -215,8 +187,6 @@ def _bounds(model, v):
     return (lo, parse_number(lo, v.type)), (hi, parse_number(hi, v.type))
 
 
-@rule(RULES, "fmi2-min-max", "2.2.7", "min <= max",
-      "swap or correct min and max (of the variable or of its declaredType)")
 def check_min_max(model):
     out = []
     for v in model.variables:
@@ -228,8 +198,6 @@ def check_min_max(model):
     return out
 
 
-@rule(RULES, "fmi2-start-range", "2.2.7", "min <= start <= max",
-      "move start into [min, max] or widen the range")
 def check_start_range(model):
     out = []
     for v in model.variables:
@@ -248,8 +216,6 @@ def check_start_range(model):
     return out
 
 
-@rule(RULES, "fmi2-nominal", "2.2.7", "nominal > 0",
-      "give a positive, finite nominal (the magnitude used for scaling), or none")
 def check_nominal(model):
     out = []
     for v in model.variables:
@@ -269,8 +235,6 @@ def check_nominal(model):
     return out
 
 
-@rule(RULES, "fmi2-unit", "2.2.2", "every unit defined in UnitDefinitions",
-      "add <Unit name=...> to UnitDefinitions or correct the unit attribute")
 def check_unit(model):
     out = []
     holders = [(v.name, v.type, v.type_attrs) for v in model.variables]
@@ -283,9 +247,6 @@ def check_unit(model):
     return out
 
 
-@rule(RULES, "fmi2-display-unit", "2.2.2", "every displayUnit defined for its unit",
-      "add <DisplayUnit name=...> under the variable's Unit, or drop displayUnit "
-      "(the standard ignores an undefined one, which is never what was meant)")
 def check_display_unit(model):
     out = []
     holders = [(v.name, v.type, v.type_attrs, lambda a, v=v: effective_attr(model, v, a))
@@ -305,9 +266,6 @@ def check_display_unit(model):
     return out
 
 
-@rule(RULES, "fmi2-declared-type", "2.2.3", "every declaredType defined and of the same type",
-      "point declaredType at a SimpleType of TypeDefinitions with the variable's type element "
-      "(Real to Real, Enumeration to Enumeration ...)")
 def check_declared_type(model):
     out = []
     for v in model.variables:
@@ -338,10 +296,6 @@ def alias_sets(model):
     return {k: vs for k, vs in sets.items() if len(vs) > 1}
 
 
-@rule(RULES, "fmi2-vr-unique", "2.2.7",
-      "value references unique per type except aliases (at most one settable per set)",
-      "give each independently settable variable (parameter, input, or with a start value) "
-      "its own valueReference")
 def check_vr_unique(model):
     out = []
     for (base, vr), vs in sorted(alias_sets(model).items()):
@@ -355,9 +309,6 @@ def check_vr_unique(model):
     return out
 
 
-@rule(RULES, "fmi2-alias", "2.2.7", "alias sets consistent (unit, constants, independent)",
-      "give the aliased variables one unit, alias constants only with constants of the same "
-      "start value, and never alias the independent variable; else separate valueReferences")
 def check_alias(model):
     out = []
     for (base, vr), vs in sorted(alias_sets(model).items()):
@@ -381,3 +332,64 @@ def check_alias(model):
         if any(v.causality == "independent" for v in vs):
             out.append(_f("fmi2-alias", subject, "the independent variable has an alias"))
     return out
+
+
+# -- the registry: the rules in the order they run and `validate --rules` lists them
+
+RULES = [
+    Rule("fmi2-guid", "2.2.1", "guid present",
+         "write the FMU's GUID (the same string the binary checks in fmi2Instantiate) "
+         "into fmiModelDescription/@guid", check_guid),
+    Rule("fmi2-default-experiment", "2.2.5", "DefaultExperiment values",
+         "give startTime/stopTime/tolerance/stepSize as numbers with stopTime >= startTime, "
+         "tolerance > 0 and stepSize > 0", check_default_experiment),
+    Rule("fmi2-name-unique", "2.2.7", "variable names unique",
+         "rename one of the variables: a name identifies one ScalarVariable", check_name_unique),
+    Rule("fmi2-naming", "2.2.9", "names follow variableNamingConvention",
+         "use names of the structured grammar (a.b[1].c, der(x), quoted 'names' for other "
+         "characters) or declare variableNamingConvention=\"flat\"", check_naming),
+    Rule("fmi2-value-reference", "2.2.7", "valueReference present and an unsigned int",
+         "give every ScalarVariable a valueReference between 0 and 4294967295",
+         check_value_reference),
+    Rule("fmi2-causality-variability", "2.2.7", "causality x variability is a cell of the table",
+         "pick a combination the table allows (parameter: fixed/tunable; input: "
+         "discrete/continuous; output: constant/discrete/continuous; independent: continuous)",
+         check_causality_variability),
+    Rule("fmi2-continuous-real", "2.2.7", "only Real variables are continuous",
+         "give a non-Real variable variability=\"discrete\" (or another non-continuous one)",
+         check_continuous_real),
+    Rule("fmi2-independent", "2.2.7", "at most one independent variable, a Real",
+         "declare one Real variable with causality=\"independent\" (time), or none",
+         check_independent),
+    Rule("fmi2-initial", "2.2.7", "initial allowed for the causality x variability cell",
+         "drop initial or use one the table allows (parameter/constant: exact; "
+         "calculatedParameter, fixed/tunable local: approx/calculated; input, independent: none)",
+         check_initial),
+    Rule("fmi2-start", "2.2.7", "start given exactly where required",
+         "give a start value when initial is exact/approx or causality is input; drop it when "
+         "initial is calculated or causality is independent", check_start),
+    Rule("fmi2-min-max", "2.2.7", "min <= max",
+         "swap or correct min and max (of the variable or of its declaredType)", check_min_max),
+    Rule("fmi2-start-range", "2.2.7", "min <= start <= max",
+         "move start into [min, max] or widen the range", check_start_range),
+    Rule("fmi2-nominal", "2.2.7", "nominal > 0",
+         "give a positive, finite nominal (the magnitude used for scaling), or none",
+         check_nominal),
+    Rule("fmi2-unit", "2.2.2", "every unit defined in UnitDefinitions",
+         "add <Unit name=...> to UnitDefinitions or correct the unit attribute", check_unit),
+    Rule("fmi2-display-unit", "2.2.2", "every displayUnit defined for its unit",
+         "add <DisplayUnit name=...> under the variable's Unit, or drop displayUnit "
+         "(the standard ignores an undefined one, which is never what was meant)",
+         check_display_unit),
+    Rule("fmi2-declared-type", "2.2.3", "every declaredType defined and of the same type",
+         "point declaredType at a SimpleType of TypeDefinitions with the variable's type element "
+         "(Real to Real, Enumeration to Enumeration ...)", check_declared_type),
+    Rule("fmi2-vr-unique", "2.2.7",
+         "value references unique per type except aliases (at most one settable per set)",
+         "give each independently settable variable (parameter, input, or with a start value) "
+         "its own valueReference", check_vr_unique),
+    Rule("fmi2-alias", "2.2.7", "alias sets consistent (unit, constants, independent)",
+         "give the aliased variables one unit, alias constants only with constants of the same "
+         "start value, and never alias the independent variable; else separate valueReferences",
+         check_alias),
+]

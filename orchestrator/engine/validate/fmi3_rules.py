@@ -17,11 +17,10 @@ FMI 2.0 FMUs are not checked by these rules (status ``not-checked``).
 import math
 
 from .fmi2_model import ModelDescriptionUnreadable
-from .fmi2_rulebase import Finding, rule
+from .fmi2_rulebase import Finding, Rule
 from .fmi3_model import FLOAT_TYPES, INT_RANGE, read_fmu3
 
 CHECK_ID = "fmi3-rules"
-RULES = []
 LIB_EXTENSIONS = (".so", ".dll", ".dylib")
 
 # 2.4.7.4: A exact; B approx or calculated (default calculated); C exact, approx or
@@ -88,9 +87,6 @@ def _parse(type_, text):
 
 # -- the header and the interfaces ------------------------------------------------------------
 
-@rule(RULES, "fmi3-token", "2.4.1", "instantiationToken present",
-      "write the token the binary checks in fmi3Instantiate* into "
-      "fmiModelDescription/@instantiationToken")
 def check_token(model):
     token = model.attrs.get("instantiationToken")
     if token is None or not token.strip():
@@ -99,9 +95,6 @@ def check_token(model):
     return []
 
 
-@rule(RULES, "fmi3-binary", "2.5.1", "a binary or sources for every interface",
-      "ship binaries/<platform tuple>/<modelIdentifier>.so|.dll|.dylib (FMI 3.0 tuples such "
-      "as x86_64-linux, not FMI 2.0's linux64) or the sources/")
 def check_binary(model):
     if not model.interfaces:
         return [_f("fmi3-binary", "fmiModelDescription", "no CoSimulation, ModelExchange or "
@@ -125,8 +118,6 @@ def check_binary(model):
 
 # -- ModelVariables ----------------------------------------------------------------------------
 
-@rule(RULES, "fmi3-names-unique", "2.4.7", "variable names unique",
-      "give every variable its own name")
 def check_names(model):
     seen, out = set(), []
     for v in model.variables:
@@ -136,9 +127,6 @@ def check_names(model):
     return out
 
 
-@rule(RULES, "fmi3-vr-unique", "2.4.7", "value references unique across all types",
-      "give every variable its own valueReference: in FMI 3.0 they are unique over all "
-      "variables, not per type as in FMI 2.0")
 def check_vr_unique(model):
     out = []
     for vr, vs in model.by_vr().items():
@@ -159,9 +147,6 @@ def check_vr_unique(model):
     return out
 
 
-@rule(RULES, "fmi3-independent", "2.4.7.4", "at most one independent variable, a float",
-      "declare one variable with causality independent, of type Float64 (or Float32), "
-      "without start and initial")
 def check_independent(model):
     ind = [v for v in model.variables if v.causality == "independent"]
     out = [_f("fmi3-independent", v.name, f"a second independent variable (the first is "
@@ -176,9 +161,6 @@ def check_independent(model):
     return out
 
 
-@rule(RULES, "fmi3-causality-variability", "2.4.7.4", "causality x variability allowed",
-      "use a combination of the table of section 2.4.7.4 (e.g. a fixed output is a "
-      "calculatedParameter, an input is discrete or continuous)")
 def check_cells(model):
     out = []
     for v in model.variables:
@@ -194,16 +176,12 @@ def check_cells(model):
     return out
 
 
-@rule(RULES, "fmi3-continuous-float", "2.4.7.4", "only Float32/Float64 are continuous",
-      "make the variable discrete, or a Float64")
 def check_continuous(model):
     return [_f("fmi3-continuous-float", v.name, f"a {v.type} variable cannot be continuous")
             for v in model.variables
             if v.variability == "continuous" and v.type not in FLOAT_TYPES]
 
 
-@rule(RULES, "fmi3-initial", "2.4.7.4", "initial allowed for the cell",
-      "drop initial or use one the table allows for this causality and variability")
 def check_initial(model):
     out = []
     for v in model.variables:
@@ -218,8 +196,6 @@ def check_initial(model):
     return out
 
 
-@rule(RULES, "fmi3-start", "2.4.7.4", "start where required, none where not allowed",
-      "give start for initial exact/approx and inputs; drop it for initial calculated")
 def check_start(model):
     out = []
     for v in model.variables:
@@ -237,9 +213,6 @@ def check_start(model):
     return out
 
 
-@rule(RULES, "fmi3-start-value", "2.4.7.5", "start parses for its type, within min/max",
-      "write the start value in the variable's type (Boolean: true/false), within its "
-      "range, min and max")
 def check_start_value(model):
     out = []
     for v in model.variables:
@@ -271,9 +244,6 @@ def _attr(model, var, name):
     return declared[1].get(name) if declared else None
 
 
-@rule(RULES, "fmi3-structural-parameter", "2.4.7.4", "structural parameters fixed or tunable "
-      "with a start", "give the structuralParameter variability fixed or tunable, "
-      "initial exact and a start value")
 def check_structural(model):
     out = []
     for v in model.variables:
@@ -290,9 +260,6 @@ def check_structural(model):
     return out
 
 
-@rule(RULES, "fmi3-dimension", "2.4.7.5", "array dimensions: a size or a structural "
-      "parameter", "give each <Dimension> either start (an integer >= 0) or the "
-      "valueReference of a UInt64 structuralParameter or constant")
 def check_dimensions(model):
     out = []
     vrs = model.by_vr()
@@ -322,9 +289,6 @@ def check_dimensions(model):
     return out
 
 
-@rule(RULES, "fmi3-clocks", "2.4.7.5", "clocks well formed (the master does not run them)",
-      "give a Clock variability discrete, causality input, output or local and an "
-      "intervalVariability; list only Clock value references in clocks")
 def check_clocks(model):
     out = []
     vrs = model.by_vr()
@@ -352,8 +316,6 @@ def check_clocks(model):
     return out
 
 
-@rule(RULES, "fmi3-unit-defined", "2.4.2", "units and display units are defined",
-      "add the Unit (and its DisplayUnit) to UnitDefinitions, or drop the attribute")
 def check_units(model):
     out = []
     subjects = [(v.name, v.attrs) for v in model.variables]
@@ -369,8 +331,6 @@ def check_units(model):
     return out
 
 
-@rule(RULES, "fmi3-declared-type", "2.4.3", "declaredType exists and has the same type",
-      "name a type definition of the variable's own type (Float64Type for a Float64)")
 def check_declared_type(model):
     out = []
     for v in model.variables:
@@ -387,8 +347,6 @@ def check_declared_type(model):
     return out
 
 
-@rule(RULES, "fmi3-derivative-ref", "2.4.7.5", "derivative names a float variable",
-      "set derivative to the valueReference of the state (a Float variable)")
 def check_derivative_ref(model):
     out = []
     vrs = model.by_vr()
@@ -413,9 +371,6 @@ def _entry_var(model, entry):
     return found[0] if found else None
 
 
-@rule(RULES, "fmi3-structure-output", "2.4.8", "every output listed once as Output",
-      "list each variable of causality output once in ModelStructure/Output, and nothing "
-      "else")
 def check_outputs(model):
     out = []
     listed = {}
@@ -438,9 +393,6 @@ def check_outputs(model):
     return out
 
 
-@rule(RULES, "fmi3-structure-derivative", "2.4.8", "ContinuousStateDerivative lists the "
-      "state derivatives", "list each continuous variable with a derivative attribute "
-      "as ContinuousStateDerivative (Model Exchange), and only those")
 def check_state_derivatives(model):
     out = []
     listed = set()
@@ -462,10 +414,6 @@ def check_state_derivatives(model):
     return out
 
 
-@rule(RULES, "fmi3-structure-initial-unknown", "2.4.8", "InitialUnknown lists exactly the "
-      "unknowns of Initialization Mode", "list as InitialUnknown the outputs (not clocked) "
-      "and calculatedParameters with initial approx or calculated and (Model Exchange) the "
-      "states and state derivatives with initial approx or calculated; nothing else")
 def check_initial_unknowns(model):
     out = []
     vrs = model.by_vr()
@@ -500,9 +448,6 @@ def check_initial_unknowns(model):
     return out
 
 
-@rule(RULES, "fmi3-structure-event-indicator", "2.4.8", "EventIndicator names a continuous "
-      "float of a Model Exchange FMU", "list as EventIndicator only continuous Float "
-      "variables (local or output), in a Model Exchange FMU")
 def check_event_indicators(model):
     out = []
     entries = model.entries("EventIndicator")
@@ -522,9 +467,6 @@ def check_event_indicators(model):
     return out
 
 
-@rule(RULES, "fmi3-dependencies", "2.4.8", "dependencies name variables, kinds match",
-      "list valueReferences of existing variables in dependencies, and one kind of "
-      f"{', '.join(DEPENDENCY_KINDS)} per dependency in dependenciesKind")
 def check_dependencies(model):
     out = []
     vrs = model.by_vr()
@@ -547,6 +489,85 @@ def check_dependencies(model):
             out += [_f("fmi3-dependencies", subject, f"unknown dependency kind {k!r}")
                     for k in kinds if k not in DEPENDENCY_KINDS]
     return out
+
+
+# -- the registry: the rules in the order they run and `validate --rules` lists them
+
+RULES = [
+    Rule("fmi3-token", "2.4.1", "instantiationToken present",
+         "write the token the binary checks in fmi3Instantiate* into "
+         "fmiModelDescription/@instantiationToken", check_token),
+    Rule("fmi3-binary", "2.5.1", "a binary or sources for every interface",
+         "ship binaries/<platform tuple>/<modelIdentifier>.so|.dll|.dylib (FMI 3.0 tuples such "
+         "as x86_64-linux, not FMI 2.0's linux64) or the sources/", check_binary),
+    Rule("fmi3-names-unique", "2.4.7", "variable names unique",
+         "give every variable its own name", check_names),
+    Rule("fmi3-vr-unique", "2.4.7", "value references unique across all types",
+         "give every variable its own valueReference: in FMI 3.0 they are unique over all "
+         "variables, not per type as in FMI 2.0", check_vr_unique),
+    Rule("fmi3-independent", "2.4.7.4", "at most one independent variable, a float",
+         "declare one variable with causality independent, of type Float64 (or Float32), "
+         "without start and initial", check_independent),
+    Rule("fmi3-causality-variability", "2.4.7.4", "causality x variability allowed",
+         "use a combination of the table of section 2.4.7.4 (e.g. a fixed output is a "
+         "calculatedParameter, an input is discrete or continuous)", check_cells),
+    Rule("fmi3-continuous-float", "2.4.7.4", "only Float32/Float64 are continuous",
+         "make the variable discrete, or a Float64", check_continuous),
+    Rule("fmi3-initial", "2.4.7.4", "initial allowed for the cell",
+         "drop initial or use one the table allows for this causality and variability",
+         check_initial),
+    Rule("fmi3-start", "2.4.7.4", "start where required, none where not allowed",
+         "give start for initial exact/approx and inputs; drop it for initial calculated",
+         check_start),
+    Rule("fmi3-start-value", "2.4.7.5", "start parses for its type, within min/max",
+         "write the start value in the variable's type (Boolean: true/false), within its "
+         "range, min and max", check_start_value),
+    Rule("fmi3-structural-parameter", "2.4.7.4",
+         "structural parameters fixed or tunable "
+         "with a start",
+         "give the structuralParameter variability fixed or tunable, "
+         "initial exact and a start value", check_structural),
+    Rule("fmi3-dimension", "2.4.7.5",
+         "array dimensions: a size or a structural "
+         "parameter",
+         "give each <Dimension> either start (an integer >= 0) or the "
+         "valueReference of a UInt64 structuralParameter or constant", check_dimensions),
+    Rule("fmi3-clocks", "2.4.7.5", "clocks well formed (the master does not run them)",
+         "give a Clock variability discrete, causality input, output or local and an "
+         "intervalVariability; list only Clock value references in clocks", check_clocks),
+    Rule("fmi3-unit-defined", "2.4.2", "units and display units are defined",
+         "add the Unit (and its DisplayUnit) to UnitDefinitions, or drop the attribute",
+         check_units),
+    Rule("fmi3-declared-type", "2.4.3", "declaredType exists and has the same type",
+         "name a type definition of the variable's own type (Float64Type for a Float64)",
+         check_declared_type),
+    Rule("fmi3-derivative-ref", "2.4.7.5", "derivative names a float variable",
+         "set derivative to the valueReference of the state (a Float variable)",
+         check_derivative_ref),
+    Rule("fmi3-structure-output", "2.4.8", "every output listed once as Output",
+         "list each variable of causality output once in ModelStructure/Output, and nothing "
+         "else", check_outputs),
+    Rule("fmi3-structure-derivative", "2.4.8",
+         "ContinuousStateDerivative lists the "
+         "state derivatives",
+         "list each continuous variable with a derivative attribute "
+         "as ContinuousStateDerivative (Model Exchange), and only those", check_state_derivatives),
+    Rule("fmi3-structure-initial-unknown", "2.4.8",
+         "InitialUnknown lists exactly the "
+         "unknowns of Initialization Mode",
+         "list as InitialUnknown the outputs (not clocked) "
+         "and calculatedParameters with initial approx or calculated and (Model Exchange) the "
+         "states and state derivatives with initial approx or calculated; nothing else",
+         check_initial_unknowns),
+    Rule("fmi3-structure-event-indicator", "2.4.8",
+         "EventIndicator names a continuous "
+         "float of a Model Exchange FMU",
+         "list as EventIndicator only continuous Float "
+         "variables (local or output), in a Model Exchange FMU", check_event_indicators),
+    Rule("fmi3-dependencies", "2.4.8", "dependencies name variables, kinds match",
+         "list valueReferences of existing variables in dependencies, and one kind of "
+         f"{', '.join(DEPENDENCY_KINDS)} per dependency in dependenciesKind", check_dependencies),
+]
 
 
 assert len({r.id for r in RULES}) == len(RULES), "duplicate rule id"
