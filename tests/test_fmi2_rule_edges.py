@@ -258,6 +258,237 @@ def test_edge_that_fails(rule, case):
         assert found == [rule]
 
 
+# -- what each failing edge says: every finding (rule, subject, message), in rule order --------
+#
+# The messages are what a user reads in `validate`'s output; a rule that flags the right
+# variable but says the wrong thing (the wrong bound, the wrong index, the wrong list) fails here.
+
+SAYS = {
+    ("fmi2-guid", "a guid of blanks"): [
+        ("fmi2-guid", "fmiModelDescription",
+         "the guid attribute is empty"),
+    ],
+    ("fmi2-default-experiment", "stopTime a hair before startTime"): [
+        ("fmi2-default-experiment", "DefaultExperiment/@stopTime",
+         "stopTime 0.9999999999 is before startTime 1"),
+    ],
+    ("fmi2-default-experiment", "tolerance 0"): [
+        ("fmi2-default-experiment", "DefaultExperiment/@tolerance",
+         "0 is not > 0"),
+    ],
+    ("fmi2-default-experiment", "stepSize 0"): [
+        ("fmi2-default-experiment", "DefaultExperiment/@stepSize",
+         "0 is not > 0"),
+    ],
+    ("fmi2-default-experiment", "stopTime inf"): [
+        ("fmi2-default-experiment", "DefaultExperiment/@stopTime",
+         "'inf' is not a finite number"),
+    ],
+    ("fmi2-name-unique", "a name repeated"): [
+        ("fmi2-name-unique", "g",
+         "ScalarVariable 7 has the name of ScalarVariable 6"),
+    ],
+    ("fmi2-naming", "empty indices"): [
+        ("fmi2-naming", "wheel[].angle",
+         "does not parse as a structured name (2.2.9 grammar)"),
+    ],
+    ("fmi2-naming", "an empty part"): [
+        ("fmi2-naming", "wheel..angle",
+         "does not parse as a structured name (2.2.9 grammar)"),
+    ],
+    ("fmi2-naming", "an unknown convention"): [
+        ("fmi2-naming", "fmiModelDescription/@variableNamingConvention",
+         "'Structured' is neither 'flat' nor 'structured'"),
+    ],
+    ("fmi2-value-reference", "one more"): [
+        ("fmi2-value-reference", "e",
+         "valueReference '4294967296' is not an unsigned 32-bit integer"),
+    ],
+    ("fmi2-value-reference", "a signed one"): [
+        ("fmi2-value-reference", "e",
+         "valueReference '-6' is not an unsigned 32-bit integer"),
+    ],
+    ("fmi2-causality-variability", "a discrete parameter"): [
+        ("fmi2-causality-variability", "e",
+         "causality=parameter with variability=discrete is not allowed: parameters are fixed or "
+         "tunable by definition"),
+    ],
+    ("fmi2-continuous-real", "a continuous Integer"): [
+        ("fmi2-continuous-real", "bounces",
+         'a Integer variable has variability="continuous"'),
+    ],
+    ("fmi2-independent", "a second one"): [
+        ("fmi2-independent", "time, t2",
+         '2 variables have causality="independent"'),
+    ],
+    ("fmi2-initial", "a calculatedParameter with initial=exact"): [
+        ("fmi2-initial", "g2",
+         "initial=exact with causality=calculatedParameter, variability=fixed: the table allows "
+         "one of approx, calculated"),
+    ],
+    ("fmi2-start", "initial=approx without one"): [
+        ("fmi2-start", "wheel[1].angle",
+         "no start value although initial=approx"),
+    ],
+    ("fmi2-start", "a calculated output with one"): [
+        ("fmi2-start", "bounces",
+         "start=0 although initial=calculated"),
+    ],
+    ("fmi2-min-max", "min a hair above max"): [
+        ("fmi2-min-max", "e",
+         "min=0.7000000001 is greater than max=0.7"),
+    ],
+    ("fmi2-min-max", "max below the declared type's min"): [
+        ("fmi2-min-max", "g",
+         "min=0 is greater than max=-1"),
+    ],
+    ("fmi2-start-range", "start a hair below min"): [
+        ("fmi2-start-range", "e",
+         "start=0.4999999999 is below min=0.5"),
+    ],
+    ("fmi2-start-range", "start a hair above max"): [
+        ("fmi2-start-range", "e",
+         "start=1.0000000001 is above max=1"),
+    ],
+    ("fmi2-start-range", "start below the declared type's min"): [
+        ("fmi2-start-range", "g",
+         "start=-1e-9 is below min=0"),
+    ],
+    ("fmi2-nominal", "nominal -0"): [
+        ("fmi2-nominal", "e",
+         "nominal=-0.0 is not a positive number"),
+    ],
+    ("fmi2-nominal", "nominal inf"): [
+        ("fmi2-nominal", "e",
+         "nominal=inf is not a positive number"),
+    ],
+    ("fmi2-nominal", "a type's nominal 0"): [
+        ("fmi2-nominal", "g",
+         "nominal=0 is not a positive number"),
+        ("fmi2-nominal", "g2",
+         "nominal=0 is not a positive number"),
+        ("fmi2-nominal", "type Acceleration",
+         "nominal=0 is not positive"),
+    ],
+    ("fmi2-unit", "the unit in another case"): [
+        ("fmi2-unit", "e",
+         "unit 'S' is not defined in UnitDefinitions"),
+    ],
+    ("fmi2-display-unit", "the display unit in another case"): [
+        ("fmi2-display-unit", "body.h",
+         "displayUnit 'MM' is not a DisplayUnit of unit 'm'"),
+    ],
+    ("fmi2-display-unit", "a display unit without a unit"): [
+        ("fmi2-display-unit", "e",
+         "displayUnit 'mm' without a unit to convert from"),
+    ],
+    ("fmi2-declared-type", "a Real of an Enumeration type"): [
+        ("fmi2-declared-type", "e",
+         "a Real variable declares type 'Mode', which is a Enumeration"),
+    ],
+    ("fmi2-vr-unique", "two with a start"): [
+        ("fmi2-vr-unique", "e, wheel[1].angle",
+         "2 non-constant Real variables with start values share valueReference 6: aliases have "
+         "one value, so at most one of them may have a start value"),
+    ],
+    ("fmi2-alias", "aliases of two units"): [
+        ("fmi2-alias", "valueReference 1 (Real: body.h, h_out)",
+         "aliases (one value) with different units (body.h: m, h_out: m/s)"),
+    ],
+    ("fmi2-outputs", "an output twice"): [
+        ("fmi2-outputs", "bounces",
+         "listed twice in Outputs (index 10)"),
+    ],
+    ("fmi2-initial-unknowns", "two swapped"): [
+        ("fmi2-initial-unknowns", "InitialUnknowns",
+         "not ordered by ScalarVariable index"),
+    ],
+    ("fmi2-initial-unknowns", "one listed twice"): [
+        ("fmi2-initial-unknowns", "g2",
+         "listed twice in InitialUnknowns"),
+    ],
+    ("fmi2-dependencies", "a repeated index"): [
+        ("fmi2-dependencies", "bounces (Outputs)",
+         "dependencies '2 9 9' are not strictly ascending"),
+    ],
+    ("fmi2-dependencies", "descending"): [
+        ("fmi2-dependencies", "bounces (Outputs)",
+         "dependencies '9 2' are not strictly ascending"),
+    ],
+    ("fmi2-dependencies", "one past the last index"): [
+        ("fmi2-dependencies", "bounces (Outputs)",
+         "dependencies 14 not ScalarVariable indices (1..13)"),
+    ],
+    ("fmi2-dependencies", "index 0"): [
+        ("fmi2-dependencies", "bounces (Outputs)",
+         "dependencies 0 not ScalarVariable indices (1..13)"),
+    ],
+    ("fmi2-dependencies", "itself"): [
+        ("fmi2-dependencies", "bounces (Outputs)",
+         "depends on itself"),
+    ],
+    ("fmi2-dependencies-kind", "one kind fewer"): [
+        ("fmi2-dependencies-kind", "bounces (Outputs)",
+         "1 dependenciesKind for 2 dependencies"),
+    ],
+    ("fmi2-dependencies-kind", "an unknown kind"): [
+        ("fmi2-dependencies-kind", "bounces (Outputs)",
+         "unknown dependenciesKind Dependent"),
+    ],
+    ("fmi2-derivative", "one past the last index"): [
+        ("fmi2-derivative", "der(body.h)",
+         "derivative='14' is not a ScalarVariable index (1..13)"),
+    ],
+    ("fmi2-derivative", "index 0"): [
+        ("fmi2-derivative", "der(body.h)",
+         "derivative='0' is not a ScalarVariable index (1..13)"),
+    ],
+    ("fmi2-derivative", "its own derivative"): [
+        ("fmi2-derivative", "der(body.h)",
+         "is declared its own derivative"),
+    ],
+    ("fmi2-capabilities", "a boolean as yes"): [
+        ("fmi2-capabilities", "CoSimulation/@canHandleVariableCommunicationStepSize",
+         "'yes' is not a boolean"),
+    ],
+    ("fmi2-capabilities", "-1 event indicators"): [
+        ("fmi2-capabilities", "fmiModelDescription/@numberOfEventIndicators",
+         "'-1' is not a non-negative integer"),
+    ],
+    ("fmi2-capabilities", "a modelIdentifier starting with a digit"): [
+        ("fmi2-capabilities", "CoSimulation/@modelIdentifier",
+         "'1faulty' is not a C identifier (it prefixes the binary's functions and names the "
+         "binary)"),
+        ("fmi2-binaries", "CoSimulation",
+         "no binaries/<platform>/1faulty.so|.dll|.dylib and no SourceFiles"),
+    ],
+    ("fmi2-binaries", "one function missing"): [
+        ("fmi2-binaries", "binaries/linux64/faulty.so",
+         "does not export 1 function(s) CoSimulation with its declared capabilities needs: "
+         "fmi2GetStringStatus"),
+    ],
+    ("fmi2-binaries", "a function only as the prefix of a longer name"): [
+        ("fmi2-binaries", "binaries/linux64/faulty.so",
+         "does not export 1 function(s) CoSimulation with its declared capabilities needs: "
+         "fmi2GetStringStatus"),
+    ],
+}
+
+
+def test_every_failing_edge_has_its_findings_written_down():
+    assert set(SAYS) == {(rule, what) for rule, (_, failing) in EDGES.items()
+                         for what, _ in failing}
+
+
+@pytest.mark.parametrize(("rule", "what", "case"), [
+    pytest.param(rule, what, case, id=f"{rule}: {what}")
+    for rule, (_, failing) in EDGES.items() for what, case in failing])
+def test_what_a_failing_edge_says(rule, what, case):
+    found = fmi2_rules.check_model(model_of(case))
+    assert [(f.rule, f.subject, f.message) for f in found] == SAYS[rule, what]
+    assert not any(f.warning for f in found)
+
+
 # -- what the findings say, and the helpers the rules share -----------------------------------
 
 @pytest.mark.parametrize(("rule", "case"), [
