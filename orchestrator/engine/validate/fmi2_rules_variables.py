@@ -309,6 +309,14 @@ def check_vr_unique(model):
     return out
 
 
+def _value(text, type_name):
+    """A start value as the value it stands for: a number, a String as written, and a
+    Boolean's xs:boolean forms 1/0 as true/false."""
+    if type_name == "Boolean":
+        return {"1": "true", "0": "false"}.get(text, text)
+    return text if type_name == "String" else parse_number(text, type_name)
+
+
 def check_alias(model):
     out = []
     for (base, vr), vs in sorted(alias_sets(model).items()):
@@ -318,8 +326,7 @@ def check_alias(model):
         if constants and len(constants) != len(vs):
             out.append(_f("fmi2-alias", subject,
                           "mixes constants with variables that change"))
-        starts = {parse_number(v.start, v.type) if base != "String" and base != "Boolean"
-                  else v.start for v in constants}
+        starts = {_value(v.start, v.type) for v in constants}
         if len(starts) > 1:
             out.append(_f("fmi2-alias", subject, "constant aliases with different start values"))
         if base == "Real":
