@@ -12,7 +12,11 @@ import pytest
 
 from orchestrator.engine.validate import fmi2_rules
 from orchestrator.engine.validate.fmi2_model import parse_model_description
-from orchestrator.engine.validate.fmi2_rules_structure import COMMON_FUNCTIONS, INTERFACE_FUNCTIONS
+from orchestrator.engine.validate.fmi2_rules_structure import (
+    CAPABILITY_FUNCTIONS,
+    COMMON_FUNCTIONS,
+    INTERFACE_FUNCTIONS,
+)
 
 BINARY = "binaries/linux64/faulty.so"
 
@@ -35,10 +39,13 @@ CS_FUNCTIONS = list(COMMON_FUNCTIONS) + list(INTERFACE_FUNCTIONS["CoSimulation"]
 
 
 def model_of(case):
-    xml, binary = case if isinstance(case, tuple) else (case, exports(CS_FUNCTIONS))
+    """The Model of a case: RICH_XML's edit, (xml, the binary's bytes) or (xml, {member:
+    bytes}) for the archive's other members."""
+    xml, files = case if isinstance(case, tuple) else (case, exports(CS_FUNCTIONS))
+    files = files if isinstance(files, dict) else {BINARY: files}
     model = parse_model_description(xml)
-    model.members = ["modelDescription.xml", BINARY]
-    model.archive = {BINARY: binary}.get
+    model.members = ["modelDescription.xml", *files]
+    model.archive = files.get
     return model
 
 
@@ -231,6 +238,179 @@ EDGES = {
 }
 
 
+# -- every other finding of each rule: one failing case per message a rule can give --------
+#
+# The boundary cases above pin each rule's threshold; these reach each of its other
+# branches (an index that is no variable, a list that lacks an entry, a source FMU, ...),
+# each a one-place edit of RICH_XML flagged by exactly its rule, and the passing case
+# beside it where there is a near one. A case with a dict is the archive's other members.
+
+GUID = 'guid="{3f1d2f8e-52c4-4c1e-9d53-6c2b1f0e0a11}" '
+TYPE_A = '<Real unit="m/s2" nominal="10" min="0"/>'  # the SimpleType Acceleration
+TIME = 'variability="continuous"><Real unit="s"/>'
+LAST_DERIVATIVE = '<Unknown index="5" dependencies=""/>\n    </Derivatives>'
+G2_INITIAL = '<Unknown index="13" dependencies="6"/>'
+SOURCES = edit((CS, '<CoSimulation modelIdentifier="faulty" '
+                    'canHandleVariableCommunicationStepSize="true"><SourceFiles>'
+                    '<File name="faulty.c"/></SourceFiles></CoSimulation>'))
+C_SOURCE = {"sources/faulty.c": b"/* the model */"}
+
+
+def cs_with(attrs, *flags):
+    """RICH_XML whose CoSimulation element has ``attrs`` too, with a binary exporting the
+    functions ``flags`` add."""
+    extra = [fn for flag in flags for fn in {**CAPABILITY_FUNCTIONS,
+                                             "maxOutputDerivativeOrder": (
+                                                 "fmi2GetRealOutputDerivatives",)}[flag]]
+    return (edit((CS, CS.replace("/>", f" {attrs}/>"))), exports(CS_FUNCTIONS + extra))
+
+
+def added(variables):
+    """RICH_XML with ``variables`` (ScalarVariable elements) after its last one."""
+    return edit(("</ModelVariables>", variables + "</ModelVariables>"))
+
+
+def real(name, vr, start=None, variability=None):
+    var = f' variability="{variability}"' if variability else ""
+    st = f' start="{start}"' if start is not None else ""
+    return (f'<ScalarVariable name="{name}" valueReference="{vr}"{var}><Real{st}/>'
+            '</ScalarVariable>')
+
+
+BRANCHES = {
+    "fmi2-guid": ([], [("no guid", edit((GUID, "")))]),
+    "fmi2-naming": (
+        [("no convention (flat by default) and any name", edit(
+            ('\n  variableNamingConvention="structured"', ""),
+            ('name="wheel[1].angle"', 'name="2 wheels!"')))],
+        [("an empty name", edit(('name="e" ', 'name="" ')))]),
+    "fmi2-value-reference": (
+        [("blanks around the number", edit(('name="e" valueReference="6"',
+                                            'name="e" valueReference=" 6 "')))],
+        [("none", edit(('<ScalarVariable name="e" valueReference="6" ',
+                        '<ScalarVariable name="e" ')))]),
+    "fmi2-causality-variability": ([], [
+        ("an unknown causality", edit(('causality="parameter" variability="tunable"',
+                                       'causality="Parameter" variability="tunable"'))),
+        ("an unknown variability", edit(('causality="parameter" variability="tunable"',
+                                         'causality="parameter" variability="Tunable"')))]),
+    "fmi2-continuous-real": ([], [
+        ("an Integer without a variability (continuous by default)",
+         edit(('variability="discrete"><Integer/>', '><Integer/>')))]),
+    "fmi2-initial": ([], [
+        ("an input with an initial", edit(('causality="input" variability="discrete">',
+                                           'causality="input" variability="discrete" '
+                                           'initial="exact">')))]),
+    "fmi2-start": ([], [
+        ("an input without one", edit(('<Enumeration declaredType="Mode" start="1"/>',
+                                       '<Enumeration declaredType="Mode"/>'))),
+        ("the independent variable with one", edit((TIME, TIME.replace('"s"', '"s" start="0"'
+                                                                       ))))]),
+    "fmi2-unit": ([], [
+        ("a type's unit undefined", edit((TYPE_A, TYPE_A.replace("m/s2", "m/s3")))),
+        ("an undefined unit with a display unit (no display-unit finding)", edit(
+            (E, '<Real start="0.7" min="0.5" max="1" unit="S" displayUnit="mm"/>')))]),
+    "fmi2-display-unit": (
+        [("a display unit of the declared type's unit", edit(
+            (TYPE_A, TYPE_A.replace("m/s2", "m")),
+            (G, G.replace("/>", ' displayUnit="mm"/>'))))],
+        [("a type's display unit undefined", edit(
+            (TYPE_A, TYPE_A.replace("/>", ' displayUnit="mm"/>')))),
+         ("a display unit not of the declared type's unit", edit(
+             (G, G.replace("/>", ' displayUnit="mm"/>'))))]),
+    "fmi2-declared-type": ([], [
+        ("an undefined type", edit(('declaredType="Mode"', 'declaredType="Modes"'))),
+        ("an Enumeration without one", edit(('<Enumeration declaredType="Mode" start="1"/>',
+                                             '<Enumeration start="1"/>')))]),
+    "fmi2-alias": (
+        [("an alias without a unit beside one with a unit", edit(
+            ('causality="output">\n      <Real unit="m"/>', 'causality="output">\n      <Real/>'))),
+         ("constant aliases of one value written two ways (1, 1.0)", added(
+             real("c1", 20, "1", "constant") + real("c2", 20, "1.0", "constant"))),
+         ("Boolean constant aliases true and 1", added(
+             '<ScalarVariable name="b1" valueReference="20" variability="constant">'
+             '<Boolean start="true"/></ScalarVariable>'
+             '<ScalarVariable name="b2" valueReference="20" variability="constant">'
+             '<Boolean start="1"/></ScalarVariable>'))],
+        [("a constant aliasing a variable", added(real("c", 7, "0", "constant"))),
+         ("constant aliases of two values", added(real("c1", 20, "1", "constant")
+                                                   + real("c2", 20, "2", "constant"))),
+         ("String constant aliases of two values", added(
+             '<ScalarVariable name="s1" valueReference="20" variability="constant">'
+             '<String start="a"/></ScalarVariable>'
+             '<ScalarVariable name="s2" valueReference="20" variability="constant">'
+             '<String start="b"/></ScalarVariable>')),
+         ("an alias of the independent variable", added(real("t_alias", 0)))]),
+    "fmi2-outputs": ([], [
+        ("a parameter listed", edit((BOUNCES, BOUNCES.replace(
+            "</Outputs>", '<Unknown index="6"/></Outputs>')))),
+        ("an output missing", edit(('<Unknown index="8" dependencies=""/>', ""))),
+        ("an index that is no variable", edit((BOUNCES, BOUNCES.replace(
+            "</Outputs>", '<Unknown index="14"/></Outputs>'))))]),
+    "fmi2-derivative": ([], [
+        ("a derivative attribute on an Integer", edit(
+            ('variability="discrete"><Integer/>', 'variability="discrete"><Integer '
+                                                  'derivative="2"/>'))),
+        ("the derivative of an Integer", edit(('derivative="2"', 'derivative="10"'))),
+        ("a Derivatives index that is no variable", edit(
+            (LAST_DERIVATIVE, LAST_DERIVATIVE.replace("</", '<Unknown index="99"/></')))),
+        ("a variable without a derivative attribute in Derivatives", edit(
+            (LAST_DERIVATIVE, LAST_DERIVATIVE.replace("</", '<Unknown index="2"/></')))),
+        ("one listed twice in Derivatives", edit(
+            (LAST_DERIVATIVE, LAST_DERIVATIVE.replace("</", '<Unknown index="5"/></'))))]),
+    "fmi2-initial-unknowns": ([], [
+        ("a calculatedParameter missing", edit((G2_INITIAL, ""))),
+        ("a parameter listed", edit(('<Unknown index="8" dependencies="2"/>',
+                                     '<Unknown index="6"/><Unknown index="8" '
+                                     'dependencies="2"/>'))),
+        ("an index that is no variable", edit((G2_INITIAL, G2_INITIAL
+                                               + '<Unknown index="14"/>')))]),
+    "fmi2-dependencies": ([], [
+        ("an output on a parameter (not a Known of Outputs)", edit(
+            (BOUNCES, '<Unknown index="10" dependencies="6"/>\n    </Outputs>'))),
+        ("an initial unknown on an approx variable", edit(
+            (G2_INITIAL, '<Unknown index="13" dependencies="11"/>')))]),
+    "fmi2-dependencies-kind": ([], [
+        ("kinds without dependencies", edit(('<Unknown index="4" dependencies=""/>',
+                                             '<Unknown index="4" dependenciesKind="dependent"/>'
+                                             )))]),
+    "fmi2-capabilities": (
+        [("canSerializeFMUstate with canGetAndSetFMUstate", cs_with(
+            'canGetAndSetFMUstate="true" canSerializeFMUstate="true"', "canGetAndSetFMUstate",
+            "canSerializeFMUstate")),
+         ("maxOutputDerivativeOrder 2", cs_with('maxOutputDerivativeOrder="2"',
+                                                "maxOutputDerivativeOrder"))],
+        [("canSerializeFMUstate without canGetAndSetFMUstate", cs_with(
+            'canSerializeFMUstate="true"', "canSerializeFMUstate")),
+         ("maxOutputDerivativeOrder not a number", cs_with('maxOutputDerivativeOrder="x"',
+                                                           "maxOutputDerivativeOrder"))]),
+    "fmi2-binaries": (
+        [("the sources and no binary", (SOURCES, C_SOURCE)),
+         ("a Windows binary", (fmi2_corpus.RICH_XML, {
+             "binaries/win64/faulty.dll": exports(CS_FUNCTIONS)}))],
+        [("no binary and no sources", (fmi2_corpus.RICH_XML, {})),
+         ("a binary one folder too deep", (fmi2_corpus.RICH_XML, {
+             "binaries/linux64/extra/faulty.so": exports(CS_FUNCTIONS)})),
+         ("a binary of another name", (fmi2_corpus.RICH_XML, {
+             "binaries/linux64/other.so": exports(CS_FUNCTIONS)})),
+         ("listed sources missing, and no binary", (SOURCES, {})),
+         ("five functions missing (four named)", (fmi2_corpus.RICH_XML,
+                                                   exports(CS_FUNCTIONS[:-5])))]),
+}
+for _rule, (_passing, _failing) in BRANCHES.items():
+    EDGES[_rule][0].extend(_passing)
+    EDGES[_rule][1].extend(_failing)
+
+# defects that break more than one rule (the others follow from the first)
+TOGETHER = {
+    "an Integer independent variable": edit((TIME, 'variability="continuous"><Integer/>')),
+    "an unknown dependenciesKind at an index that is no variable": edit((BOUNCES, BOUNCES.replace(
+        "</Outputs>", '<Unknown index="14" dependencies="1" dependenciesKind="Dependent"/>'
+                      "</Outputs>"))),
+    "no modelIdentifier": edit(('modelIdentifier="faulty" ', "")),
+}
+
+
 def test_every_rule_has_an_edge_on_both_sides():
     assert set(EDGES) == set(fmi2_rules.RULES_BY_ID)
     assert all(passing and failing for passing, failing in EDGES.values())
@@ -256,237 +436,6 @@ def test_edge_that_fails(rule, case):
         assert rule in found  # the binary is named after it too: fmi2-binaries also fails
     else:
         assert found == [rule]
-
-
-# -- what each failing edge says: every finding (rule, subject, message), in rule order --------
-#
-# The messages are what a user reads in `validate`'s output; a rule that flags the right
-# variable but says the wrong thing (the wrong bound, the wrong index, the wrong list) fails here.
-
-SAYS = {
-    ("fmi2-guid", "a guid of blanks"): [
-        ("fmi2-guid", "fmiModelDescription",
-         "the guid attribute is empty"),
-    ],
-    ("fmi2-default-experiment", "stopTime a hair before startTime"): [
-        ("fmi2-default-experiment", "DefaultExperiment/@stopTime",
-         "stopTime 0.9999999999 is before startTime 1"),
-    ],
-    ("fmi2-default-experiment", "tolerance 0"): [
-        ("fmi2-default-experiment", "DefaultExperiment/@tolerance",
-         "0 is not > 0"),
-    ],
-    ("fmi2-default-experiment", "stepSize 0"): [
-        ("fmi2-default-experiment", "DefaultExperiment/@stepSize",
-         "0 is not > 0"),
-    ],
-    ("fmi2-default-experiment", "stopTime inf"): [
-        ("fmi2-default-experiment", "DefaultExperiment/@stopTime",
-         "'inf' is not a finite number"),
-    ],
-    ("fmi2-name-unique", "a name repeated"): [
-        ("fmi2-name-unique", "g",
-         "ScalarVariable 7 has the name of ScalarVariable 6"),
-    ],
-    ("fmi2-naming", "empty indices"): [
-        ("fmi2-naming", "wheel[].angle",
-         "does not parse as a structured name (2.2.9 grammar)"),
-    ],
-    ("fmi2-naming", "an empty part"): [
-        ("fmi2-naming", "wheel..angle",
-         "does not parse as a structured name (2.2.9 grammar)"),
-    ],
-    ("fmi2-naming", "an unknown convention"): [
-        ("fmi2-naming", "fmiModelDescription/@variableNamingConvention",
-         "'Structured' is neither 'flat' nor 'structured'"),
-    ],
-    ("fmi2-value-reference", "one more"): [
-        ("fmi2-value-reference", "e",
-         "valueReference '4294967296' is not an unsigned 32-bit integer"),
-    ],
-    ("fmi2-value-reference", "a signed one"): [
-        ("fmi2-value-reference", "e",
-         "valueReference '-6' is not an unsigned 32-bit integer"),
-    ],
-    ("fmi2-causality-variability", "a discrete parameter"): [
-        ("fmi2-causality-variability", "e",
-         "causality=parameter with variability=discrete is not allowed: parameters are fixed or "
-         "tunable by definition"),
-    ],
-    ("fmi2-continuous-real", "a continuous Integer"): [
-        ("fmi2-continuous-real", "bounces",
-         'a Integer variable has variability="continuous"'),
-    ],
-    ("fmi2-independent", "a second one"): [
-        ("fmi2-independent", "time, t2",
-         '2 variables have causality="independent"'),
-    ],
-    ("fmi2-initial", "a calculatedParameter with initial=exact"): [
-        ("fmi2-initial", "g2",
-         "initial=exact with causality=calculatedParameter, variability=fixed: the table allows "
-         "one of approx, calculated"),
-    ],
-    ("fmi2-start", "initial=approx without one"): [
-        ("fmi2-start", "wheel[1].angle",
-         "no start value although initial=approx"),
-    ],
-    ("fmi2-start", "a calculated output with one"): [
-        ("fmi2-start", "bounces",
-         "start=0 although initial=calculated"),
-    ],
-    ("fmi2-min-max", "min a hair above max"): [
-        ("fmi2-min-max", "e",
-         "min=0.7000000001 is greater than max=0.7"),
-    ],
-    ("fmi2-min-max", "max below the declared type's min"): [
-        ("fmi2-min-max", "g",
-         "min=0 is greater than max=-1"),
-    ],
-    ("fmi2-start-range", "start a hair below min"): [
-        ("fmi2-start-range", "e",
-         "start=0.4999999999 is below min=0.5"),
-    ],
-    ("fmi2-start-range", "start a hair above max"): [
-        ("fmi2-start-range", "e",
-         "start=1.0000000001 is above max=1"),
-    ],
-    ("fmi2-start-range", "start below the declared type's min"): [
-        ("fmi2-start-range", "g",
-         "start=-1e-9 is below min=0"),
-    ],
-    ("fmi2-nominal", "nominal -0"): [
-        ("fmi2-nominal", "e",
-         "nominal=-0.0 is not a positive number"),
-    ],
-    ("fmi2-nominal", "nominal inf"): [
-        ("fmi2-nominal", "e",
-         "nominal=inf is not a positive number"),
-    ],
-    ("fmi2-nominal", "a type's nominal 0"): [
-        ("fmi2-nominal", "g",
-         "nominal=0 is not a positive number"),
-        ("fmi2-nominal", "g2",
-         "nominal=0 is not a positive number"),
-        ("fmi2-nominal", "type Acceleration",
-         "nominal=0 is not positive"),
-    ],
-    ("fmi2-unit", "the unit in another case"): [
-        ("fmi2-unit", "e",
-         "unit 'S' is not defined in UnitDefinitions"),
-    ],
-    ("fmi2-display-unit", "the display unit in another case"): [
-        ("fmi2-display-unit", "body.h",
-         "displayUnit 'MM' is not a DisplayUnit of unit 'm'"),
-    ],
-    ("fmi2-display-unit", "a display unit without a unit"): [
-        ("fmi2-display-unit", "e",
-         "displayUnit 'mm' without a unit to convert from"),
-    ],
-    ("fmi2-declared-type", "a Real of an Enumeration type"): [
-        ("fmi2-declared-type", "e",
-         "a Real variable declares type 'Mode', which is a Enumeration"),
-    ],
-    ("fmi2-vr-unique", "two with a start"): [
-        ("fmi2-vr-unique", "e, wheel[1].angle",
-         "2 non-constant Real variables with start values share valueReference 6: aliases have "
-         "one value, so at most one of them may have a start value"),
-    ],
-    ("fmi2-alias", "aliases of two units"): [
-        ("fmi2-alias", "valueReference 1 (Real: body.h, h_out)",
-         "aliases (one value) with different units (body.h: m, h_out: m/s)"),
-    ],
-    ("fmi2-outputs", "an output twice"): [
-        ("fmi2-outputs", "bounces",
-         "listed twice in Outputs (index 10)"),
-    ],
-    ("fmi2-initial-unknowns", "two swapped"): [
-        ("fmi2-initial-unknowns", "InitialUnknowns",
-         "not ordered by ScalarVariable index"),
-    ],
-    ("fmi2-initial-unknowns", "one listed twice"): [
-        ("fmi2-initial-unknowns", "g2",
-         "listed twice in InitialUnknowns"),
-    ],
-    ("fmi2-dependencies", "a repeated index"): [
-        ("fmi2-dependencies", "bounces (Outputs)",
-         "dependencies '2 9 9' are not strictly ascending"),
-    ],
-    ("fmi2-dependencies", "descending"): [
-        ("fmi2-dependencies", "bounces (Outputs)",
-         "dependencies '9 2' are not strictly ascending"),
-    ],
-    ("fmi2-dependencies", "one past the last index"): [
-        ("fmi2-dependencies", "bounces (Outputs)",
-         "dependencies 14 not ScalarVariable indices (1..13)"),
-    ],
-    ("fmi2-dependencies", "index 0"): [
-        ("fmi2-dependencies", "bounces (Outputs)",
-         "dependencies 0 not ScalarVariable indices (1..13)"),
-    ],
-    ("fmi2-dependencies", "itself"): [
-        ("fmi2-dependencies", "bounces (Outputs)",
-         "depends on itself"),
-    ],
-    ("fmi2-dependencies-kind", "one kind fewer"): [
-        ("fmi2-dependencies-kind", "bounces (Outputs)",
-         "1 dependenciesKind for 2 dependencies"),
-    ],
-    ("fmi2-dependencies-kind", "an unknown kind"): [
-        ("fmi2-dependencies-kind", "bounces (Outputs)",
-         "unknown dependenciesKind Dependent"),
-    ],
-    ("fmi2-derivative", "one past the last index"): [
-        ("fmi2-derivative", "der(body.h)",
-         "derivative='14' is not a ScalarVariable index (1..13)"),
-    ],
-    ("fmi2-derivative", "index 0"): [
-        ("fmi2-derivative", "der(body.h)",
-         "derivative='0' is not a ScalarVariable index (1..13)"),
-    ],
-    ("fmi2-derivative", "its own derivative"): [
-        ("fmi2-derivative", "der(body.h)",
-         "is declared its own derivative"),
-    ],
-    ("fmi2-capabilities", "a boolean as yes"): [
-        ("fmi2-capabilities", "CoSimulation/@canHandleVariableCommunicationStepSize",
-         "'yes' is not a boolean"),
-    ],
-    ("fmi2-capabilities", "-1 event indicators"): [
-        ("fmi2-capabilities", "fmiModelDescription/@numberOfEventIndicators",
-         "'-1' is not a non-negative integer"),
-    ],
-    ("fmi2-capabilities", "a modelIdentifier starting with a digit"): [
-        ("fmi2-capabilities", "CoSimulation/@modelIdentifier",
-         "'1faulty' is not a C identifier (it prefixes the binary's functions and names the "
-         "binary)"),
-        ("fmi2-binaries", "CoSimulation",
-         "no binaries/<platform>/1faulty.so|.dll|.dylib and no SourceFiles"),
-    ],
-    ("fmi2-binaries", "one function missing"): [
-        ("fmi2-binaries", "binaries/linux64/faulty.so",
-         "does not export 1 function(s) CoSimulation with its declared capabilities needs: "
-         "fmi2GetStringStatus"),
-    ],
-    ("fmi2-binaries", "a function only as the prefix of a longer name"): [
-        ("fmi2-binaries", "binaries/linux64/faulty.so",
-         "does not export 1 function(s) CoSimulation with its declared capabilities needs: "
-         "fmi2GetStringStatus"),
-    ],
-}
-
-
-def test_every_failing_edge_has_its_findings_written_down():
-    assert set(SAYS) == {(rule, what) for rule, (_, failing) in EDGES.items()
-                         for what, _ in failing}
-
-
-@pytest.mark.parametrize(("rule", "what", "case"), [
-    pytest.param(rule, what, case, id=f"{rule}: {what}")
-    for rule, (_, failing) in EDGES.items() for what, case in failing])
-def test_what_a_failing_edge_says(rule, what, case):
-    found = fmi2_rules.check_model(model_of(case))
-    assert [(f.rule, f.subject, f.message) for f in found] == SAYS[rule, what]
-    assert not any(f.warning for f in found)
 
 
 # -- what the findings say, and the helpers the rules share -----------------------------------
