@@ -457,7 +457,14 @@ def test_listed_sources_missing_beside_a_complete_binary_are_a_warning(tmp_path)
     assert (passed, ids, skipped) == (True, [], False)
     assert details == [report.note, "warning: " + fmi2_rules.format_finding(f)]
     # beside a violation the warning is still said, and counted in the note
+    path = archive(tmp_path, SOURCES.replace('name="e" ', 'name="g" '), name="named.fmu")
+    report = fmi2_rules.check_fmu(path)
+    assert (report.status, report.rule_ids, report.warnings) == ("failed", ["fmi2-name-unique"],
+                                                                [f])
+    assert report.note == "1 violation(s) of 1 rule(s): fmi2-name-unique, 1 warning(s)"
+    assert fmi2_rules.check(path)[1][-1] == "warning: " + fmi2_rules.format_finding(f)
+    # without a complete binary the missing sources are an error
     path = archive(tmp_path, SOURCES, exports(CS_FUNCTIONS[:-1]), name="short.fmu")
     report = fmi2_rules.check_fmu(path)
-    assert report.status == "failed" and report.warnings == []  # no complete binary: an error
+    assert report.status == "failed" and report.warnings == []
     assert [g.rule for g in report.findings] == ["fmi2-binaries", "fmi2-binaries"]
