@@ -364,12 +364,26 @@ BRANCHES = {
                                      '<Unknown index="6"/><Unknown index="8" '
                                      'dependencies="2"/>'))),
         ("an index that is no variable", edit((G2_INITIAL, G2_INITIAL
-                                               + '<Unknown index="14"/>')))]),
+                                               + '<Unknown index="14"/>'))),
+        ("an index that is no variable, and a calculatedParameter missing", edit(
+            (G2_INITIAL, '<Unknown index="14"/>'))),
+        ("a parameter listed instead of a calculatedParameter", edit(
+            (G2_INITIAL, ""), ('<Unknown index="8" dependencies="2"/>',
+                               '<Unknown index="6"/><Unknown index="8" dependencies="2"/>'))),
+        ("a parameter listed twice", edit(('<Unknown index="8" dependencies="2"/>',
+                                           '<Unknown index="6"/><Unknown index="6"/>'
+                                           '<Unknown index="8" dependencies="2"/>')))]),
     "fmi2-dependencies": ([], [
         ("an output on a parameter (not a Known of Outputs)", edit(
             (BOUNCES, '<Unknown index="10" dependencies="6"/>\n    </Outputs>'))),
         ("an initial unknown on an approx variable", edit(
-            (G2_INITIAL, '<Unknown index="13" dependencies="11"/>')))]),
+            (G2_INITIAL, '<Unknown index="13" dependencies="11"/>'))),
+        ("a repeated index after an unknown without dependencies", edit(
+            ('<Unknown index="2" dependencies=""/>', '<Unknown index="2"/>'),
+            (BOUNCES, '<Unknown index="10" dependencies="9 9"/>\n    </Outputs>'))),
+        ("two indices that are no variable, then a repeated index", edit(
+            ('<Unknown index="8" dependencies=""/>', '<Unknown index="8" dependencies="0 14"/>'),
+            (BOUNCES, '<Unknown index="10" dependencies="9 9"/>\n    </Outputs>')))]),
     "fmi2-dependencies-kind": ([], [
         ("kinds without dependencies", edit(('<Unknown index="4" dependencies=""/>',
                                              '<Unknown index="4" dependenciesKind="dependent"/>'

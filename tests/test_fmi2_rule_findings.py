@@ -396,6 +396,34 @@ SAYS = {
          "does not export 5 function(s) CoSimulation with its declared capabilities needs: "
          "fmi2GetStatus, fmi2GetRealStatus, fmi2GetIntegerStatus, fmi2GetBooleanStatus ..."),
     ],
+    ("fmi2-initial-unknowns", "an index that is no variable, and a calculatedParameter missing"): [
+        ("fmi2-initial-unknowns", "InitialUnknowns/Unknown index=14",
+         "index '14' is not a ScalarVariable index"),
+        ("fmi2-initial-unknowns", "g2",
+         "missing from InitialUnknowns (index 13)"),
+    ],
+    ("fmi2-initial-unknowns", "a parameter listed instead of a calculatedParameter"): [
+        ("fmi2-initial-unknowns", "g2",
+         "missing from InitialUnknowns (index 13)"),
+        ("fmi2-initial-unknowns", "g",
+         "listed in InitialUnknowns (index 6) but is not an initial unknown"),
+    ],
+    ("fmi2-initial-unknowns", "a parameter listed twice"): [
+        ("fmi2-initial-unknowns", "g",
+         "listed in InitialUnknowns (index 6) but is not an initial unknown"),
+        ("fmi2-initial-unknowns", "g",
+         "listed twice in InitialUnknowns"),
+    ],
+    ("fmi2-dependencies", "a repeated index after an unknown without dependencies"): [
+        ("fmi2-dependencies", "bounces (Outputs)",
+         "dependencies '9 9' are not strictly ascending"),
+    ],
+    ("fmi2-dependencies", "two indices that are no variable, then a repeated index"): [
+        ("fmi2-dependencies", "h_out (Outputs)",
+         "dependencies 0 14 not ScalarVariable indices (1..13)"),
+        ("fmi2-dependencies", "bounces (Outputs)",
+         "dependencies '9 9' are not strictly ascending"),
+    ],
 }
 SAYS_TOGETHER = {
     "an Integer independent variable": [
