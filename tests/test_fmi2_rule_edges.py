@@ -387,7 +387,12 @@ BRANCHES = {
     "fmi2-dependencies-kind": ([], [
         ("kinds without dependencies", edit(('<Unknown index="4" dependencies=""/>',
                                              '<Unknown index="4" dependenciesKind="dependent"/>'
-                                             )))]),
+                                             ))),
+        ("kinds without dependencies, then two unknown kinds", edit(
+            ('<Unknown index="4" dependencies=""/>',
+             '<Unknown index="4" dependenciesKind="fixed"/>'),
+            (BOUNCES, '<Unknown index="10" dependencies="2 9" dependenciesKind="Fixed Dependent"/>'
+                      '\n    </Outputs>')))]),
     "fmi2-capabilities": (
         [("canSerializeFMUstate with canGetAndSetFMUstate", cs_with(
             'canGetAndSetFMUstate="true" canSerializeFMUstate="true"', "canGetAndSetFMUstate",
@@ -397,7 +402,9 @@ BRANCHES = {
         [("canSerializeFMUstate without canGetAndSetFMUstate", cs_with(
             'canSerializeFMUstate="true"', "canSerializeFMUstate")),
          ("maxOutputDerivativeOrder not a number", cs_with('maxOutputDerivativeOrder="x"',
-                                                           "maxOutputDerivativeOrder"))]),
+                                                           "maxOutputDerivativeOrder")),
+         ("needs... and provides... flags as yes", cs_with(
+             'needsExecutionTool="yes" providesDirectionalDerivative="yes"'))]),
     "fmi2-binaries": (
         [("the sources and no binary", (SOURCES, C_SOURCE)),
          ("a Windows binary", (fmi2_corpus.RICH_XML, {

@@ -424,6 +424,18 @@ SAYS = {
         ("fmi2-dependencies", "bounces (Outputs)",
          "dependencies '9 9' are not strictly ascending"),
     ],
+    ("fmi2-dependencies-kind", "kinds without dependencies, then two unknown kinds"): [
+        ("fmi2-dependencies-kind", "body.v (Outputs)",
+         "dependenciesKind without dependencies"),
+        ("fmi2-dependencies-kind", "bounces (Outputs)",
+         "unknown dependenciesKind Fixed Dependent"),
+    ],
+    ("fmi2-capabilities", "needs... and provides... flags as yes"): [
+        ("fmi2-capabilities", "CoSimulation/@needsExecutionTool",
+         "'yes' is not a boolean"),
+        ("fmi2-capabilities", "CoSimulation/@providesDirectionalDerivative",
+         "'yes' is not a boolean"),
+    ],
 }
 SAYS_TOGETHER = {
     "an Integer independent variable": [

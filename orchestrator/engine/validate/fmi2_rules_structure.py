@@ -157,7 +157,7 @@ def _lists(model):
             ("InitialUnknowns", model.initial_unknowns))
 
 
-def _known(model, list_name, v, states):
+def _known(list_name, v, states):
     """Whether ``v`` may be a Known of an Unknown of ``list_name`` (2.2.8)."""
     if v.causality in ("input", "independent"):
         return True
@@ -189,7 +189,7 @@ def check_dependencies(model):
                 k = model.variables[i - 1]
                 if k.index == v.index:
                     out.append(_f("fmi2-dependencies", subject, "depends on itself"))
-                elif not _known(model, list_name, k, states):
+                elif not _known(list_name, k, states):
                     out.append(_f("fmi2-dependencies", subject,
                                   f"depends on {k.name} (index {i}, causality={k.causality}), "
                                   f"which is not a Known of {list_name}"))
