@@ -245,6 +245,7 @@ EDGES = {
 # each a one-place edit of RICH_XML flagged by exactly its rule, and the passing case
 # beside it where there is a near one. A case with a dict is the archive's other members.
 
+MODE = '<Enumeration declaredType="Mode" start="1"/>'
 GUID = 'guid="{3f1d2f8e-52c4-4c1e-9d53-6c2b1f0e0a11}" '
 TYPE_A = '<Real unit="m/s2" nominal="10" min="0"/>'  # the SimpleType Acceleration
 TIME = 'variability="continuous"><Real unit="s"/>'
@@ -302,10 +303,27 @@ BRANCHES = {
                                            'causality="input" variability="discrete" '
                                            'initial="exact">')))]),
     "fmi2-start": ([], [
+        ("initial=exact without one", edit(('<Real start="1" unit="m" displayUnit="mm"/>',
+                                            '<Real unit="m" displayUnit="mm"/>'))),
         ("an input without one", edit(('<Enumeration declaredType="Mode" start="1"/>',
                                        '<Enumeration declaredType="Mode"/>'))),
         ("the independent variable with one", edit((TIME, TIME.replace('"s"', '"s" start="0"'
                                                                        ))))]),
+    "fmi2-min-max": ([], [
+        ("an Enumeration's min above its max", edit((MODE, MODE.replace("/>", ' min="2" max="1"/>')
+                                                     ))),
+        ("max below the type's min after a Boolean", edit(
+            ('variability="fixed"><Real declaredType="Acceleration"/>',
+             'variability="fixed"><Real declaredType="Acceleration" max="-1"/>')))]),
+    "fmi2-start-range": (
+        [("a start that does not parse (left to the FMU)", edit(
+            (E, '<Real start="abc" min="0.5" max="1"/>')))],
+        [("start beside a one-point range (min == max)", edit(
+            (E, '<Real start="0.8" min="0.7" max="0.7"/>'))),
+         ("a start that does not parse, then one above max", edit(
+             (E, '<Real start="abc" min="0.5" max="1"/>'),
+             (MODE, MODE.replace('start="1"/>', 'start="2" max="1"/>'))))]),
+    "fmi2-nominal": ([("a type's nominal below 1", edit(('nominal="10"', 'nominal="0.5"')))], []),
     "fmi2-unit": ([], [
         ("a type's unit undefined", edit((TYPE_A, TYPE_A.replace("m/s2", "m/s3")))),
         ("an undefined unit with a display unit (no display-unit finding)", edit(
@@ -333,6 +351,9 @@ BRANCHES = {
              '<ScalarVariable name="b2" valueReference="20" variability="constant">'
              '<Boolean start="1"/></ScalarVariable>'))],
         [("a constant aliasing a variable", added(real("c", 7, "0", "constant"))),
+         ("aliases of two units, one from the declared type", added(
+             '<ScalarVariable name="g_alias" valueReference="5"><Real unit="m"/>'
+             '</ScalarVariable>')),
          ("constant aliases of two values", added(real("c1", 20, "1", "constant")
                                                    + real("c2", 20, "2", "constant"))),
          ("String constant aliases of two values", added(
@@ -429,6 +450,13 @@ TOGETHER = {
         "</Outputs>", '<Unknown index="14" dependencies="1" dependenciesKind="Dependent"/>'
                       "</Outputs>"))),
     "no modelIdentifier": edit(('modelIdentifier="faulty" ', "")),
+    "a start missing after a variable the table does not allow": edit(
+        ('causality="parameter" variability="tunable"',
+         'causality="Parameter" variability="tunable"'),
+        (MODE, '<Enumeration declaredType="Mode"/>')),
+    "a start above max after an inverted range": edit(
+        (E, '<Real start="0.7" min="0.7000000001" max="0.7"/>'),
+        (MODE, MODE.replace('start="1"/>', 'start="2" max="1"/>'))),
 }
 
 

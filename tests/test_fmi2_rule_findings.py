@@ -436,6 +436,30 @@ SAYS = {
         ("fmi2-capabilities", "CoSimulation/@providesDirectionalDerivative",
          "'yes' is not a boolean"),
     ],
+    ("fmi2-start", "initial=exact without one"): [
+        ("fmi2-start", "body.h",
+         "no start value although initial=exact"),
+    ],
+    ("fmi2-min-max", "an Enumeration's min above its max"): [
+        ("fmi2-min-max", "mode",
+         "min=2 is greater than max=1"),
+    ],
+    ("fmi2-min-max", "max below the type's min after a Boolean"): [
+        ("fmi2-min-max", "g2",
+         "min=0 is greater than max=-1"),
+    ],
+    ("fmi2-start-range", "start beside a one-point range (min == max)"): [
+        ("fmi2-start-range", "e",
+         "start=0.8 is above max=0.7"),
+    ],
+    ("fmi2-start-range", "a start that does not parse, then one above max"): [
+        ("fmi2-start-range", "mode",
+         "start=2 is above max=1"),
+    ],
+    ("fmi2-alias", "aliases of two units, one from the declared type"): [
+        ("fmi2-alias", "valueReference 5 (Real: g, g_alias)",
+         "aliases (one value) with different units (g: m/s2, g_alias: m)"),
+    ],
 }
 SAYS_TOGETHER = {
     "an Integer independent variable": [
@@ -457,6 +481,18 @@ SAYS_TOGETHER = {
          "None is not a C identifier (it prefixes the binary's functions and names the binary)"),
         ("fmi2-binaries", "CoSimulation",
          "no binaries/<platform>/.so|.dll|.dylib and no SourceFiles"),
+    ],
+    "a start missing after a variable the table does not allow": [
+        ("fmi2-causality-variability", "e",
+         "causality 'Parameter' is unknown"),
+        ("fmi2-start", "mode",
+         "no start value although causality=input"),
+    ],
+    "a start above max after an inverted range": [
+        ("fmi2-min-max", "e",
+         "min=0.7000000001 is greater than max=0.7"),
+        ("fmi2-start-range", "mode",
+         "start=2 is above max=1"),
     ],
 }
 
