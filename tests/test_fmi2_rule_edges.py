@@ -345,6 +345,11 @@ BRANCHES = {
             ('causality="output">\n      <Real unit="m"/>', 'causality="output">\n      <Real/>'))),
          ("constant aliases of one value written two ways (1, 1.0)", added(
              real("c1", 20, "1", "constant") + real("c2", 20, "1.0", "constant"))),
+         ("Boolean constant aliases false and 0", added(
+             '<ScalarVariable name="b1" valueReference="20" variability="constant">'
+             '<Boolean start="false"/></ScalarVariable>'
+             '<ScalarVariable name="b2" valueReference="20" variability="constant">'
+             '<Boolean start="0"/></ScalarVariable>')),
          ("Boolean constant aliases true and 1", added(
              '<ScalarVariable name="b1" valueReference="20" variability="constant">'
              '<Boolean start="true"/></ScalarVariable>'
@@ -356,6 +361,11 @@ BRANCHES = {
              '</ScalarVariable>')),
          ("constant aliases of two values", added(real("c1", 20, "1", "constant")
                                                    + real("c2", 20, "2", "constant"))),
+         ("Integer constant aliases 2^53 and 2^53 + 1 (compared as integers)", added(
+             '<ScalarVariable name="i1" valueReference="20" variability="constant">'
+             '<Integer start="9007199254740992"/></ScalarVariable>'
+             '<ScalarVariable name="i2" valueReference="20" variability="constant">'
+             '<Integer start="9007199254740993"/></ScalarVariable>')),
          ("String constant aliases of two values", added(
              '<ScalarVariable name="s1" valueReference="20" variability="constant">'
              '<String start="a"/></ScalarVariable>'
@@ -436,6 +446,8 @@ BRANCHES = {
          ("a binary of another name", (fmi2_corpus.RICH_XML, {
              "binaries/linux64/other.so": exports(CS_FUNCTIONS)})),
          ("listed sources missing, and no binary", (SOURCES, {})),
+         ("four functions missing (all named)", (fmi2_corpus.RICH_XML,
+                                                 exports(CS_FUNCTIONS[:-4]))),
          ("five functions missing (four named)", (fmi2_corpus.RICH_XML,
                                                    exports(CS_FUNCTIONS[:-5])))]),
 }

@@ -8,6 +8,7 @@ count off by one) fails here. The expected findings are written out in ``SAYS``,
 entry per failing case; ``SAYS_TOGETHER`` holds the defects that break more than one rule.
 """
 
+import fmi2_corpus
 import pytest
 from test_fmi2_rule_edges import (
     BINARY,
@@ -460,6 +461,15 @@ SAYS = {
         ("fmi2-alias", "valueReference 5 (Real: g, g_alias)",
          "aliases (one value) with different units (g: m/s2, g_alias: m)"),
     ],
+    ("fmi2-alias", "Integer constant aliases 2^53 and 2^53 + 1 (compared as integers)"): [
+        ("fmi2-alias", "valueReference 20 (Integer: i1, i2)",
+         "constant aliases with different start values"),
+    ],
+    ("fmi2-binaries", "four functions missing (all named)"): [
+        ("fmi2-binaries", "binaries/linux64/faulty.so",
+         "does not export 4 function(s) CoSimulation with its declared capabilities needs: "
+         "fmi2GetRealStatus, fmi2GetIntegerStatus, fmi2GetBooleanStatus, fmi2GetStringStatus"),
+    ],
 }
 SAYS_TOGETHER = {
     "an Integer independent variable": [
@@ -544,3 +554,10 @@ def test_listed_sources_missing_beside_a_complete_binary_are_a_warning(tmp_path)
     report = fmi2_rules.check_fmu(path)
     assert report.status == "failed" and report.warnings == []
     assert [g.rule for g in report.findings] == ["fmi2-binaries", "fmi2-binaries"]
+
+
+def test_a_model_without_an_archive_reader_checks_no_exports():
+    model = model_of((fmi2_corpus.RICH_XML, b"no symbols at all"))
+    assert fmi2_rules.check_model(model)[0].rule == "fmi2-binaries"
+    model.archive = None  # a Model read from its XML alone: the members, not their bytes
+    assert fmi2_rules.check_model(model) == []
