@@ -12,7 +12,11 @@ import pytest
 
 from orchestrator.engine.validate import fmi2_rules
 from orchestrator.engine.validate.fmi2_model import parse_model_description
-from orchestrator.engine.validate.fmi2_rules_structure import COMMON_FUNCTIONS, INTERFACE_FUNCTIONS
+from orchestrator.engine.validate.fmi2_rules_structure import (
+    CAPABILITY_FUNCTIONS,
+    COMMON_FUNCTIONS,
+    INTERFACE_FUNCTIONS,
+)
 
 BINARY = "binaries/linux64/faulty.so"
 
@@ -35,10 +39,13 @@ CS_FUNCTIONS = list(COMMON_FUNCTIONS) + list(INTERFACE_FUNCTIONS["CoSimulation"]
 
 
 def model_of(case):
-    xml, binary = case if isinstance(case, tuple) else (case, exports(CS_FUNCTIONS))
+    """The Model of a case: RICH_XML's edit, (xml, the binary's bytes) or (xml, {member:
+    bytes}) for the archive's other members."""
+    xml, files = case if isinstance(case, tuple) else (case, exports(CS_FUNCTIONS))
+    files = files if isinstance(files, dict) else {BINARY: files}
     model = parse_model_description(xml)
-    model.members = ["modelDescription.xml", BINARY]
-    model.archive = {BINARY: binary}.get
+    model.members = ["modelDescription.xml", *files]
+    model.archive = files.get
     return model
 
 
@@ -228,6 +235,240 @@ EDGES = {
          ("a function only as the prefix of a longer name", (
              fmi2_corpus.RICH_XML,
              exports(CS_FUNCTIONS[:-1]) + CS_FUNCTIONS[-1].encode() + b"X\0"))]),
+}
+
+
+# -- every other finding of each rule: one failing case per message a rule can give --------
+#
+# The boundary cases above pin each rule's threshold; these reach each of its other
+# branches (an index that is no variable, a list that lacks an entry, a source FMU, ...),
+# each a one-place edit of RICH_XML flagged by exactly its rule, and the passing case
+# beside it where there is a near one. A case with a dict is the archive's other members.
+
+MODE = '<Enumeration declaredType="Mode" start="1"/>'
+GUID = 'guid="{3f1d2f8e-52c4-4c1e-9d53-6c2b1f0e0a11}" '
+TYPE_A = '<Real unit="m/s2" nominal="10" min="0"/>'  # the SimpleType Acceleration
+TIME = 'variability="continuous"><Real unit="s"/>'
+LAST_DERIVATIVE = '<Unknown index="5" dependencies=""/>\n    </Derivatives>'
+G2_INITIAL = '<Unknown index="13" dependencies="6"/>'
+SOURCES = edit((CS, '<CoSimulation modelIdentifier="faulty" '
+                    'canHandleVariableCommunicationStepSize="true"><SourceFiles>'
+                    '<File name="faulty.c"/></SourceFiles></CoSimulation>'))
+C_SOURCE = {"sources/faulty.c": b"/* the model */"}
+
+
+def cs_with(attrs, *flags):
+    """RICH_XML whose CoSimulation element has ``attrs`` too, with a binary exporting the
+    functions ``flags`` add."""
+    extra = [fn for flag in flags for fn in {**CAPABILITY_FUNCTIONS,
+                                             "maxOutputDerivativeOrder": (
+                                                 "fmi2GetRealOutputDerivatives",)}[flag]]
+    return (edit((CS, CS.replace("/>", f" {attrs}/>"))), exports(CS_FUNCTIONS + extra))
+
+
+def added(variables):
+    """RICH_XML with ``variables`` (ScalarVariable elements) after its last one."""
+    return edit(("</ModelVariables>", variables + "</ModelVariables>"))
+
+
+def real(name, vr, start=None, variability=None):
+    var = f' variability="{variability}"' if variability else ""
+    st = f' start="{start}"' if start is not None else ""
+    return (f'<ScalarVariable name="{name}" valueReference="{vr}"{var}><Real{st}/>'
+            '</ScalarVariable>')
+
+
+BRANCHES = {
+    "fmi2-guid": ([], [("no guid", edit((GUID, "")))]),
+    "fmi2-naming": (
+        [("no convention (flat by default) and any name", edit(
+            ('\n  variableNamingConvention="structured"', ""),
+            ('name="wheel[1].angle"', 'name="2 wheels!"')))],
+        [("an empty name", edit(('name="e" ', 'name="" ')))]),
+    "fmi2-value-reference": (
+        [("blanks around the number", edit(('name="e" valueReference="6"',
+                                            'name="e" valueReference=" 6 "')))],
+        [("none", edit(('<ScalarVariable name="e" valueReference="6" ',
+                        '<ScalarVariable name="e" ')))]),
+    "fmi2-causality-variability": ([], [
+        ("an unknown causality", edit(('causality="parameter" variability="tunable"',
+                                       'causality="Parameter" variability="tunable"'))),
+        ("an unknown variability", edit(('causality="parameter" variability="tunable"',
+                                         'causality="parameter" variability="Tunable"')))]),
+    "fmi2-continuous-real": ([], [
+        ("an Integer without a variability (continuous by default)",
+         edit(('variability="discrete"><Integer/>', '><Integer/>')))]),
+    "fmi2-initial": ([], [
+        ("an input with an initial", edit(('causality="input" variability="discrete">',
+                                           'causality="input" variability="discrete" '
+                                           'initial="exact">')))]),
+    "fmi2-start": ([], [
+        ("initial=exact without one", edit(('<Real start="1" unit="m" displayUnit="mm"/>',
+                                            '<Real unit="m" displayUnit="mm"/>'))),
+        ("an input without one", edit(('<Enumeration declaredType="Mode" start="1"/>',
+                                       '<Enumeration declaredType="Mode"/>'))),
+        ("the independent variable with one", edit((TIME, TIME.replace('"s"', '"s" start="0"'
+                                                                       ))))]),
+    "fmi2-min-max": ([], [
+        ("an Enumeration's min above its max", edit((MODE, MODE.replace("/>", ' min="2" max="1"/>')
+                                                     ))),
+        ("max below the type's min after a Boolean", edit(
+            ('variability="fixed"><Real declaredType="Acceleration"/>',
+             'variability="fixed"><Real declaredType="Acceleration" max="-1"/>')))]),
+    "fmi2-start-range": (
+        [("a start that does not parse (left to the FMU)", edit(
+            (E, '<Real start="abc" min="0.5" max="1"/>')))],
+        [("start beside a one-point range (min == max)", edit(
+            (E, '<Real start="0.8" min="0.7" max="0.7"/>'))),
+         ("a start that does not parse, then one above max", edit(
+             (E, '<Real start="abc" min="0.5" max="1"/>'),
+             (MODE, MODE.replace('start="1"/>', 'start="2" max="1"/>'))))]),
+    "fmi2-nominal": ([("a type's nominal below 1", edit(('nominal="10"', 'nominal="0.5"')))], []),
+    "fmi2-unit": ([], [
+        ("a type's unit undefined", edit((TYPE_A, TYPE_A.replace("m/s2", "m/s3")))),
+        ("an undefined unit with a display unit (no display-unit finding)", edit(
+            (E, '<Real start="0.7" min="0.5" max="1" unit="S" displayUnit="mm"/>')))]),
+    "fmi2-display-unit": (
+        [("a display unit of the declared type's unit", edit(
+            (TYPE_A, TYPE_A.replace("m/s2", "m")),
+            (G, G.replace("/>", ' displayUnit="mm"/>'))))],
+        [("a type's display unit undefined", edit(
+            (TYPE_A, TYPE_A.replace("/>", ' displayUnit="mm"/>')))),
+         ("a display unit not of the declared type's unit", edit(
+             (G, G.replace("/>", ' displayUnit="mm"/>'))))]),
+    "fmi2-declared-type": ([], [
+        ("an undefined type", edit(('declaredType="Mode"', 'declaredType="Modes"'))),
+        ("an Enumeration without one", edit(('<Enumeration declaredType="Mode" start="1"/>',
+                                             '<Enumeration start="1"/>')))]),
+    "fmi2-alias": (
+        [("an alias without a unit beside one with a unit", edit(
+            ('causality="output">\n      <Real unit="m"/>', 'causality="output">\n      <Real/>'))),
+         ("constant aliases of one value written two ways (1, 1.0)", added(
+             real("c1", 20, "1", "constant") + real("c2", 20, "1.0", "constant"))),
+         ("Boolean constant aliases false and 0", added(
+             '<ScalarVariable name="b1" valueReference="20" variability="constant">'
+             '<Boolean start="false"/></ScalarVariable>'
+             '<ScalarVariable name="b2" valueReference="20" variability="constant">'
+             '<Boolean start="0"/></ScalarVariable>')),
+         ("Boolean constant aliases true and 1", added(
+             '<ScalarVariable name="b1" valueReference="20" variability="constant">'
+             '<Boolean start="true"/></ScalarVariable>'
+             '<ScalarVariable name="b2" valueReference="20" variability="constant">'
+             '<Boolean start="1"/></ScalarVariable>'))],
+        [("a constant aliasing a variable", added(real("c", 7, "0", "constant"))),
+         ("aliases of two units, one from the declared type", added(
+             '<ScalarVariable name="g_alias" valueReference="5"><Real unit="m"/>'
+             '</ScalarVariable>')),
+         ("constant aliases of two values", added(real("c1", 20, "1", "constant")
+                                                   + real("c2", 20, "2", "constant"))),
+         ("Integer constant aliases 2^53 and 2^53 + 1 (compared as integers)", added(
+             '<ScalarVariable name="i1" valueReference="20" variability="constant">'
+             '<Integer start="9007199254740992"/></ScalarVariable>'
+             '<ScalarVariable name="i2" valueReference="20" variability="constant">'
+             '<Integer start="9007199254740993"/></ScalarVariable>')),
+         ("String constant aliases of two values", added(
+             '<ScalarVariable name="s1" valueReference="20" variability="constant">'
+             '<String start="a"/></ScalarVariable>'
+             '<ScalarVariable name="s2" valueReference="20" variability="constant">'
+             '<String start="b"/></ScalarVariable>')),
+         ("an alias of the independent variable", added(real("t_alias", 0)))]),
+    "fmi2-outputs": ([], [
+        ("a parameter listed", edit((BOUNCES, BOUNCES.replace(
+            "</Outputs>", '<Unknown index="6"/></Outputs>')))),
+        ("an output missing", edit(('<Unknown index="8" dependencies=""/>', ""))),
+        ("an index that is no variable", edit((BOUNCES, BOUNCES.replace(
+            "</Outputs>", '<Unknown index="14"/></Outputs>'))))]),
+    "fmi2-derivative": ([], [
+        ("a derivative attribute on an Integer", edit(
+            ('variability="discrete"><Integer/>', 'variability="discrete"><Integer '
+                                                  'derivative="2"/>'))),
+        ("the derivative of an Integer", edit(('derivative="2"', 'derivative="10"'))),
+        ("a Derivatives index that is no variable", edit(
+            (LAST_DERIVATIVE, LAST_DERIVATIVE.replace("</", '<Unknown index="99"/></')))),
+        ("a variable without a derivative attribute in Derivatives", edit(
+            (LAST_DERIVATIVE, LAST_DERIVATIVE.replace("</", '<Unknown index="2"/></')))),
+        ("one listed twice in Derivatives", edit(
+            (LAST_DERIVATIVE, LAST_DERIVATIVE.replace("</", '<Unknown index="5"/></'))))]),
+    "fmi2-initial-unknowns": ([], [
+        ("a calculatedParameter missing", edit((G2_INITIAL, ""))),
+        ("a parameter listed", edit(('<Unknown index="8" dependencies="2"/>',
+                                     '<Unknown index="6"/><Unknown index="8" '
+                                     'dependencies="2"/>'))),
+        ("an index that is no variable", edit((G2_INITIAL, G2_INITIAL
+                                               + '<Unknown index="14"/>'))),
+        ("an index that is no variable, and a calculatedParameter missing", edit(
+            (G2_INITIAL, '<Unknown index="14"/>'))),
+        ("a parameter listed instead of a calculatedParameter", edit(
+            (G2_INITIAL, ""), ('<Unknown index="8" dependencies="2"/>',
+                               '<Unknown index="6"/><Unknown index="8" dependencies="2"/>'))),
+        ("a parameter listed twice", edit(('<Unknown index="8" dependencies="2"/>',
+                                           '<Unknown index="6"/><Unknown index="6"/>'
+                                           '<Unknown index="8" dependencies="2"/>')))]),
+    "fmi2-dependencies": ([], [
+        ("an output on a parameter (not a Known of Outputs)", edit(
+            (BOUNCES, '<Unknown index="10" dependencies="6"/>\n    </Outputs>'))),
+        ("an initial unknown on an approx variable", edit(
+            (G2_INITIAL, '<Unknown index="13" dependencies="11"/>'))),
+        ("a repeated index after an unknown without dependencies", edit(
+            ('<Unknown index="2" dependencies=""/>', '<Unknown index="2"/>'),
+            (BOUNCES, '<Unknown index="10" dependencies="9 9"/>\n    </Outputs>'))),
+        ("two indices that are no variable, then a repeated index", edit(
+            ('<Unknown index="8" dependencies=""/>', '<Unknown index="8" dependencies="0 14"/>'),
+            (BOUNCES, '<Unknown index="10" dependencies="9 9"/>\n    </Outputs>')))]),
+    "fmi2-dependencies-kind": ([], [
+        ("kinds without dependencies", edit(('<Unknown index="4" dependencies=""/>',
+                                             '<Unknown index="4" dependenciesKind="dependent"/>'
+                                             ))),
+        ("kinds without dependencies, then two unknown kinds", edit(
+            ('<Unknown index="4" dependencies=""/>',
+             '<Unknown index="4" dependenciesKind="fixed"/>'),
+            (BOUNCES, '<Unknown index="10" dependencies="2 9" dependenciesKind="Fixed Dependent"/>'
+                      '\n    </Outputs>')))]),
+    "fmi2-capabilities": (
+        [("canSerializeFMUstate with canGetAndSetFMUstate", cs_with(
+            'canGetAndSetFMUstate="true" canSerializeFMUstate="true"', "canGetAndSetFMUstate",
+            "canSerializeFMUstate")),
+         ("maxOutputDerivativeOrder 2", cs_with('maxOutputDerivativeOrder="2"',
+                                                "maxOutputDerivativeOrder"))],
+        [("canSerializeFMUstate without canGetAndSetFMUstate", cs_with(
+            'canSerializeFMUstate="true"', "canSerializeFMUstate")),
+         ("maxOutputDerivativeOrder not a number", cs_with('maxOutputDerivativeOrder="x"',
+                                                           "maxOutputDerivativeOrder")),
+         ("needs... and provides... flags as yes", cs_with(
+             'needsExecutionTool="yes" providesDirectionalDerivative="yes"'))]),
+    "fmi2-binaries": (
+        [("the sources and no binary", (SOURCES, C_SOURCE)),
+         ("a Windows binary", (fmi2_corpus.RICH_XML, {
+             "binaries/win64/faulty.dll": exports(CS_FUNCTIONS)}))],
+        [("no binary and no sources", (fmi2_corpus.RICH_XML, {})),
+         ("a binary one folder too deep", (fmi2_corpus.RICH_XML, {
+             "binaries/linux64/extra/faulty.so": exports(CS_FUNCTIONS)})),
+         ("a binary of another name", (fmi2_corpus.RICH_XML, {
+             "binaries/linux64/other.so": exports(CS_FUNCTIONS)})),
+         ("listed sources missing, and no binary", (SOURCES, {})),
+         ("four functions missing (all named)", (fmi2_corpus.RICH_XML,
+                                                 exports(CS_FUNCTIONS[:-4]))),
+         ("five functions missing (four named)", (fmi2_corpus.RICH_XML,
+                                                   exports(CS_FUNCTIONS[:-5])))]),
+}
+for _rule, (_passing, _failing) in BRANCHES.items():
+    EDGES[_rule][0].extend(_passing)
+    EDGES[_rule][1].extend(_failing)
+
+# defects that break more than one rule (the others follow from the first)
+TOGETHER = {
+    "an Integer independent variable": edit((TIME, 'variability="continuous"><Integer/>')),
+    "an unknown dependenciesKind at an index that is no variable": edit((BOUNCES, BOUNCES.replace(
+        "</Outputs>", '<Unknown index="14" dependencies="1" dependenciesKind="Dependent"/>'
+                      "</Outputs>"))),
+    "no modelIdentifier": edit(('modelIdentifier="faulty" ', "")),
+    "a start missing after a variable the table does not allow": edit(
+        ('causality="parameter" variability="tunable"',
+         'causality="Parameter" variability="tunable"'),
+        (MODE, '<Enumeration declaredType="Mode"/>')),
+    "a start above max after an inverted range": edit(
+        (E, '<Real start="0.7" min="0.7000000001" max="0.7"/>'),
+        (MODE, MODE.replace('start="1"/>', 'start="2" max="1"/>'))),
 }
 
 
