@@ -1,10 +1,12 @@
-"""FMI 2.0 co-simulation FMUs through fmpy: load once, call fast, fail loudly.
+"""FMI 2.0 co-simulation FMUs: load once, call fast, fail loudly.
 
 ``FMUModel`` is one FMU file: hashed (SHA-256, recorded in run.json), its
-modelDescription.xml parsed once and the archive extracted at most once per
+modelDescription.xml parsed once (an FMI 2.0 one by ``fmi2_xml``, with the standard
+library; an FMI 3.0 one by fmpy) and the archive extracted at most once per
 process (``safe_extract``, cached by hash). ``FMUInstance`` is one instantiated
-slave. It calls the FMI functions through the ctypes functions fmpy loaded
-(``FMU2Slave._functions``), with value-reference arrays and value buffers built
+slave. It calls the FMI functions through the ctypes functions of its library
+(``fmi2_binding.Slave``, the part of fmpy's ``FMU2Slave`` the engine uses, without
+fmpy's imports), with value-reference arrays and value buffers built
 once, so a step costs one call per type and direction and allocates nothing.
 
 Every FMI call's status is checked: fmi2Discard, fmi2Error, fmi2Fatal and
@@ -31,7 +33,7 @@ import threading
 from collections import deque
 from pathlib import Path
 
-from . import fmi3_types
+from . import fmi2_binding, fmi3_types
 from .errors import FMUError, SystemDescriptionError
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
@@ -46,7 +48,7 @@ log = logging.getLogger(__name__)
 _extract_lock = threading.Lock()
 _sinks = {}  # live instance name -> FMUInstance (log messages are routed by instance name)
 _sink_lock = threading.Lock()
-_router = None
+_router = None  # the logger callback of fmpy's C types (MEInstance)
 _extract_root = None
 _extracted = {}  # sha256 -> directory
 _models = {}  # (path, size, mtime_ns) -> FMUModel
@@ -201,13 +203,15 @@ def fmi_version_of(path):
         key = None
     if key is not None and key in _screened:
         return _screened[key]
-    version = _screen(path)
+    version = _screen(path).get("fmiVersion")
     if key is not None:
         _screened[key] = version
     return version
 
 
 def _screen(path):
+    """The parsed modelDescription.xml of the FMU ``path``, after the screen of
+    :func:`fmi_version_of`."""
     import zipfile
 
     from . import archive, ssp
@@ -228,24 +232,28 @@ def _screen(path):
                 f"FMU {name}: modelDescription.xml is {info.file_size} bytes, more than the "
                 f"limit of {ssp.MAX_XML_BYTES}")
         data = archive.read_member(zf, info, path)
-    root = ssp.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
-    return root.get("fmiVersion")
+    return ssp.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
 
 
 class FMUModel:
     """One FMU file: its hash, model description and (lazily) extracted directory."""
 
     def __init__(self, path):
-        from fmpy import read_model_description
-
         self.path = Path(path).resolve()
         if not self.path.is_file():
             raise SystemDescriptionError(f"FMU {str(path)!r} not found")
         self.sha256 = file_sha256(self.path)
-        fmi_version_of(self.path)  # the screen of an untrusted archive, before fmpy reads it
+        root = _screen(self.path)  # the screen of an untrusted archive, before it is read
         try:
-            self.md = read_model_description(str(self.path), validate=False)
-        except Exception as exc:  # fmpy raises plain Exceptions for malformed FMUs
+            if root.get("fmiVersion") == "2.0":
+                from . import fmi2_xml
+
+                self.md = fmi2_xml.read(root)
+            else:  # FMI 3.0 (and what the pre-flight refuses): fmpy's reader
+                from fmpy import read_model_description
+
+                self.md = read_model_description(str(self.path), validate=False)
+        except Exception as exc:  # both readers raise plain Exceptions for malformed FMUs
             raise SystemDescriptionError(
                 f"FMU {self.path.name}: cannot read modelDescription.xml ({exc})") from None
         # FMI 3.0: Float64 is Real ... (engine/fmi3_types.py); {name: FMI 3.0 type}
@@ -319,14 +327,16 @@ class FMUModel:
     def binary_member(self, platform=None, interface=None):
         """The shared library of ``interface`` (CoSimulation or ModelExchange; default the
         CoSimulation one when the FMU has it) for ``platform``."""
-        import fmpy
+        if platform is None and self.fmi_version == "3.0":  # by tuple: x86_64-linux
+            import fmpy
 
-        if platform is None:  # FMI 3.0 names platforms by tuple: x86_64-linux
-            platform = fmpy.platform_tuple if self.fmi_version == "3.0" else fmpy.platform
+            platform = fmpy.platform_tuple
+        elif platform is None:
+            platform = fmi2_binding.PLATFORM
         ident = self.model_identifier
         if interface == "ModelExchange" and self.md.modelExchange is not None:
             ident = self.md.modelExchange.modelIdentifier
-        return f"binaries/{platform}/{ident}{fmpy.sharedLibraryExtension}"
+        return f"binaries/{platform}/{ident}{fmi2_binding.SHARED_LIBRARY_EXTENSION}"
 
     def has_binary(self, platform=None, interface=None):
         return self.binary_member(platform, interface) in self._names()
@@ -446,13 +456,42 @@ class FMUInstance:
         self.component = None
 
     def _load(self, unzipdir):
-        """The fmpy object of this instance's shared library (co-simulation)."""
-        from fmpy.fmi2 import FMU2Slave
-
-        return fmpy_loader(FMU2Slave)(
+        """This instance's shared library (co-simulation): an ``fmi2_binding.Slave``."""
+        return fmi2_binding.Slave(
             guid=self.model.guid, unzipDirectory=unzipdir,
             modelIdentifier=self.model.md.coSimulation.modelIdentifier,
             instanceName=self.instance_name)
+
+    def _new_callbacks(self):
+        """The callback functions ``fmi2Instantiate`` gets, of the C types of the library
+        object ``_load`` made (``fmi2_binding``'s; fmpy's for an fmpy object)."""
+        return fmi2_binding.callbacks(_route_message)
+
+    @staticmethod
+    def _fmpy_callbacks():
+        """The callback functions for an fmpy FMI 2.0 object (``MEInstance``)."""
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        global _router
+        if _router is None:
+            _router = fmi2CallbackLoggerTYPE(_route_message)
+        cb = fmi2CallbackFunctions()
+        cb.logger = _router
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(cb))  # formats printf-style messages natively
+        except Exception:  # pragma: no cover - the proxy only formats variadic arguments
+            pass
+        return cb
 
     # -- logging -----------------------------------------------------------------------
 
@@ -515,27 +554,7 @@ class FMUInstance:
     # -- life cycle ----------------------------------------------------------------------
 
     def instantiate(self):
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
-
-        global _router
-        if _router is None:
-            _router = fmi2CallbackLoggerTYPE(_route_message)
-        cb = fmi2CallbackFunctions()
-        cb.logger = _router
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(cb))  # formats printf-style messages natively
-        except Exception:  # pragma: no cover - the proxy only formats variadic arguments
-            pass
+        cb = self._new_callbacks()
         self._callbacks = cb
         try:
             with host_imports_guarded():

@@ -250,6 +250,9 @@ class MEInstance(FMUInstance):
             modelIdentifier=self.model.md.modelExchange.modelIdentifier,
             instanceName=self.instance_name)
 
+    def _new_callbacks(self):
+        return self._fmpy_callbacks()  # fmpy's FMU2Model checks fmpy's C types
+
     # -- the FMI calls the solvers use (status-checked) -----------------------------------
 
     def _set_time(self, t):

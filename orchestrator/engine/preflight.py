@@ -240,9 +240,8 @@ def _check_component(report, name, comp, step):
                    f"integrated by {report.solver} between communication points")
     else:
         report.add(name, "interface", OK, f"CoSimulation ({model.model_identifier})")
-    import fmpy
-
     if not model.has_binary(interface=interface):
+        import fmpy
         from fmpy import supported_platforms
 
         try:
