@@ -14,6 +14,12 @@ recorded communication points t_0 < t_1 < ... < t_n:
   energy M (v_n^2 - v_0^2)/2 to rounding (``net_work``; tests/test_metrics.py).
 - The position error (3.1)-(3.2) uses the trapezoidal rule over the points.
 
+:func:`compute_metrics` is written with the standard library only (a run of the FMUs
+imports no numpy): the same operations in the same order as the array expressions of
+:func:`internal_force`, :func:`abs_velocity_integrals`, ``numpy.trapezoid`` and
+``numpy.sum`` (whose pairwise summation :func:`pairwise_sum` reproduces), so the
+metrics are the same to the last bit (``tests/test_metrics_lean.py``).
+
 Two internal-force columns, both on the true forces (the human's and the robot's actual
 force on the table): ``F_int_avg_241`` follows (2.41), as the thesis computes it ("the
 internal force in our approach is calculated as (2.41)": the robot is the one
@@ -22,7 +28,7 @@ catalogue reads it; ``F_int_avg`` follows the symmetric (2.40), the smaller of t
 opposing forces, kept as the second reading (docs/claims.md).
 """
 
-import numpy as np
+from itertools import pairwise
 
 METRIC_UNITS = {  # the metrics.csv columns and their units, in column order
     "ISE": "m2.s", "ITSE": "m2.s2", "F_r_avg": "N", "F_h_avg": "N", "F_int_avg": "N",
@@ -34,6 +40,8 @@ METRIC_INPUTS = ("x", "x_des", "v", "F_h", "F_r_act")  # the plant outputs the m
 
 def internal_force(F_h, F_r):
     """Internal (wasted) force of (2.40): the smaller of two opposing forces, signed."""
+    import numpy as np
+
     F_h = np.asarray(F_h, dtype=float)
     F_r = np.asarray(F_r, dtype=float)
     opposing = F_h * F_r <= 0.0
@@ -43,17 +51,23 @@ def internal_force(F_h, F_r):
 
 def internal_force_241(F_h, F_r):
     """Internal force of (2.41): -F_r whenever the partners disagree (F_h F_r <= 0), else 0."""
+    import numpy as np
+
     F_h = np.asarray(F_h, dtype=float)
     F_r = np.asarray(F_r, dtype=float)
     return np.where(F_h * F_r <= 0.0, -F_r, 0.0)
 
 
 def _integral(y, t):
+    import numpy as np
+
     return float(np.trapezoid(y, t))
 
 
 def _held_average(y, t):
     """Average of a force held over each step (value at t_k acts over [t_(k-1), t_k])."""
+    import numpy as np
+
     return float(np.sum(y[1:] * np.diff(t))) / float(t[-1] - t[0])
 
 
@@ -63,6 +77,8 @@ def abs_velocity_integrals(time, v):
     Same sign at both ends: h (|a| + |b|) / 2. A sign change inside the step: the
     two triangles, h (a^2 + b^2) / (2 (|a| + |b|)).
     """
+    import numpy as np
+
     t = np.asarray(time, dtype=float)
     v = np.asarray(v, dtype=float)
     h, a, b = np.diff(t), v[:-1], v[1:]
@@ -75,10 +91,67 @@ def abs_velocity_integrals(time, v):
 
 def net_work(time, v, F):
     """Signed work of a held force F over the recorded steps (v linear within a step)."""
+    import numpy as np
+
     t = np.asarray(time, dtype=float)
     v = np.asarray(v, dtype=float)
     F = np.asarray(F, dtype=float)
     return float(np.sum(F[1:] * 0.5 * (v[:-1] + v[1:]) * np.diff(t)))
+
+
+def pairwise_sum(a):
+    """``numpy.sum`` of the floats ``a`` (a list), to the last bit: numpy adds a contiguous
+    float64 array pairwise (``pairwise_sum`` in its ``loops_utils.h``): fewer than 8
+    values one after the other; up to 128 in eight running sums, combined as
+    ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)), then the remainder; more: the two
+    halves, split at n / 2 rounded down to a multiple of 8. The reduction starts from 0.0."""
+    return 0.0 + _pairwise(a, 0, len(a))
+
+
+def _pairwise(a, lo, n):
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3, r4, r5, r6, r7 = a[lo:lo + 8]
+        end = lo + n - n % 8
+        for i in range(lo + 8, end, 8):
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        for i in range(end, lo + n):
+            res += a[i]
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise(a, lo, n2) + _pairwise(a, lo + n2, n - n2)
+
+
+def _floats(x):
+    """A column as a list of floats (an array, a Series, a sequence of numbers)."""
+    values = x.tolist() if hasattr(x, "tolist") else x
+    try:
+        return [float(v) for v in values]
+    except TypeError:
+        raise ValueError("metrics need one-dimensional columns of numbers") from None
+
+
+def _trapezoid(y, t, dt):
+    """``numpy.trapezoid(y, t)``: sum of dt_k (y_k + y_(k-1)) / 2, as numpy evaluates it."""
+    return pairwise_sum([d * (b + a) / 2.0 for d, (a, b) in zip(dt, pairwise(y), strict=True)])
+
+
+def _held(y, t, dt):
+    """:func:`_held_average` of the list ``y``."""
+    return pairwise_sum([b * d for b, d in zip(y[1:], dt, strict=True)]) / (t[-1] - t[0])
 
 
 def compute_metrics(time, x, x_des, v, F_h, F_r):
@@ -87,30 +160,38 @@ def compute_metrics(time, x, x_des, v, F_h, F_r):
     ``relative_effort`` = E_h / E_r (Figure 4.6a); ``F_int_avg`` is (3.5) with (2.40),
     ``F_int_avg_241`` (3.5) with (2.41).
     """
-    t = np.asarray(time, dtype=float)
-    x = np.asarray(x, dtype=float)
-    x_des = np.asarray(x_des, dtype=float)
-    v = np.asarray(v, dtype=float)
-    F_h = np.asarray(F_h, dtype=float)
-    F_r = np.asarray(F_r, dtype=float)
-    if t.ndim != 1 or len(t) < 2:
+    t, x, x_des, v, F_h, F_r = (_floats(c) for c in (time, x, x_des, v, F_h, F_r))
+    if len(t) < 2:
         raise ValueError("metrics need at least two recorded time points")
-    err2 = (x_des - x) ** 2
-    speed = abs_velocity_integrals(t, v)  # int |v| over each step
-    E_r = float(np.sum(np.abs(F_r[1:]) * speed))  # (3.6)
-    E_h = float(np.sum(np.abs(F_h[1:]) * speed))  # (3.7)
-    E_total = float(np.sum(np.abs(F_r[1:] + F_h[1:]) * speed))
+    if not len(t) == len(x) == len(x_des) == len(v) == len(F_h) == len(F_r):
+        raise ValueError("metrics need columns of one length")
+    dt = [b - a for a, b in pairwise(t)]
+    err2 = [(d - p) * (d - p) for p, d in zip(x, x_des, strict=True)]
+    speed = []  # int |v| over each step (abs_velocity_integrals)
+    for h, (a, b) in zip(dt, pairwise(v), strict=True):
+        s = abs(a) + abs(b)
+        speed.append(0.5 * h * ((a * a + b * b) / s if a * b < 0.0 else s))
+    E_r = pairwise_sum([abs(f) * w for f, w in zip(F_r[1:], speed, strict=True)])  # (3.6)
+    E_h = pairwise_sum([abs(f) * w for f, w in zip(F_h[1:], speed, strict=True)])  # (3.7)
+    E_total = pairwise_sum([abs(r + h) * w
+                            for r, h, w in zip(F_r[1:], F_h[1:], speed, strict=True)])
+    t0 = t[0]
+    # (2.40): the smaller of two opposing forces, signed; (2.41): -F_r when they disagree
+    f_int = [(h if abs(h) <= abs(r) else -r) if h * r <= 0.0 else 0.0
+             for h, r in zip(F_h, F_r, strict=True)]
+    f_241 = [-r if h * r <= 0.0 else 0.0 for h, r in zip(F_h, F_r, strict=True)]
     return {
-        "ISE": _integral(err2, t),  # (3.1)
-        "ITSE": _integral((t - t[0]) * err2, t),  # (3.2)
-        "F_r_avg": _held_average(np.abs(F_r), t),  # (3.3)
-        "F_h_avg": _held_average(np.abs(F_h), t),  # (3.4)
-        "F_int_avg": _held_average(np.abs(internal_force(F_h, F_r)), t),  # (3.5)
+        "ISE": _trapezoid(err2, t, dt),  # (3.1)
+        "ITSE": _trapezoid([(tk - t0) * e for tk, e in zip(t, err2, strict=True)], t, dt),
+        # (3.2)
+        "F_r_avg": _held([abs(f) for f in F_r], t, dt),  # (3.3)
+        "F_h_avg": _held([abs(f) for f in F_h], t, dt),  # (3.4)
+        "F_int_avg": _held([abs(f) for f in f_int], t, dt),  # (3.5)
         "E_r": E_r,
         "E_h": E_h,
         "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
         "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
-        "F_int_avg_241": _held_average(np.abs(internal_force_241(F_h, F_r)), t),  # (3.5), (2.41)
+        "F_int_avg_241": _held([abs(f) for f in f_241], t, dt),  # (3.5), (2.41)
     }
 
 
