@@ -125,8 +125,11 @@ PROBE = """
 import json, sys
 from orchestrator.cli import main
 code = main(sys.argv[1:])
-heavy = sorted({m.split(".")[0] for m in sys.modules} & {"pandas", "pyarrow", "matplotlib"})
-print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules}))
+top = {m.split(".")[0] for m in sys.modules}
+heavy = sorted(top & {"pandas", "pyarrow", "matplotlib"})
+lean = sorted(top & {"numpy", "fmpy", "lxml"})  # a co-simulation run needs none of them
+print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules,
+                  "lean": lean}))
 """
 
 
@@ -145,7 +148,7 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     probe = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert probe == {"code": 0, "heavy": [], "metadata": False}, proc.stderr
+    assert probe == {"code": 0, "heavy": [], "metadata": False, "lean": []}, proc.stderr
     assert (out / "timeseries.csv").is_file() and not (out / "timeseries.parquet").exists()
     # and the Parquet opt-in does import them: the probe sees what is imported
     proc = subprocess.run(
@@ -155,6 +158,34 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "pandas" in json.loads(proc.stdout.strip().splitlines()[-1])["heavy"]
+
+
+@pytest.mark.parametrize("fmu_set", ["native", "python"])
+def test_a_cli_run_of_co_simulation_fmus_imports_no_numpy_fmpy_or_lxml(tmp_path, native,
+                                                                       built_fmus, fmu_set):
+    """The whole ``run`` of co-simulation FMUs (native; Python, through pythonfmu), the
+    compiled step loop, the streamed CSV, the metrics and run.json, in this process: the
+    engine's own FMI 2.0 binding and modelDescription reader, the table in ctypes memory
+    and the metrics without numpy. A Model Exchange component (``--interface``) brings
+    numpy and fmpy back, as the probe shows."""
+    fmus = native if fmu_set == "native" else built_fmus
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0"}
+    args = [sys.executable, "-c", PROBE, "run", "--scenario", "scenario2", "--controller",
+            "SIC", "--seed", "3", "--fmu", f"plant={fmus['plant']}", "--fmu",
+            f"controller={fmus['controller']}"]
+    proc = subprocess.run([*args, "--out", str(tmp_path / "cs")], capture_output=True,
+                          text=True, env=env, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    probe = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert probe["code"] == 0 and probe["lean"] == [] and probe["heavy"] == [], probe
+    assert (tmp_path / "cs" / "metrics.csv").is_file()
+    if fmu_set == "native":  # the plant as Model Exchange: numpy and fmpy are imported
+        proc = subprocess.run([*args, "--out", str(tmp_path / "me"), "--interface",
+                               "plant=ModelExchange"], capture_output=True, text=True,
+                              env=env, timeout=300, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        assert {"numpy", "fmpy"} <= set(json.loads(proc.stdout.strip().splitlines()[-1])["lean"])
 
 
 def test_versions_read_from_dist_info_folders_are_importlib_metadatas(tmp_path, monkeypatch):

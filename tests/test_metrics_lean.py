@@ -1,19 +1,20 @@
 """The metrics without numpy are numpy's to the last bit: ``pairwise_sum`` against
-``numpy.sum`` on random arrays of every length class, and ``compute_metrics`` against the
-array formulation it replaced (``numpy.trapezoid``, ``numpy.sum`` and the array helpers
-of ``orchestrator.study.metrics``) on random and awkward time series."""
+``numpy.sum`` on random arrays of every length class, and ``metrics_on_lists`` against
+the array formulation ``metrics_on_arrays`` (``numpy.trapezoid``, ``numpy.sum`` and the
+array helpers) on random and awkward time series; ``compute_metrics`` picks one by
+whether numpy is imported."""
 
 import struct
 
 import numpy as np
 import pytest
 
+from orchestrator.study import metrics
 from orchestrator.study.metrics import (
     METRIC_COLUMNS,
-    abs_velocity_integrals,
     compute_metrics,
-    internal_force,
-    internal_force_241,
+    metrics_on_arrays,
+    metrics_on_lists,
     pairwise_sum,
 )
 
@@ -39,29 +40,6 @@ def test_pairwise_sum_is_numpys_sum_bit_for_bit():
                for n in range(200, 5000, 97))
 
 
-def _numpy_reference(time, x, x_des, v, F_h, F_r):
-    """The metrics as they were computed on arrays (numpy)."""
-    t, x, x_des, v, F_h, F_r = (np.asarray(c, dtype=float) for c in (time, x, x_des, v, F_h,
-                                                                      F_r))
-
-    def held(y):
-        return float(np.sum(y[1:] * np.diff(t))) / float(t[-1] - t[0])
-
-    err2 = (x_des - x) ** 2
-    speed = abs_velocity_integrals(t, v)
-    E_r = float(np.sum(np.abs(F_r[1:]) * speed))
-    E_h = float(np.sum(np.abs(F_h[1:]) * speed))
-    E_total = float(np.sum(np.abs(F_r[1:] + F_h[1:]) * speed))
-    return {
-        "ISE": float(np.trapezoid(err2, t)), "ITSE": float(np.trapezoid((t - t[0]) * err2, t)),
-        "F_r_avg": held(np.abs(F_r)), "F_h_avg": held(np.abs(F_h)),
-        "F_int_avg": held(np.abs(internal_force(F_h, F_r))), "E_r": E_r, "E_h": E_h,
-        "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),
-        "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
-        "F_int_avg_241": held(np.abs(internal_force_241(F_h, F_r))),
-    }
-
-
 @pytest.mark.parametrize("n", [2, 3, 7, 8, 9, 130, 1201, 4097, 30001])
 def test_compute_metrics_is_the_array_formulation_bit_for_bit(n):
     rng = np.random.default_rng(n)
@@ -73,12 +51,12 @@ def test_compute_metrics_is_the_array_formulation_bit_for_bit(n):
     F_r[::11] = -0.0
     cols[2][::5] = 0.0
     args = (t, *cols, F_h, F_r)
-    ours, theirs = compute_metrics(*args), _numpy_reference(*args)
+    ours, theirs = metrics_on_lists(*args), metrics_on_arrays(*args)
     assert list(ours) == list(METRIC_COLUMNS)
     for name in METRIC_COLUMNS:
         assert _bits(ours[name]) == _bits(theirs[name]), (name, ours[name], theirs[name])
-    # lists, pandas-like and array inputs give the same
-    assert compute_metrics(*(a.tolist() for a in args)) == ours
+    # lists and array inputs give the same
+    assert metrics_on_lists(*(a.tolist() for a in args)) == ours
 
 
 def test_compute_metrics_keeps_specials_and_refusals():
@@ -86,10 +64,23 @@ def test_compute_metrics_keeps_specials_and_refusals():
     nan = float("nan")
     args = (t, [0.0, nan, 0.1, 0.2], [0.0, 0.1, 0.2, 0.3], [0.0, 1.0, -1.0, float("inf")],
             [1.0, -2.0, 3.0, 0.0], [0.0, 2.0, -3.0, 4.0])
-    ours, theirs = compute_metrics(*args), _numpy_reference(*args)
+    ours, theirs = metrics_on_lists(*args), metrics_on_arrays(*args)
     for name in METRIC_COLUMNS:
         assert _bits(ours[name]) == _bits(theirs[name]), name
-    with pytest.raises(ValueError, match="at least two"):
-        compute_metrics([0.0], [0.0], [0.0], [0.0], [0.0], [0.0])
+    for f in (metrics_on_lists, metrics_on_arrays):
+        with pytest.raises(ValueError, match="at least two"):
+            f([0.0], [0.0], [0.0], [0.0], [0.0], [0.0])
     with pytest.raises(ValueError, match="one length"):
-        compute_metrics(t, t, t, t, t, t[:3])
+        metrics_on_lists(t, t, t, t, t, t[:3])
+
+
+def test_compute_metrics_uses_the_lists_when_numpy_is_not_imported(monkeypatch):
+    args = ([0.0, 0.01, 0.02], [0.0, 0.1, 0.2], [0.0, 0.2, 0.1], [0.0, 1.0, -1.0],
+            [1.0, -2.0, 3.0], [0.5, 2.0, -3.0])
+    used = []
+    monkeypatch.setattr(metrics, "metrics_on_lists", lambda *a: used.append("lists") or 1)
+    monkeypatch.setattr(metrics, "metrics_on_arrays", lambda *a: used.append("arrays") or 2)
+    assert compute_metrics(*args) == 2
+    monkeypatch.delitem(__import__("sys").modules, "numpy")
+    assert compute_metrics(*args) == 1
+    assert used == ["arrays", "lists"]

@@ -29,8 +29,6 @@ import ctypes
 import logging
 import math
 
-import numpy as np
-
 CLOSE = 1e-12  # relative: an event this close to a communication point is at it
 EVENT, CUT = 0, 1
 
@@ -89,6 +87,8 @@ class EventRows:
 
     def event(self, name, t, limit):
         """A Model Exchange component's event at ``t``: its ``limit`` ("left", "right")."""
+        import numpy as np
+
         row = np.array(self._last_point(), dtype=np.float64)
         row[0] = t
         inst, samplers = self._samplers[name]
@@ -104,14 +104,16 @@ class EventRows:
 
     def communication(self, t):
         """A cut at ``t``: every recorded value as the master's value tables hold it."""
+        import numpy as np
+
         m = self.master
         row = np.empty(len(self.columns))
         row[0] = t
         nr = len(m.rec_real)
         if nr:
-            row[1:1 + nr] = m.R[m.rec_real]
+            row[1:1 + nr] = [m.R[i] for i in m.rec_real]
         if len(m.rec_int):
-            row[1 + nr:] = m.I[m.rec_int]
+            row[1 + nr:] = [m.I[i] for i in m.rec_int]
         self.rows.append(row)
         self.kinds.append(CUT)
         self._held = row
@@ -119,6 +121,7 @@ class EventRows:
 
     def frame(self):
         """The rows as a DataFrame in the recorder's output column order."""
+        import numpy as np
         import pandas as pd
 
         block = np.array(self.rows).reshape(len(self.rows), len(self.columns))
@@ -129,6 +132,8 @@ class EventRows:
 def merge(df, events):
     """``df`` (the communication points, output column order) with the rows of
     ``events`` (an ``EventRows``, or None), by time (see the module docstring)."""
+    import numpy as np
+
     if events is None or not events.rows:
         return df
     import pandas as pd

@@ -23,8 +23,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from .errors import ConfigError
 
 CLOSE = 1e-12  # relative: two times this close are the same instant
@@ -39,8 +37,8 @@ class InputTable:
     """The CSV's time column and its other columns, by header name, as floats."""
 
     path: str
-    time: np.ndarray
-    columns: dict  # header -> np.ndarray, in file order
+    time: object  # a float64 array
+    columns: dict  # header -> a float64 array, in file order
 
 
 def _number(text, where):
@@ -56,6 +54,8 @@ def _number(text, where):
 
 def read_input_csv(path):
     """An ``InputTable`` from ``path`` (ConfigError naming the row for a bad file)."""
+    import numpy as np
+
     path = Path(path)
     try:
         with path.open(newline="", encoding="utf-8-sig") as f:
@@ -94,6 +94,8 @@ class InputSignals:
     """The inputs of one component from a table: ``{variable name: column}``."""
 
     def __init__(self, model, time, columns):
+        import numpy as np
+
         self.t = np.asarray(time, dtype=float)
         self.vars = [model.variable(name) for name in columns]
         self.names = list(columns)
@@ -104,6 +106,8 @@ class InputSignals:
         self._setters = None
 
     def _events(self):
+        import numpy as np
+
         t = self.t
         found = set()
         if t.size >= 2:
@@ -122,6 +126,8 @@ class InputSignals:
 
     def values(self, time, after_event=False):
         """Every input's value at ``time`` (the right limit at a jump when ``after_event``)."""
+        import numpy as np
+
         t = self.t
         out = np.empty(len(self.names))
         if t.size < 2:
@@ -155,6 +161,8 @@ class InputSignals:
     def apply(self, inst, time, continuous=True, discrete=True, after_event=False):
         """Set the inputs of the instantiated ``inst`` (an ``FMUInstance``) at ``time``."""
         import ctypes
+
+        import numpy as np
 
         if self._setters is None:
             self._setters = []

@@ -61,10 +61,10 @@ recording is every output after initialisation; row k+1 every output after
 the step to t_k+1; after a last, shorter step row n+1 is at the stop time (n + 2 rows).
 
 Speed: one value table holds every Real output (one ``fmi2GetReal`` per
-component per step writes straight into it), inputs are gathered from it with
-``numpy.take`` into preallocated buffers (one ``fmi2SetReal`` per component per
-step), the recording row is gathered from it too. Nothing is allocated per step
-but ctypes' argument conversion.
+component per step writes straight into it), inputs are copied from it into
+preallocated buffers (one ``fmi2SetReal`` per component per step), the recording row
+is copied from it too, into the recorder's flat table (``Recorder.buf``). Nothing is
+allocated per step but ctypes' argument conversion, and nothing here needs numpy.
 
 The compiled step loop (``orchestrator.engine.steploop``, ``steploop.c``) runs the same
 steps in C when every component is a co-simulation ``FMUInstance``: the same calls in the
@@ -79,8 +79,6 @@ import logging
 import math
 import time as _time
 from dataclasses import dataclass
-
-import numpy as np
 
 from . import interrupts, spool, steploop, watchdog
 from .errors import ConfigError, FMUError
@@ -267,8 +265,7 @@ class Master:
     def _compile(self, instances):
         self.R_c = (ctypes.c_double * max(1, len(self.real_index)))()
         self.I_c = (ctypes.c_int * max(1, len(self.int_index)))()
-        self.R = np.frombuffer(self.R_c, dtype=np.float64)
-        self.I = np.frombuffer(self.I_c, dtype=np.int32)
+        self.R, self.I = self.R_c, self.I_c  # indexed by value-table position
         compiled = {}
         for name, inst in instances.items():
             cc = _Compiled(inst)
@@ -310,10 +307,8 @@ class Master:
             compiled[name] = cc
         self.compiled = compiled
         # recording: time, then Real columns, then integer columns (reordered at the end)
-        self.rec_real = np.array([self.real_index[a] for a in self.recorded
-                                  if a in self.real_index], dtype=np.intp)
-        self.rec_int = np.array([self.int_index[a] for a in self.recorded
-                                 if a in self.int_index], dtype=np.intp)
+        self.rec_real = [self.real_index[a] for a in self.recorded if a in self.real_index]
+        self.rec_int = [self.int_index[a] for a in self.recorded if a in self.int_index]
 
     # -- one step's pieces -------------------------------------------------------------
 
@@ -333,14 +328,17 @@ class Master:
             if status > 1:
                 raise cc.inst.error(call, status, t)
 
-    def _record(self, data, k, t):
-        row = data[k]
-        row[0] = t
+    def _record(self, recorder, k, t):
+        """Row ``k`` (absolute) of ``recorder``: ``t``, the recorded Reals, the integers."""
+        buf, w = recorder.buf, recorder.width
+        off = (k - recorder.base) * w
+        buf[off] = t
+        R, I = self.R, self.I
         nr = len(self.rec_real)
-        if nr:
-            np.take(self.R, self.rec_real, out=row[1:1 + nr], mode="clip")
-        if len(self.rec_int):
-            row[1 + nr:] = self.I[self.rec_int]
+        for j, i in enumerate(self.rec_real, off + 1):
+            buf[j] = R[i]
+        for j, i in enumerate(self.rec_int, off + 1 + nr):
+            buf[j] = I[i]
 
     # -- the run -------------------------------------------------------------------------
 
@@ -417,10 +415,9 @@ class Master:
                         inst.use_inputs(signals, connected=bool(self.inputs[name]))
             self._compile(instances)
             rounds = self._initialize(instances)
-            data = recorder.data
             for cc in self.compiled.values():
                 self._get_outputs(cc, self.start)
-            self._record(data, 0, self.start)
+            self._record(recorder, 0, self.start)
             recorder.rows = 1
             me = any(self.interfaces[n] == MODEL_EXCHANGE for n in self.order)
             self._note("a Model Exchange solver's call, {fmi}DoStep or a get/set call" if me
@@ -456,31 +453,44 @@ class Master:
     def _flush(self, recorder):
         """Scan the rows recorded since the last flush for non-finite values; a
         streaming recorder then writes them out (a whole-table one keeps them)."""
-        base = getattr(recorder, "base", 0)  # the absolute row of data[0]
+        base = getattr(recorder, "base", 0)  # the absolute row of the storage's row 0
         first = base if recorder.streaming else self._scanned
         if recorder.rows > first:
-            self._scan_finite(recorder, recorder.data[first - base:recorder.rows - base])
+            self._scan_finite(recorder, first - base, recorder.rows - base)
         self._scanned = recorder.rows
         if recorder.streaming:
             recorder.flush()
 
-    def _scan_finite(self, recorder, block):
-        """Remember the first non-finite connection source in ``block`` (rows of the
-        recording table) and the other recorded outputs that are not finite."""
+    def _scan_finite(self, recorder, lo, hi):
+        """Remember the first non-finite connection source in the rows ``lo`` to ``hi``
+        of the recording table's storage (by row, then by column) and the other recorded
+        outputs that are not finite. A column whose sum is finite has none (a NaN or an
+        infinity makes the sum one); only another is looked at value by value."""
         sources = {c.start for c in self.system.connections}
+        w = recorder.width
+        rows = memoryview(recorder.buf).cast("B").cast("d")[lo * w:hi * w]
+
+        def first_bad(j):  # the first row of column j that is not finite, or None
+            column = rows[j::w]
+            if math.isfinite(sum(column)):
+                return None
+            return next((r for r, v in enumerate(column) if not math.isfinite(v)), None)
+
         if self._nonfinite is None:
-            cols = [i for i, c in enumerate(recorder.columns) if c in sources]
-            if cols:
-                sub = block[:, cols]
-                bad = ~np.isfinite(sub)
-                if bad.any():
-                    r, j = np.argwhere(bad)[0]
-                    self._nonfinite = (recorder.columns[cols[j]], float(sub[r, j]),
-                                       float(block[r, 0]))
+            found = None
+            for j, c in enumerate(recorder.columns):
+                if c in sources:
+                    r = first_bad(j)
+                    if r is not None and (found is None or r < found[0]):
+                        found = (r, j)
+            if found is not None:
+                r, j = found
+                self._nonfinite = (recorder.columns[j], float(rows[r * w + j]),
+                                   float(rows[r * w]))
         for addr in self.recorded:
             if (addr not in sources and addr in self.real_index
                     and addr not in self._nonfinite_recorded
-                    and not np.isfinite(block[:, recorder.columns.index(addr)]).all()):
+                    and first_bad(recorder.columns.index(addr)) is not None):
                 self._nonfinite_recorded.add(addr)
 
     def _check_finite(self, error):
@@ -567,7 +577,7 @@ class Master:
             plan = steploop.Plan(ordered, jacobi=self.algorithm == "jacobi", t0=self.start,
                                  h=self.step, n_steps=self.n, R_c=self.R_c, I_c=self.I_c,
                                  rec_real=self.rec_real, rec_int=self.rec_int,
-                                 data=recorder.data,
+                                 data=recorder.buf, n_columns=recorder.width,
                                  rows_slot=getattr(recorder, "rows_slot", None),
                                  window=recorder.streaming)
         except ValueError as exc:
@@ -581,13 +591,14 @@ class Master:
         steps from step ``first`` on (the compiled loop hands the last, shorter one here);
         the last, shorter step (``self.last``) goes from t0 + n h to the stop time."""
         jacobi = self.algorithm == "jacobi"
-        data, R, I = recorder.data, self.R, self.I
+        rec_buf, w, R, I = recorder.buf, recorder.width, self.R, self.I
         rec_r, rec_i = self.rec_real, self.rec_int
-        nr, has_int = len(rec_r), len(rec_i) > 0
-        # recorded Reals that sit in one run of the table are copied as a slice
-        contiguous = nr > 0 and np.array_equal(rec_r, np.arange(rec_r[0], rec_r[0] + nr))
-        rec_slice = slice(int(rec_r[0]), int(rec_r[0]) + nr) if contiguous else None
-        take = np.take
+        nr = len(rec_r)
+        # recorded Reals that sit in one run of the table are copied as one block of bytes
+        contiguous = nr > 0 and rec_r == list(range(rec_r[0], rec_r[0] + nr))
+        memmove, r_addr = ctypes.memmove, ctypes.addressof(R) + 8 * (rec_r[0] if nr else 0)
+        rec_addr = ctypes.addressof(rec_buf)
+        int_cols = list(enumerate(rec_i, 1 + nr))
         plan = [(cc.inst, cc.ptr, cc.inst.raw("fmi2DoStep"), tuple(cc.sets), tuple(cc.gets))
                 for cc in ordered]
         # a co-simulation component's inputs from a file: their values at t (the right
@@ -598,7 +609,7 @@ class Master:
         cuts = [c for c in self._cuts() if c > t0 + first * h]
         next_cut = cuts.pop(0) if cuts else math.inf
         events = self.event_rows
-        base, capacity = recorder.base, len(data)  # a streaming recorder holds one chunk
+        base, capacity = recorder.base, recorder.capacity  # a streaming one: one chunk
         stop = self._stop
         n_whole, t_stop, last = self.n, self.stop, self.last
         for k in range(first, self.steps):
@@ -646,14 +657,15 @@ class Master:
             if k + 1 - base == capacity:  # a streaming recorder's chunk is full
                 self._flush(recorder)
                 base = recorder.base
-            row = data[k + 1 - base]
-            row[0] = t1
-            if rec_slice is not None:
-                row[1:1 + nr] = R[rec_slice]
-            elif nr:
-                take(R, rec_r, out=row[1:1 + nr], mode="clip")
-            if has_int:
-                row[1 + nr:] = I[rec_i]
+            off = (k + 1 - base) * w
+            rec_buf[off] = t1
+            if contiguous:
+                memmove(rec_addr + 8 * (off + 1), r_addr, 8 * nr)
+            else:
+                for j, i in enumerate(rec_r, off + 1):
+                    rec_buf[j] = R[i]
+            for j, i in int_cols:
+                rec_buf[off + j] = I[i]
             recorder.rows = k + 2
 
     def _cuts(self):
@@ -676,10 +688,11 @@ class Master:
         for rounds in range(1, self.max_init_rounds + 1):  # noqa: B007
             for cc in self.compiled.values():
                 self._get_outputs(cc, self.start)
-            if prev_r is not None and np.array_equal(prev_r, self.R, equal_nan=True) \
-                    and np.array_equal(prev_i, self.I):
-                break
-            prev_r, prev_i = self.R.copy(), self.I.copy()
+            now_r, now_i = self.R[:], self.I[:]
+            if prev_r is not None and prev_i == now_i and all(
+                    a == b or (a != a and b != b) for a, b in zip(prev_r, now_r, strict=True)):
+                break  # the same values (NaN the same as NaN)
+            prev_r, prev_i = now_r, now_i
             for cc in self.compiled.values():
                 self._set_inputs(cc, self.start)
         else:

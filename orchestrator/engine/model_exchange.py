@@ -42,8 +42,6 @@ Event handling, FMI 2.0 section 3.1 (the loop of FMPy's ``simulateME``):
 import ctypes
 import math
 
-import numpy as np
-
 from .errors import ConfigError, FMUError
 from .fmu import FMUInstance, fmpy_loader
 from .ssp import CO_SIMULATION, MODEL_EXCHANGE
@@ -132,6 +130,8 @@ class _RK4:
     """Fixed-step classical Runge-Kutta with state events located by bisection."""
 
     def __init__(self, inst, nx, nz, step):
+        import numpy as np
+
         self.inst, self.nx, self.nz, self.h = inst, nx, nz, step
         self.x = np.zeros(nx)
         self.dx = np.zeros(nx)
@@ -175,6 +175,8 @@ class _RK4:
 
     def step(self, t, t_next):
         """Integrate from t to t_next or to the first state event; (event, roots, time)."""
+        import numpy as np
+
         inst = self.inst
         x = np.zeros(self.nx)
         if self.nx:
@@ -212,6 +214,8 @@ class MEInstance(FMUInstance):
 
     def __init__(self, model, name, logging_on=True, solver=DEFAULT_SOLVER, options=None,
                  step=None):
+        import numpy as np
+
         self.solver_name, self.options = check_solver(solver, options)
         self.comm_step = step
         me = model.md.modelExchange

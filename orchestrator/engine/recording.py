@@ -1,8 +1,11 @@
 """Recording: the table of communication points, whole in memory or streamed to a CSV.
 
 The master writes row k (time t_k, then the recorded variables) straight into
-``Recorder.data``; ``rows`` counts the rows complete so far, so after a failed
-run the table holds exactly what was recorded before the failure.
+``Recorder.buf``, a flat ctypes array of doubles, ``width`` to a row (row-major);
+``rows`` counts the rows complete so far, so after a failed run the table holds exactly
+what was recorded before the failure. ``Recorder.data`` is the same memory as a 2-D
+numpy array, for the readers of a whole table (numpy is imported then, not before: a
+streamed run of co-simulation FMUs imports no numpy).
 
 Two recorders:
 
@@ -26,12 +29,13 @@ itself stays a plain table so every CSV reader has the same layout.
 """
 
 import csv
+import ctypes
 import importlib.util
 import io
 import json
+import math
+from array import array
 from pathlib import Path
-
-import numpy as np
 
 CSV_NAME = "timeseries.csv"
 PARQUET_NAME = "timeseries.parquet"
@@ -50,24 +54,68 @@ def csv_header(columns):
     return buf.getvalue()
 
 
+class Rows:
+    """Rows of floats without numpy: ``flat`` (a list, row-major), ``width`` to a row."""
+
+    __slots__ = ("flat", "width")
+
+    def __init__(self, flat, width):
+        self.flat, self.width = flat, int(width)
+
+    def __len__(self):
+        return len(self.flat) // self.width if self.width else 0
+
+    def take(self, rows):
+        """The rows at the positions ``rows``, in that order."""
+        w, flat = self.width, self.flat
+        return Rows([v for i in rows for v in flat[i * w:(i + 1) * w]], w)
+
+
 def csv_text(block):
-    """The rows of a 2-D float64 array as CSV lines: ``%.17g`` (shortest text that
-    round-trips any double to the same bits), NaN as an empty field."""
-    block = np.asarray(block, dtype=np.float64)
-    if block.size == 0:
+    """The rows of a 2-D float64 array (or :class:`Rows`) as CSV lines: ``%.17g``
+    (shortest text that round-trips any double to the same bits), NaN as an empty
+    field."""
+    if isinstance(block, Rows):
+        flat, n_cols = block.flat, block.width
+    else:
+        import numpy as np
+
+        block = np.asarray(block, dtype=np.float64)
+        if block.size == 0:
+            return ""
+        flat, n_cols = block.ravel().tolist(), block.shape[1]
+    n_rows = len(flat) // n_cols if n_cols else 0
+    if n_rows == 0:
         return ""
-    n_rows, n_cols = block.shape
-    nan_rows = np.isnan(block).any(axis=1)
     line = ",".join(["%.17g"] * n_cols) + "\n"
-    if not nan_rows.any():
-        return (line * n_rows) % tuple(block.ravel().tolist())
+    total = sum(flat)  # NaN when a value is NaN (or when infinities cancel): then row by row
+    if total == total:
+        return (line * n_rows) % tuple(flat)
     out = []
-    for row, has_nan in zip(block.tolist(), nan_rows.tolist(), strict=True):
-        if has_nan:
+    for r in range(n_rows):
+        row = flat[r * n_cols:(r + 1) * n_cols]
+        if any(v != v for v in row):
             out.append(",".join("" if v != v else format(v, ".17g") for v in row) + "\n")
         else:
             out.append(line % tuple(row))
     return "".join(out)
+
+
+def nan_buffer(n):
+    """A ctypes array of ``n`` doubles (at least one), every one NaN."""
+    buf = (ctypes.c_double * max(1, int(n)))()
+    buf[0] = math.nan
+    addr, done, total = ctypes.addressof(buf), 1, len(buf)
+    while done < total:  # doubling copies: no temporary of the table's size
+        k = min(done, total - done)
+        ctypes.memmove(addr + 8 * done, addr, 8 * k)
+        done += k
+    return buf
+
+
+def flat_rows(buf, n_doubles):
+    """The first ``n_doubles`` of the ctypes double array ``buf`` as a list of floats."""
+    return memoryview(buf).cast("B").cast("d")[:n_doubles].tolist()
 
 
 def write_csv(path, columns, block):
@@ -102,20 +150,38 @@ class Recorder:
     """Rows of recorded values; ``columns`` is the storage order, ``order`` the output order."""
 
     streaming = False
+    _data = None
 
     def __init__(self, columns, n_rows, units=None, order=None):
         self.columns = list(columns)
         self.order = list(order) if order is not None else list(columns)
         if sorted(self.order) != sorted(self.columns):
             raise ValueError("recording order must be a permutation of the columns")
-        self.data = self._table(int(n_rows), len(self.columns))
+        self.width = len(self.columns)
+        self.capacity = int(n_rows)  # rows the storage holds
+        self.buf = self._table(self.capacity, self.width)
         self.rows = 0
         self.base = 0  # the absolute row index of data[0] (a StreamRecorder moves it)
         self.units = dict(units or {})
 
     def _table(self, n_rows, n_columns):
-        """The table's storage (``orchestrator.engine.spool`` keeps it in a file mapping)."""
-        return np.full((n_rows, n_columns), np.nan)
+        """The table's storage, a flat ctypes double array of ``n_rows`` x ``n_columns``,
+        NaN (``orchestrator.engine.spool`` keeps it in a file mapping)."""
+        return nan_buffer(n_rows * n_columns)
+
+    @property
+    def data(self):
+        """The table as a 2-D float64 numpy array (the storage itself, not a copy)."""
+        if self._data is None:
+            import numpy as np
+
+            flat = np.frombuffer(self.buf, dtype=np.float64)
+            self._data = flat[:self.capacity * self.width].reshape(self.capacity, self.width)
+        return self._data
+
+    @data.setter
+    def data(self, table):  # a recovered table (``spool.SpoolRecorder.recover``)
+        self._data = table
 
     def permutation(self):
         """Storage column index of each output column."""
@@ -147,9 +213,9 @@ def kept(first, n, every, final_row=None):
     that ``--output-interval`` keeps: the rows ``i`` with ``i % every == 0``, and the row
     ``final_row`` (the row at the stop time after a last, shorter step, which lies off the
     interval's grid; None: none)."""
-    idx = np.arange((-first) % every, n, every)
+    idx = array("q", range((-first) % every, n, every))
     if final_row is not None and first <= final_row < first + n and final_row % every:
-        idx = np.append(idx, final_row - first)
+        idx.append(final_row - first)
     return idx
 
 
@@ -180,9 +246,11 @@ class CsvStream:
         self._fh.flush()
 
     def write(self, block, first):
-        """``block``: rows ``first``, ``first + 1``, ... (output column order)."""
+        """``block``: rows ``first``, ``first + 1``, ... (output column order; a 2-D
+        array or :class:`Rows`)."""
         if self.every > 1:
-            block = block[kept(first, len(block), self.every, self.final_row)]
+            idx = kept(first, len(block), self.every, self.final_row)
+            block = block.take(idx) if isinstance(block, Rows) else block[idx]
         self._fh.write(csv_text(block))
         self._fh.flush()  # in the file, not in this process: a crash after it keeps them
         self.rows += len(block)
@@ -204,25 +272,31 @@ class StreamRecorder(Recorder):
         self.n_rows = int(n_rows)
         self.sink = sink
         self._perm = self.permutation()
-        self._keep = {c: [] for c in keep if c in self.columns}
+        self._keep = {c: array("d") for c in keep if c in self.columns}
 
     def flush(self):
-        """Hand the rows recorded since the last flush to the sink; data[0] is then the
-        next row to be recorded."""
+        """Hand the rows recorded since the last flush to the sink; row 0 of the storage
+        is then the next row to be recorded."""
         n = self.rows - self.base
         if n <= 0:
             return
-        block = self.data[:n]
+        w = self.width
+        flat = flat_rows(self.buf, n * w)
         for name, parts in self._keep.items():
-            parts.append(block[:, self.columns.index(name)].copy())
-        self.sink.write(block[:, self._perm], self.base)
+            parts.extend(flat[self.columns.index(name)::w])
+        perm = self._perm
+        if perm != list(range(w)):
+            flat = [flat[r + j] for r in range(0, n * w, w) for j in perm]
+        self.sink.write(Rows(flat, w), self.base)
         self.base = self.rows
 
     def column(self, name):
+        """A kept column, every row recorded so far (an ``array('d')``, which numpy reads
+        as a float64 array)."""
         parts = self._keep.get(name)
         if parts is None:
             raise KeyError(f"{name!r} is not kept in memory by this recorder")
-        return np.concatenate(parts) if parts else np.empty(0)
+        return array("d", parts)
 
     def table(self):
         raise RuntimeError("a streamed recording is in its file, not in memory")
@@ -251,7 +325,7 @@ def write_timeseries(df, out_dir, parquet=False):
     """Write ``df`` as CSV (and as Parquet with ``parquet``); returns the file names."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / CSV_NAME, [str(c) for c in df.columns], df.to_numpy(dtype=np.float64))
+    write_csv(out / CSV_NAME, [str(c) for c in df.columns], df.to_numpy(dtype=float))
     files = [CSV_NAME]
     if parquet:
         write_parquet(df, out / PARQUET_NAME)

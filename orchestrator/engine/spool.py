@@ -21,10 +21,10 @@ verb writes them.
 """
 
 import contextlib
+import ctypes
 import json
+import mmap
 import os
-
-import numpy as np
 
 from .recording import CHUNK_ROWS, Recorder, StreamRecorder, csv_header, csv_text
 
@@ -83,32 +83,35 @@ class _Spooled:
     table_path = None  # the table's file, when not ``path``
 
     def _table(self, n_rows, n_columns):
-        mm = np.memmap(self.table_path or self.path, dtype=np.float64, mode="w+",
-                       shape=(HEAD + n_rows * n_columns,))
-        mm[:HEAD] = 0.0
-        self._mm = mm
-        self.rows_slot = mm[0:1]  # the compiled step loop updates ``rows`` through it
-        return mm[HEAD:].reshape(n_rows, n_columns)
+        """The file mapping: ``HEAD`` doubles (rows, base), then the table (zeros)."""
+        size = 8 * (HEAD + n_rows * n_columns)
+        with open(self.table_path or self.path, "w+b") as fh:
+            fh.truncate(size)
+            self._mm = mmap.mmap(fh.fileno(), size)
+        self._head = (ctypes.c_double * HEAD).from_buffer(self._mm)
+        self.rows_slot = self._head  # the compiled step loop updates ``rows`` through it
+        return (ctypes.c_double * max(1, n_rows * n_columns)).from_buffer(
+            self._mm, 8 * HEAD) if n_rows * n_columns else (ctypes.c_double * 1)()
 
     @property
     def rows(self):
-        return int(self._mm[0])
+        return int(self._head[0])
 
     @rows.setter
     def rows(self, value):
-        self._mm[0] = value
+        self._head[0] = value
 
     @property
     def base(self):
-        return int(self._mm[1])
+        return int(self._head[1])
 
     @base.setter
     def base(self, value):
-        self._mm[1] = value
+        self._head[1] = value
 
     def _write_meta(self, n_rows, **more):
         meta = {"columns": self.columns, "order": self.order, "units": self.units,
-                "n_rows": int(n_rows), "capacity": len(self.data), **more}
+                "n_rows": int(n_rows), "capacity": self.capacity, **more}
         with open(f"{self.path}.json", "w", encoding="utf-8") as fh:
             json.dump(meta, fh)
 
@@ -155,6 +158,8 @@ class SpoolStreamRecorder(_Spooled, StreamRecorder):
 def _read(path, table=None):
     """(meta, the table's recorded rows in storage order) of the spool ``path`` (its table
     in ``table`` when given), or None."""
+    import numpy as np  # a dead run's rows: numpy only then
+
     try:
         with open(f"{path}.json", encoding="utf-8") as fh:
             meta = json.load(fh)

@@ -32,8 +32,6 @@ import tempfile
 import threading
 from pathlib import Path
 
-import numpy as np
-
 from .recording import CHUNK_ROWS
 
 # steps per call: Ctrl-C and SIGTERM get through between calls, and a streaming recorder
@@ -193,34 +191,33 @@ class Plan:
     """The master's compiled plan packed into ``steploop.c``'s structures, once per run.
 
     ``ordered``: the master's ``_Compiled`` components in stepping order; ``R_c``/``I_c``
-    the value tables; ``data`` the recording table (row-major float64, ``n_steps`` + 1
-    rows: time, the Reals ``rec_real``, the integers ``rec_int``); ``rows_slot`` a
-    float64 array of one element the row count is written to after each step, or None;
+    the value tables; ``data`` the recording table (a flat ctypes double array, row-major,
+    ``n_columns`` to a row, ``n_steps`` + 1 rows: time, the Reals ``rec_real``, the
+    integers ``rec_int``); ``rows_slot`` a ctypes double array whose first element the
+    row count is written to after each step, or None;
     ``window``: ``data`` holds one chunk of rows (``CHUNK`` + 1), the one :meth:`rebase`
     names, not the whole run.
     Raises ``ValueError`` if a call is not a C function (then the Python loop runs).
     """
 
     def __init__(self, ordered, *, jacobi, t0, h, n_steps, R_c, I_c, rec_real, rec_int, data,
-                 rows_slot=None, window=False):
+                 n_columns, rows_slot=None, window=False):
         needed = min(n_steps, CHUNK) + 1 if window else n_steps + 1
-        if not (isinstance(data, np.ndarray) and data.dtype == np.float64
-                and data.flags.c_contiguous and data.flags.writeable and data.ndim == 2
-                and data.shape[0] >= needed
-                and data.shape[1] == 1 + len(rec_real) + len(rec_int)):
-            raise ValueError("the recording table is not a writable C-contiguous float64 array "
-                             "of a row per communication point and a column per variable")
-        if rows_slot is not None and not (isinstance(rows_slot, np.ndarray)
-                                          and rows_slot.dtype == np.float64
-                                          and rows_slot.size == 1):
-            raise ValueError("the recorder's rows_slot is not a float64 array of one element")
+        if not (isinstance(data, ctypes.Array) and data._type_ is ctypes.c_double
+                and n_columns == 1 + len(rec_real) + len(rec_int)
+                and len(data) >= needed * n_columns):
+            raise ValueError("the recording table is not a ctypes double array of a row per "
+                             "communication point and a column per variable")
+        if rows_slot is not None and not (isinstance(rows_slot, ctypes.Array)
+                                          and rows_slot._type_ is ctypes.c_double):
+            raise ValueError("the recorder's rows_slot is not a ctypes double array")
         self.ordered = ordered
         self._keep = [data, rows_slot]  # everything a pointer in the plan points into
         self.components = (_Component * len(ordered))()
         for c_comp, cc in zip(self.components, ordered, strict=True):
             sets = (_Transfer * max(1, len(cc.sets)))()
             for x, (f, vrs, n, buf, table_c, pairs, _call) in zip(sets, cc.sets, strict=False):
-                src = np.array([i for _, i in sorted(pairs)], dtype=np.int64)
+                src = _int64s(i for _, i in sorted(pairs))
                 self._fill(x, f, table_c is R_c, n, vrs, ctypes.addressof(buf), src)
             gets = (_Transfer * max(1, len(cc.gets)))()
             for x, (f, vrs, n, buf, call) in zip(gets, cc.gets, strict=False):
@@ -233,18 +230,18 @@ class Plan:
             c_comp.n_sets, c_comp.n_gets = len(cc.sets), len(cc.gets)
             c_comp.sets, c_comp.gets = sets, gets
             self._keep += [sets, gets]
-        rec_real = np.ascontiguousarray(rec_real, dtype=np.int64)
-        rec_int = np.ascontiguousarray(rec_int, dtype=np.int64)
+        n_real, n_int = len(rec_real), len(rec_int)
+        rec_real, rec_int = _int64s(rec_real), _int64s(rec_int)
         self._keep += [rec_real, rec_int]
         p = self.plan = _Plan()
         p.n_components, p.jacobi = len(ordered), 1 if jacobi else 0
         p.components = self.components
         p.t0, p.h = t0, h
         p.R, p.I = ctypes.addressof(R_c), ctypes.addressof(I_c)
-        p.data, p.n_columns, p.row0 = data.ctypes.data, data.shape[1], 0
-        p.n_rec_real, p.n_rec_int = len(rec_real), len(rec_int)
-        p.rec_real, p.rec_int = rec_real.ctypes.data, rec_int.ctypes.data
-        p.rows = None if rows_slot is None else rows_slot.ctypes.data
+        p.data, p.n_columns, p.row0 = ctypes.addressof(data), n_columns, 0
+        p.n_rec_real, p.n_rec_int = n_real, n_int
+        p.rec_real, p.rec_int = ctypes.addressof(rec_real), ctypes.addressof(rec_int)
+        p.rows = None if rows_slot is None else ctypes.addressof(rows_slot)
         self.failure = _Failure()
 
     def rebase(self, row0):
@@ -259,7 +256,7 @@ class Plan:
         x.vrs, x.buf = ctypes.addressof(vrs), buf
         if src is not None:
             self._keep.append(src)
-            x.src = src.ctypes.data
+            x.src = ctypes.addressof(src)
 
     def run(self, fn, k0, k1):
         """Steps k0 .. k1-1: (steps completed, None) or, on a failure, (steps completed,
@@ -276,3 +273,9 @@ class Plan:
         else:
             call = cc.gets[f.index][-1]
         return done, (cc, call, f.status, f.phase)
+
+
+def _int64s(values):
+    """A ctypes array of the ints ``values`` (at least one element)."""
+    values = [int(v) for v in values]
+    return (ctypes.c_int64 * max(1, len(values)))(*values)

@@ -14,11 +14,14 @@ recorded communication points t_0 < t_1 < ... < t_n:
   energy M (v_n^2 - v_0^2)/2 to rounding (``net_work``; tests/test_metrics.py).
 - The position error (3.1)-(3.2) uses the trapezoidal rule over the points.
 
-:func:`compute_metrics` is written with the standard library only (a run of the FMUs
-imports no numpy): the same operations in the same order as the array expressions of
-:func:`internal_force`, :func:`abs_velocity_integrals`, ``numpy.trapezoid`` and
-``numpy.sum`` (whose pairwise summation :func:`pairwise_sum` reproduces), so the
-metrics are the same to the last bit (``tests/test_metrics_lean.py``).
+:func:`compute_metrics` computes them on numpy arrays (:func:`metrics_on_arrays`) when
+numpy is imported already (a batch host, the API with its DataFrames), else with the
+standard library only (:func:`metrics_on_lists`; a run of the FMUs from the command line
+imports no numpy): the same operations in the same order as the array expressions,
+``numpy.sum``'s pairwise summation reproduced by :func:`pairwise_sum`, so both give the
+same metrics to the last bit (``tests/test_metrics_lean.py``). On 1 201 points the arrays
+take a tenth of a millisecond, the lists a few: the lists are for a process that would
+otherwise import numpy (a tenth of a second) for them.
 
 Two internal-force columns, both on the true forces (the human's and the robot's actual
 force on the table): ``F_int_avg_241`` follows (2.41), as the thesis computes it ("the
@@ -28,6 +31,7 @@ catalogue reads it; ``F_int_avg`` follows the symmetric (2.40), the smaller of t
 opposing forces, kept as the second reading (docs/claims.md).
 """
 
+import sys
 from itertools import pairwise
 
 METRIC_UNITS = {  # the metrics.csv columns and their units, in column order
@@ -158,8 +162,48 @@ def compute_metrics(time, x, x_des, v, F_h, F_r):
     """The metrics of (3.1)-(3.8) as a dict (keys ``METRIC_COLUMNS``).
 
     ``relative_effort`` = E_h / E_r (Figure 4.6a); ``F_int_avg`` is (3.5) with (2.40),
-    ``F_int_avg_241`` (3.5) with (2.41).
+    ``F_int_avg_241`` (3.5) with (2.41). On arrays when numpy is imported, else on lists:
+    the same bits (see the module docstring).
     """
+    if "numpy" in sys.modules:
+        return metrics_on_arrays(time, x, x_des, v, F_h, F_r)
+    return metrics_on_lists(time, x, x_des, v, F_h, F_r)
+
+
+def metrics_on_arrays(time, x, x_des, v, F_h, F_r):
+    """:func:`compute_metrics` with numpy."""
+    import numpy as np
+
+    t = np.asarray(time, dtype=float)
+    x = np.asarray(x, dtype=float)
+    x_des = np.asarray(x_des, dtype=float)
+    v = np.asarray(v, dtype=float)
+    F_h = np.asarray(F_h, dtype=float)
+    F_r = np.asarray(F_r, dtype=float)
+    if t.ndim != 1 or len(t) < 2:
+        raise ValueError("metrics need at least two recorded time points")
+    err2 = (x_des - x) ** 2
+    speed = abs_velocity_integrals(t, v)  # int |v| over each step
+    E_r = float(np.sum(np.abs(F_r[1:]) * speed))  # (3.6)
+    E_h = float(np.sum(np.abs(F_h[1:]) * speed))  # (3.7)
+    E_total = float(np.sum(np.abs(F_r[1:] + F_h[1:]) * speed))
+    return {
+        "ISE": _integral(err2, t),  # (3.1)
+        "ITSE": _integral((t - t[0]) * err2, t),  # (3.2)
+        "F_r_avg": _held_average(np.abs(F_r), t),  # (3.3)
+        "F_h_avg": _held_average(np.abs(F_h), t),  # (3.4)
+        "F_int_avg": _held_average(np.abs(internal_force(F_h, F_r)), t),  # (3.5)
+        "E_r": E_r,
+        "E_h": E_h,
+        "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
+        "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
+        "F_int_avg_241": _held_average(np.abs(internal_force_241(F_h, F_r)), t),  # (3.5), (2.41)
+    }
+
+
+def metrics_on_lists(time, x, x_des, v, F_h, F_r):
+    """:func:`compute_metrics` with the standard library: the operations of
+    :func:`metrics_on_arrays` element by element, in numpy's order."""
     t, x, x_des, v, F_h, F_r = (_floats(c) for c in (time, x, x_des, v, F_h, F_r))
     if len(t) < 2:
         raise ValueError("metrics need at least two recorded time points")
