@@ -32,6 +32,7 @@ opposing forces, kept as the second reading (docs/claims.md).
 """
 
 import sys
+from array import array
 from itertools import pairwise
 
 METRIC_UNITS = {  # the metrics.csv columns and their units, in column order
@@ -104,11 +105,12 @@ def net_work(time, v, F):
 
 
 def pairwise_sum(a):
-    """``numpy.sum`` of the floats ``a`` (a list), to the last bit: numpy adds a contiguous
-    float64 array pairwise (``pairwise_sum`` in its ``loops_utils.h``): fewer than 8
-    values one after the other; up to 128 in eight running sums, combined as
-    ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)), then the remainder; more: the two
-    halves, split at n / 2 rounded down to a multiple of 8. The reduction starts from 0.0."""
+    """``numpy.sum`` of the floats ``a`` (a list or an ``array('d')``), to the last bit:
+    numpy adds a contiguous float64 array pairwise (``pairwise_sum`` in its
+    ``loops_utils.h``): fewer than 8 values one after the other; up to 128 in eight running
+    sums, combined as ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)), then the remainder;
+    more: the two halves, split at n / 2 rounded down to a multiple of 8. The reduction
+    starts from 0.0."""
     return 0.0 + _pairwise(a, 0, len(a))
 
 
@@ -140,22 +142,26 @@ def _pairwise(a, lo, n):
 
 
 def _floats(x):
-    """A column as a list of floats (an array, a Series, a sequence of numbers)."""
+    """A column as an ``array('d')`` (8 bytes a value: a long run's columns stay small)."""
+    if isinstance(x, array) and x.typecode == "d":
+        return x
     values = x.tolist() if hasattr(x, "tolist") else x
     try:
-        return [float(v) for v in values]
+        return array("d", [float(v) for v in values])
     except TypeError:
         raise ValueError("metrics need one-dimensional columns of numbers") from None
 
 
-def _trapezoid(y, t, dt):
+def _trapezoid(y, dt):
     """``numpy.trapezoid(y, t)``: sum of dt_k (y_k + y_(k-1)) / 2, as numpy evaluates it."""
-    return pairwise_sum([d * (b + a) / 2.0 for d, (a, b) in zip(dt, pairwise(y), strict=True)])
+    return pairwise_sum(array("d", (d * (b + a) / 2.0
+                                    for d, (a, b) in zip(dt, pairwise(y), strict=True))))
 
 
 def _held(y, t, dt):
-    """:func:`_held_average` of the list ``y``."""
-    return pairwise_sum([b * d for b, d in zip(y[1:], dt, strict=True)]) / (t[-1] - t[0])
+    """:func:`_held_average` of the values ``y``."""
+    return pairwise_sum(array("d", (b * d for b, d in zip(y[1:], dt, strict=True)))) \
+        / (t[-1] - t[0])
 
 
 def compute_metrics(time, x, x_des, v, F_h, F_r):
@@ -209,33 +215,36 @@ def metrics_on_lists(time, x, x_des, v, F_h, F_r):
         raise ValueError("metrics need at least two recorded time points")
     if not len(t) == len(x) == len(x_des) == len(v) == len(F_h) == len(F_r):
         raise ValueError("metrics need columns of one length")
-    dt = [b - a for a, b in pairwise(t)]
-    err2 = [(d - p) * (d - p) for p, d in zip(x, x_des, strict=True)]
-    speed = []  # int |v| over each step (abs_velocity_integrals)
+    dt = array("d", (b - a for a, b in pairwise(t)))
+    err2 = array("d", ((d - p) * (d - p) for p, d in zip(x, x_des, strict=True)))
+    speed = array("d")  # int |v| over each step (abs_velocity_integrals)
     for h, (a, b) in zip(dt, pairwise(v), strict=True):
         s = abs(a) + abs(b)
         speed.append(0.5 * h * ((a * a + b * b) / s if a * b < 0.0 else s))
-    E_r = pairwise_sum([abs(f) * w for f, w in zip(F_r[1:], speed, strict=True)])  # (3.6)
-    E_h = pairwise_sum([abs(f) * w for f, w in zip(F_h[1:], speed, strict=True)])  # (3.7)
-    E_total = pairwise_sum([abs(r + h) * w
-                            for r, h, w in zip(F_r[1:], F_h[1:], speed, strict=True)])
+    Fr1, Fh1 = F_r[1:], F_h[1:]
+    E_r = pairwise_sum(array("d", (abs(f) * w
+                                   for f, w in zip(Fr1, speed, strict=True))))  # (3.6)
+    E_h = pairwise_sum(array("d", (abs(f) * w
+                                   for f, w in zip(Fh1, speed, strict=True))))  # (3.7)
+    E_total = pairwise_sum(array("d", (abs(r + h) * w
+                                       for r, h, w in zip(Fr1, Fh1, speed, strict=True))))
     t0 = t[0]
     # (2.40): the smaller of two opposing forces, signed; (2.41): -F_r when they disagree
-    f_int = [(h if abs(h) <= abs(r) else -r) if h * r <= 0.0 else 0.0
-             for h, r in zip(F_h, F_r, strict=True)]
-    f_241 = [-r if h * r <= 0.0 else 0.0 for h, r in zip(F_h, F_r, strict=True)]
+    f_int = array("d", ((h if abs(h) <= abs(r) else -r) if h * r <= 0.0 else 0.0
+                        for h, r in zip(F_h, F_r, strict=True)))
+    f_241 = array("d", (-r if h * r <= 0.0 else 0.0 for h, r in zip(F_h, F_r, strict=True)))
     return {
-        "ISE": _trapezoid(err2, t, dt),  # (3.1)
-        "ITSE": _trapezoid([(tk - t0) * e for tk, e in zip(t, err2, strict=True)], t, dt),
-        # (3.2)
-        "F_r_avg": _held([abs(f) for f in F_r], t, dt),  # (3.3)
-        "F_h_avg": _held([abs(f) for f in F_h], t, dt),  # (3.4)
-        "F_int_avg": _held([abs(f) for f in f_int], t, dt),  # (3.5)
+        "ISE": _trapezoid(err2, dt),  # (3.1)
+        "ITSE": _trapezoid(array("d", ((tk - t0) * e for tk, e in zip(t, err2, strict=True))),
+                           dt),  # (3.2)
+        "F_r_avg": _held(array("d", map(abs, F_r)), t, dt),  # (3.3)
+        "F_h_avg": _held(array("d", map(abs, F_h)), t, dt),  # (3.4)
+        "F_int_avg": _held(array("d", map(abs, f_int)), t, dt),  # (3.5)
         "E_r": E_r,
         "E_h": E_h,
         "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
         "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
-        "F_int_avg_241": _held([abs(f) for f in f_241], t, dt),  # (3.5), (2.41)
+        "F_int_avg_241": _held(array("d", map(abs, f_241)), t, dt),  # (3.5), (2.41)
     }
 
 
