@@ -274,3 +274,33 @@ def test_the_controller_refuses_a_last_step_that_is_no_fraction_of_its_period(na
     assert ok.complete and ok.config["n_steps"] == 153
     assert ok.timeseries["time"].iloc[-1] == 0.305
 
+
+
+def test_the_table_scans_and_fills_the_same_with_and_without_numpy(monkeypatch):
+    """``first_nonfinite`` and ``nan_buffer`` take numpy when it is imported (a batch host)
+    and the standard library when not (a command-line run): the same answers."""
+    import types
+
+    from orchestrator.engine import recording
+
+    rng = np.random.default_rng(5)
+    rec = recording.Recorder([f"c{j}" for j in range(6)], 300)
+    table = np.frombuffer(rec.buf, dtype=np.float64).reshape(300, 6)
+    table[:] = rng.standard_normal((300, 6))
+    table[17, 2], table[5, 2], table[250, 4] = np.nan, np.inf, -np.inf
+    table[40, 5], table[41, 5] = 1e308, 1e308  # the column's sum overflows: no value is bad
+    cases = [(0, 300), (6, 300), (0, 5), (100, 260), (250, 251), (7, 7)]
+    with_numpy = [recording.first_nonfinite(rec, lo, hi, [0, 2, 4, 5]) for lo, hi in cases]
+    nan_numpy = bytes(recording.nan_buffer(1000))
+    assert with_numpy[0] == {0: None, 2: 5, 4: 250, 5: None}
+    assert with_numpy[1] == {0: None, 2: 11, 4: 244, 5: None}
+    monkeypatch.setattr(recording, "sys", types.SimpleNamespace(modules={}))
+    assert [recording.first_nonfinite(rec, lo, hi, [0, 2, 4, 5]) for lo, hi in cases] == \
+        with_numpy
+    assert bytes(recording.nan_buffer(1000)) == nan_numpy == struct_nan() * 1000
+
+
+def struct_nan():
+    import struct
+
+    return struct.pack("d", math.nan)

@@ -96,7 +96,7 @@ from .model_exchange import (
     requested_interfaces,
 )
 from .order import gauss_seidel_order
-from .recording import Recorder
+from .recording import Recorder, first_nonfinite
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 DEFAULT_STEP = 0.01  # s, when neither the caller nor the system's DefaultExperiment gives one
@@ -464,34 +464,24 @@ class Master:
     def _scan_finite(self, recorder, lo, hi):
         """Remember the first non-finite connection source in the rows ``lo`` to ``hi``
         of the recording table's storage (by row, then by column) and the other recorded
-        outputs that are not finite. A column whose sum is finite has none (a NaN or an
-        infinity makes the sum one); only another is looked at value by value."""
+        outputs that are not finite (``recording.first_nonfinite``)."""
         sources = {c.start for c in self.system.connections}
-        w = recorder.width
-        rows = memoryview(recorder.buf).cast("B").cast("d")[lo * w:hi * w]
-
-        def first_bad(j):  # the first row of column j that is not finite, or None
-            column = rows[j::w]
-            if math.isfinite(sum(column)):
-                return None
-            return next((r for r, v in enumerate(column) if not math.isfinite(v)), None)
-
-        if self._nonfinite is None:
-            found = None
-            for j, c in enumerate(recorder.columns):
-                if c in sources:
-                    r = first_bad(j)
-                    if r is not None and (found is None or r < found[0]):
-                        found = (r, j)
-            if found is not None:
-                r, j = found
-                self._nonfinite = (recorder.columns[j], float(rows[r * w + j]),
-                                   float(rows[r * w]))
-        for addr in self.recorded:
-            if (addr not in sources and addr in self.real_index
-                    and addr not in self._nonfinite_recorded
-                    and first_bad(recorder.columns.index(addr)) is not None):
-                self._nonfinite_recorded.add(addr)
+        columns = recorder.columns
+        wanted = [j for j, c in enumerate(columns) if c in sources] \
+            if self._nonfinite is None else []
+        others = [columns.index(a) for a in self.recorded
+                  if a not in sources and a in self.real_index
+                  and a not in self._nonfinite_recorded]
+        bad = first_nonfinite(recorder, lo, hi, wanted + others)
+        found = min(((bad[j], j) for j in wanted if bad[j] is not None), default=None)
+        if found is not None:
+            r, j = found
+            w, buf = recorder.width, recorder.buf
+            self._nonfinite = (columns[j], float(buf[(lo + r) * w + j]),
+                               float(buf[(lo + r) * w]))
+        for j in others:
+            if bad[j] is not None:
+                self._nonfinite_recorded.add(columns[j])
 
     def _check_finite(self, error):
         """Flag a non-finite (NaN, inf) output that a connection passed on.

@@ -34,6 +34,7 @@ import importlib.util
 import io
 import json
 import math
+import sys
 from array import array
 from pathlib import Path
 
@@ -104,6 +105,11 @@ def csv_text(block):
 def nan_buffer(n):
     """A ctypes array of ``n`` doubles (at least one), every one NaN."""
     buf = (ctypes.c_double * max(1, int(n)))()
+    if "numpy" in sys.modules:  # imported already: its fill is the fastest
+        import numpy as np
+
+        np.frombuffer(buf, dtype=np.float64).fill(np.nan)
+        return buf
     buf[0] = math.nan
     addr, done, total = ctypes.addressof(buf), 1, len(buf)
     while done < total:  # doubling copies: no temporary of the table's size
@@ -111,6 +117,30 @@ def nan_buffer(n):
         ctypes.memmove(addr + 8 * done, addr, 8 * k)
         done += k
     return buf
+
+
+def first_nonfinite(recorder, lo, hi, columns):
+    """{column index: the first of the storage rows ``lo`` to ``hi`` (counted from
+    ``lo``) whose value is NaN or infinite, or None} for the storage ``columns`` of
+    ``recorder``'s table. With numpy when it is imported already (a batch host), else by
+    the sum of each column (finite when every value is) and a look at the others."""
+    w = recorder.width
+    if not columns or hi <= lo:
+        return {j: None for j in columns}
+    if "numpy" in sys.modules:
+        import numpy as np
+
+        block = np.frombuffer(recorder.buf, dtype=np.float64)[lo * w:hi * w].reshape(-1, w)
+        bad = ~np.isfinite(block[:, columns])
+        return {j: int(np.argmax(bad[:, k])) if bad[:, k].any() else None
+                for k, j in enumerate(columns)}
+    rows = memoryview(recorder.buf).cast("B").cast("d")[lo * w:hi * w]
+    out = {}
+    for j in columns:
+        column = rows[j::w]
+        out[j] = None if math.isfinite(sum(column)) else next(
+            (r for r, v in enumerate(column) if not math.isfinite(v)), None)
+    return out
 
 
 def flat_rows(buf, n_doubles):
