@@ -84,3 +84,21 @@ def test_not_an_fmu(tmp_path):
         zf.writestr("a", b"1")
     with pytest.raises(ReproducibleError, match="x.zip has no modelDescription.xml"):
         normalize(path)
+
+
+def test_bytecode_does_not_depend_on_what_the_building_process_imported():
+    """marshal marks objects by their reference counts, so pycs compiled in a process that
+    imported numpy differed from a bare process's (a build from the CLI against one from a
+    test); compile_pycs compiles in a child of fixed state."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    source = Path(__file__).resolve().parents[1] / "plant_fmu" / "core" / "scenario.py"
+    probe = ("import hashlib, sys{extra}; from orchestrator.fmukit.bytecode import compile_pycs; "
+             f"src = open({str(source)!r}, 'rb').read(); "
+             "print(hashlib.sha256(compile_pycs([('resources/s.py', src)])[0]).hexdigest())")
+    digests = {subprocess.run([sys.executable, "-c", probe.format(extra=extra)], check=True,
+                              capture_output=True, text=True).stdout
+               for extra in ("", ", numpy, pandas")}
+    assert len(digests) == 1
