@@ -127,8 +127,11 @@ PROBE = """
 import json, sys
 from orchestrator.cli import main
 code = main(sys.argv[1:])
-heavy = sorted({m.split(".")[0] for m in sys.modules} & {"pandas", "pyarrow", "matplotlib"})
-print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules}))
+top = {m.split(".")[0] for m in sys.modules}
+heavy = sorted(top & {"pandas", "pyarrow", "matplotlib"})
+lean = sorted(top & {"numpy", "fmpy", "lxml"})  # a co-simulation run needs none of them
+print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules,
+                  "lean": lean}))
 """
 
 
@@ -147,7 +150,7 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     probe = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert probe == {"code": 0, "heavy": [], "metadata": False}, proc.stderr
+    assert probe == {"code": 0, "heavy": [], "metadata": False, "lean": []}, proc.stderr
     assert (out / "timeseries.csv").is_file() and not (out / "timeseries.parquet").exists()
     # and the Parquet opt-in does import them: the probe sees what is imported
     proc = subprocess.run(
@@ -157,6 +160,34 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "pandas" in json.loads(proc.stdout.strip().splitlines()[-1])["heavy"]
+
+
+@pytest.mark.parametrize("fmu_set", ["native", "python"])
+def test_a_cli_run_of_co_simulation_fmus_imports_no_numpy_fmpy_or_lxml(tmp_path, native,
+                                                                       built_fmus, fmu_set):
+    """The whole ``run`` of co-simulation FMUs (native; Python, through pythonfmu), the
+    compiled step loop, the streamed CSV, the metrics and run.json, in this process: the
+    engine's own FMI 2.0 binding and modelDescription reader, the table in ctypes memory
+    and the metrics without numpy. A Model Exchange component (``--interface``) brings
+    numpy and fmpy back, as the probe shows."""
+    fmus = native if fmu_set == "native" else built_fmus
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0"}
+    args = [sys.executable, "-c", PROBE, "run", "--scenario", "scenario2", "--controller",
+            "SIC", "--seed", "3", "--fmu", f"plant={fmus['plant']}", "--fmu",
+            f"controller={fmus['controller']}"]
+    proc = subprocess.run([*args, "--out", str(tmp_path / "cs")], capture_output=True,
+                          text=True, env=env, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    probe = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert probe["code"] == 0 and probe["lean"] == [] and probe["heavy"] == [], probe
+    assert (tmp_path / "cs" / "metrics.csv").is_file()
+    if fmu_set == "native":  # the plant as Model Exchange: numpy and fmpy are imported
+        proc = subprocess.run([*args, "--out", str(tmp_path / "me"), "--interface",
+                               "plant=ModelExchange"], capture_output=True, text=True,
+                              env=env, timeout=300, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        assert {"numpy", "fmpy"} <= set(json.loads(proc.stdout.strip().splitlines()[-1])["lean"])
 
 
 def test_versions_read_from_dist_info_folders_are_importlib_metadatas(tmp_path, monkeypatch):
@@ -258,3 +289,33 @@ def test_a_run_shorter_than_one_step_keeps_the_controllers_rule(native):
     ok = orchestrator.run("scenario2", "VIC+IFC", 4, fmus=native, step=0.002, stop_time=0.001)
     assert ok.complete and ok.config["n_steps"] == 1
     assert ok.timeseries["time"].tolist() == [0.0, 0.001]
+
+
+def test_the_table_scans_and_fills_the_same_with_and_without_numpy(monkeypatch):
+    """``first_nonfinite`` and ``nan_buffer`` take numpy when it is imported (a batch host)
+    and the standard library when not (a command-line run): the same answers."""
+    import types
+
+    from orchestrator.engine import recording
+
+    rng = np.random.default_rng(5)
+    rec = recording.Recorder([f"c{j}" for j in range(6)], 300)
+    table = np.frombuffer(rec.buf, dtype=np.float64).reshape(300, 6)
+    table[:] = rng.standard_normal((300, 6))
+    table[17, 2], table[5, 2], table[250, 4] = np.nan, np.inf, -np.inf
+    table[40, 5], table[41, 5] = 1e308, 1e308  # the column's sum overflows: no value is bad
+    cases = [(0, 300), (6, 300), (0, 5), (100, 260), (250, 251), (7, 7)]
+    with_numpy = [recording.first_nonfinite(rec, lo, hi, [0, 2, 4, 5]) for lo, hi in cases]
+    nan_numpy = bytes(recording.nan_buffer(1000))
+    assert with_numpy[0] == {0: None, 2: 5, 4: 250, 5: None}
+    assert with_numpy[1] == {0: None, 2: 11, 4: 244, 5: None}
+    monkeypatch.setattr(recording, "sys", types.SimpleNamespace(modules={}))
+    assert [recording.first_nonfinite(rec, lo, hi, [0, 2, 4, 5]) for lo, hi in cases] == \
+        with_numpy
+    assert bytes(recording.nan_buffer(1000)) == nan_numpy == struct_nan() * 1000
+
+
+def struct_nan():
+    import struct
+
+    return struct.pack("d", math.nan)

@@ -29,8 +29,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from .errors import ConfigError
 
 CLOSE = 1e-12  # relative: two times this close are the same instant
@@ -45,8 +43,8 @@ class InputTable:
     """The CSV's time column and its other columns, by header name, as floats."""
 
     path: str
-    time: np.ndarray
-    columns: dict  # header -> np.ndarray, in file order
+    time: object  # a float64 array
+    columns: dict  # header -> a float64 array, in file order
 
 
 def _number(text, where):
@@ -62,6 +60,8 @@ def _number(text, where):
 
 def read_input_csv(path):
     """An ``InputTable`` from ``path`` (ConfigError naming the row for a bad file)."""
+    import numpy as np
+
     path = Path(path)
     try:
         with path.open(newline="", encoding="utf-8-sig") as f:
@@ -100,6 +100,8 @@ class InputSignals:
     """The inputs of one component from a table: ``{variable name: column}``."""
 
     def __init__(self, model, time, columns):
+        import numpy as np
+
         self.t = np.asarray(time, dtype=float)
         self.vars = [model.variable(name) for name in columns]
         self.names = list(columns)
@@ -110,6 +112,8 @@ class InputSignals:
         self._setters = None
 
     def _events(self):
+        import numpy as np
+
         t = self.t
         found = set()
         if t.size >= 2:
@@ -133,6 +137,8 @@ class InputSignals:
         ``fmpy.simulation.Input.interpolate`` has it (a Co-Simulation FMU's first step
         holds it); ``at_start`` with ``after_event``: the right limit there too (the last
         row of a repeated first stamp; a Model Exchange FMU's input event at t0)."""
+        import numpy as np
+
         t = self.t
         out = np.empty(len(self.names))
         if t.size < 2:
@@ -174,6 +180,8 @@ class InputSignals:
         """Set the inputs of the instantiated ``inst`` (an ``FMUInstance``) at ``time``
         (``after_event``, ``at_start``: :meth:`values`)."""
         import ctypes
+
+        import numpy as np
 
         if self._setters is None:
             self._setters = []

@@ -45,8 +45,6 @@ Event handling, FMI 2.0 section 3.1 (the loop of FMPy's ``simulateME``):
 import ctypes
 import math
 
-import numpy as np
-
 from .errors import ConfigError, FMUError
 from .fmu import FMUInstance, fmpy_loader
 from .ssp import CO_SIMULATION, MODEL_EXCHANGE
@@ -135,6 +133,8 @@ class _RK4:
     """Fixed-step classical Runge-Kutta with state events located by bisection."""
 
     def __init__(self, inst, nx, nz, step):
+        import numpy as np
+
         self.inst, self.nx, self.nz, self.h = inst, nx, nz, step
         self.x = np.zeros(nx)
         self.dx = np.zeros(nx)
@@ -178,6 +178,8 @@ class _RK4:
 
     def step(self, t, t_next):
         """Integrate from t to t_next or to the first state event; (event, roots, time)."""
+        import numpy as np
+
         inst = self.inst
         x = np.zeros(self.nx)
         if self.nx:
@@ -215,6 +217,8 @@ class MEInstance(FMUInstance):
 
     def __init__(self, model, name, logging_on=True, solver=DEFAULT_SOLVER, options=None,
                  step=None):
+        import numpy as np
+
         self.solver_name, self.options = check_solver(solver, options)
         self.comm_step = step
         me = model.md.modelExchange
@@ -282,6 +286,9 @@ class MEInstance(FMUInstance):
             guid=self.model.guid, unzipDirectory=unzipdir,
             modelIdentifier=self.model.md.modelExchange.modelIdentifier,
             instanceName=self.instance_name)
+
+    def _new_callbacks(self):
+        return self._fmpy_callbacks()  # fmpy's FMU2Model checks fmpy's C types
 
     # -- the FMI calls the solvers use (status-checked) -----------------------------------
 

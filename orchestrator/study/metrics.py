@@ -14,6 +14,15 @@ recorded communication points t_0 < t_1 < ... < t_n:
   energy M (v_n^2 - v_0^2)/2 to rounding (``net_work``; tests/test_metrics.py).
 - The position error (3.1)-(3.2) uses the trapezoidal rule over the points.
 
+:func:`compute_metrics` computes them on numpy arrays (:func:`metrics_on_arrays`) when
+numpy is imported already (a batch host, the API with its DataFrames), else with the
+standard library only (:func:`metrics_on_lists`; a run of the FMUs from the command line
+imports no numpy): the same operations in the same order as the array expressions,
+``numpy.sum``'s pairwise summation reproduced by :func:`pairwise_sum`, so both give the
+same metrics to the last bit (``tests/test_metrics_lean.py``). On 1 201 points the arrays
+take a tenth of a millisecond, the lists a few: the lists are for a process that would
+otherwise import numpy (a tenth of a second) for them.
+
 Two internal-force columns, both on the true forces (the human's and the robot's actual
 force on the table): ``F_int_avg_241`` follows (2.41), as the thesis computes it ("the
 internal force in our approach is calculated as (2.41)": the robot is the one
@@ -22,7 +31,9 @@ catalogue reads it; ``F_int_avg`` follows the symmetric (2.40), the smaller of t
 opposing forces, kept as the second reading (docs/claims.md).
 """
 
-import numpy as np
+import sys
+from array import array
+from itertools import pairwise
 
 METRIC_UNITS = {  # the metrics.csv columns and their units, in column order
     "ISE": "m2.s", "ITSE": "m2.s2", "F_r_avg": "N", "F_h_avg": "N", "F_int_avg": "N",
@@ -34,6 +45,8 @@ METRIC_INPUTS = ("x", "x_des", "v", "F_h", "F_r_act")  # the plant outputs the m
 
 def internal_force(F_h, F_r):
     """Internal (wasted) force of (2.40): the smaller of two opposing forces, signed."""
+    import numpy as np
+
     F_h = np.asarray(F_h, dtype=float)
     F_r = np.asarray(F_r, dtype=float)
     opposing = F_h * F_r <= 0.0
@@ -43,17 +56,23 @@ def internal_force(F_h, F_r):
 
 def internal_force_241(F_h, F_r):
     """Internal force of (2.41): -F_r whenever the partners disagree (F_h F_r <= 0), else 0."""
+    import numpy as np
+
     F_h = np.asarray(F_h, dtype=float)
     F_r = np.asarray(F_r, dtype=float)
     return np.where(F_h * F_r <= 0.0, -F_r, 0.0)
 
 
 def _integral(y, t):
+    import numpy as np
+
     return float(np.trapezoid(y, t))
 
 
 def _held_average(y, t):
     """Average of a force held over each step (value at t_k acts over [t_(k-1), t_k])."""
+    import numpy as np
+
     return float(np.sum(y[1:] * np.diff(t))) / float(t[-1] - t[0])
 
 
@@ -63,6 +82,8 @@ def abs_velocity_integrals(time, v):
     Same sign at both ends: h (|a| + |b|) / 2. A sign change inside the step: the
     two triangles, h (a^2 + b^2) / (2 (|a| + |b|)).
     """
+    import numpy as np
+
     t = np.asarray(time, dtype=float)
     v = np.asarray(v, dtype=float)
     h, a, b = np.diff(t), v[:-1], v[1:]
@@ -75,18 +96,90 @@ def abs_velocity_integrals(time, v):
 
 def net_work(time, v, F):
     """Signed work of a held force F over the recorded steps (v linear within a step)."""
+    import numpy as np
+
     t = np.asarray(time, dtype=float)
     v = np.asarray(v, dtype=float)
     F = np.asarray(F, dtype=float)
     return float(np.sum(F[1:] * 0.5 * (v[:-1] + v[1:]) * np.diff(t)))
 
 
+def pairwise_sum(a):
+    """``numpy.sum`` of the floats ``a`` (a list or an ``array('d')``), to the last bit:
+    numpy adds a contiguous float64 array pairwise (``pairwise_sum`` in its
+    ``loops_utils.h``): fewer than 8 values one after the other; up to 128 in eight running
+    sums, combined as ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)), then the remainder;
+    more: the two halves, split at n / 2 rounded down to a multiple of 8. The reduction
+    starts from 0.0."""
+    return 0.0 + _pairwise(a, 0, len(a))
+
+
+def _pairwise(a, lo, n):
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3, r4, r5, r6, r7 = a[lo:lo + 8]
+        end = lo + n - n % 8
+        for i in range(lo + 8, end, 8):
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        for i in range(end, lo + n):
+            res += a[i]
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise(a, lo, n2) + _pairwise(a, lo + n2, n - n2)
+
+
+def _floats(x):
+    """A column as an ``array('d')`` (8 bytes a value: a long run's columns stay small)."""
+    if isinstance(x, array) and x.typecode == "d":
+        return x
+    values = x.tolist() if hasattr(x, "tolist") else x
+    try:
+        return array("d", [float(v) for v in values])
+    except TypeError:
+        raise ValueError("metrics need one-dimensional columns of numbers") from None
+
+
+def _trapezoid(y, dt):
+    """``numpy.trapezoid(y, t)``: sum of dt_k (y_k + y_(k-1)) / 2, as numpy evaluates it."""
+    return pairwise_sum(array("d", (d * (b + a) / 2.0
+                                    for d, (a, b) in zip(dt, pairwise(y), strict=True))))
+
+
+def _held(y, t, dt):
+    """:func:`_held_average` of the values ``y``."""
+    return pairwise_sum(array("d", (b * d for b, d in zip(y[1:], dt, strict=True)))) \
+        / (t[-1] - t[0])
+
+
 def compute_metrics(time, x, x_des, v, F_h, F_r):
     """The metrics of (3.1)-(3.8) as a dict (keys ``METRIC_COLUMNS``).
 
     ``relative_effort`` = E_h / E_r (Figure 4.6a); ``F_int_avg`` is (3.5) with (2.40),
-    ``F_int_avg_241`` (3.5) with (2.41).
+    ``F_int_avg_241`` (3.5) with (2.41). On arrays when numpy is imported, else on lists:
+    the same bits (see the module docstring).
     """
+    if "numpy" in sys.modules:
+        return metrics_on_arrays(time, x, x_des, v, F_h, F_r)
+    return metrics_on_lists(time, x, x_des, v, F_h, F_r)
+
+
+def metrics_on_arrays(time, x, x_des, v, F_h, F_r):
+    """:func:`compute_metrics` with numpy."""
+    import numpy as np
+
     t = np.asarray(time, dtype=float)
     x = np.asarray(x, dtype=float)
     x_des = np.asarray(x_des, dtype=float)
@@ -114,9 +207,53 @@ def compute_metrics(time, x, x_des, v, F_h, F_r):
     }
 
 
+def metrics_on_lists(time, x, x_des, v, F_h, F_r):
+    """:func:`compute_metrics` with the standard library: the operations of
+    :func:`metrics_on_arrays` element by element, in numpy's order."""
+    t, x, x_des, v, F_h, F_r = (_floats(c) for c in (time, x, x_des, v, F_h, F_r))
+    if len(t) < 2:
+        raise ValueError("metrics need at least two recorded time points")
+    if not len(t) == len(x) == len(x_des) == len(v) == len(F_h) == len(F_r):
+        raise ValueError("metrics need columns of one length")
+    dt = array("d", (b - a for a, b in pairwise(t)))
+    err2 = array("d", ((d - p) * (d - p) for p, d in zip(x, x_des, strict=True)))
+    speed = array("d")  # int |v| over each step (abs_velocity_integrals)
+    for h, (a, b) in zip(dt, pairwise(v), strict=True):
+        s = abs(a) + abs(b)
+        speed.append(0.5 * h * ((a * a + b * b) / s if a * b < 0.0 else s))
+    Fr1, Fh1 = F_r[1:], F_h[1:]
+    E_r = pairwise_sum(array("d", (abs(f) * w
+                                   for f, w in zip(Fr1, speed, strict=True))))  # (3.6)
+    E_h = pairwise_sum(array("d", (abs(f) * w
+                                   for f, w in zip(Fh1, speed, strict=True))))  # (3.7)
+    E_total = pairwise_sum(array("d", (abs(r + h) * w
+                                       for r, h, w in zip(Fr1, Fh1, speed, strict=True))))
+    t0 = t[0]
+    # (2.40): the smaller of two opposing forces, signed; (2.41): -F_r when they disagree
+    f_int = array("d", ((h if abs(h) <= abs(r) else -r) if h * r <= 0.0 else 0.0
+                        for h, r in zip(F_h, F_r, strict=True)))
+    f_241 = array("d", (-r if h * r <= 0.0 else 0.0 for h, r in zip(F_h, F_r, strict=True)))
+    return {
+        "ISE": _trapezoid(err2, dt),  # (3.1)
+        "ITSE": _trapezoid(array("d", ((tk - t0) * e for tk, e in zip(t, err2, strict=True))),
+                           dt),  # (3.2)
+        "F_r_avg": _held(array("d", map(abs, F_r)), t, dt),  # (3.3)
+        "F_h_avg": _held(array("d", map(abs, F_h)), t, dt),  # (3.4)
+        "F_int_avg": _held(array("d", map(abs, f_int)), t, dt),  # (3.5)
+        "E_r": E_r,
+        "E_h": E_h,
+        "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
+        "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
+        "F_int_avg_241": _held(array("d", map(abs, f_241)), t, dt),  # (3.5), (2.41)
+    }
+
+
 def metrics_from_timeseries(df, plant="plant"):
-    """Metrics from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns, read one
-    column at a time (the same numbers; selecting the six columns as one frame first
-    cost a batch run about 2 ms more, pandas' look-up of a list of labels)."""
+    """Metrics from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns, read as
+    one array (the same numbers; pandas deep-copies a frame's ``attrs``, the units, into
+    every column it hands out, which cost a batch run about 2 ms for six columns)."""
     names = ["time", *(f"{plant}.{name}" for name in METRIC_INPUTS)]
-    return compute_metrics(*(df[name].to_numpy(dtype=float) for name in names))
+    position = {c: i for i, c in enumerate(df.columns)}
+    where = [position[name] for name in names]  # KeyError: a column is missing
+    table = df.to_numpy(dtype=float)
+    return compute_metrics(*(table[:, j] for j in where))
