@@ -172,8 +172,19 @@ def test_build_cli_writes_both_fmus(tmp_path, _built_all):
     assert len(_built_all) == len(list(tmp_path.iterdir()))
     for path in _built_all.values():
         name = Path(path).name
-        assert (tmp_path / name).read_bytes() == Path(path).read_bytes(), (
-            f"{name}: two builds of one checkout differ")
+        # the members that differ, not the archives' bytes (pytest's diff of two FMUs'
+        # bytes takes half an hour)
+        differ = _members_that_differ(tmp_path / name, Path(path))
+        assert differ == [], f"{name}: two builds of one checkout differ in {differ}"
+        same = (tmp_path / name).read_bytes() == Path(path).read_bytes()
+        assert same, f"{name}: two builds of one checkout differ in their zip headers"
+
+
+def _members_that_differ(a, b):
+    with zipfile.ZipFile(a) as za, zipfile.ZipFile(b) as zb:
+        names = sorted(set(za.namelist()) | set(zb.namelist()))
+        return [n for n in names if n not in za.namelist() or n not in zb.namelist()
+                or za.read(n) != zb.read(n)]
 
 
 def test_build_leaves_this_process_as_it_was(tmp_path):
