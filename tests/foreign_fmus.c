@@ -13,9 +13,15 @@
                     (as some exporters' FMUs do). -DNEEDS_FOREVER: it always asks for
                     another round (newDiscreteStatesNeeded), returning fmi2OK.
                     -DSTRICT_MODES: a discrete input set in Continuous-Time Mode is an
-                    fmi2Error (refused(), below), as the FMI 2.0 state machine has it.
+                    fmi2Error (refused(), below), as the FMI 2.0 state machine has it;
+                    so is any input (u or d) set before fmi2EnterInitializationMode
+                    (refused_instantiated()), as the Reference FMUs' early Feedthrough
+                    refuses its discrete input there.
    -DRECORD_TOLERANCE (either model): outputs tol and tol_defined, the relative tolerance
-                    fmi2SetupExperiment was given (-1 and 0 when toleranceDefined is false). */
+                    fmi2SetupExperiment was given (-1 and 0 when toleranceDefined is false).
+   -DNO_REAL_GETTER (either model): fmi2GetReal is fmi2Error, also for no value references,
+                    as an FMU without Real variables from the Reference FMUs' early sources
+                    (Stair) has it. */
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
@@ -72,6 +78,35 @@ static int refused(Inst* m, const char* call) {
     }
 #endif
     (void)m; (void)call;
+    return 0;
+}
+
+/* -DSTRICT_MODES: an input set in the state Instantiated (before
+   fmi2EnterInitializationMode) is an fmi2Error: FMI 2.0's table of the calls allowed per
+   state lets a master set there only variables with initial exact or approx, which an input
+   does not have; Initialization Mode is where it sets an input first. kind: 0 Real,
+   1 Integer, 2 Boolean. */
+static int is_input(int kind, fmi2ValueReference vr) {
+#if defined(MODEL_SWITCH)
+    return (kind == 0 && vr == U) || (kind == 1 && vr == D);
+#else
+    return (kind == 0 && vr == U) || (kind == 1 && vr == N) || (kind == 2 && vr == SW);
+#endif
+}
+
+static int refused_instantiated(Inst* m, int kind, const fmi2ValueReference vr[], size_t n,
+                                const char* call) {
+#if defined(STRICT_MODES)
+    if (m->state != INSTANTIATED) return 0;
+    for (size_t k = 0; k < n; k++) {
+        if (!is_input(kind, vr[k])) continue;
+        if (m->cb && m->cb->logger)
+            m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Error, "logStatusError",
+                          "%s of an input before fmi2EnterInitializationMode", call);
+        return 1;
+    }
+#endif
+    (void)m; (void)kind; (void)vr; (void)n; (void)call; (void)is_input;
     return 0;
 }
 
@@ -137,19 +172,26 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return fmi2OK;
 }
 
-#define GETSET(NAME, CTYPE, ARR, N, DISCRETE)                                                      \
+#if defined(NO_REAL_GETTER)
+#define NO_REAL_GET 1
+#else
+#define NO_REAL_GET 0
+#endif
+#define GETSET(NAME, CTYPE, ARR, N, DISCRETE, KIND)                                                \
 fmi2Status fmi2Get##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, CTYPE v[]) { \
     Inst* m = (Inst*)c; update(m);                                                         \
+    if (KIND == 0 && NO_REAL_GET) return fmi2Error;                                        \
     for (size_t k = 0; k < n; k++) { if (vr[k] >= N) return fmi2Error; v[k] = m->ARR[vr[k]]; } \
     return fmi2OK; }                                                                       \
 fmi2Status fmi2Set##NAME(fmi2Component c, const fmi2ValueReference vr[], size_t n, const CTYPE v[]) { \
     Inst* m = (Inst*)c;                                                                    \
     if (DISCRETE && n && refused(m, "fmi2Set" #NAME)) return fmi2Error;                  \
+    if (refused_instantiated(m, KIND, vr, n, "fmi2Set" #NAME)) return fmi2Error;          \
     for (size_t k = 0; k < n; k++) { if (vr[k] >= N) return fmi2Error; m->ARR[vr[k]] = v[k]; } \
     return fmi2OK; }
-GETSET(Real, fmi2Real, r, NR, 0)
-GETSET(Integer, fmi2Integer, i, NI, 1)
-GETSET(Boolean, fmi2Boolean, b, NB, 1)
+GETSET(Real, fmi2Real, r, NR, 0, 0)
+GETSET(Integer, fmi2Integer, i, NI, 1, 1)
+GETSET(Boolean, fmi2Boolean, b, NB, 1, 2)
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { return n ? fmi2Error : fmi2OK; }

@@ -4,7 +4,11 @@
 The file: a header row, then one row per time stamp. The first column is time (seconds,
 non-decreasing), every other column one input. A column names ``COMPONENT.INPUT`` in a
 system, or the bare input name where that is unique among the inputs no connection
-drives (``bind_columns``); for one FMU the bare name.
+drives (``bind_columns``); for one FMU the bare name. A column may also name a tunable
+parameter (causality parameter, variability tunable), as ``fmpy.simulation.Input`` takes
+every variable that is an input or tunable: it is held like a discrete input, a change is
+an input event, and it is set where FMI 2.0 allows a tunable parameter to change (Event
+Mode of Model Exchange, between two steps of Co-Simulation).
 
 Between the time stamps (``InputSignals``, the rules of ``fmpy.simulation.Input``):
 
@@ -89,6 +93,11 @@ def read_input_csv(path):
         raise ConfigError(f"--input-file {path}, row {i}: time goes back; times must not "
                           "decrease (a time written twice is a jump)")
     return InputTable(str(path), t, {h: data[:, j] for j, h in enumerate(header) if j})
+
+
+def is_tunable(var):
+    """A tunable parameter: a file may drive it like a discrete input (fmpy's rule)."""
+    return var.causality == "parameter" and var.variability == "tunable"
 
 
 def is_continuous(var):
@@ -197,14 +206,22 @@ class InputSignals:
                 raise inst.error(call, status, time)
 
 
+def _kind(var):
+    """What a variable is, in words: its causality, with the variability of a parameter
+    ("a fixed parameter", "an output")."""
+    kind = f"{var.variability} {var.causality}" if var.causality == "parameter" \
+        else var.causality
+    return f"{'an' if kind[0] in 'aeiou' else 'a'} {kind}"
+
+
 def bind_columns(table, models, connected=()):
     """``{component: InputSignals}`` for an ``InputTable`` over the components' ``models``
     (``{component: FMUModel}``); ``connected``: the ``COMPONENT.INPUT`` addresses that a
     connection drives (a column may not name them). ConfigError for a column that names
     no input, or a bare name that is the input of several components."""
-    free = {}  # bare input name -> [component]
+    free = {}  # bare input (or tunable parameter) name -> [component]
     for comp, model in models.items():
-        for v in model.inputs():
+        for v in [*model.inputs(), *filter(is_tunable, model.md.modelVariables)]:
             if f"{comp}.{v.name}" not in connected:
                 free.setdefault(v.name, []).append(comp)
     chosen = {}
@@ -221,12 +238,16 @@ def bind_columns(table, models, connected=()):
                               f"{', '.join(free[header])}; name it COMPONENT.{header}")
         if comp is None:
             known = ", ".join(sorted(free)) or "(none)"
-            raise ConfigError(f"{where}: column {header!r} names no input that a connection "
-                              f"does not drive; the free inputs are {known}")
+            owners = [c for c, m in models.items() if m.variable(header) is not None]
+            what = (f" ({header} of {owners[0]} is {_kind(models[owners[0]].variable(header))})"
+                    if len(owners) == 1 else "")
+            raise ConfigError(f"{where}: column {header!r} names no input or tunable "
+                              f"parameter that a connection does not drive{what}; the free "
+                              f"inputs and tunable parameters are {known}")
         v = models[comp].variable(var)
-        if v.causality != "input":
-            raise ConfigError(f"{where}: column {header!r}: {var} of {comp} is a "
-                              f"{v.causality}, not an input")
+        if v.causality != "input" and not is_tunable(v):
+            raise ConfigError(f"{where}: column {header!r}: {var} of {comp} is "
+                              f"{_kind(v)}, not an input or a tunable parameter")
         if f"{comp}.{var}" in connected:
             raise ConfigError(f"{where}: column {header!r}: {comp}.{var} is driven by a "
                               "connection; drop the column or the connection")

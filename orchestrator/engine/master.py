@@ -432,10 +432,8 @@ class Master:
                 if self.event_rows is not None:
                     self.event_rows.attach(name, inst)
                 signals = self.input_signals.get(name)
-                if signals is not None:
-                    signals.apply(inst, self.start)
-                    if isinstance(inst, MEInstance):
-                        inst.use_inputs(signals, connected=bool(self.inputs[name]))
+                if signals is not None and isinstance(inst, MEInstance):
+                    inst.use_inputs(signals, connected=bool(self.inputs[name]))
             self._compile(instances)
             rounds = self._initialize(instances)
             data = recorder.data
@@ -710,6 +708,15 @@ class Master:
         for name, inst in instances.items():
             self._note("{fmi}EnterInitializationMode", name)
             inst.enter_initialization()
+        for name, inst in instances.items():
+            # an input file's values at the start time, in Initialization Mode, as fmpy
+            # sets them: FMI 2.0 allows an input to be set there, not before (the table of
+            # the calls allowed per state, sections 3.2.3 and 4.2.4: in Instantiated only
+            # a variable with initial exact or approx, which an input does not have)
+            signals = self.input_signals.get(name)
+            if signals is not None:
+                self._note("{fmi}Set* (the input file at the start time)", name)
+                signals.apply(inst, self.start)
         self._note("a {fmi}Get*/{fmi}Set* call of the initialisation", *instances)
         rounds = 0
         prev_r = prev_i = None
