@@ -12,7 +12,10 @@ system C compiler and fmpy's FMI 2.0 headers (like ``me_fmus``), one per behavio
   ``"fixed_step"`` (canHandleVariableCommunicationStepSize="false": no step of another
   size, so an input event between two communication points waits for the next one);
   ``"tolerance"`` (outputs tol and tol_defined: the tolerance fmi2SetupExperiment was
-  given; its DefaultExperiment has tolerance ``TOLERANCE``).
+  given; its DefaultExperiment has tolerance ``TOLERANCE``); ``"integer_only"`` (only the
+  Integer and Boolean variables n, sw, count, m, swo, and a binary whose fmi2GetReal is
+  fmi2Error even for no value references, as the Reference FMUs' early Stair has it);
+  ``"integer_only_leaks"`` (the same with the leaky fmi2Reset: count differs after it).
 - ``switch_fmu(silent=False)``, Model Exchange: a state event inside a step
   (x' = u, then x' = -2 u from x = 0.55); ``silent=True``: fmi2NewDiscreteStates never
   writes fmi2EventInfo; ``forever=True``: it always asks for another round;
@@ -56,9 +59,40 @@ def _tolerance_outputs(first_index, vr_real, vr_int):
     return variables, rows
 
 
+MODEL_IDENTIFIERS = {"reset_leaks": "counter_leaky", "tolerance": "counter_tolerance",
+                     "integer_only": "counter_int", "integer_only_leaks": "counter_int_leaky"}
+
+
+def _integer_only_xml(mi):
+    variables = "".join([
+        _sv("n", 0, "input", "discrete", '<Integer start="0"/>'),
+        _sv("sw", 0, "input", "discrete", '<Boolean start="false"/>'),
+        _sv("count", 1, "output", "discrete", "<Integer/>", "calculated"),
+        _sv("m", 2, "output", "discrete", "<Integer/>", "calculated"),
+        _sv("swo", 1, "output", "discrete", "<Boolean/>", "calculated"),
+    ])
+    rows = ('<Unknown index="3" dependencies=""/><Unknown index="4" dependencies="1"/>'
+            '<Unknown index="5" dependencies="2"/>')
+    return f'''<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="counter"
+  guid="{{6a0c3f52-1d2e-4b7a-9c41-{_tag(mi)}}}" generationTool="phri-cosim tests"
+  variableNamingConvention="structured" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="{mi}" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>
+  <ModelVariables>
+{variables}  </ModelVariables>
+  <ModelStructure>
+    <Outputs>{rows}</Outputs>
+    <InitialUnknowns>{rows}</InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+'''
+
+
 def counter_xml(variant="clean"):
-    mi = {"reset_leaks": "counter_leaky", "tolerance": "counter_tolerance"}.get(variant,
-                                                                             "counter")
+    mi = MODEL_IDENTIFIERS.get(variant, "counter")
+    if variant.startswith("integer_only"):
+        return _integer_only_xml(mi)
     tool = {"source_files": "Simulink R2023b with FMI Kit 3.1 (grtfmi.tlc)"}.get(
         variant, "phri-cosim tests")
     sources = ("\n    <SourceFiles><File name=\"counter.c\"/><File name=\"rt_main.c\"/>"
@@ -167,16 +201,17 @@ def _pack(name, xml, so, mi):
 
 
 VARIANTS = ("clean", "source_files", "alias_no_unit", "integer_no_variability", "reset_leaks",
-            "fixed_step", "tolerance")
-DEFINES = {"reset_leaks": ["RESET_LEAKS"], "tolerance": ["RECORD_TOLERANCE"]}
+            "fixed_step", "tolerance", "integer_only", "integer_only_leaks")
+DEFINES = {"reset_leaks": ["RESET_LEAKS"], "tolerance": ["RECORD_TOLERANCE"],
+           "integer_only": ["NO_REAL_GETTER"],
+           "integer_only_leaks": ["NO_REAL_GETTER", "RESET_LEAKS"]}
 
 
 @mf.built_once
 def counter_fmu(variant="clean"):
     if variant not in VARIANTS:
         raise ValueError(variant)
-    mi = {"reset_leaks": "counter_leaky", "tolerance": "counter_tolerance"}.get(variant,
-                                                                             "counter")
+    mi = MODEL_IDENTIFIERS.get(variant, "counter")
     so = _library(mi, "MODEL_COUNTER", *DEFINES.get(variant, []))
     return _pack(f"counter_{variant}", counter_xml(variant), so, mi)
 

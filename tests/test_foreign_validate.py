@@ -115,6 +115,52 @@ def test_the_smoke_test_says_outputs_differ_after_reset(verdicts):
     assert "fmi2Reset, re-initialised: the same outputs" in clean.details
 
 
+def test_the_integer_only_fmu_refuses_fmi2getreal_even_for_nothing(tmp_path):
+    """The test of the tests: the integer_only counter's fmi2GetReal is fmi2Error also for
+    no value references (the habit of the Reference FMUs' early Stair, which has no Real
+    variable); its Integer and Boolean getters answer."""
+    import fmpy
+    from fmpy.fmi2 import FMU2Slave
+
+    path = ff.counter_fmu("integer_only")
+    md = fmpy.read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path), str(tmp_path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    with pytest.raises(Exception, match="fmi2GetReal"):
+        fmu.getReal([])
+    assert fmu.getInteger([1, 2]) == [0, 0] and fmu.getBoolean([1]) == [False]
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_an_fmu_without_real_outputs_is_not_asked_for_reals(verdicts):
+    """No master asks an FMU without Real outputs for Reals (fmpy.simulate_fmu does not),
+    and neither does the smoke test: the integer_only counter passes every check, its
+    Integer and Boolean outputs read through their own getters (before: fmi2GetReal with
+    no value references on every step, a runtime-smoke failure of a sound FMU)."""
+    results = verdicts["integer_only"]
+    failed = {c: r.details for c, r in results.items() if not r.passed or r.skipped}
+    assert not failed
+    assert "10 steps of h = 0.1 s, 0 Real outputs, 3 Integer and Boolean outputs" in \
+        results["runtime-smoke"].details
+
+
+def test_the_smoke_test_sees_an_integer_output_differ_after_reset(verdicts):
+    """The leaky fmi2Reset keeps count: after it the first step gives 11, not 1. The smoke
+    test compares the Integer and Boolean outputs too (before: the Real ones only)."""
+    smoke = verdicts["integer_only_leaks"]["runtime-smoke"]
+    assert not smoke.passed
+    (problem,) = [d for d in smoke.details if d.startswith("outputs differ after fmi2Reset")]
+    assert problem == ("outputs differ after fmi2Reset: the same 10 steps from the same "
+                       "start gave count = 11.0 instead of 1.0 after step 1")
+    others = verdicts["integer_only_leaks"]
+    assert all(others[c].passed for c in ("fmpy-validate", "fmutool-check", "fmi2-rules"))
+
+
 def test_validate_json_of_the_reset_defect(capsys):
     code = cli.main(["validate", str(ff.counter_fmu("reset_leaks")), "--check",
                      "runtime-smoke", "--format", "json"])

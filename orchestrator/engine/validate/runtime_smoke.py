@@ -98,17 +98,30 @@ def _smoke_cs(path, md, unzipdir, details):
     de = md.defaultExperiment
     t0 = float(de.startTime) if de is not None and de.startTime is not None else 0.0
     h = float(de.stepSize) if de is not None and de.stepSize else DEFAULT_STEP
-    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    vrs = [v.valueReference for v in outputs]
+    # every output, each type through its getter; a getter only for a type the FMU has
+    # outputs of (no master calls fmi2GetReal with no value references for an FMU without
+    # Real outputs, and an FMU may refuse it: the smoke test must not make that call)
+    groups = [[v for v in md.modelVariables if v.causality == "output" and v.type in types]
+              for types in (("Real",), ("Integer", "Enumeration"), ("Boolean",))]
+    outputs = [v for group in groups for v in group]
+    vrs = [v.valueReference for v in groups[0]]
     messages = []
     callbacks = fmi2_callbacks(messages, "smoke")
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="smoke")
     problems = []
 
+    def read():
+        values = []
+        for group, get in zip(groups, (fmu.getReal, fmu.getInteger, fmu.getBoolean),
+                              strict=True):
+            if group:
+                values += [float(x) for x in get([v.valueReference for v in group])]
+        return values
+
     def step(k):
         fmu.doStep(t0 + k * h, h)
-        values = fmu.getReal(vrs)
+        values = read()
         bad = [f"{v.name} = {x!r}" for v, x in zip(outputs, values, strict=True)
                if not math.isfinite(x)]
         if bad:
@@ -125,7 +138,9 @@ def _smoke_cs(path, md, unzipdir, details):
         init()
         details.append(f"instantiated and initialised at t0 = {t0!r} s")
         trajectory = [step(k) for k in range(SMOKE_STEPS)]
-        details.append(f"{SMOKE_STEPS} steps of h = {h!r} s, {len(vrs)} Real outputs")
+        others = len(outputs) - len(vrs)
+        details.append(f"{SMOKE_STEPS} steps of h = {h!r} s, {len(vrs)} Real outputs"
+                       + (f", {others} Integer and Boolean outputs" if others else ""))
         fmu.reset()  # FMI 2.0 section 2.1.6: reset is the state after fmi2Instantiate
         init()
         differ = reset_difference(outputs, trajectory, [step(k) for k in range(SMOKE_STEPS)])
