@@ -315,6 +315,7 @@ def trial_claims(tune_dir):
 
     import pandas as pd
 
+    from orchestrator.study.batch.spec import load_spec
     from orchestrator.study.tune import run_and_check
 
     trials = pd.read_csv(os.path.join(tune_dir, "trials.csv"))
@@ -323,10 +324,7 @@ def trial_claims(tune_dir):
         raise SystemExit(f"{tune_dir}: trials.csv has no premise_failures (not a tune with "
                          "human_leads = true)")
     first = trials.iloc[0]
-    spec_path = os.path.join(tune_dir, first["dir"], "spec.toml")
-    from orchestrator.study.batch.spec import load_spec
-
-    spec = load_spec(spec_path)
+    spec = load_spec(os.path.join(tune_dir, first["dir"], "spec.toml"))
     results, _ = run_and_check(os.path.join(tune_dir, first["dir"]), list(spec.scenarios),
                                len(spec.seeds), dict(spec.fixed), workers=1)
     failing = [set(json.loads(f)) for f in trials["failing"]]

@@ -282,3 +282,24 @@ def test_the_defaults_make_the_human_lead_everywhere():
     # every transport
     _, _, failing = count_held(("scenario1",), 0, _robot_drives())
     assert {f for _, _, f in failing} >= {"H1"}
+
+
+def test_the_internal_force_split_by_phase_adds_up_to_the_average():
+    # doctools.who_leads --conflicts: (2.41)'s held sum over each phase's steps, over the
+    # whole duration; with the steps before the first move they make F_int_avg_241
+    from doctools.who_leads import conflict_table
+    from orchestrator.study.metrics import metrics_from_timeseries
+
+    df = run_in_process("scenario1", "VIC", 0)
+    t = df["time"].to_numpy()
+    F_h, F_r = df["plant.F_h"].to_numpy(), df["plant.F_r_act"].to_numpy()
+    held = np.where(F_h * F_r <= 0.0, np.abs(F_r), 0.0)[1:] * np.diff(t)
+    # the points before the first move (scenario1 moves at 0.5 s; that point is the move's)
+    before = float(held[t[1:] < 0.5 - 1e-9].sum()) / (t[-1] - t[0])
+    row = [ln for ln in conflict_table(["scenario1"], 0).splitlines()
+           if ln.startswith("| scenario1 | VIC |")][0]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    total, acc, dec, hold = (float(c) for c in cells[3:7])
+    assert total == pytest.approx(metrics_from_timeseries(df)["F_int_avg_241"], abs=5e-4)
+    assert acc + dec + hold + before == pytest.approx(total, abs=2e-3)
+    assert min(acc, dec, hold) > 0.0
