@@ -523,15 +523,12 @@ RULES = [
          "write the start value in the variable's type (Boolean: true/false), within its "
          "range, min and max", check_start_value),
     Rule("fmi3-structural-parameter", "2.4.7.4",
-         "structural parameters fixed or tunable "
-         "with a start",
-         "give the structuralParameter variability fixed or tunable, "
-         "initial exact and a start value", check_structural),
-    Rule("fmi3-dimension", "2.4.7.5",
-         "array dimensions: a size or a structural "
-         "parameter",
-         "give each <Dimension> either start (an integer >= 0) or the "
-         "valueReference of a UInt64 structuralParameter or constant", check_dimensions),
+         "structural parameters fixed or tunable with a start",
+         "give the structuralParameter variability fixed or tunable, initial exact and a start "
+         "value", check_structural),
+    Rule("fmi3-dimension", "2.4.7.5", "array dimensions: a size or a structural parameter",
+         "give each <Dimension> either start (an integer >= 0) or the valueReference of a "
+         "UInt64 structuralParameter or constant", check_dimensions),
     Rule("fmi3-clocks", "2.4.7.5", "clocks well formed (the master does not run them)",
          "give a Clock variability discrete, causality input, output or local and an "
          "intervalVariability; list only Clock value references in clocks", check_clocks),
