@@ -42,12 +42,6 @@ BOUNDS = {"controller.Kp": (100, 3000), "controller.b0": (2, 40), "controller.K_
           "plant.act_tau": (0.01, 0.08)}
 SCENARIOS = ("scenario1", "scenario2")
 
-
-def _robot_drives():
-    """The [fixed] parameters of the shipped robot_drives batch spec."""
-    from orchestrator.study.batch.spec import load_spec, resolve_spec_path
-
-    return dict(load_spec(resolve_spec_path("robot_drives")).fixed)
 # Left out of the search's objective and checked afterwards: a first search over all
 # orderings ended on a point where this one held by chance and flipped when the
 # parameters were rounded; it moves by several percent for 20 % parameter changes.
@@ -139,7 +133,9 @@ def main(argv=None):
     if args.search:
         search(args.search)
         return 0
-    base = _robot_drives()
+    from orchestrator.study.batch.spec import shipped_fixed
+
+    base = shipped_fixed("robot_drives")
     for label, seeds in (("seeds 0-9", range(10)), ("seeds 10-19", range(10, 20))):
         print(f"robot_drives, {label}: smallest margins")
         for name, value in _worst(base, seeds, n=4):

@@ -21,6 +21,7 @@ import os
 import sys
 import tempfile
 
+from orchestrator.study.batch.spec import shipped_fixed
 from orchestrator.study.claims import timeseries_metrics
 from orchestrator.study.controllers import CONTROLLERS
 from orchestrator.study.inprocess import run_in_process
@@ -29,16 +30,9 @@ from orchestrator.study.premise import CONDITIONS, human_alone, verdicts
 
 SCENARIOS = ("scenario1", "scenario2")
 
-def _shipped_fixed(name):
-    """The [fixed] parameters of a shipped batch spec."""
-    from orchestrator.study.batch.spec import load_spec, resolve_spec_path
-
-    return dict(load_spec(resolve_spec_path(name)).fixed)
-
-
 # The active nominal damping of the shipped robot_drives profile (b0 = +20 N.s/m, the
 # default before the premise was measured): where the robot leads, and what is switched.
-ROBOT_DRIVES = _shipped_fixed("robot_drives")
+ROBOT_DRIVES = shipped_fixed("robot_drives")
 
 # One switch at a time on top of ROBOT_DRIVES; each entry: (label, what it removes or
 # changes, C.V parameters). The last row is the defaults.

@@ -8,6 +8,7 @@ the scenario's waypoints (not from x_des) and the kinetic-energy balance of (2.5
 import numpy as np
 import pytest
 
+from orchestrator.study.batch.spec import shipped_fixed
 from orchestrator.study.inprocess import run_in_process
 from orchestrator.study.leadership import (
     LEADERSHIP_COLUMNS,
@@ -149,13 +150,6 @@ def test_closed_loop_work_split_against_a_plain_loop(scenario, controller):
     assert net == pytest.approx(dke, abs=1e-9 * (drive_h + brake_h + drive_r + brake_r))
 
 
-def _robot_drives():
-    """The [fixed] parameters of the shipped robot_drives batch spec (b0 = +20 N.s/m)."""
-    from orchestrator.study.batch.spec import load_spec, resolve_spec_path
-
-    return dict(load_spec(resolve_spec_path("robot_drives")).fixed)
-
-
 def test_closed_loop_lead_against_the_waypoints():
     # scenario1: moves 0.5-4.5 s (+x, peak at 2.5 s) and 7-10 s (-x, peak at 8.5 s)
     df = run_in_process("scenario1", "SIC", 0)
@@ -175,7 +169,8 @@ def test_closed_loop_lead_against_the_waypoints():
     # at the defaults the human drives the table (docs/who-leads.md) ...
     assert m["W_h_drive"] > m["W_h_brake"]
     # ... and with the active damping of the robot_drives profile it brakes more than it drives
-    pushed = leadership_from_timeseries(run_in_process("scenario1", "SIC", 0, _robot_drives()))
+    pushed = leadership_from_timeseries(
+        run_in_process("scenario1", "SIC", 0, shipped_fixed("robot_drives")))
     assert pushed["W_h_brake"] > pushed["W_h_drive"]
 
 
@@ -280,7 +275,7 @@ def test_the_defaults_make_the_human_lead_everywhere():
     assert (held, total, failing) == (24, 24, [])
     # and with the shipped robot_drives profile it does not: the robot puts energy into
     # every transport
-    _, _, failing = count_held(("scenario1",), 0, _robot_drives())
+    _, _, failing = count_held(("scenario1",), 0, shipped_fixed("robot_drives"))
     assert {f for _, _, f in failing} >= {"H1"}
 
 

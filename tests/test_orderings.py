@@ -11,7 +11,7 @@ broke; the thesis's remaining claims are reported, not asserted, by
 
 import pytest
 
-from orchestrator.study.batch.spec import load_spec, resolve_spec_path
+from orchestrator.study.batch.spec import shipped_fixed
 from orchestrator.study.controllers import CONTROLLERS
 from orchestrator.study.inprocess import run_in_process
 from orchestrator.study.metrics import metrics_from_timeseries
@@ -23,7 +23,7 @@ SCENARIOS = ("scenario1", "scenario2")
 @pytest.fixture(scope="module")
 def means():
     """{scenario: {controller: {metric: mean over seeds}}}."""
-    robot_drives = dict(load_spec(resolve_spec_path("robot_drives")).fixed)
+    robot_drives = shipped_fixed("robot_drives")
     table = {}
     for scenario in SCENARIOS:
         table[scenario] = {}

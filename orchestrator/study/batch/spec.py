@@ -509,6 +509,12 @@ def resolve_spec_path(spec):
                          f"({', '.join(names)})")
 
 
+def shipped_fixed(name):
+    """The ``[fixed]`` parameters of the shipped spec ``name`` (a profile such as
+    ``robot_drives``), as a dict."""
+    return dict(load_spec(resolve_spec_path(name)).fixed)
+
+
 MAX_SPEC_BYTES = 1_000_000
 
 
