@@ -293,6 +293,12 @@ class FMUModel:
         return self.md.guid
 
     @property
+    def default_tolerance(self):
+        """The DefaultExperiment's tolerance (None when the FMU gives none)."""
+        tol = getattr(getattr(self.md, "defaultExperiment", None), "tolerance", None)
+        return None if tol is None else float(tol)
+
+    @property
     def unzipdir(self):
         if self._unzipdir is None:
             self._unzipdir = _extract_dir(self.sha256, self.path)

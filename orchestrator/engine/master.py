@@ -694,9 +694,7 @@ class Master:
             return None
         if self.tolerance is not None:
             return self.tolerance
-        de = getattr(self.models[name].md, "defaultExperiment", None)
-        tol = getattr(de, "tolerance", None)
-        return None if tol is None else float(tol)
+        return self.models[name].default_tolerance
 
     def _initialize(self, instances):
         for name, inst in instances.items():

@@ -57,12 +57,6 @@ def component_name(path):
     return stem if stem and not stem[0].isdigit() else f"m_{stem}"
 
 
-def default_tolerance(model):
-    """The DefaultExperiment's tolerance of ``model`` (None when it gives none)."""
-    tol = getattr(model.md.defaultExperiment, "tolerance", None)
-    return None if tol is None else float(tol)
-
-
 def experiment(model, start_time=None, stop_time=None, step=None, output_interval=None):
     """(h, t0, t1, every): communication step, start and stop, rows kept per point."""
     de = model.md.defaultExperiment
@@ -114,7 +108,7 @@ def simulate_fmu(path, *, start_time=None, stop_time=None, step=None, output_int
     system = System(name=name, components={name: Component(name, path.name, path=path.resolve())},
                     connections=[], experiment=DefaultExperiment(), origin=str(path))
     model = FMUModel.load(path)
-    rtol = relative_tolerance if relative_tolerance is not None else default_tolerance(model)
+    rtol = relative_tolerance if relative_tolerance is not None else model.default_tolerance
     options = {"rtol": float(rtol)} if rtol is not None else {}
     integration = Integration({name: interface} if interface else {},
                               solver or "CVode", options)
