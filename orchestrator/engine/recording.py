@@ -102,6 +102,35 @@ def csv_text(block):
     return "".join(out)
 
 
+def csv_rows(buf, width, perm, rows):
+    """The rows ``rows`` (storage row indices, in that order) of the ctypes double table
+    ``buf`` (``width`` doubles to a row), columns in the storage order ``perm``, as the
+    UTF-8 bytes of :func:`csv_text`: formatted in C by the compiled step loop's library
+    (``steploop.c``, ``phri_csv_rows``) when it is available, else by :func:`csv_text`."""
+    n = len(rows)
+    if n == 0 or width == 0:
+        return b""
+    from . import steploop  # it imports this module
+
+    fn = steploop.csv_function()
+    if fn is not None:
+        cap = n * (width * CSV_FIELD_MAX + 1)
+        out = ctypes.create_string_buffer(cap)
+        perm_c = (ctypes.c_int64 * width)(*perm)
+        rows_c = rows if isinstance(rows, ctypes.Array) else (ctypes.c_int64 * n)(*rows)
+        size = fn(ctypes.addressof(buf), width, ctypes.addressof(perm_c),
+                  ctypes.addressof(rows_c), n, ctypes.addressof(out), cap)
+        if size < 0:  # cannot happen with the room above: a bug
+            raise RuntimeError("phri_csv_rows: the output buffer is too small")
+        return out.raw[:size]
+    table = memoryview(buf).cast("B").cast("d")
+    flat = [table[r * width + j] for r in rows for j in perm]
+    return csv_text(Rows(flat, width)).encode()
+
+
+CSV_FIELD_MAX = 32  # bytes one field takes at most in phri_csv_rows (steploop.c's constant)
+
+
 def nan_buffer(n):
     """A ctypes array of ``n`` doubles (at least one), every one NaN."""
     buf = (ctypes.c_double * max(1, int(n)))()
@@ -271,8 +300,8 @@ class CsvStream:
         self.every = int(every)
         self.final_row = final_row
         self.rows = 0  # rows written
-        self._fh = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115
-        self._fh.write(csv_header(self.columns))
+        self._fh = open(self.path, "wb")  # noqa: SIM115
+        self._fh.write(csv_header(self.columns).encode())
         self._fh.flush()
 
     def write(self, block, first):
@@ -281,9 +310,19 @@ class CsvStream:
         if self.every > 1:
             idx = kept(first, len(block), self.every, self.final_row)
             block = block.take(idx) if isinstance(block, Rows) else block[idx]
-        self._fh.write(csv_text(block))
+        self._write(csv_text(block).encode(), len(block))
+
+    def write_table(self, buf, n, width, perm, first):
+        """The first ``n`` rows of the ctypes table ``buf`` (``width`` doubles to a row,
+        the storage order; ``perm``: the storage column of each output column), absolute
+        rows ``first``, ``first + 1``, ...: the bytes :meth:`write` writes for them."""
+        idx = kept(first, n, self.every, self.final_row) if self.every > 1 else range(n)
+        self._write(csv_rows(buf, width, perm, idx), len(idx))
+
+    def _write(self, data, n_rows):
+        self._fh.write(data)
         self._fh.flush()  # in the file, not in this process: a crash after it keeps them
-        self.rows += len(block)
+        self.rows += n_rows
 
     def close(self):
         if not self._fh.closed:
@@ -311,13 +350,18 @@ class StreamRecorder(Recorder):
         if n <= 0:
             return
         w = self.width
-        flat = flat_rows(self.buf, n * w)
+        table = memoryview(self.buf).cast("B").cast("d")[:n * w]
         for name, parts in self._keep.items():
-            parts.extend(flat[self.columns.index(name)::w])
-        perm = self._perm
-        if perm != list(range(w)):
-            flat = [flat[r + j] for r in range(0, n * w, w) for j in perm]
-        self.sink.write(Rows(flat, w), self.base)
+            parts.frombytes(table[self.columns.index(name)::w].tobytes())
+        write_table = getattr(self.sink, "write_table", None)
+        if write_table is not None:
+            write_table(self.buf, n, w, self._perm, self.base)
+        else:  # a sink of Rows
+            flat = table.tolist()
+            perm = self._perm
+            if perm != list(range(w)):
+                flat = [flat[r + j] for r in range(0, n * w, w) for j in perm]
+            self.sink.write(Rows(flat, w), self.base)
         self.base = self.rows
 
     def column(self, name):

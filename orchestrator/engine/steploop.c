@@ -14,10 +14,21 @@
 
    A status > 1 (fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending) stops the loop: the caller
    gets the steps completed and which component, call and status failed; the value tables
-   hold what they held at that moment in the Python loop. */
+   hold what they held at that moment in the Python loop.
 
+   phri_csv_rows, at the end, writes recorded rows as CSV text: the bytes of
+   recording.csv_text (each double by "%.17g", NaN as an empty field), in the C locale. */
+
+#define _POSIX_C_SOURCE 200809L /* newlocale, uselocale */
+
+#include <locale.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#if defined(__APPLE__)
+#include <xlocale.h>
+#endif
 
 typedef void (*fmi_fn)(void); /* any FMI function; cast to its own type to be called */
 typedef int (*set_real_fn)(void *c, const unsigned *vr, size_t n, const double *v);
@@ -138,4 +149,173 @@ int64_t phri_steploop_run(const plan *p, int64_t k0, int64_t k1, failure *f) {
         if (p->rows) *p->rows = (double)(k + 2);
     }
     return k1 - k0;
+}
+
+/* Room one field takes at most: "%.17g" of a double is at most 24 characters
+   ("-2.2250738585072014e-308"), then a separator. */
+#define CSV_FIELD_MAX 32
+
+static const uint64_t POW10[20] = {
+    1ull, 10ull, 100ull, 1000ull, 10000ull, 100000ull, 1000000ull, 10000000ull,
+    100000000ull, 1000000000ull, 10000000000ull, 100000000000ull, 1000000000000ull,
+    10000000000000ull, 100000000000000ull, 1000000000000000ull, 10000000000000000ull,
+    100000000000000000ull, 1000000000000000000ull, 10000000000000000000ull};
+
+#if defined(__SIZEOF_INT128__)
+__extension__ typedef unsigned __int128 u128;
+
+/* 10^q as a 128-bit integer, q <= 38. */
+static u128 pow10_128(int q) {
+    u128 r = 1;
+    while (q >= 19) { r *= POW10[19]; q -= 19; }
+    return r * POW10[q];
+}
+
+static int bit_length(u128 x) {
+    uint64_t hi = (uint64_t)(x >> 64), lo = (uint64_t)x;
+    return hi ? 128 - __builtin_clzll(hi) : lo ? 64 - __builtin_clzll(lo) : 0;
+}
+
+/* The 17 significant digits of m * 2^e (m < 2^53, not 0) rounded to nearest, ties to
+   even: *digits in [10^16, 10^17) and *exp10 with m 2^e ~ digits 10^(exp10 - 16). Exact
+   128-bit integer arithmetic; returns 0 (then snprintf formats) where that does not fit,
+   outside about 1e-16 to 1.7e38. */
+static int digits17(uint64_t m, int e, uint64_t *digits, int *exp10) {
+    int msb = 63 - __builtin_clzll(m) + e;  /* 2^msb <= m 2^e < 2^(msb+1) */
+    int k = (msb * 78913) >> 18;            /* floor(msb log10 2): k or one less */
+    for (int attempt = 0; attempt < 2; attempt++, k++) {
+        int p = 16 - k;                     /* digits = m 2^e 10^p, rounded */
+        u128 q, num, den;
+        if (p >= 0) {
+            if (p > 32) return 0;
+            u128 five = 1;
+            for (int i = 0; i < p; i++) five *= 5;
+            num = (u128)m * five;           /* < 2^53 5^32 < 2^128 */
+            int shift = p + e;              /* m 2^e 10^p = num 2^shift */
+            if (shift >= 0) {
+                if (bit_length(num) + shift > 127) return 0;
+                q = num << shift;
+                den = 1;
+                num = 0;                    /* no remainder */
+            } else {
+                if (-shift >= 128) return 0;
+                den = (u128)1 << -shift;
+                q = num >> -shift;
+                num = num & (den - 1);      /* the remainder */
+            }
+        } else {
+            int qexp = -p;
+            if (qexp > 38 || e > 74 || e < 0) return 0;
+            u128 v = (u128)m << e;          /* m 2^e exactly, an integer */
+            den = pow10_128(qexp);
+            q = v / den;
+            num = v % den;
+        }
+        if (q >= POW10[17]) continue;       /* k was one too small */
+        if (q < POW10[16]) return 0;        /* cannot happen: k is never too large */
+        /* round: remainder num of den */
+        if (den > 1) {
+            u128 half = den >> 1;           /* den is even: a power of 2 or of 10 */
+            if (num > half || (num == half && (q & 1))) q++;
+        }
+        if (q == POW10[17]) { q = POW10[16]; k++; }
+        *digits = (uint64_t)q;
+        *exp10 = k;
+        return 1;
+    }
+    return 0;
+}
+
+#endif
+
+/* One double as "%.17g" writes it (finite, not NaN), into out; returns its length. */
+static int format_17g(double v, char *out, size_t room) {
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    int neg = (int)(bits >> 63);
+    int biased = (int)((bits >> 52) & 0x7ff);
+    uint64_t m = bits & ((1ull << 52) - 1);
+    if (biased == 0x7ff) return snprintf(out, room, "%.17g", v);  /* infinities */
+    if (biased == 0 && m == 0) {
+        if (neg) { out[0] = '-'; out[1] = '0'; return 2; }
+        out[0] = '0';
+        return 1;
+    }
+    int e;
+    if (biased == 0) e = -1074;             /* subnormal */
+    else { m |= 1ull << 52; e = biased - 1075; }
+    uint64_t d;
+    int x;
+#if defined(__SIZEOF_INT128__)
+    if (!digits17(m, e, &d, &x)) return snprintf(out, room, "%.17g", v);
+#else
+    return snprintf(out, room, "%.17g", v);
+#endif
+    char dig[17];
+    for (int i = 16; i >= 0; i--) { dig[i] = (char)('0' + d % 10); d /= 10; }
+    int n = 17;
+    while (n > 1 && dig[n - 1] == '0') n--;  /* %g drops trailing zeros */
+    int pos = 0;
+    if (neg) out[pos++] = '-';
+    if (x < -4 || x >= 17) {                 /* d.ddde+XX */
+        out[pos++] = dig[0];
+        if (n > 1) {
+            out[pos++] = '.';
+            for (int i = 1; i < n; i++) out[pos++] = dig[i];
+        }
+        out[pos++] = 'e';
+        out[pos++] = x < 0 ? '-' : '+';
+        int ax = x < 0 ? -x : x;
+        if (ax >= 100) { out[pos++] = (char)('0' + ax / 100); ax %= 100; }
+        out[pos++] = (char)('0' + ax / 10);
+        out[pos++] = (char)('0' + ax % 10);
+    } else if (x >= 0) {                     /* ddd.ddd */
+        for (int i = 0; i <= x; i++) out[pos++] = i < n ? dig[i] : '0';
+        if (n > x + 1) {
+            out[pos++] = '.';
+            for (int i = x + 1; i < n; i++) out[pos++] = dig[i];
+        }
+    } else {                                 /* 0.000ddd */
+        out[pos++] = '0';
+        out[pos++] = '.';
+        for (int i = 0; i < -x - 1; i++) out[pos++] = '0';
+        for (int i = 0; i < n; i++) out[pos++] = dig[i];
+    }
+    return pos;
+}
+
+/* The rows rows[0 .. n_rows-1] of data (width doubles to a row), each as one CSV line:
+   the values of the storage columns perm[0 .. width-1] in that order, each as Python's
+   "%.17g" writes it (17 significant digits, correctly rounded, ties to even; trailing
+   zeros dropped; an exponent from 1e17 and below 1e-4), NaN as an empty field, fields
+   joined by ",", each line ended by "\n". The digits come from exact integer arithmetic
+   (format_17g); outside its range from snprintf in the C locale, whatever the process's
+   locale. Writes into out (cap bytes); returns the bytes written, or -1 if cap is too
+   small (callers give n_rows * (width * CSV_FIELD_MAX + 1)). */
+int64_t phri_csv_rows(const double *data, int64_t width, const int64_t *perm,
+                      const int64_t *rows, int64_t n_rows, char *out, int64_t cap) {
+    locale_t c_locale = newlocale(LC_NUMERIC_MASK, "C", (locale_t)0);
+    locale_t previous = c_locale ? uselocale(c_locale) : (locale_t)0;
+    int64_t pos = 0;
+    for (int64_t r = 0; r < n_rows && pos >= 0; r++) {
+        const double *row = data + rows[r] * width;
+        for (int64_t j = 0; j < width; j++) {
+            if (cap - pos < CSV_FIELD_MAX) {
+                pos = -1;
+                break;
+            }
+            if (j) out[pos++] = ',';
+            const double v = row[perm[j]];
+            if (v == v) pos += format_17g(v, out + pos, (size_t)(cap - pos));
+        }
+        if (pos >= 0) {
+            if (cap - pos < 1) pos = -1;
+            else out[pos++] = '\n';
+        }
+    }
+    if (c_locale) {
+        uselocale(previous);
+        freelocale(c_locale);
+    }
+    return pos;
 }

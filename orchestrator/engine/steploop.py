@@ -46,7 +46,7 @@ PHASE_SET, PHASE_STEP, PHASE_GET = 0, 1, 2
 log = logging.getLogger(__name__)
 
 _lock = threading.Lock()
-_loaded = {}  # .so path -> ctypes function
+_loaded = {}  # .so path -> the loaded library
 _failed = {}  # (.so path, compiler) -> why the compile failed
 
 
@@ -140,11 +140,15 @@ def _load(path):
     fn.argtypes = (ctypes.POINTER(_Plan), ctypes.c_int64, ctypes.c_int64,
                    ctypes.POINTER(_Failure))
     fn.restype = ctypes.c_int64
-    return fn
+    csv = lib.phri_csv_rows
+    csv.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
+                    ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64)
+    csv.restype = ctypes.c_int64
+    return lib
 
 
-def run_function():
-    """(the C function ``phri_steploop_run``, None), or (None, why the Python loop runs)."""
+def _library():
+    """(the loaded ``steploop.c`` library, None), or (None, why the Python loop runs)."""
     if os.environ.get(ENV, "").strip().lower() == "python":
         return None, f"{ENV}=python is set"
     if sys.platform == "win32":
@@ -175,6 +179,19 @@ def run_function():
                 why = f"loading {path} failed: {exc}"
         _failed[(path, compiler)] = why
         return None, why
+
+
+def run_function():
+    """(the C function ``phri_steploop_run``, None), or (None, why the Python loop runs)."""
+    lib, why = _library()
+    return (None, why) if lib is None else (lib.phri_steploop_run, None)
+
+
+def csv_function():
+    """The C function ``phri_csv_rows`` (the CSV formatter of ``recording.csv_rows``), or
+    None where the compiled loop is not available (then ``recording.csv_text`` formats)."""
+    lib, _ = _library()
+    return None if lib is None else lib.phri_csv_rows
 
 
 # --------------------------------------------------------------------------- the plan
