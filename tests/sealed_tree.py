@@ -3,7 +3,9 @@
 ``sealed_tmp(tmp_path, monkeypatch)`` sends every temporary directory of the code
 under test (``tempfile``'s default and ``TMPDIR`` for child processes) to a folder
 nested several levels deep inside an otherwise empty tree, and drops the FMU
-extraction cache so that FMUs are extracted there too. A zip-slip member such as
+extractions of this process and points the per-user extraction cache
+(``orchestrator.engine.extract_cache``) into the same folder, so that archives are
+extracted there too. A zip-slip member such as
 ``../../../x`` then lands inside the tree, where ``new_files()`` finds it, instead of
 somewhere in ``/tmp`` that no test looks at. Absolute member names in the tests point
 into the same tree (``box.root / "abs_escape.txt"``).
@@ -41,7 +43,7 @@ def sealed_tmp(tmp_path, monkeypatch):
     """A ``Box`` whose tree must hold no file when the block ends."""
     import master_fmus
 
-    from orchestrator.engine import fmu
+    from orchestrator.engine import extract_cache, fmu
 
     master_fmus.root()  # the test FMUs' own folder stays where it is
     root = Path(tmp_path) / "sealed"
@@ -52,6 +54,8 @@ def sealed_tmp(tmp_path, monkeypatch):
         m.setattr(tempfile, "tempdir", str(tmp))
         m.setattr(fmu, "_extract_root", None)
         m.setattr(fmu, "_extracted", {})
+        m.setenv(extract_cache.ENV, str(tmp / "extract-cache"))
+        m.setattr(extract_cache, "_checked", {})
         box = Box(root, tmp)
         try:
             yield box

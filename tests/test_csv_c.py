@@ -76,7 +76,8 @@ def test_ties_round_half_to_even_as_python_does():
     values = [1 + 2**-17, 1 + 3 * 2**-17]  # 1.00000762939453125, 1.00002288818359375
     buf, n = _table(values, 1)
     text = recording.csv_rows(buf, 1, [0], range(n)).decode()
-    assert text == "%.17g\n%.17g\n" % tuple(values) == "1.0000076293945312\n1.0000228881835938\n"
+    expected = "".join(format(v, ".17g") + "\n" for v in values)  # what Python writes
+    assert text == expected == "1.0000076293945312\n1.0000228881835938\n"
 
 
 def test_the_c_formatter_ignores_the_process_locale():

@@ -319,3 +319,19 @@ def struct_nan():
     import struct
 
     return struct.pack("d", math.nan)
+
+
+def test_prefetched_versions_are_the_versions(monkeypatch):
+    """``prefetch_versions`` computes run.json's versions in a thread: the next
+    ``package_versions`` gets exactly what it computes itself; a forked child (which does
+    not have the thread) and a second call compute their own."""
+    from orchestrator.study import record
+
+    direct = record.package_versions()
+    record.prefetch_versions()
+    assert record._prefetched is not None
+    assert record.package_versions() == direct
+    assert record._prefetched is None
+    record.prefetch_versions()
+    monkeypatch.setattr(record, "_prefetched", (-1, record._prefetched[1], ["not this"]))
+    assert record.package_versions() == direct  # another process's prefetch: not used

@@ -276,7 +276,12 @@ def test_zip_bomb_and_limits(tmp_path, monkeypatch):
         S.read_system(not_zip)
 
 
-def test_extracted_archive_is_removed_with_the_system(tmp_path):
+def test_extracted_archive_is_removed_with_the_system(tmp_path, monkeypatch):
+    """Without the per-user extraction cache: a temporary folder, removed with the last
+    system read from it."""
+    from orchestrator.engine import extract_cache
+
+    monkeypatch.setenv(extract_cache.ENV, "0")
     ssd = mf.write_ssd(tmp_path, components={"a": mf.gain_fmu()}, connections=[])
     out = S.write_ssp(S.read_system(ssd), tmp_path / "a.ssp")
     loaded = S.read_system(out)

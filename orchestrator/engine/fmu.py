@@ -24,7 +24,6 @@ FMI 2.0 section 2.1.3 requires.
 import atexit
 import contextlib
 import ctypes
-import hashlib
 import logging
 import os
 import shutil
@@ -91,6 +90,12 @@ def _extract_dir(sha256, archive):
     with _extract_lock:
         if sha256 in _extracted:
             return _extracted[sha256]
+        from . import extract_cache
+
+        cached = extract_cache.extracted(archive, sha256)
+        if cached is not None:  # the per-user cache's entry of these bytes
+            _extracted[sha256] = cached
+            return cached
         if _extract_root is None:
             _extract_root = tempfile.mkdtemp(prefix="phri-fmus-")
             _remove_at_exit(_extract_root)
@@ -101,11 +106,10 @@ def _extract_dir(sha256, archive):
 
 
 def file_sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(2**20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    """SHA-256 (hex) of a file, once per process per version of it (``extract_cache``)."""
+    from .extract_cache import file_sha256 as digest
+
+    return digest(path)
 
 
 def _register_sink(name, instance):

@@ -38,10 +38,12 @@ import sys
 from array import array
 from pathlib import Path
 
+from . import steploop
+
 CSV_NAME = "timeseries.csv"
 PARQUET_NAME = "timeseries.parquet"
 PARTIAL_NAME = "timeseries.partial.csv"  # a failed run's rows (``--save-partial``)
-CHUNK_ROWS = 4096  # rows a StreamRecorder holds between flushes (the step loop's chunk)
+CHUNK_ROWS = steploop.CHUNK  # rows a StreamRecorder holds between flushes: a loop's chunk
 
 
 def have_pyarrow():
@@ -110,8 +112,6 @@ def csv_rows(buf, width, perm, rows):
     n = len(rows)
     if n == 0 or width == 0:
         return b""
-    from . import steploop  # it imports this module
-
     fn = steploop.csv_function()
     if fn is not None:
         cap = n * (width * CSV_FIELD_MAX + 1)

@@ -522,9 +522,17 @@ def in_archive(extracted_dir, archive):
 
 
 class _ExtractedSSP:
-    """Keeps an extracted archive alive as long as the systems read from it."""
+    """Keeps an extracted archive alive as long as the systems read from it: an entry of
+    the per-user extraction cache (``extract_cache``; kept), else a temporary folder
+    removed with the last system read from it."""
 
     def __init__(self, archive):
+        from . import extract_cache
+
+        self.cached = extract_cache.extracted(archive, extract_cache.file_sha256(archive))
+        if self.cached is not None:
+            self.dir = self.cached
+            return
         import multiprocessing.util
 
         self.dir = tempfile.mkdtemp(prefix="phri-ssp-")

@@ -32,11 +32,9 @@ import tempfile
 import threading
 from pathlib import Path
 
-from .recording import CHUNK_ROWS
-
 # steps per call: Ctrl-C and SIGTERM get through between calls, and a streaming recorder
-# writes its rows out
-CHUNK = CHUNK_ROWS
+# writes its rows out (``recording.CHUNK_ROWS``, the rows it holds between flushes)
+CHUNK = 4096
 
 SOURCE = Path(__file__).resolve().parent / "steploop.c"
 ENV = "PHRI_COSIM_STEP_LOOP"  # "python": always the Python loop

@@ -58,6 +58,7 @@ from .record import (
     metric_units,
     metrics_row,
     package_versions,
+    prefetch_versions,
     resolved_parameters,
     run_id,
     run_identity,
@@ -506,6 +507,8 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
         result = _run_in_process(scenario, controller, seed, params, system=system, fmus=fmus,
                                  algorithm=algorithm, step=step, export_ssp=export_ssp)
     else:
+        if out is not None:  # run.json's versions: their processes run beside the run
+            prefetch_versions()
         cfg = configure(scenario, controller, seed, params, system=system, fmus=fmus,
                         algorithm=algorithm, step=step, start_time=start_time,
                         stop_time=stop_time, order=order, fmu_dirs=fmu_dirs,

@@ -54,12 +54,11 @@ VERSIONED = ("phri-cosim", "fmpy", "pythonfmu", "numpy", "pandas", "pyarrow", "d
 
 
 def file_digest(path):
-    """SHA-256 of a file, hex."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    """SHA-256 of a file, hex (computed once per process per version of the file: the
+    engine's, which also keys the extraction cache by it)."""
+    from ..engine.extract_cache import file_sha256
+
+    return file_sha256(path)
 
 
 def resolved_parameters(controller, params, shipped_system=True):
@@ -183,9 +182,37 @@ def dist_version(dist):
         return None
 
 
+_prefetched = None  # (pid, thread, [result]) of prefetch_versions
+
+
+def prefetch_versions():
+    """Start :func:`package_versions` in a thread, for a run that writes run.json at its
+    end: ``platform.platform()`` (which runs ``uname -p``) and the checkout's ``git
+    status`` are two processes, which then run while the FMUs load and step. The next
+    :func:`package_versions` of this process takes its result."""
+    global _prefetched
+    import threading
+
+    result = []
+    thread = threading.Thread(target=lambda: result.append(_package_versions()),
+                              name="phri-cosim-versions", daemon=True)
+    thread.start()
+    _prefetched = (os.getpid(), thread, result)
+
+
 def package_versions():
     """Python, platform, the versions of the packages a result depends on, and the git
     commit of a source checkout (with whether its code is modified)."""
+    global _prefetched
+    pending, _prefetched = _prefetched, None
+    if pending is not None and pending[0] == os.getpid():  # not a fork's copy of it
+        pending[1].join()
+        if pending[2]:
+            return pending[2][0]
+    return _package_versions()
+
+
+def _package_versions():
     out = {"python": platform.python_version(), "platform": platform.platform()}
     for dist in VERSIONED:
         out[dist] = dist_version(dist)

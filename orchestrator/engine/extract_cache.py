@@ -1,0 +1,238 @@
+"""A per-user cache of extracted archives (``.ssp`` and ``.fmu`` files), keyed by content.
+
+A run extracts its system (the ``.ssp``) and each FMU before anything is read. The same
+archives come back run after run, so an extraction is kept in the user's cache folder
+(``$PHRI_COSIM_EXTRACT_CACHE``, else ``extract/`` in the compiled step loop's cache folder,
+``steploop.cache_dir``) under the SHA-256 of the archive's bytes, and a later run of the
+same bytes uses it instead of extracting again. The rules (docs/security.md, "Archives"):
+
+- the archive is screened and extracted by ``archive.safe_extract`` as always, into a
+  fresh folder beside the entries (``.tmp-...``), which is renamed to its hash only when
+  complete: a run never sees a half-written entry, and runs racing to make one each make
+  their own and the first rename wins (the others remove theirs and use it);
+- the archive is hashed again after its extraction: an archive changed meanwhile makes no
+  entry (its extraction is used by this process only and removed at exit, as without the
+  cache);
+- every entry holds a manifest (``MANIFEST``) of its files with their sizes and
+  modification times (and the SHA-256 of each ``.fmu`` it holds, which then is not hashed
+  again); before an entry is first used in a process its tree is compared with it, and an
+  entry that differs (a file changed, added, removed or truncated: by an FMU writing into
+  its own folder, or by hand) is moved aside and made again, so every run starts from the
+  archive's files as a fresh extraction would;
+- the cache folder must belong to this user and be writable by no one else (else there is
+  no cache);
+- at most ``MAX_ENTRIES`` entries are kept: making a new one removes the least recently
+  used ones that have not been used for ``PRUNE_AFTER_S`` seconds, and leftovers of
+  extractions that died.
+
+``PHRI_COSIM_EXTRACT_CACHE=0`` turns the cache off (every run extracts into a temporary
+folder removed at exit). Removing the cache folder is always safe while no run uses it.
+"""
+
+import contextlib
+import json
+import os
+import secrets
+import shutil
+import stat
+import time
+
+ENV = "PHRI_COSIM_EXTRACT_CACHE"  # a folder, or 0/off/no/false: no cache
+MANIFEST = ".phri-cosim-manifest.json"
+MAX_ENTRIES = 64
+PRUNE_AFTER_S = 3600.0  # an entry used this recently is never pruned
+STALE_TMP_S = 3600.0  # an unfinished extraction this old belongs to a process that died
+
+_digests = {}  # (path, size, mtime_ns, inode) -> SHA-256 hex, this process's
+_checked = {}  # entry folder -> the manifest checked once in this process
+
+
+def file_sha256(path):
+    """SHA-256 (hex) of the file ``path``, computed once per process per version of the
+    file (its size, modification time and inode), or known from a checked manifest."""
+    import hashlib
+
+    st = os.stat(path)
+    key = (os.path.realpath(path), st.st_size, st.st_mtime_ns, st.st_ino)
+    known = _digests.get(key)
+    if known is not None:
+        return known
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(2**20), b""):
+            h.update(chunk)
+    _digests[key] = h.hexdigest()
+    return _digests[key]
+
+
+def root():
+    """The cache folder, or None (turned off, not creatable, or not safely this user's)."""
+    chosen = os.environ.get(ENV, "").strip()
+    if chosen.lower() in ("0", "off", "no", "false"):
+        return None
+    if not chosen:
+        from .steploop import cache_dir
+
+        base = cache_dir()
+        if base is None:
+            return None
+        chosen = os.path.join(str(base), "extract")
+    try:
+        os.makedirs(chosen, mode=0o700, exist_ok=True)
+        st = os.stat(chosen)
+    except OSError:
+        return None
+    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not stat.S_ISDIR(st.st_mode):
+        return None  # another user could plant or change entries
+    return chosen
+
+
+def extracted(archive, sha256):
+    """The folder holding ``archive`` (of SHA-256 ``sha256``) extracted, from the cache
+    (made now when missing or not matching its manifest), or None when there is no cache
+    or the archive changed while it was extracted (then the caller extracts it as
+    without the cache). Extraction errors (an unsafe or corrupt archive) propagate as
+    ``archive.safe_extract`` raises them."""
+    base = root()
+    if base is None:
+        return None
+    entry = os.path.join(base, sha256)
+    if entry in _checked or _valid(entry):
+        _checked[entry] = True
+        _touch(entry)
+        return entry
+    if os.path.lexists(entry):  # an entry that does not match its manifest: aside, again
+        _discard(base, entry)
+    made = _make(base, archive, sha256)
+    if made is not None and _valid(made):  # its .fmu digests become known
+        _checked[made] = True
+        return made
+    return None
+
+
+def _valid(entry):
+    """Whether ``entry``'s tree holds exactly the files its manifest lists, with their
+    sizes and modification times; the digests it records for its ``.fmu`` files become
+    known."""
+    try:
+        with open(os.path.join(entry, MANIFEST), encoding="utf-8") as fh:
+            manifest = json.load(fh)
+        files = manifest["files"]
+        digests = manifest.get("digests", {})
+        found = _tree(entry)
+        if found.keys() != files.keys():
+            return False
+        for rel, (size, mtime_ns) in files.items():
+            st = found[rel]
+            if st is None or st.st_size != size or st.st_mtime_ns != mtime_ns:
+                return False
+        seen = [((os.path.realpath(os.path.join(entry, rel)), found[rel].st_size,
+                  found[rel].st_mtime_ns, found[rel].st_ino), digest)
+                for rel, digest in digests.items()]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return False
+    _digests.update(seen)
+    return True
+
+
+def _tree(folder):
+    """{path relative to ``folder``: its lstat, None for what is not a regular file} of
+    everything under ``folder`` but the manifest and the folders themselves."""
+    out = {}
+    stack = [""]
+    while stack:
+        rel_dir = stack.pop()
+        with os.scandir(os.path.join(folder, rel_dir)) as it:
+            for e in it:
+                rel = os.path.join(rel_dir, e.name) if rel_dir else e.name
+                if e.is_dir(follow_symlinks=False):
+                    stack.append(rel)
+                elif rel != MANIFEST:
+                    st = e.stat(follow_symlinks=False)
+                    out[rel] = st if stat.S_ISREG(st.st_mode) else None
+    return out
+
+
+def _touch(entry):
+    with contextlib.suppress(OSError):
+        os.utime(entry)  # its last use, for pruning
+
+
+def _make(base, archive, sha256):
+    """Extract ``archive`` into a fresh folder and rename it to ``base/sha256``; the entry
+    (this one or a racing process's), or None when the archive changed meanwhile."""
+    from .archive import safe_extract
+
+    _prune(base)
+    tmp = os.path.join(base, f".tmp-{sha256[:16]}-{os.getpid()}-{secrets.token_hex(4)}")
+    try:
+        safe_extract(archive, tmp)
+        files, digests = {}, {}
+        for rel, st in _tree(tmp).items():
+            if st is None:  # safe_extract writes regular files only
+                return None
+            files[rel] = [st.st_size, st.st_mtime_ns]
+            if rel.lower().endswith(".fmu"):
+                digests[rel] = file_sha256(os.path.join(tmp, rel))
+        with open(os.path.join(tmp, MANIFEST), "w", encoding="utf-8") as fh:
+            json.dump({"archive_sha256": sha256, "files": files, "digests": digests}, fh)
+        _digests.pop(_key_of(archive), None)
+        if file_sha256(archive) != sha256:  # changed while it was extracted: no entry
+            return None
+        try:
+            os.rename(tmp, os.path.join(base, sha256))
+        except OSError:  # a racing process made it first: use theirs if it is whole
+            entry = os.path.join(base, sha256)
+            return entry if _valid(entry) else None
+        return os.path.join(base, sha256)
+    finally:
+        if os.path.lexists(tmp):
+            _remove(tmp)
+
+
+def _key_of(path):
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return (os.path.realpath(path), st.st_size, st.st_mtime_ns, st.st_ino)
+
+
+def _remove(path):
+    shutil.rmtree(path, ignore_errors=True)
+
+
+def _discard(base, entry):
+    """Move ``entry`` aside (atomically: no run finds it half removed) and remove it."""
+    aside = os.path.join(base, f".tmp-discarded-{os.getpid()}-{secrets.token_hex(4)}")
+    try:
+        os.rename(entry, aside)
+    except OSError:
+        return
+    _remove(aside)
+
+
+def _prune(base):
+    """Keep at most ``MAX_ENTRIES - 1`` entries before a new one (the least recently used
+    go, unless used within ``PRUNE_AFTER_S``), and remove extractions that died."""
+    now = time.time()
+    try:
+        names = os.listdir(base)
+    except OSError:
+        return
+    entries = []
+    for name in names:
+        path = os.path.join(base, name)
+        try:
+            mtime = os.lstat(path).st_mtime
+        except OSError:
+            continue
+        if name.startswith(".tmp-"):
+            if now - mtime > STALE_TMP_S:
+                _remove(path)
+        else:
+            entries.append((mtime, path))
+    entries.sort()
+    for mtime, path in entries[:max(0, len(entries) - (MAX_ENTRIES - 1))]:
+        if now - mtime > PRUNE_AFTER_S:
+            _discard(base, path)
