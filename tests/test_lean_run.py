@@ -129,7 +129,10 @@ from orchestrator.cli import main
 code = main(sys.argv[1:])
 top = {m.split(".")[0] for m in sys.modules}
 heavy = sorted(top & {"pandas", "pyarrow", "matplotlib"})
-lean = sorted(top & {"numpy", "fmpy", "lxml"})  # a co-simulation run needs none of them
+# a co-simulation run needs none of them (multiprocessing, pickle and socket came with the
+# clean-up of temporary extractions, which the extraction cache makes unnecessary; difflib
+# is for the "did you mean" of a name not found)
+lean = sorted(top & {"numpy", "fmpy", "lxml", "multiprocessing", "pickle", "socket", "difflib"})
 print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules,
                   "lean": lean}))
 """

@@ -22,7 +22,6 @@ import ctypes
 import importlib.util
 import os
 import pathlib
-import platform as _platform
 import sys
 from ctypes import (
     CFUNCTYPE,
@@ -39,13 +38,24 @@ from ctypes import (
 
 # -- the platform, as fmpy names it ----------------------------------------------------
 
+
+def machine():
+    """The machine's name, as ``platform.machine()`` gives it (from ``os.uname`` where
+    there is one: without importing ``platform``, a few ms of a command-line run)."""
+    if hasattr(os, "uname"):
+        return os.uname().machine
+    import platform
+
+    return platform.machine()
+
+
 if sys.platform.startswith("win"):
     PLATFORM, SHARED_LIBRARY_EXTENSION = "win", ".dll"
 elif sys.platform.startswith("darwin"):
     PLATFORM, SHARED_LIBRARY_EXTENSION = "darwin", ".dylib"
 else:
     PLATFORM, SHARED_LIBRARY_EXTENSION = "linux", ".so"
-if _platform.machine().lower() in {"aarch64", "arm64"}:
+if machine().lower() in {"aarch64", "arm64"}:
     PLATFORM += "64"
 else:
     PLATFORM += "64" if sys.maxsize > 2**32 else "32"

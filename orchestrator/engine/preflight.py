@@ -26,7 +26,6 @@ and in the same order, as one made without it; the bindings, the unconnected inp
 values and the stop time are checked for every run.
 """
 
-import difflib
 import math
 import os
 from dataclasses import dataclass, field
@@ -163,6 +162,8 @@ def _names(vars_):
 
 
 def _suggest(name, candidates):
+    import difflib  # only for a name that is not found
+
     close = difflib.get_close_matches(name, list(candidates), n=3)
     return f"; did you mean {', '.join(close)}?" if close else ""
 
@@ -191,6 +192,8 @@ def _suggest_settable(name, model, list_all=True):
     close, the list of them, so that a typo never ends the search."""
     settable = [v.name for v in model.md.modelVariables
                 if v.causality in SETTABLE and v.variability != "constant"]
+    import difflib
+
     close = difflib.get_close_matches(name, settable, n=3, cutoff=0.5)
     lowered = [n for n in settable if n.lower() == name.lower() and n not in close]
     close = lowered + close

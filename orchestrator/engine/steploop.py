@@ -24,13 +24,14 @@ import ctypes
 import hashlib
 import logging
 import os
-import platform
 import shutil
 import subprocess
 import sys
 import tempfile
 import threading
 from pathlib import Path
+
+from .fmi2_binding import machine
 
 # steps per call: Ctrl-C and SIGTERM get through between calls, and a streaming recorder
 # writes its rows out (``recording.CHUNK_ROWS``, the rows it holds between flushes)
@@ -110,7 +111,7 @@ def library_name():
     """``steploop-<hash>.so``: the hash of the source, the flags and the machine."""
     h = hashlib.sha256(SOURCE.read_bytes())
     h.update(" ".join(CFLAGS).encode())
-    h.update(f"{sys.platform} {platform.machine()}".encode())
+    h.update(f"{sys.platform} {machine()}".encode())
     return f"steploop-{h.hexdigest()[:16]}.so"
 
 

@@ -19,7 +19,6 @@ instance's own resources, so an instance never reads another extraction's files.
 """
 
 import bisect
-import difflib
 import json
 import math
 import os
@@ -195,6 +194,8 @@ def load_scenario(spec, directory=None):
             f"({', '.join(shipped)})")
     else:
         shown = text if len(text) <= 80 else text[:77] + "..."
+        import difflib  # only for a name that is not shipped
+
         close = difflib.get_close_matches(text, list(shipped), n=2, cutoff=0.6)
         hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
         raise ScenarioError(
