@@ -52,6 +52,7 @@ _extract_root = None
 _extracted = {}  # sha256 -> directory
 _models = {}  # (path, size, mtime_ns) -> FMUModel
 _screened = {}  # (path, size, mtime_ns) -> fmiVersion of an FMU that passed the screen
+_parsed = {}  # the same key -> its parsed modelDescription.xml, until an FMUModel takes it
 
 
 def _remove_at_exit(path):
@@ -207,9 +208,13 @@ def fmi_version_of(path):
         key = None
     if key is not None and key in _screened:
         return _screened[key]
-    version = _screen(path).get("fmiVersion")
+    root = _screen(path)
+    version = root.get("fmiVersion")
     if key is not None:
         _screened[key] = version
+        _parsed[key] = root  # for the FMUModel read next (the pre-flight check's)
+        while len(_parsed) > 8:
+            _parsed.pop(next(iter(_parsed)))
     return version
 
 
@@ -247,7 +252,13 @@ class FMUModel:
         if not self.path.is_file():
             raise SystemDescriptionError(f"FMU {str(path)!r} not found")
         self.sha256 = file_sha256(self.path)
-        root = _screen(self.path)  # the screen of an untrusted archive, before it is read
+        try:
+            st = self.path.stat()
+            root = _parsed.pop((str(self.path), st.st_size, st.st_mtime_ns), None)
+        except OSError:
+            root = None
+        if root is None:  # the screen of an untrusted archive, before it is read
+            root = _screen(self.path)
         try:
             if root.get("fmiVersion") == "2.0":
                 from . import fmi2_xml
