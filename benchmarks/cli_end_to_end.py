@@ -11,8 +11,11 @@ only, streamed) and ``ecos simulate --path SSP`` (the ``ecos`` binary of PyPI ``
 which writes its CSV into its working directory), both to 12 s with h = 10 ms. Each
 figure is taken by ``os.wait4`` on the child: wall from start to exit, user + system CPU,
 ``ru_maxrss``. The ratio of a pair is ours / Ecos's; the figure reported is the median
-over the pairs. ``--durations`` adds the peak RSS of our run against its duration (12 s
-and 300 s, the scenario held at its end after 12 s) and Ecos's at the same durations.
+over the pairs. Each pair also times ``python -c pass`` and ``python -S -c pass`` of the
+same interpreter: what its start costs, and how much of it is its site-packages (which
+depends on how phri-cosim is installed there, ``install_mode``). ``--durations`` adds
+the peak RSS of our run against its duration (12 s and 300 s, the scenario held at its end
+after 12 s) and Ecos's at the same durations.
 """
 
 import argparse
@@ -89,6 +92,29 @@ def commands(workdir, ssp, ecos, stop):
     return ours, theirs, ecos_dir
 
 
+def install_mode():
+    """How this interpreter's site-packages holds phri-cosim, which decides what its start
+    costs before a line of ours runs (the runs measured here take the checkout's code by
+    PYTHONPATH whatever it is): setuptools' default editable install puts an import
+    finder in a ``.pth`` that every start of the interpreter executes (about 20 ms here);
+    ``pip install -e . --config-settings editable_mode=compat`` a plain path ``.pth``;
+    ``pip install .`` the packages themselves."""
+    import site
+
+    dirs = [d for d in {*site.getsitepackages(), site.getusersitepackages()}
+            if os.path.isdir(d)]
+    for d in dirs:
+        names = os.listdir(d)
+        if any(n.startswith("__editable___phri_cosim") and n.endswith("_finder.py")
+               for n in names):
+            return "editable install with setuptools' import finder (pip install -e .)"
+        if any(n.startswith("__editable__.phri_cosim") and n.endswith(".pth") for n in names):
+            return "editable install by a path .pth (editable_mode=compat or strict)"
+        if any(n.lower().startswith("phri_cosim-") and n.endswith(".dist-info") for n in names):
+            return "installed (pip install .)"
+    return "not installed in this interpreter (the checkout by PYTHONPATH only)"
+
+
 def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
@@ -98,16 +124,21 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0):
     ecos_env = {**os.environ, "TMPDIR": str(ecos_dir)}
     timed(ours_cmd, workdir, env)  # warm-up: bytecode, page cache
     timed(ecos_cmd, ecos_dir, ecos_env)
-    ours, theirs = [], []
+    ours, theirs, start, bare = [], [], [], []
     for _ in range(pairs):
         ours.append(timed(ours_cmd, workdir, env))
         theirs.append(timed(ecos_cmd, ecos_dir, ecos_env))
-    out = {"pairs": pairs, "stop_time": stop}
+        # this interpreter starting and ending, with its site-packages and without
+        start.append(timed([sys.executable, "-c", "pass"], workdir, env))
+        bare.append(timed([sys.executable, "-S", "-c", "pass"], workdir, env))
+    out = {"pairs": pairs, "stop_time": stop, "install": install_mode()}
     for key in ("wall_s", "cpu_s", "rss_mb"):
         out[f"ours_{key}"] = statistics.median(r[key] for r in ours)
         out[f"ecos_{key}"] = statistics.median(r[key] for r in theirs)
         out[f"ratio_{key}"] = statistics.median(a[key] / b[key]
                                                 for a, b in zip(ours, theirs, strict=True))
+    out["python_start_wall_s"] = statistics.median(r["wall_s"] for r in start)
+    out["python_start_no_site_wall_s"] = statistics.median(r["wall_s"] for r in bare)
     return out
 
 
@@ -154,6 +185,10 @@ def print_set(echo, fmu_set, r):
          f"peak; Ecos {r['ecos_wall_s']:.3f} s, {r['ecos_cpu_s']:.3f} s, {r['ecos_rss_mb']:.1f} "
          f"MB; ratios wall {r['ratio_wall_s']:.2f}, CPU {r['ratio_cpu_s']:.2f}, RSS "
          f"{r['ratio_rss_mb']:.2f}")
+    if "python_start_wall_s" in r:
+        echo(f"   of which the interpreter's start: python -c pass "
+             f"{r['python_start_wall_s']:.3f} s, python -S -c pass "
+             f"{r['python_start_no_site_wall_s']:.3f} s; phri-cosim is {r['install']}")
 
 
 def print_long(echo, short, long):

@@ -10,7 +10,11 @@ session fails naming them, and the folder is removed so the machine's temporary 
 as the suite found it.
 
 The one cache shared between runs, outside the temporary folder: the wine prefix of the
-win64 tests (:func:`wine_prefix`, about 700 MB, made once per machine and user).
+win64 tests (:func:`wine_prefix`, about 700 MB, made once per machine and user). The
+engine's extraction cache (``orchestrator.engine.extract_cache``, in the user's cache
+folder by default) is the session's own: ``EXTRACT_CACHE`` in the private folder, which
+goes with it (the suite makes hundreds of archives; none of them stays in the user's
+cache).
 """
 
 import contextlib
@@ -22,6 +26,7 @@ import tempfile
 from pathlib import Path
 
 PRIVATE_PREFIX = "phri-cosim-tests-"
+EXTRACT_CACHE = "extract-cache"  # the session's extraction cache, in the private folder
 
 
 def open_private():
@@ -32,6 +37,7 @@ def open_private():
     private = tempfile.mkdtemp(prefix=PRIVATE_PREFIX, dir=machine)
     os.environ["TMPDIR"] = private
     tempfile.tempdir = private
+    os.environ["PHRI_COSIM_EXTRACT_CACHE"] = os.path.join(private, EXTRACT_CACHE)
     return private, machine
 
 
@@ -53,7 +59,7 @@ def leftovers(private):
     what it would release at exit anyway (:func:`release`)."""
     release()
     try:
-        return sorted(os.listdir(private))
+        return sorted(n for n in os.listdir(private) if n != EXTRACT_CACHE)
     except FileNotFoundError:
         return []
 

@@ -300,3 +300,7 @@ def test_cli_end_to_end_times_both_clis(tmp_path, native_plant_fmu, native_contr
     for key in ("wall_s", "cpu_s", "rss_mb"):
         assert r[f"ours_{key}"] > 0 and r[f"ecos_{key}"] > 0
         assert r[f"ratio_{key}"] == pytest.approx(r[f"ours_{key}"] / r[f"ecos_{key}"])
+    # the interpreter's start, with and without its site-packages, and how we are installed
+    assert r["python_start_no_site_wall_s"] > 0
+    assert 0 < r["python_start_wall_s"] < r["ours_wall_s"]
+    assert r["install"] == cli_end_to_end.install_mode() and "install" in r["install"]
