@@ -47,19 +47,15 @@ build-packages:
 debian-packages: build-packages
 	$(call apt-install,$(TEST_PACKAGES))
 
-# the project and its dependencies (`make all`); the test extra on top (`make test`).
-# Editable, as a plain path .pth (EDITABLE): setuptools' default editable install of this
-# flat layout is an import finder whose .pth every start of the interpreter executes, about
-# 20 ms of each `phri-cosim` command (docs/performance.md, "End to end")
-EDITABLE := --config-settings editable_mode=compat
+# the project and its dependencies (`make all`); the test extra on top (`make test`)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e . $(EDITABLE)
+	$(BIN)/python -m pip install --quiet -e .
 	touch $(STAMP)
 
 $(TEST_STAMP): $(STAMP) pyproject.toml
-	$(BIN)/python -m pip install --quiet -e '.[test]' $(EDITABLE)
+	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(TEST_STAMP)
 
 all: build-packages $(STAMP)
