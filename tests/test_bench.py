@@ -304,3 +304,21 @@ def test_cli_end_to_end_times_both_clis(tmp_path, native_plant_fmu, native_contr
     assert r["python_start_no_site_wall_s"] > 0
     assert 0 < r["python_start_wall_s"] < r["ours_wall_s"]
     assert r["install"] == cli_end_to_end.install_mode() and "install" in r["install"]
+
+
+def test_cli_phases_splits_one_run(tmp_path, native_plant_fmu, native_controller_fmu):
+    """``python -m benchmarks.cli_phases``: the phases of one run in fresh processes (figures
+    only, no timing asserted): every phase timed, the parts of ``main`` within it."""
+    from benchmarks import cli_end_to_end, cli_phases
+
+    ssp = cli_end_to_end.export({"plant_native": native_plant_fmu,
+                                 "controller_native": native_controller_fmu}, "native",
+                                tmp_path / "native.ssp")
+    out = tmp_path / "phases.json"
+    assert cli_phases.main(["--system", str(ssp), "--runs", "1", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    parts = ("configure", "Master.run", "metrics_of", "RunResult.write")
+    assert all(r[k] > 0 for k in (*parts, "main_s", "cli_import_s", "run_path_imports_s",
+                                  "python_start_s", "python_start_no_site_s"))
+    assert sum(r[k] for k in parts) < r["main_s"]
+    assert r["modules"] > 100

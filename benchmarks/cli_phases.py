@@ -1,0 +1,125 @@
+"""Where one ``phri-cosim run`` of an exported system spends its time, phase by phase, in
+fresh processes (the run in the process itself, ``PHRI_COSIM_FORK=0``):
+
+    python -m benchmarks.cli_phases --system SSP [--runs N] [--json PATH]
+
+For each of ``N`` child processes (median reported): the interpreter's start (``python -c
+pass`` and ``python -S -c pass``, timed as whole processes), importing
+``orchestrator.cli``, importing the modules of the run path (``orchestrator.study.api``
+and ``orchestrator.engine.master`` with what they import), then ``orchestrator.cli.main``
+with its parts: ``configure`` (the system read, the scenario, the pre-flight check),
+``Master.run`` (instantiation, the steps, the CSV), ``metrics_of`` and ``RunResult.write``
+(metrics.csv, run.json). Wall-clock figures (``time.perf_counter``); on a loaded machine
+compare medians of several runs. Benchmarks print figures; nothing is asserted.
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+if not __package__:  # run as a script: find the checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+ROOT = Path(__file__).resolve().parent.parent
+
+CHILD = r"""
+import json, sys, time
+T = time.perf_counter
+t0 = T()
+import orchestrator.cli as cli
+t_cli = T() - t0
+t1 = T()
+import orchestrator.engine.master as M
+import orchestrator.study.api as api
+t_imp = T() - t1
+parts = {}
+
+def timed(owner, name, label):
+    f = getattr(owner, name)
+
+    def wrapper(*a, **k):
+        t = T()
+        try:
+            return f(*a, **k)
+        finally:
+            parts[label] = parts.get(label, 0.0) + T() - t
+    setattr(owner, name, wrapper)
+
+timed(api, "configure", "configure")
+timed(api, "metrics_of", "metrics_of")
+timed(M.Master, "run", "Master.run")
+timed(api.RunResult, "write", "RunResult.write")
+t2 = T()
+code = cli.main(sys.argv[1:])
+t_main = T() - t2
+print(json.dumps({"code": code, "cli_import_s": t_cli, "run_path_imports_s": t_imp,
+                  "main_s": t_main, "modules": len(sys.modules), **parts}))
+"""
+
+
+def _whole(cmd, env):
+    t = time.perf_counter()
+    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t
+
+
+def measure(system, runs=9, workdir=None):
+    """{phase: median seconds} over ``runs`` fresh processes (see the module docstring)."""
+    env = {**os.environ, "PHRI_COSIM_FORK": "0", "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)  # the bytecode written once, as installed
+    with tempfile.TemporaryDirectory(prefix="phri-bench-phases-", dir=workdir) as tmp:
+        cmd = [sys.executable, "-c", CHILD, "run", "--system", str(system), "--scenario",
+               "scenario1", "--controller", "VIC+IFC", "--out", str(Path(tmp) / "out")]
+        subprocess.run(cmd, env=env, check=True, capture_output=True)  # warm-up
+        rows = []
+        for _ in range(runs):
+            proc = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+            row = json.loads(proc.stdout.strip().splitlines()[-1])
+            row["python_start_s"] = _whole([sys.executable, "-c", "pass"], env)
+            row["python_start_no_site_s"] = _whole([sys.executable, "-S", "-c", "pass"], env)
+            rows.append(row)
+    keys = [k for k in rows[0] if k != "code"]
+    return {"runs": runs, **{k: statistics.median(r[k] for r in rows) for k in keys}}
+
+
+def print_phases(echo, r):
+    ms = {k: v * 1e3 for k, v in r.items() if k.endswith("_s") or k in (
+        "configure", "Master.run", "metrics_of", "RunResult.write")}
+    rest = ms["main_s"] - sum(ms.get(k, 0.0) for k in ("configure", "Master.run", "metrics_of",
+                                                        "RunResult.write"))
+    echo(f"median of {r['runs']} processes, {r['modules']:.0f} modules imported:")
+    echo(f"  interpreter start       {ms['python_start_s']:6.1f} ms (python -S: "
+         f"{ms['python_start_no_site_s']:.1f} ms)")
+    echo(f"  import orchestrator.cli {ms['cli_import_s']:6.1f} ms")
+    echo(f"  the run path's imports  {ms['run_path_imports_s']:6.1f} ms")
+    echo(f"  main                    {ms['main_s']:6.1f} ms:")
+    for k in ("configure", "Master.run", "metrics_of", "RunResult.write"):
+        echo(f"    {k:21s} {ms.get(k, 0.0):6.1f} ms")
+    echo(f"    the rest              {rest:6.1f} ms (flags, the study kind, --out, the "
+         "summary; and imports done on the way)")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.cli_phases",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--system", required=True, metavar="SSP",
+                        help="the exported system (benchmarks.cli_end_to_end.export)")
+    parser.add_argument("--runs", type=int, default=9, help="processes (default 9)")
+    parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    args = parser.parse_args(argv)
+    r = measure(args.system, args.runs)
+    print_phases(print, r)
+    if args.json:
+        Path(args.json).write_text(json.dumps(r, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
