@@ -1,7 +1,8 @@
 """One ``phri-cosim run`` from the command line against Ecos's CLI on the same system, as
 whole processes: wall time, CPU time and peak RSS, in alternating pairs.
 
-    python -m benchmarks.cli_end_to_end [--fmus DIR] [--pairs N] [--json PATH]
+    python -m benchmarks.cli_end_to_end [--fmus DIR] [--pairs N] [--baseline CHECKOUT]
+                                        [--json PATH]
 
 For each FMU set (both native FMUs; both Python FMUs) the configured system (scenario1,
 VIC+IFC, seed 0) is exported once as an ``.ssp`` (``orchestrator.run(export_ssp=...)``),
@@ -11,9 +12,11 @@ only, streamed) and ``ecos simulate --path SSP`` (the ``ecos`` binary of PyPI ``
 which writes its CSV into its working directory), both to 12 s with h = 10 ms. Each
 figure is taken by ``os.wait4`` on the child: wall from start to exit, user + system CPU,
 ``ru_maxrss``. The ratio of a pair is ours / Ecos's; the figure reported is the median
-over the pairs. Each pair also times ``python -c pass`` and ``python -S -c pass`` of the
-same interpreter: what its start costs, and how much of it is its site-packages (which
-depends on how phri-cosim is installed there, ``install_mode``). ``--durations`` adds
+over the pairs. ``--baseline CHECKOUT`` times another checkout's run of the same system
+in every round too: a before/after ratio paired in one session. Each pair also times
+``python -c pass`` and ``python -S -c pass`` of the same interpreter: what its start
+costs, and how much of it is its site-packages (which depends on how phri-cosim is
+installed there, ``install_mode``). ``--durations`` adds
 the peak RSS of our run against its duration (12 s and 300 s, the scenario held at its end
 after 12 s) and Ecos's at the same durations.
 """
@@ -115,19 +118,33 @@ def install_mode():
     return "not installed in this interpreter (the checkout by PYTHONPATH only)"
 
 
-def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0):
+def _checkout_env(root):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+        [str(root), *filter(None, [os.environ.get("PYTHONPATH")])])}
     env.pop("PYTHONDONTWRITEBYTECODE", None)  # the warm-up writes the bytecode, as installed
+    return env
+
+
+def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0, baseline=None):
+    """The pairs of one system; with ``baseline`` (another checkout's root) its run of the
+    same system too, in every round beside ours (``baseline_*``, ``ratio_to_baseline_*``:
+    ours / the baseline's, paired)."""
+    env = _checkout_env(ROOT)
     ours_cmd, ecos_cmd, ecos_dir = commands(workdir, ssp, ecos, stop)
     # Ecos extracts the SSP into TMPDIR/ecos_ssp_* and never removes it: into ecos_dir
     ecos_env = {**os.environ, "TMPDIR": str(ecos_dir)}
+    base_env = _checkout_env(baseline) if baseline else None
+    base_cmd = [*ours_cmd[:-1], str(Path(workdir) / "baseline")] if baseline else None
     timed(ours_cmd, workdir, env)  # warm-up: bytecode, page cache
     timed(ecos_cmd, ecos_dir, ecos_env)
-    ours, theirs, start, bare = [], [], [], []
+    if baseline:
+        timed(base_cmd, workdir, base_env)
+    ours, theirs, start, bare, base = [], [], [], [], []
     for _ in range(pairs):
         ours.append(timed(ours_cmd, workdir, env))
         theirs.append(timed(ecos_cmd, ecos_dir, ecos_env))
+        if baseline:
+            base.append(timed(base_cmd, workdir, base_env))
         # this interpreter starting and ending, with its site-packages and without
         start.append(timed([sys.executable, "-c", "pass"], workdir, env))
         bare.append(timed([sys.executable, "-S", "-c", "pass"], workdir, env))
@@ -139,6 +156,14 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0):
                                                 for a, b in zip(ours, theirs, strict=True))
     out["python_start_wall_s"] = statistics.median(r["wall_s"] for r in start)
     out["python_start_no_site_wall_s"] = statistics.median(r["wall_s"] for r in bare)
+    if baseline:
+        out["baseline"] = str(baseline)
+        for key in ("wall_s", "cpu_s", "rss_mb"):
+            out[f"baseline_{key}"] = statistics.median(r[key] for r in base)
+            out[f"baseline_ratio_{key}"] = statistics.median(
+                a[key] / b[key] for a, b in zip(base, theirs, strict=True))
+            out[f"ratio_to_baseline_{key}"] = statistics.median(
+                a[key] / b[key] for a, b in zip(ours, base, strict=True))
     return out
 
 
@@ -151,7 +176,8 @@ def export(fmus, fmu_set, path):
     return path
 
 
-def measure(fmus, workdir, pairs, sets=tuple(FMU_SETS), long_stop=None, echo=None):
+def measure(fmus, workdir, pairs, sets=tuple(FMU_SETS), long_stop=None, echo=None,
+            baseline=None):
     """{'sets': {set: figures or not available}} and, with ``long_stop``, the native set
     again to ``long_stop`` s (``'native_long'``): peak RSS against duration."""
     result = {"sets": {}}
@@ -168,7 +194,7 @@ def measure(fmus, workdir, pairs, sets=tuple(FMU_SETS), long_stop=None, echo=Non
         work = Path(workdir) / fmu_set
         work.mkdir(exist_ok=True)
         ssp = export(fmus, fmu_set, work / "system.ssp")
-        r = result["sets"][fmu_set] = measure_pairs(work, ssp, ecos, pairs)
+        r = result["sets"][fmu_set] = measure_pairs(work, ssp, ecos, pairs, baseline=baseline)
         if echo:
             print_set(echo, fmu_set, r)
         if long_stop and fmu_set == "native":
@@ -185,6 +211,13 @@ def print_set(echo, fmu_set, r):
          f"peak; Ecos {r['ecos_wall_s']:.3f} s, {r['ecos_cpu_s']:.3f} s, {r['ecos_rss_mb']:.1f} "
          f"MB; ratios wall {r['ratio_wall_s']:.2f}, CPU {r['ratio_cpu_s']:.2f}, RSS "
          f"{r['ratio_rss_mb']:.2f}")
+    if "baseline" in r:
+        echo(f"   the baseline checkout ({r['baseline']}) in the same rounds: "
+             f"{r['baseline_wall_s']:.3f} s wall, {r['baseline_cpu_s']:.3f} s CPU, "
+             f"{r['baseline_rss_mb']:.1f} MB; its ratios to Ecos wall "
+             f"{r['baseline_ratio_wall_s']:.2f}, CPU {r['baseline_ratio_cpu_s']:.2f}; "
+             f"ours / the baseline's: wall {r['ratio_to_baseline_wall_s']:.2f}, CPU "
+             f"{r['ratio_to_baseline_cpu_s']:.2f}")
     if "python_start_wall_s" in r:
         echo(f"   of which the interpreter's start: python -c pass "
              f"{r['python_start_wall_s']:.3f} s, python -S -c pass "
@@ -229,6 +262,10 @@ def main(argv=None):
                         help="FMU sets, comma-separated (default native,python)")
     parser.add_argument("--durations", action="store_true",
                         help="also peak RSS against duration (12 s and 300 s)")
+    parser.add_argument("--baseline", metavar="CHECKOUT",
+                        help="another checkout's root (e.g. the commit before a change, "
+                             "from git worktree or git archive): its run of the same "
+                             "system is timed in the same rounds, paired with ours")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv)
     before = load_average()
@@ -237,7 +274,8 @@ def main(argv=None):
         for note in notes:
             print(f"note: {note}")
         result = measure(fmus, tmp, args.pairs, sets=args.sets.split(","),
-                         long_stop=300.0 if args.durations else None, echo=print)
+                         long_stop=300.0 if args.durations else None, echo=print,
+                         baseline=Path(args.baseline).resolve() if args.baseline else None)
     if result.get("available") is False:
         print(f"not measured: {result['reason']}")
         return 1

@@ -294,8 +294,10 @@ def test_cli_end_to_end_times_both_clis(tmp_path, native_plant_fmu, native_contr
     from benchmarks import cli_end_to_end
 
     out = tmp_path / "cli.json"
+    root = Path(cli_end_to_end.__file__).resolve().parent.parent
     assert cli_end_to_end.main(["--fmus", str(Path(native_plant_fmu).parent), "--pairs", "1",
-                                "--sets", "native", "--json", str(out)]) == 0
+                                "--sets", "native", "--baseline", str(root),
+                                "--json", str(out)]) == 0
     r = json.loads(out.read_text())["sets"]["native"]
     for key in ("wall_s", "cpu_s", "rss_mb"):
         assert r[f"ours_{key}"] > 0 and r[f"ecos_{key}"] > 0
@@ -304,6 +306,9 @@ def test_cli_end_to_end_times_both_clis(tmp_path, native_plant_fmu, native_contr
     assert r["python_start_no_site_wall_s"] > 0
     assert 0 < r["python_start_wall_s"] < r["ours_wall_s"]
     assert r["install"] == cli_end_to_end.install_mode() and "install" in r["install"]
+    # the baseline (here this checkout itself) timed in the same round, paired
+    assert r["baseline"] == str(root) and r["baseline_wall_s"] > 0
+    assert r["ratio_to_baseline_cpu_s"] == pytest.approx(r["ours_cpu_s"] / r["baseline_cpu_s"])
 
 
 def test_cli_phases_splits_one_run(tmp_path, native_plant_fmu, native_controller_fmu):
