@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -109,11 +110,59 @@ def test_an_archive_changed_while_extracted_makes_no_entry(cache, tmp_path, monk
 
 
 def test_a_refused_archive_leaves_nothing_in_the_cache(cache, tmp_path):
+    """No entry and nothing of the archive in the cache; the caller's own extraction then
+    refuses it with the message it always had."""
     archive = _zip(tmp_path / "bad.zip", {"ok.txt": "1", "../escape.txt": "2"})
-    with pytest.raises(SystemDescriptionError, match="contains '..'"):
-        X.extracted(archive, X.file_sha256(archive))
+    assert X.extracted(archive, X.file_sha256(archive)) is None
     assert os.listdir(cache) == []
     assert not (tmp_path / "escape.txt").exists()
+    bad_fmu = _zip(tmp_path / "bad.fmu", {"modelDescription.xml": "<x/>", "../up.txt": "2"})
+    with pytest.raises(SystemDescriptionError, match="contains '..'"):
+        fmu._extract_dir(X.file_sha256(bad_fmu), bad_fmu)
+    assert os.listdir(cache) == []
+
+
+def test_a_cache_folder_that_cannot_hold_the_extraction_is_no_cache(cache, tmp_path,
+                                                                   monkeypatch):
+    """An extraction that fails in the cache's folder (here: writing a member fails, as on
+    a full disk) makes no entry and leaves nothing there; the caller extracts as before."""
+    archive = _zip(tmp_path / "a.zip", {"x.txt": "one"})
+    from orchestrator.engine import archive as A
+
+    def full(src, dest):
+        os.makedirs(dest, exist_ok=True)
+        raise SystemDescriptionError(f"{src}: member 'x.txt' cannot be extracted to {dest} "
+                                     "(No space left on device)")
+
+    monkeypatch.setattr(A, "safe_extract", full)
+    assert X.extracted(archive, X.file_sha256(archive)) is None
+    assert os.listdir(cache) == []
+
+
+def test_pruning_keeps_the_recently_used_and_removes_dead_extractions(cache, tmp_path,
+                                                                       monkeypatch):
+    """Past ``MAX_ENTRIES`` the least recently used entries go, but not one used within
+    ``PRUNE_AFTER_S``; an unfinished extraction older than ``STALE_TMP_S`` goes too."""
+    monkeypatch.setattr(X, "MAX_ENTRIES", 3)
+    old = time.time() - 2 * X.PRUNE_AFTER_S
+    made = []
+    for i in range(4):
+        archive = _zip(tmp_path / f"a{i}.zip", {"x.txt": str(i)})
+        made.append(Path(X.extracted(archive, X.file_sha256(archive))))
+        if i < 2:  # the first two: last used long ago
+            os.utime(made[-1], (old, old))
+    dead = cache / ".tmp-0123456789abcdef-1-dead"
+    dead.mkdir()
+    os.utime(dead, (old, old))
+    archive = _zip(tmp_path / "a4.zip", {"x.txt": "4"})
+    made.append(Path(X.extracted(archive, X.file_sha256(archive))))
+    # before the fifth: 4 entries, at most MAX_ENTRIES - 1 = 2 kept: the two old ones go
+    assert sorted(_entries(cache)) == sorted(p.name for p in made[2:])
+    assert not dead.exists()
+    # all three left are recent: none is removed, even past the limit
+    archive = _zip(tmp_path / "a5.zip", {"x.txt": "5"})
+    X.extracted(archive, X.file_sha256(archive))
+    assert len(_entries(cache)) == 4
 
 
 def test_no_cache_when_turned_off_or_writable_by_others(tmp_path, monkeypatch):

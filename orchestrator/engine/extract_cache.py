@@ -11,8 +11,9 @@ same bytes uses it instead of extracting again. The rules (docs/security.md, "Ar
   complete: a run never sees a half-written entry, and runs racing to make one each make
   their own and the first rename wins (the others remove theirs and use it);
 - the archive is hashed again after its extraction: an archive changed meanwhile makes no
-  entry (its extraction is used by this process only and removed at exit, as without the
-  cache);
+  entry, nor does an extraction that fails (an unsafe or corrupt archive, a full disk):
+  then the caller extracts the archive as without the cache, into a temporary folder
+  removed at exit, and a bad archive is refused there with the message it always had;
 - every entry holds a manifest (``MANIFEST``) of its files with their sizes and
   modification times (and the SHA-256 of each ``.fmu`` it holds, which then is not hashed
   again); before an entry is first used in a process its tree is compared with it, and an
@@ -68,8 +69,8 @@ def file_sha256(path):
 def root():
     """The cache folder, or None (turned off, not creatable, or not safely this user's)."""
     chosen = os.environ.get(ENV, "").strip()
-    if chosen.lower() in ("0", "off", "no", "false"):
-        return None
+    if chosen.lower() in ("0", "off", "no", "false") or not hasattr(os, "getuid"):
+        return None  # off, or no owner to check (Windows)
     if not chosen:
         from .steploop import cache_dir
 
@@ -89,10 +90,10 @@ def root():
 
 def extracted(archive, sha256):
     """The folder holding ``archive`` (of SHA-256 ``sha256``) extracted, from the cache
-    (made now when missing or not matching its manifest), or None when there is no cache
-    or the archive changed while it was extracted (then the caller extracts it as
-    without the cache). Extraction errors (an unsafe or corrupt archive) propagate as
-    ``archive.safe_extract`` raises them."""
+    (made now when missing or not matching its manifest), or None: no cache, the archive
+    changed while it was extracted, or its extraction failed (an unsafe or corrupt
+    archive, a full disk). Then the caller extracts it as without the cache, and a bad
+    archive is refused there, with the message it always had."""
     base = root()
     if base is None:
         return None
@@ -103,7 +104,14 @@ def extracted(archive, sha256):
         return entry
     if os.path.lexists(entry):  # an entry that does not match its manifest: aside, again
         _discard(base, entry)
-    made = _make(base, archive, sha256)
+    from .errors import SystemDescriptionError
+
+    try:
+        made = _make(base, archive, sha256)
+    except (SystemDescriptionError, OSError):
+        # the caller extracts it as without the cache: a bad archive is refused there with
+        # the same message, and one the cache's folder could not hold (a full disk) runs
+        return None
     if made is not None and _valid(made):  # its .fmu digests become known
         _checked[made] = True
         return made
