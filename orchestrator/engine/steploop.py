@@ -48,6 +48,7 @@ log = logging.getLogger(__name__)
 _lock = threading.Lock()
 _loaded = {}  # .so path -> ctypes function
 _failed = {}  # (.so path, compiler) -> why the compile failed
+_resolved = {}  # _where() -> the .so path last loaded for it
 
 
 class _Transfer(ctypes.Structure):
@@ -143,22 +144,40 @@ def _load(path):
     return fn
 
 
+def _where():
+    """What :func:`cache_dir` and :func:`library_name` depend on: the cache's variables,
+    the source file (its path, size and modification time) and the flags."""
+    try:
+        st = os.stat(SOURCE)
+    except OSError:
+        return None
+    return (os.environ.get("PHRI_COSIM_CACHE"), os.environ.get("XDG_CACHE_HOME"),
+            os.environ.get("HOME"), str(SOURCE), st.st_size, st.st_mtime_ns, st.st_ino,
+            tuple(CFLAGS))
+
+
 def run_function():
     """(the C function ``phri_steploop_run``, None), or (None, why the Python loop runs)."""
     if os.environ.get(ENV, "").strip().lower() == "python":
         return None, f"{ENV}=python is set"
     if sys.platform == "win32":
         return None, "the compiled step loop is not built on Windows"
+    where = _where()
+    fn = _loaded.get(_resolved.get(where))
+    if fn is not None:  # every run but the first: no directory made, no source hashed
+        return fn, None
     directory = cache_dir()
     if directory is None:
         return None, "no writable cache directory for the compiled step loop"
     path = directory / library_name()
     with _lock:
         if path in _loaded:
+            _resolved[where] = path
             return _loaded[path], None
         if path.is_file():
             try:
                 _loaded[path] = _load(path)
+                _resolved[where] = path
                 return _loaded[path], None
             except (OSError, AttributeError) as exc:  # e.g. truncated by hand: build again
                 log.debug("cannot load %s (%s); compiling it again", path, exc)
@@ -170,6 +189,7 @@ def run_function():
         if why is None:
             try:
                 _loaded[path] = _load(path)
+                _resolved[where] = path
                 return _loaded[path], None
             except (OSError, AttributeError) as exc:
                 why = f"loading {path} failed: {exc}"

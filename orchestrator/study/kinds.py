@@ -66,7 +66,10 @@ class StudyKind:
     ``spec`` and a runner may be given as ``"module:name"``, imported on first use (so
     ``phri-cosim run`` does not import the batch machinery).
     ``runner_spec``: ``(runner, spec, ship) -> ((runner, options), fmus)``, the
-    parent side of a batch. ``run_metrics``: ``(timeseries, cfg) -> {metric: value}``.
+    parent side of a batch. ``run_metrics``: ``(timeseries, cfg) -> {metric: value}``;
+    ``metrics_read_tables``: it reads no more of the time series than ``columns`` and
+    ``to_numpy(dtype=float)``, so a batch host hands it the recorded table
+    (``batch.runners.RunTable``) and builds a DataFrame only to save the series.
     ``write_report``: ``(batch_dir, out_dir, metrics) -> index.md path``.
     ``run``: ``(RunRequest) -> summary line`` for ``phri-cosim run --study NAME``.
     ``refuses``: flag of ``phri-cosim run`` -> why a run of this kind does not take it.
@@ -87,6 +90,7 @@ class StudyKind:
     refuses: dict = field(default_factory=dict)
     recognises: Callable = staticmethod(lambda header: False)
     listing: Callable | None = None
+    metrics_read_tables: bool = False
 
     @property
     def spec_class(self):

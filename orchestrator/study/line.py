@@ -90,6 +90,7 @@ KIND = StudyKind(
     runners={"fmu": f"{RUNNERS}:FMURunner", "in-process": f"{RUNNERS}:InProcessRunner"},
     runner_spec=runner_spec,
     run_metrics=lambda df, cfg: metrics_from_timeseries(df),
+    metrics_read_tables=True,  # metrics_from_timeseries reads columns and to_numpy
     write_report=_write_report,
     run=run,
 )

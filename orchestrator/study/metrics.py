@@ -251,7 +251,9 @@ def metrics_on_lists(time, x, x_des, v, F_h, F_r):
 def metrics_from_timeseries(df, plant="plant"):
     """Metrics from a time-series DataFrame with ``COMPONENT.VARIABLE`` columns, read as
     one array (the same numbers; pandas deep-copies a frame's ``attrs``, the units, into
-    every column it hands out, which cost a batch run about 2 ms for six columns)."""
+    every column it hands out, which cost a batch run about 2 ms for six columns). Only
+    ``df.columns`` and ``df.to_numpy(dtype=float)`` are read, so a batch host passes the
+    recorded table itself (``batch.runners.RunTable``)."""
     names = ["time", *(f"{plant}.{name}" for name in METRIC_INPUTS)]
     position = {c: i for i, c in enumerate(df.columns)}
     where = [position[name] for name in names]  # KeyError: a column is missing

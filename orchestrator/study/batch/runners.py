@@ -163,6 +163,11 @@ class FMURunner:
                 configured.stop)
 
     def run(self, cfg):
+        """The run's time series as a DataFrame."""
+        return self.run_table(cfg).frame()
+
+    def run_table(self, cfg):
+        """The run's recorded rows as a :class:`RunTable` (no DataFrame built)."""
         from ...engine.integration import master_kwargs
         from ...engine.master import Master
 
@@ -193,13 +198,37 @@ class FMURunner:
                                f"{result.n_steps} steps")
             exc.partial = result.recorder.frame()
             raise exc
-        return result.recorder.frame()
+        return RunTable(result.recorder)
 
     def close(self):
         self.pool.close()
         if self._tmp:
             import shutil
             shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+class RunTable:
+    """A run's recorded rows as a batch host's metrics read them, without a DataFrame:
+    ``columns`` (the output order) and ``to_numpy``, as the run's DataFrame has them (the
+    same values, laid out as pandas lays out its one block: column by column);
+    :meth:`frame` the DataFrame itself, built when the series is saved."""
+
+    __slots__ = ("recorder",)
+
+    def __init__(self, recorder):
+        self.recorder = recorder
+
+    @property
+    def columns(self):
+        return self.recorder.order
+
+    def to_numpy(self, dtype=float):
+        import numpy as np
+
+        return np.asfortranarray(self.recorder.table(), dtype=dtype)
+
+    def frame(self):
+        return self.recorder.frame()
 
 
 class _InstancePool:
@@ -295,9 +324,10 @@ def _nan_metrics(columns=METRIC_COLUMNS):
 
 
 def study_metrics(cfg):
-    """(metrics function df -> dict, metric columns) of the study a run belongs to."""
+    """(metrics function df -> dict, metric columns, whether it reads a ``RunTable``) of
+    the study a run belongs to."""
     kind = kinds.get(getattr(cfg, "study", None))
-    return (lambda df: kind.run_metrics(df, cfg)), kind.metric_columns
+    return (lambda df: kind.run_metrics(df, cfg)), kind.metric_columns, kind.metrics_read_tables
 
 
 def _encode_timeseries(df, fmt):
@@ -324,19 +354,23 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
     of a run whose process died or was killed (:class:`SpoolRecorder`).
     """
     start = time.perf_counter()
-    compute, columns = study_metrics(cfg)
+    compute, columns, tables = study_metrics(cfg)
+    # a runner that can hand out the recorded table, for metrics that read one: no
+    # DataFrame unless the series is saved
+    run = runner.run_table if tables and hasattr(runner, "run_table") else runner.run
     metrics, status, ts, fmt, partial = _nan_metrics(columns), "ok", None, None, False
     if spool is not None and hasattr(runner, "spool_path"):
         SpoolRecorder.remove(spool)  # what a crash of this run leaves is this run's
         runner.spool_path = spool
     try:
-        df = runner.run(cfg)
+        df = run(cfg)
         metrics = {k: float(v) for k, v in compute(df).items()}
         bad = [k for k in columns if not math.isfinite(metrics[k])]
         if bad:
             status = f"non-finite metric(s): {', '.join(bad)}"
         if ts_format:
-            ts, fmt = _encode_timeseries(df, ts_format)
+            ts, fmt = _encode_timeseries(df.frame() if isinstance(df, RunTable) else df,
+                                         ts_format)
     except Exception as exc:  # a failing run is data, not a crash of the batch
         status = one_line(exc)
         rows = getattr(exc, "partial", None)

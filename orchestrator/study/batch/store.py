@@ -1,15 +1,23 @@
-"""``metrics.csv``: one fsynced row per run, repaired on start-up; atomic file writes."""
+"""``metrics.csv``: one whole-line write per run, fsynced in groups, repaired on start-up;
+atomic file writes."""
 
 import contextlib
+import math
 import csv
 import io
 import os
 import signal
 import threading
+import time
 
 from ...engine import interrupts
 from ...engine.errors import ConfigError
 from ..record import BASE_COLUMNS, TAIL_COLUMNS
+
+# s between two fsyncs of metrics.csv: a row is written (and survives the process being
+# killed) at once; only a power cut can lose the rows of the last interval, which a
+# resume runs again. An fsync per row cost more than a native run (about 2 ms each).
+SYNC_INTERVAL = 0.25
 
 
 def _fmt(value):
@@ -67,10 +75,15 @@ def atomic_write(path, data):
 
 
 class MetricStore:
-    """``metrics.csv``: read what is there, repair it, then append one fsynced row per run."""
+    """``metrics.csv``: read what is there, repair it, then append one row per run, the
+    rows fsynced together at most every ``sync_interval`` seconds and at :meth:`close`."""
 
-    def __init__(self, path, parameter_columns=(), base_columns=BASE_COLUMNS):
+    def __init__(self, path, parameter_columns=(), base_columns=BASE_COLUMNS,
+                 sync_interval=SYNC_INTERVAL):
         self.path = path
+        self.sync_interval = float(sync_interval)
+        self._synced = -math.inf  # time.monotonic() of the last fsync (the first row: at once)
+        self._unsynced = False
         self.parameter_columns = list(parameter_columns)
         self.base_columns = tuple(base_columns)  # the study's: ids, its metrics, status
         self.columns = None
@@ -130,19 +143,29 @@ class MetricStore:
         return list(self.base_columns) + middle + list(TAIL_COLUMNS)
 
     def append(self, row):
-        """Append one row: a single write of the whole line, then fsync, and count it;
-        Ctrl-C and SIGTERM wait until all three are done, so the file and ``rows`` (what
-        batch.json counts) always agree."""
+        """Append one row: a single write of the whole line, an fsync when the last was
+        ``sync_interval`` s ago or more, and count it; Ctrl-C and SIGTERM wait until all
+        three are done, so the file and ``rows`` (what batch.json counts) always agree."""
         line = _csv_line([_fmt(row.get(c)) for c in self.columns]).encode("utf-8")
         with _interrupts_blocked():
             view = memoryview(line)
             while view:
                 view = view[os.write(self._fd, view):]
-            os.fsync(self._fd)
+            self._unsynced = True
+            if time.monotonic() - self._synced >= self.sync_interval:
+                self.sync()
             self.rows[row["run_id"]] = {c: _fmt(row.get(c)) for c in self.columns}
+
+    def sync(self):
+        """fsync the rows written since the last one."""
+        if self._fd is not None and self._unsynced:
+            os.fsync(self._fd)
+            self._unsynced = False
+        self._synced = time.monotonic()
 
     def close(self):
         if self._fd is not None:
+            self.sync()
             os.close(self._fd)
             self._fd = None
 
