@@ -117,7 +117,9 @@ class FMURunner:
         return options, fmus
 
     def __init__(self, system=None, fmus=None, fmu_bytes=None):
-        import pandas  # noqa: F401  its runs return DataFrames: imported as the host starts
+        # numpy for the metrics, imported as the host starts so that no run's wall_time
+        # holds the import; pandas only when a run builds a DataFrame (execute_run)
+        import numpy  # noqa: F401
 
         from ...engine.fmu import FMUModel
 
@@ -163,11 +165,17 @@ class FMURunner:
                 configured.stop)
 
     def run(self, cfg):
-        """The run's time series as a DataFrame."""
-        return self.run_table(cfg).frame()
+        """The run's time series as a DataFrame (so are a failure's ``partial`` rows)."""
+        try:
+            return self.run_table(cfg).frame()
+        except Exception as exc:
+            if isinstance(getattr(exc, "partial", None), RunTable):
+                exc.partial = exc.partial.frame()
+            raise
 
     def run_table(self, cfg):
-        """The run's recorded rows as a :class:`RunTable` (no DataFrame built)."""
+        """The run's recorded rows as a :class:`RunTable` (no DataFrame built); so are a
+        failure's ``partial`` rows."""
         from ...engine.integration import master_kwargs
         from ...engine.master import Master
 
@@ -191,12 +199,12 @@ class FMURunner:
         if result.error is not None:
             if getattr(result.error, "status", None) == "fmi2Fatal":
                 self.poisoned = True  # FMI 2.0: every instance of that FMU may be corrupt
-            result.error.partial = result.recorder.frame()
+            result.error.partial = RunTable(result.recorder)
             raise result.error
         if not result.complete:
             exc = RuntimeError(f"the master stopped after {result.steps_done} of "
                                f"{result.n_steps} steps")
-            exc.partial = result.recorder.frame()
+            exc.partial = RunTable(result.recorder)
             raise exc
         return RunTable(result.recorder)
 
@@ -331,6 +339,9 @@ def study_metrics(cfg):
 
 
 def _encode_timeseries(df, fmt):
+    """The bytes of a run's series (a DataFrame or a :class:`RunTable`) as ``fmt``."""
+    if isinstance(df, RunTable):
+        df = df.frame()
     buf = io.BytesIO()
     if fmt == "parquet":
         try:
@@ -353,11 +364,14 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
     a file the FMU runner records into, so that the parent can recover the rows
     of a run whose process died or was killed (:class:`SpoolRecorder`).
     """
-    start = time.perf_counter()
     compute, columns, tables = study_metrics(cfg)
     # a runner that can hand out the recorded table, for metrics that read one: no
-    # DataFrame unless the series is saved
-    run = runner.run_table if tables and hasattr(runner, "run_table") else runner.run
+    # DataFrame (no pandas) unless the series is saved
+    tables = tables and hasattr(runner, "run_table")
+    run = runner.run_table if tables else runner.run
+    if ts_format or not tables:
+        import pandas  # noqa: F401  before the clock: no run's wall_time holds the import
+    start = time.perf_counter()
     metrics, status, ts, fmt, partial = _nan_metrics(columns), "ok", None, None, False
     if spool is not None and hasattr(runner, "spool_path"):
         SpoolRecorder.remove(spool)  # what a crash of this run leaves is this run's
@@ -369,8 +383,7 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
         if bad:
             status = f"non-finite metric(s): {', '.join(bad)}"
         if ts_format:
-            ts, fmt = _encode_timeseries(df.frame() if isinstance(df, RunTable) else df,
-                                         ts_format)
+            ts, fmt = _encode_timeseries(df, ts_format)
     except Exception as exc:  # a failing run is data, not a crash of the batch
         status = one_line(exc)
         rows = getattr(exc, "partial", None)
