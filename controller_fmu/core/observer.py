@@ -4,7 +4,8 @@ State X = [x, v, F_h]. The human force is modelled as a random walk (2.8), so it
 is estimated like a disturbance from the measured velocity and the measured
 robot force. The gain is the steady-state (static) Kalman gain, obtained once at
 construction by iterating the Riccati recursion (2.19)-(2.21) until the error
-covariance converges, as the thesis does offline.
+covariance converges, as the thesis does offline. For the default parameters the
+iteration's result is shipped (``gains.py``, keyed by the iteration's input).
 
 Misprint: (2.20) and (2.21) print the state matrix A where the measurement matrix
 C belongs. We use the standard form K = P C^T (C P C^T + R_v)^-1 and
@@ -12,6 +13,7 @@ P = (I - K C) P (docs/thesis-reading.md).
 """
 
 from .errors import ControllerParameterError
+from .gains import GAINS
 from .linalg import add, identity, matmul, scale, sub, transpose
 
 
@@ -62,21 +64,35 @@ def steady_state_gain(A, C, Q, R, tol=1e-15, max_iter=20_000):
     raise RuntimeError(f"Riccati iteration did not converge in {max_iter} iterations")
 
 
-# Steady-state gains already computed in this process, keyed by the model: building a
-# controller (every FMU instantiation and reset, every batch run) then skips the Riccati
-# iteration, which costs milliseconds. The values are the ones the iteration returns.
-_GAIN_CACHE = {}
+def model_inputs(M, Ts, R_v, R_w, W_x=0.0, W_v=0.0):
+    """(A, C, Q, R) of the Riccati iteration for these parameters: (2.11)-(2.12), and
+    Q = W R_w W^T of (2.19)."""
+    A, _, C, W = discrete_model(M, Ts, W_x, W_v)
+    return A, C, scale(matmul(W, transpose(W)), R_w), R_v
+
+
+def gain_key(A, C, Q, R):
+    """The key of a gain: the iteration's whole input, as tuples."""
+    return (tuple(map(tuple, A)), tuple(map(tuple, C)), tuple(map(tuple, Q)), R)
+
+
+# Steady-state gains already computed, keyed by the model: building a controller (every
+# FMU instantiation and reset, every batch run) then skips the Riccati iteration, which
+# costs milliseconds. The values are the ones the iteration returns; those of the default
+# parameters are shipped (GAINS), the others are computed once per process.
+_GAIN_CACHE = dict(GAINS)
 _GAIN_CACHE_SIZE = 256
 
 
 def _cached_gain(A, C, Q, R):
-    key = (tuple(map(tuple, A)), tuple(map(tuple, C)), tuple(map(tuple, Q)), R)
+    key = gain_key(A, C, Q, R)
     hit = _GAIN_CACHE.get(key)
     if hit is None:
         K, P_prior, P_post, iterations = steady_state_gain(A, C, Q, R)
         hit = (tuple(K), tuple(map(tuple, P_prior)), tuple(map(tuple, P_post)), iterations)
         if len(_GAIN_CACHE) >= _GAIN_CACHE_SIZE:
             _GAIN_CACHE.clear()
+            _GAIN_CACHE.update(GAINS)
         _GAIN_CACHE[key] = hit
     K, P_prior, P_post, iterations = hit
     return list(K), [list(r) for r in P_prior], [list(r) for r in P_post], iterations
@@ -91,7 +107,7 @@ class KalmanObserver:
 
     def __init__(self, M, Ts, R_v, R_w, W_x=0.0, W_v=0.0):
         self.A, self.B, self.C, self.W = discrete_model(M, Ts, W_x, W_v)
-        Q = scale(matmul(self.W, transpose(self.W)), R_w)  # W R_w W^T in (2.19)
+        _, _, Q, _ = model_inputs(M, Ts, R_v, R_w, W_x, W_v)  # W R_w W^T in (2.19)
         try:
             self.K, self.P_prior, self.P_post, self.iterations = _cached_gain(
                 self.A, self.C, Q, R_v)

@@ -130,7 +130,10 @@ def first_nonfinite(recorder, lo, hi, columns):
     if "numpy" in sys.modules:
         import numpy as np
 
-        block = np.frombuffer(recorder.buf, dtype=np.float64)[lo * w:hi * w].reshape(-1, w)
+        flat = np.frombuffer(recorder.buf, dtype=np.float64)[lo * w:hi * w]
+        if math.isfinite(np.add.reduce(flat)):  # every value finite, the usual case: one pass
+            return dict.fromkeys(columns)
+        block = flat.reshape(-1, w)
         bad = ~np.isfinite(block[:, columns])
         return {j: int(np.argmax(bad[:, k])) if bad[:, k].any() else None
                 for k, j in enumerate(columns)}

@@ -18,6 +18,10 @@ from .runners import SpoolRecorder, _encode_timeseries, _failure, execute_run, m
 
 HOST_START_TIMEOUT = 300.0  # s a run host may take to import and build its runner
 MAX_WORKERS = 512  # run hosts of a local pool
+# runs a local pool's host holds at once: the one it runs and the next, waiting in its
+# pipe, so that it never waits for the parent between two runs (about a fifth of a
+# native run's wall time when it did)
+HOST_DEPTH = 2
 
 
 class RunnerInitError(ConfigError):
@@ -118,10 +122,26 @@ class RunHost:
         self.conn.send(("init", *runner_spec))
         self.state = "starting"
         self.started = time.monotonic()
-        self.cfg = None
-        self.deadline = None
-        self.ts_format = None
+        self.queue = deque()  # (cfg, ts_format, timeout) sent to it: the first is running
+        self.deadline = None  # when the running one times out (None: no timeout)
         self._spool_dir = None
+
+    @property
+    def cfg(self):
+        """The configuration running now (None: none)."""
+        return self.queue[0][0] if self.queue else None
+
+    @property
+    def ts_format(self):
+        return self.queue[0][1] if self.queue else None
+
+    def take_unstarted(self):
+        """The configurations sent to this host after the running one, which it will not
+        run now that it is dead or retired (they go back to the pool's queue)."""
+        rest = [cfg for cfg, _, _ in list(self.queue)[1:]]
+        while len(self.queue) > 1:
+            self.queue.pop()
+        return rest
 
     @property
     def spool(self):
@@ -131,14 +151,19 @@ class RunHost:
         return os.path.join(self._spool_dir, "run.f64")
 
     def submit(self, cfg, ts_format=None, timeout=None):
-        self.cfg = cfg
+        """Send one configuration; it runs after those sent before it."""
+        self.queue.append((cfg, ts_format, timeout))
+        if len(self.queue) == 1:
+            self._start_clock()
         self.state = "busy"
-        self.deadline = time.monotonic() + timeout if timeout else None
-        self.ts_format = ts_format
         if ts_format:
             self.conn.send(("run", cfg, ts_format, self.spool))
         else:
             self.conn.send(("run", cfg, ts_format))
+
+    def _start_clock(self):
+        timeout = self.queue[0][2]
+        self.deadline = time.monotonic() + timeout if timeout else None
 
     def _recover(self, result):
         """Attach the rows the dead host's run recorded (its spool) to ``result``."""
@@ -161,9 +186,16 @@ class RunHost:
             self.kill()
             raise RunnerInitError(f"run host could not start its runner: {msg[1]}")
         if msg[0] == "done":
-            self.state, self.cfg, self.deadline = "idle", None, None
+            self.queue.popleft()
             if len(msg) > 2 and msg[2] == "retire":  # it saw fmi2Fatal and exits
+                self.take_unstarted()
+                self.queue.clear()
+                self.state = "idle"  # stopped politely: it exits by itself
                 self.close()
+            elif self.queue:  # the next one runs from now on
+                self._start_clock()
+            else:
+                self.state, self.deadline = "idle", None
             return msg[1]
         raise RuntimeError(f"run host sent an unknown message {msg[0]!r}")
 
@@ -172,7 +204,7 @@ class RunHost:
         why = _describe_exit(self.proc)
         self.state = "dead"
         self._remove_tmp()
-        if self.cfg is None:
+        if not self.queue:
             raise RunnerInitError(f"run host exited during start-up ({why}); "
                                   "see its stderr for the cause")
         return self._recover(_failure(f"worker crashed: {why}"))
@@ -205,6 +237,7 @@ class RunHost:
             return self.died()
 
     def kill(self):
+        """Kill the process (the configurations sent stay in ``queue``)."""
         self.state = "dead"
         with contextlib.suppress(OSError):
             self.proc.kill()
@@ -242,14 +275,20 @@ class RunHost:
 
 
 def local_pool(todo, runner_spec, workers, timeout=None, ts_format=None, stderr=None):
-    """Run configs on ``workers`` run hosts; yields (cfg, result) as runs finish."""
+    """Run configs on ``workers`` run hosts; yields (cfg, result) as runs finish. Each host
+    holds up to ``HOST_DEPTH`` runs; those a dead or retired host had not started go back
+    to the front of the queue."""
     queue = deque(todo)
     hosts = [RunHost(runner_spec, stderr) for _ in range(max(1, min(workers, len(queue))))]
+
+    def feed():
+        for h in hosts:
+            while h.state in ("idle", "busy") and len(h.queue) < HOST_DEPTH and queue:
+                h.submit(queue.popleft(), ts_format, timeout)
+
     try:
         while True:
-            for h in hosts:
-                if h.state == "idle" and queue:
-                    h.submit(queue.popleft(), ts_format, timeout)
+            feed()
             active = [h for h in hosts if h.state in ("starting", "busy")]
             if not active:
                 return
@@ -276,13 +315,12 @@ def local_pool(todo, runner_spec, workers, timeout=None, ts_format=None, stderr=
                 elif h.state == "starting" and time.monotonic() >= h.started + HOST_START_TIMEOUT:
                     h.kill()
                     raise RunnerInitError(f"run host did not start within {HOST_START_TIMEOUT:g} s")
-                if h.state == "dead" and queue:
-                    hosts[i] = RunHost(runner_spec, stderr)
-            # hand idle hosts their next run before the caller records these results
-            # (CSV row, fsync): a host never waits for the parent's bookkeeping
-            for h in hosts:
-                if h.state == "idle" and queue:
-                    h.submit(queue.popleft(), ts_format, timeout)
+                if h.state == "dead":
+                    queue.extendleft(reversed(h.take_unstarted()))
+                    if queue:
+                        hosts[i] = RunHost(runner_spec, stderr)
+            # top the hosts up before the caller records these results (CSV row)
+            feed()
             yield from finished
     finally:
         for h in hosts:

@@ -2,9 +2,9 @@
 atomic file writes."""
 
 import contextlib
-import math
 import csv
 import io
+import math
 import os
 import signal
 import threading
