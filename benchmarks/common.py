@@ -19,6 +19,7 @@ TARGET_NATIVE_P99_US = 2.0  # HapticControllerNative.fmu p99 from the C harness
 TARGET_NATIVE_STEP_RATIO = 0.5  # master over both native FMUs / in-process floor, per step
 TARGET_RUNS, TARGET_SECONDS = 10_000, 600.0
 TARGET_NATIVE_SECONDS = 60.0  # the 10,000 runs through both native FMUs
+TARGET_NATIVE_QUIET_SECONDS = 15.0  # the same, set-up under the loop, a quiet machine
 TARGET_EFFICIENCY = 0.85
 FLAT_FRACTION = 0.10  # "flat": RSS grows by less than this fraction over TARGET_RUNS runs
 MIN_MEMORY_RUNS = 600  # fewer runs may not reach the plateau (measured: 250-420 runs)

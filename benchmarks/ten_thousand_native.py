@@ -21,6 +21,7 @@ if not __package__:  # run as a script: find the checkout
 from benchmarks.batch_throughput import _ten_thousand_native  # noqa: E402
 from benchmarks.bench import Context, _fmu_dir_env  # noqa: E402
 from benchmarks.common import (  # noqa: E402
+    TARGET_NATIVE_QUIET_SECONDS,
     TARGET_NATIVE_SECONDS,
     TARGET_RUNS,
     load_average,
@@ -52,7 +53,9 @@ def main(argv=None):
           f"{r['seconds']:.1f} s ({r['runs_per_s']:.1f} runs/s; {b['ok']} ok, {b['failed']} "
           f"failed; run in the worker {b['run_wall_time_ms_median']:.1f} ms median; load "
           f"{before} -> {r['load']['after']}); target <= {TARGET_NATIVE_SECONDS:g} s: "
-          f"{'met' if met else 'not met'}")
+          f"{'met' if met else 'not met'}; <= {TARGET_NATIVE_QUIET_SECONDS:g} s on a quiet "
+          f"machine: {'met' if r['seconds'] <= TARGET_NATIVE_QUIET_SECONDS else 'not met'}"
+          " (the load says how quiet it was)")
     if args.json:
         Path(args.json).write_text(json.dumps(r, indent=2, default=str) + "\n")
     return 0
