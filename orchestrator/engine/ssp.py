@@ -29,8 +29,6 @@ refused. See docs/security.md.
 """
 
 import contextlib
-import copy
-import dataclasses
 import logging
 import math
 import os
@@ -167,13 +165,14 @@ class System:
         new components, connectors, parameters and experiment (what configuring a run
         changes); the connections (frozen) and the values (numbers, strings) shared. A
         batch host makes one per run: ``copy.deepcopy`` took about 1 ms of it."""
-        dup = copy.copy(self)
-        dup.components = {name: dataclasses.replace(
-            c, connectors=[copy.copy(k) for k in c.connectors],
-            parameters={n: copy.copy(p) for n, p in c.parameters.items()})
-            for name, c in self.components.items()}
+        dup = _shallow(self)
+        dup.components = {}
+        for name, c in self.components.items():
+            c = dup.components[name] = _shallow(c)
+            c.connectors = [_shallow(k) for k in c.connectors]
+            c.parameters = {n: _shallow(p) for n, p in c.parameters.items()}
         dup.connections = list(self.connections)
-        dup.experiment = copy.copy(self.experiment)
+        dup.experiment = _shallow(self.experiment)
         return dup
 
     def replace_fmu(self, component, path):
@@ -204,6 +203,15 @@ class System:
         """{'COMPONENT.VARIABLE': value} of every parameter binding."""
         return {f"{c.name}.{p.name}": p.value
                 for c in self.components.values() for p in c.parameters.values()}
+
+
+def _shallow(obj):
+    """``copy.copy`` of one of the plain dataclasses above (no ``__slots__``, no
+    ``__copy__``): an object of its class with the same attributes, without the
+    ``__reduce_ex__`` round trip (a few microseconds each, a dozen per batch run)."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    return new
 
 
 # ---------------------------------------------------------------------------
