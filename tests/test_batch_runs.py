@@ -293,3 +293,19 @@ def test_cli_run_timeout_kills_a_real_long_run(tmp_path):
     assert status == {"short": "ok",
                       "long": f"timeout: run exceeded --run-timeout {timeout:g} s; worker killed"}
     assert "1 ok, 1 failed" in err and "short" in stdout  # the summary table
+
+
+def test_the_run_queued_behind_a_crash_runs_on_a_fresh_host_once(tmp_path):
+    """A host holds the next run while it runs one (``hosts.HOST_DEPTH``): when it crashes,
+    the run it had not started goes back to the queue and runs once, on a new host."""
+    from orchestrator.study.batch.hosts import HOST_DEPTH
+
+    assert HOST_DEPTH >= 2  # else nothing is queued behind the crash
+    spec = write_spec(tmp_path, 'scenarios = ["short.toml"]\ncontrollers = ["SIC"]\n'
+                                'seeds = [0, 1, 3]\n')
+    out = str(tmp_path / "out")
+    outcome = run_batch(spec, out, runner="test_batch_runs:crash_or_hang", workers=1)
+    status = {r["seed"]: r["status"] for r in rows(out)}
+    assert status == {"0": "ok", "1": "worker crashed: killed by signal SIGSEGV", "3": "ok"}
+    assert (outcome.ran, outcome.ok, outcome.failed) == (3, 2, 1)
+    assert len(outcome.hosts) == 2  # seed 3 ran on the host started after the crash

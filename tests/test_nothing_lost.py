@@ -167,6 +167,29 @@ def test_a_signal_during_a_rows_write_waits_until_the_row_is_counted(tmp_path, m
     assert pd.read_csv(tmp_path / "metrics.csv")["run_id"].tolist() == ["r1"]
 
 
+def test_rows_are_written_at_once_and_fsynced_in_groups(tmp_path, monkeypatch):
+    """Every row is in the file as soon as append returns (a killed parent loses none);
+    fsync runs at the first row, then not again within ``sync_interval``, and at close."""
+    from orchestrator.study.batch.store import MetricStore
+
+    synced = []
+    real_fsync = os.fsync
+    store = MetricStore(str(tmp_path / "metrics.csv"), sync_interval=3600.0).open()
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real_fsync(fd)))
+    for k in range(3):
+        store.append({"run_id": f"r{k}", "status": "ok"})
+    assert len(synced) == 1  # the first row only
+    assert pd.read_csv(tmp_path / "metrics.csv")["run_id"].tolist() == ["r0", "r1", "r2"]
+    store.close()
+    assert len(synced) == 2  # the rest at close
+    eager = MetricStore(str(tmp_path / "eager.csv"), sync_interval=0.0).open()
+    synced.clear()
+    for k in range(3):
+        eager.append({"run_id": f"r{k}", "status": "ok"})
+    eager.close()
+    assert len(synced) == 3  # an interval of 0: a row, an fsync (nothing left at close)
+
+
 # ---------------------------------------------------------------------------
 # tune
 

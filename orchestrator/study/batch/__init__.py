@@ -17,12 +17,13 @@ cluster (``--scheduler ADDRESS`` or ``--dask-local``), each Dask worker keeping
 its own hosts.
 
 Only the parent process writes ``DIR/metrics.csv``. Each row is one
-``os.write`` of a complete line followed by ``fsync``, with Ctrl-C blocked
-around it; on start-up a torn last line (a power cut mid-write) and duplicated
-run_ids are dropped. The run function interface is small: a runner is an
-object with ``run(cfg) -> DataFrame`` (the time series of ``docs/interfaces.md``) and
-``close()``; :func:`make_runner` builds one from a runner name
-(``"fmu"``, ``"in-process"`` or ``"package.module:function"``).
+``os.write`` of a complete line, with Ctrl-C blocked around it, the file
+fsynced at most every 0.25 s and at the end; on start-up a torn last line
+(a power cut mid-write) and duplicated run_ids are dropped. The run function
+interface is small: a runner is an object with ``run(cfg) -> DataFrame`` (the
+time series of ``docs/interfaces.md``) and ``close()``; :func:`make_runner`
+builds one from a runner name (``"fmu"``, ``"in-process"`` or
+``"package.module:function"``).
 """
 
 import importlib

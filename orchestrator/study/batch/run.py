@@ -1,6 +1,6 @@
 """Run (or resume) a batch: hand the runs still to do to an executor and record each result.
 
-``DIR/metrics.csv`` gets one fsynced row per finished run (:mod:`.store`);
+``DIR/metrics.csv`` gets one row per finished run, fsynced in groups (:mod:`.store`);
 ``DIR/batch.json`` records the spec, the runner, the FMUs, the versions, the units
 and every invocation, and is rewritten (atomically) at the start and at the end of
 each invocation, also when it is interrupted (Ctrl-C or SIGTERM), so that its
