@@ -115,3 +115,38 @@ def test_fmu_batch_on_a_dask_cluster_ships_the_fmus_and_equals_the_local_pool(
     a, b = (load_metrics(d).drop(columns=["wall_time"]).sort_values("run_id")
             .reset_index(drop=True) for d in (local, joined))
     pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+@pytest.mark.parametrize("duration", [2.0, 120.0])
+def test_metrics_from_the_recorded_table_equal_the_dataframes_bit_for_bit(
+        tmp_path, native_fmus, duration):
+    """A batch host's 1D metrics read the recorded table (``RunTable``), not the DataFrame
+    (laid out column by column where the table is row by row): the same bits, also for a
+    run longer than numpy's reduction buffer (8192 values)."""
+    import math
+    import struct
+
+    from orchestrator.engine.fmu import FMUModel
+    from orchestrator.study.batch.runners import RunTable
+    from orchestrator.study.batch.spec import RunConfig
+    from orchestrator.study.metrics import metrics_from_timeseries
+
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'name = "s"\nduration = {duration!r}\n'
+                        f'waypoints = [[0.2, 0.0], [{duration * 0.6!r}, 0.4]]\n')
+    paths = {"plant": native_fmus["plant2"], "controller": native_fmus["controller2"]}
+    runner = FMURunner(fmus={r: (str(p), FMUModel.load(p).sha256) for r, p in paths.items()})
+    try:
+        cfg = RunConfig(run_id="", scenario="s", scenario_source=str(scenario),
+                        controller="VIC+IFC", seed=3)
+        table = runner.run_table(cfg)
+        assert isinstance(table, RunTable) and len(table.to_numpy()) > (
+            8192 if duration > 100 else 100)
+        from_table = metrics_from_timeseries(table)
+        from_frame = metrics_from_timeseries(table.frame())
+    finally:
+        runner.close()
+    assert from_table.keys() == from_frame.keys()
+    assert all(math.isfinite(v) for v in from_table.values())
+    assert {k: struct.pack("d", v) for k, v in from_table.items()} == \
+        {k: struct.pack("d", v) for k, v in from_frame.items()}

@@ -217,9 +217,10 @@ class FMURunner:
 
 class RunTable:
     """A run's recorded rows as a batch host's metrics read them, without a DataFrame:
-    ``columns`` (the output order) and ``to_numpy``, as the run's DataFrame has them (the
-    same values, laid out as pandas lays out its one block: column by column);
-    :meth:`frame` the DataFrame itself, built when the series is saved."""
+    ``columns`` (the output order) and ``to_numpy``, the values the run's DataFrame has
+    (row by row in memory, where the DataFrame's are column by column: the metrics'
+    element-wise operations give the same bits on either, and they sum only the arrays
+    those make); :meth:`frame` the DataFrame itself, built when the series is saved."""
 
     __slots__ = ("recorder",)
 
@@ -233,7 +234,7 @@ class RunTable:
     def to_numpy(self, dtype=float):
         import numpy as np
 
-        return np.asfortranarray(self.recorder.table(), dtype=dtype)
+        return np.asarray(self.recorder.table(), dtype=dtype)
 
     def frame(self):
         return self.recorder.frame()
