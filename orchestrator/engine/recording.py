@@ -131,7 +131,9 @@ def first_nonfinite(recorder, lo, hi, columns):
         import numpy as np
 
         flat = np.frombuffer(recorder.buf, dtype=np.float64)[lo * w:hi * w]
-        if math.isfinite(np.add.reduce(flat)):  # every value finite, the usual case: one pass
+        with np.errstate(over="ignore", invalid="ignore"):  # inf, NaN: looked at below
+            total = np.add.reduce(flat)
+        if math.isfinite(total):  # every value finite, the usual case: one pass
             return dict.fromkeys(columns)
         block = flat.reshape(-1, w)
         bad = ~np.isfinite(block[:, columns])

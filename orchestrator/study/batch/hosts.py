@@ -92,7 +92,9 @@ def _describe_exit(proc):
 
 
 class RunHost:
-    """A child process that builds a runner once and runs configurations on request.
+    """A child process that builds a runner once and runs configurations on request, one
+    at a time, in the order they are sent (``queue``: the first is running; a pool sends
+    the next before the first is done, ``HOST_DEPTH``).
 
     Started with ``subprocess`` (not ``multiprocessing``), so it also works
     inside daemonic Dask worker processes; it sits in its own session so a
