@@ -125,6 +125,7 @@ class RunHost:
         self.state = "starting"
         self.started = time.monotonic()
         self.queue = deque()  # (cfg, ts_format, timeout) sent to it: the first is running
+        self._orphans = []  # sent to it after the run it retired on: never to be run by it
         self.deadline = None  # when the running one times out (None: no timeout)
         self._spool_dir = None
 
@@ -140,7 +141,8 @@ class RunHost:
     def take_unstarted(self):
         """The configurations sent to this host after the running one, which it will not
         run now that it is dead or retired (they go back to the pool's queue)."""
-        rest = [cfg for cfg, _, _ in list(self.queue)[1:]]
+        rest = self._orphans + [cfg for cfg, _, _ in list(self.queue)[1:]]
+        self._orphans = []
         while len(self.queue) > 1:
             self.queue.pop()
         return rest
@@ -190,7 +192,7 @@ class RunHost:
         if msg[0] == "done":
             self.queue.popleft()
             if len(msg) > 2 and msg[2] == "retire":  # it saw fmi2Fatal and exits
-                self.take_unstarted()
+                self._orphans += [cfg for cfg, _, _ in self.queue]  # for take_unstarted
                 self.queue.clear()
                 self.state = "idle"  # stopped politely: it exits by itself
                 self.close()
