@@ -117,7 +117,9 @@ class FMURunner:
         return options, fmus
 
     def __init__(self, system=None, fmus=None, fmu_bytes=None):
-        import pandas  # noqa: F401  its runs return DataFrames: imported as the host starts
+        # numpy for the metrics, imported as the host starts so that no run's wall_time
+        # holds the import; pandas only when a run builds a DataFrame (execute_run)
+        import numpy  # noqa: F401
 
         from ...engine.fmu import FMUModel
 
@@ -163,6 +165,17 @@ class FMURunner:
                 configured.stop)
 
     def run(self, cfg):
+        """The run's time series as a DataFrame (so are a failure's ``partial`` rows)."""
+        try:
+            return self.run_table(cfg).frame()
+        except Exception as exc:
+            if isinstance(getattr(exc, "partial", None), RunTable):
+                exc.partial = exc.partial.frame()
+            raise
+
+    def run_table(self, cfg):
+        """The run's recorded rows as a :class:`RunTable` (no DataFrame built); so are a
+        failure's ``partial`` rows."""
         from ...engine.integration import master_kwargs
         from ...engine.master import Master
 
@@ -186,20 +199,45 @@ class FMURunner:
         if result.error is not None:
             if getattr(result.error, "status", None) == "fmi2Fatal":
                 self.poisoned = True  # FMI 2.0: every instance of that FMU may be corrupt
-            result.error.partial = result.recorder.frame()
+            result.error.partial = RunTable(result.recorder)
             raise result.error
         if not result.complete:
             exc = RuntimeError(f"the master stopped after {result.steps_done} of "
                                f"{result.n_steps} steps")
-            exc.partial = result.recorder.frame()
+            exc.partial = RunTable(result.recorder)
             raise exc
-        return result.recorder.frame()
+        return RunTable(result.recorder)
 
     def close(self):
         self.pool.close()
         if self._tmp:
             import shutil
             shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+class RunTable:
+    """A run's recorded rows as a batch host's metrics read them, without a DataFrame:
+    ``columns`` (the output order) and ``to_numpy``, the values the run's DataFrame has
+    (row by row in memory, where the DataFrame's are column by column: the metrics'
+    element-wise operations give the same bits on either, and they sum only the arrays
+    those make); :meth:`frame` the DataFrame itself, built when the series is saved."""
+
+    __slots__ = ("recorder",)
+
+    def __init__(self, recorder):
+        self.recorder = recorder
+
+    @property
+    def columns(self):
+        return self.recorder.order
+
+    def to_numpy(self, dtype=float):
+        import numpy as np
+
+        return np.asarray(self.recorder.table(), dtype=dtype)
+
+    def frame(self):
+        return self.recorder.frame()
 
 
 class _InstancePool:
@@ -295,12 +333,16 @@ def _nan_metrics(columns=METRIC_COLUMNS):
 
 
 def study_metrics(cfg):
-    """(metrics function df -> dict, metric columns) of the study a run belongs to."""
+    """(metrics function df -> dict, metric columns, whether it reads a ``RunTable``) of
+    the study a run belongs to."""
     kind = kinds.get(getattr(cfg, "study", None))
-    return (lambda df: kind.run_metrics(df, cfg)), kind.metric_columns
+    return (lambda df: kind.run_metrics(df, cfg)), kind.metric_columns, kind.metrics_read_tables
 
 
 def _encode_timeseries(df, fmt):
+    """The bytes of a run's series (a DataFrame or a :class:`RunTable`) as ``fmt``."""
+    if isinstance(df, RunTable):
+        df = df.frame()
     buf = io.BytesIO()
     if fmt == "parquet":
         try:
@@ -323,14 +365,20 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
     a file the FMU runner records into, so that the parent can recover the rows
     of a run whose process died or was killed (:class:`SpoolRecorder`).
     """
+    compute, columns, tables = study_metrics(cfg)
+    # a runner that can hand out the recorded table, for metrics that read one: no
+    # DataFrame (no pandas) unless the series is saved
+    tables = tables and hasattr(runner, "run_table")
+    run = runner.run_table if tables else runner.run
+    if ts_format or not tables:
+        import pandas  # noqa: F401  before the clock: no run's wall_time holds the import
     start = time.perf_counter()
-    compute, columns = study_metrics(cfg)
     metrics, status, ts, fmt, partial = _nan_metrics(columns), "ok", None, None, False
     if spool is not None and hasattr(runner, "spool_path"):
         SpoolRecorder.remove(spool)  # what a crash of this run leaves is this run's
         runner.spool_path = spool
     try:
-        df = runner.run(cfg)
+        df = run(cfg)
         metrics = {k: float(v) for k, v in compute(df).items()}
         bad = [k for k in columns if not math.isfinite(metrics[k])]
         if bad:
