@@ -1,5 +1,7 @@
 """The partner strategy's law and the wrist-torque estimate it rests on (docs/planar.md)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -40,7 +42,8 @@ def test_the_wrist_torque_estimate_is_the_true_torque_through_one_filter():
 
 
 def test_the_partner_mirrors_along_and_adds_rho_L_tau_across():
-    params = {"controller.rho_partner": 4.0, "controller.b_partner": 15.0}
+    params = {"controller.rho_partner": 4.0, "controller.b_partner": 15.0,
+              "controller.kappa_partner": 0.0, "controller.k_pivot": 0.0}
     df = run_planar_in_process("diagonal_turn", "partner", 1, params)
     c = {k: df[f"controller.{k}"].to_numpy()[1:] for k in
          ("F_r_e_cmd", "F_r_n_cmd", "F_h_e_est", "F_h_n_est", "tau_h_est", "tau_r")}
@@ -108,3 +111,81 @@ def test_the_wrist_observer_parameters_are_checked():
     for name in ("R_w_tau", "R_omega"):
         with pytest.raises(ControllerParameterError, match=name):
             PlanarControllerParams(strategy="partner", **{name: 0.0})
+
+
+def _pushed_at_the_robot_grasp(F_n, tau, steps=5):
+    """The plant at rest, no human, the robot's grasp pushed across the table with a wrist
+    torque (no actuator lag): the human's grasp velocity and the yaw rate after a few steps."""
+    from plant_fmu.core.planar import PlanarPlantParams, PlanarTablePlant
+    plant = PlanarTablePlant(PlanarPlantParams(
+        scenario="[[0, 0, 0, 0], [1, 0, 0, 0]]", act_delay=0.0, act_tau=0.0, v_noise=0.0,
+        F_noise=0.0, lateral_noise=0.0))
+    plant.human_wrench = lambda: (0.0, 0.0, 0.0)
+    for k in range(steps):
+        plant.step(0.01 * k, 0.01, 0.0, F_n, tau)
+    o = plant.outputs
+    return math.hypot(o.vhx, o.vhy), o.omega
+
+
+def test_the_hand_still_pair_turns_the_table_about_the_human_grasp():
+    """A lateral force F at the robot's grasp with the wrist torque -kappa F, kappa =
+    h - I_z/(M h) (0.583 m for the default table), turns the table without moving the
+    human's grasp; the force alone, or the pair with the lever's sign or I_z wrong, pushes
+    his hand."""
+    from controller_fmu.core.planar.wrench import hand_still_lever
+    p = PlanarControllerParams()
+    half, I_z = 0.5 * p.L, p.M * (p.L ** 2 + p.W ** 2) / 12.0
+    kappa = hand_still_lever(p.M, I_z, half)
+    assert kappa == pytest.approx(1.0 - 18.333333 / 44.0, rel=1e-6)
+    v_pair, omega_pair = _pushed_at_the_robot_grasp(20.0, -kappa * 20.0)
+    v_alone, omega_alone = _pushed_at_the_robot_grasp(20.0, 0.0)
+    assert omega_pair > 0.01  # it turns the table
+    assert v_alone > 1e-2 and v_pair < 1e-3 * v_alone  # second order in the turn
+    for wrong in (-kappa, half - p.M * half * half / (p.M * half)):  # sign; I_z as M h^2
+        assert _pushed_at_the_robot_grasp(20.0, -wrong * 20.0)[0] > 0.1 * v_alone
+
+
+def test_the_partner_robot_wrist_is_damping_pair_and_pivot_share():
+    """tau_r = -b_partner omega - kappa rho L tau_h - g k_pivot L F_h,n (low-passed), with the
+    pivot evidence g rebuilt here from the recorded inputs, sample by sample."""
+    params = {"controller.rho_partner": 4.0, "controller.b_partner": 15.0,
+              "controller.kappa_partner": 0.4, "controller.k_pivot": 0.7,
+              "controller.v_pivot": 0.03}
+    df = run_planar_in_process("pivot", "partner", 2, params)
+    tau_r = df["controller.tau_r"].to_numpy()[1:]
+    tau_h = df["controller.tau_h_est"].to_numpy()[1:]
+    F_h_n = df["controller.F_h_n_est"].to_numpy()[1:]
+    omega = df["plant.omega_meas"].to_numpy()[:-1]  # the sample that made row k + 1
+    v_n = df["plant.vr_n_meas"].to_numpy()[:-1]
+    r = 0.01 / 0.3  # Ts / T_cls
+    f = np.zeros(3)
+    share = np.empty_like(tau_r)
+    for k in range(len(tau_r)):
+        f += r * (np.array([v_n[k], omega[k], F_h_n[k]]) - f)
+        g = (1.0 * f[1]) ** 2 / ((1.0 * f[1]) ** 2 + f[0] ** 2 + 0.03 ** 2)
+        share[k] = g * 0.7 * 2.0 * f[2]
+    expected = -15.0 * omega - 0.4 * 4.0 * 2.0 * tau_h - share
+    assert np.abs(expected).max() < 0.5 * 35.0 * 2.0  # below the saturation F_max L/2
+    np.testing.assert_allclose(tau_r, expected, rtol=0, atol=1e-9)
+    assert np.abs(share).max() > 1.0  # the pivot share acts in a pivot
+
+
+def test_the_pivot_share_assists_a_turn_about_the_robot_grasp_only():
+    """The share's evidence: held inputs of a turn about the robot's grasp (v_n = 0) give
+    nearly the full share k_pivot L F_h,n, signed to turn the table the way the human's push
+    turns it about that grasp (positive work); a translation (omega = 0) gives none, and a
+    turn about the centre (v_n = h omega) half at most."""
+    ctrl = PlanarController(PlanarControllerParams(strategy="partner", k_pivot=1.0))
+
+    def held(v_n, omega, F_h_n, n=800):
+        ctrl.reset()
+        for _ in range(n):
+            share = ctrl._pivot_share(v_n, omega, F_h_n)
+        return -share  # the torque it adds
+
+    F = -10.0  # a push across, -n: it turns the table about the robot's grasp with +omega
+    full = 1.0 * 2.0 * -F
+    assert held(0.0, 0.3, F) == pytest.approx(full * 0.09 / (0.09 + 0.02 ** 2), rel=1e-6)
+    assert held(0.0, 0.3, F) * 0.3 > 0.0  # with the turn: positive work
+    assert held(0.3, 0.0, F) == 0.0
+    assert 0.0 < held(0.3, 0.3, F) <= 0.5 * full

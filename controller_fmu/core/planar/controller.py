@@ -98,8 +98,8 @@ INPUTS = ("theta_meas", "vr_e_meas", "vr_n_meas", "omega_meas", "F_r_e_meas", "F
           "tau_r_meas")
 MAX_ABS_ANGLE = 1e4  # rad
 MAX_ABS_RATE = 1e3  # rad/s
-_STATE_KEYS = ("axial", "lateral", "translation", "rotation", "wrist", "p_rot", "T_int_prev",
-               "T_ifc_integral", "last")
+_STATE_KEYS = ("axial", "lateral", "translation", "rotation", "wrist", "pivot", "p_rot",
+               "T_int_prev", "T_ifc_integral", "last")
 _isfinite = math.isfinite
 _cos, _sin = math.cos, math.sin
 
@@ -137,6 +137,7 @@ class PlanarController:
         for c in (self.axial, self.lateral, self.translation, self.rotation, self.wrist):
             c.reset()
         self.p_rot = 0.5  # no evidence yet
+        self.pivot = [0.0, 0.0, 0.0]  # the partner's low-passed v_n, omega and F_h,n
         self.T_int_prev = self.T_ifc_integral = 0.0
         a = self.axial.last
         self.last = PlanarControllerOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self.p_rot,
@@ -192,8 +193,10 @@ class PlanarController:
             tau_cmd = _clip(tau_cmd - (1.0 - self.p_rot) * p.b_rot * omega, p.F_max * half)
         elif p.strategy == "partner":  # the robot's end as a second carrier's
             tau_h = self.wrist.update(v_e, v_n, omega, F_n, tau)
-            F_n_cmd = _clip(F_h_n + p.rho_partner * p.L * tau_h, p.F_max)
-            tau_cmd = _clip(-p.b_partner * omega, p.F_max * half)
+            F_w = p.rho_partner * p.L * tau_h
+            F_n_cmd = _clip(F_h_n + F_w, p.F_max)
+            tau_cmd = _clip(-p.b_partner * omega - p.kappa_partner * F_w
+                            - self._pivot_share(v_n, omega, F_h_n), p.F_max * half)
         elif p.strategy == "caster":
             F_n_cmd = _clip(-p.B_lat * v_n, p.F_max)
             tau_cmd = _clip(-p.b_yaw * omega, p.F_max * half)
@@ -209,12 +212,24 @@ class PlanarController:
         self.T_int_prev = T_int
         return out
 
+    def _pivot_share(self, v_n, omega, F_h_n):
+        """The partner's wrist share of a turn about the robot's grasp: k_pivot times the
+        human's moment about that grasp, -L F_h,n (low-passed), weighted by the evidence g
+        that the instantaneous centre of rotation is at the grasp (v_n small beside h omega)."""
+        p, f, r = self.params, self.pivot, self.rate_cls
+        f[0] += r * (v_n - f[0])
+        f[1] += r * (omega - f[1])
+        f[2] += r * (F_h_n - f[2])
+        turn = (self.half * f[1]) ** 2
+        g = turn / (turn + f[0] * f[0] + p.v_pivot * p.v_pivot)
+        return g * p.k_pivot * p.L * f[2]
+
     def get_state(self):
         """The whole run state as plain JSON-serialisable values."""
         return {"axial": self.axial.get_state(), "lateral": self.lateral.get_state(),
                 "translation": self.translation.get_state(),
                 "rotation": self.rotation.get_state(), "wrist": self.wrist.get_state(),
-                "p_rot": self.p_rot,
+                "pivot": list(self.pivot), "p_rot": self.p_rot,
                 "T_int_prev": self.T_int_prev, "T_ifc_integral": self.T_ifc_integral,
                 "last": list(self.last)}
 
@@ -223,11 +238,12 @@ class PlanarController:
             raise ControllerStateError(f"planar controller state must have exactly the keys "
                                        f"{sorted(_STATE_KEYS)}, got {sorted(state)}")
         if (len(state["last"]) != len(PlanarControllerOutput._fields)
-                or len(state["wrist"]) != 3):
+                or len(state["wrist"]) != 3 or len(state["pivot"]) != 3):
             raise ControllerStateError("planar controller state has wrong vector sizes")
         for name in ("axial", "lateral", "translation", "rotation"):
             getattr(self, name).set_state(state[name])
         self.wrist.set_state(state["wrist"])
+        self.pivot = [float(v) for v in state["pivot"]]
         self.p_rot = float(state["p_rot"])
         self.T_int_prev = float(state["T_int_prev"])
         self.T_ifc_integral = float(state["T_ifc_integral"])

@@ -38,6 +38,13 @@ PARAMETERS = {
                     "and length, rho L tau_h (the human's arm-to-wrist stiffness ratio, "
                     "Kp_h/Kp_th = 10 for the virtual human, lowered for the estimate's noise)"),
     "b_partner": (20.0, "N.m.s/rad", "nonneg", "partner: yaw damping of the robot's wrist"),
+    "kappa_partner": (0.584, "m", "real", "partner: robot wrist torque per unit of its wrist-term "
+                      "force, -kappa rho L tau_h (h - I_z/(M h) = 0.584 m: the pair that turns "
+                      "the table about the human's grasp without pushing his hand)"),
+    "k_pivot": (1.0, "1", "nonneg", "partner: share of the human's moment about the robot's "
+                "grasp the robot's wrist adds when the table turns about that grasp"),
+    "v_pivot": (0.02, "m/s", "pos", "partner: lateral grasp speed that halves the pivot "
+                "evidence of a turn at h omega = v_pivot"),
     "R_omega": (2.5e-5, "rad2/s2", "pos", "partner: measurement noise variance of the yaw rate "
                 "in the wrist-torque observer (as R_v (2.10) for the velocity)"),
     "R_w_tau": (3.0, "N2.m2", "pos", "partner: variance of the human wrist-torque random "
@@ -98,6 +105,9 @@ class PlanarControllerParams:
     b_rot: float = PARAMETERS["b_rot"][0]
     rho_partner: float = PARAMETERS["rho_partner"][0]
     b_partner: float = PARAMETERS["b_partner"][0]
+    kappa_partner: float = PARAMETERS["kappa_partner"][0]
+    k_pivot: float = PARAMETERS["k_pivot"][0]
+    v_pivot: float = PARAMETERS["v_pivot"][0]
     R_omega: float = PARAMETERS["R_omega"][0]
     R_w_tau: float = PARAMETERS["R_w_tau"][0]
     moment_ifc: bool = PARAMETERS["moment_ifc"][0]

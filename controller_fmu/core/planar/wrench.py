@@ -60,3 +60,12 @@ def lateral_effective_mass(M, I_z, half):
     """Effective mass across the table at a grasp ``half`` from the centre: the inverse
     of the grasp's lateral mobility, 1 / (1/M + half^2 / I_z)."""
     return 1.0 / (1.0 / M + half * half / I_z)
+
+
+def hand_still_lever(M, I_z, half):
+    """kappa = half - I_z / (M half): a lateral force F at the robot's grasp with a wrist
+    torque -kappa F turns the table about the human's grasp and leaves that grasp
+    unaccelerated (its lateral acceleration F/M - half (half F - kappa F)/I_z is zero: the
+    line of action passes through the centre of percussion for a pivot at the human's
+    hand, I_z/(M half) from the centre)."""
+    return half - I_z / (M * half)
