@@ -60,6 +60,12 @@ def test_the_partner_parameters_are_checked():
     from controller_fmu.core.errors import ControllerParameterError
     with pytest.raises(ControllerParameterError, match="rho_partner"):
         PlanarControllerParams(strategy="partner", rho_partner=-1.0)
+    for kappa in (2.0, 3.5):  # the pair's lever L - kappa must stay positive
+        with pytest.raises(ControllerParameterError, match="kappa_partner"):
+            PlanarControllerParams(strategy="partner", kappa_partner=kappa)
+    for name in ("k_pivot", "v_pivot"):
+        with pytest.raises(ControllerParameterError, match=name):
+            PlanarControllerParams(strategy="partner", **{name: -1.0})
 
 
 def test_the_wrist_estimate_is_the_thesis_observer_on_a_mass_J_whatever_the_push():
@@ -145,9 +151,11 @@ def test_the_hand_still_pair_turns_the_table_about_the_human_grasp():
         assert _pushed_at_the_robot_grasp(20.0, -wrong * 20.0)[0] > 0.1 * v_alone
 
 
-def test_the_partner_robot_wrist_is_damping_pair_and_pivot_share():
-    """tau_r = -b_partner omega - kappa rho L tau_h - g k_pivot L F_h,n (low-passed), with the
-    pivot evidence g rebuilt here from the recorded inputs, sample by sample."""
+def test_the_partner_wrist_term_is_a_pair_with_the_moment_rho_L2_tau_and_a_pivot_share():
+    """F_r,n = F_h,n + F_w and tau_r = -b_partner omega - kappa F_w - g k_pivot L F_h,n
+    (low-passed), F_w = rho L^2 tau_h / (L - kappa): the pair's moment about the human's
+    grasp, (L - kappa) F_w, is the wrist term's rho L^2 tau_h whatever kappa; the pivot
+    evidence g is rebuilt here from the recorded inputs, sample by sample."""
     params = {"controller.rho_partner": 4.0, "controller.b_partner": 15.0,
               "controller.kappa_partner": 0.4, "controller.k_pivot": 0.7,
               "controller.v_pivot": 0.03}
@@ -164,7 +172,10 @@ def test_the_partner_robot_wrist_is_damping_pair_and_pivot_share():
         f += r * (np.array([v_n[k], omega[k], F_h_n[k]]) - f)
         g = (1.0 * f[1]) ** 2 / ((1.0 * f[1]) ** 2 + f[0] ** 2 + 0.03 ** 2)
         share[k] = g * 0.7 * 2.0 * f[2]
-    expected = -15.0 * omega - 0.4 * 4.0 * 2.0 * tau_h - share
+    F_w = 4.0 * 2.0 ** 2 * tau_h / (2.0 - 0.4)
+    np.testing.assert_allclose(df["controller.F_r_n_cmd"].to_numpy()[1:], F_h_n + F_w, rtol=0,
+                               atol=1e-9)
+    expected = -15.0 * omega - 0.4 * F_w - share
     assert np.abs(expected).max() < 0.5 * 35.0 * 2.0  # below the saturation F_max L/2
     np.testing.assert_allclose(tau_r, expected, rtol=0, atol=1e-9)
     assert np.abs(share).max() > 1.0  # the pivot share acts in a pivot

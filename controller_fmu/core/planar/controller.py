@@ -193,7 +193,9 @@ class PlanarController:
             tau_cmd = _clip(tau_cmd - (1.0 - self.p_rot) * p.b_rot * omega, p.F_max * half)
         elif p.strategy == "partner":  # the robot's end as a second carrier's
             tau_h = self.wrist.update(v_e, v_n, omega, F_n, tau)
-            F_w = p.rho_partner * p.L * tau_h
+            # the wrist term's moment about the human's grasp, rho L^2 tau_h, as the pair
+            # (F_w, -kappa F_w), whose moment about that grasp is (L - kappa) F_w
+            F_w = p.rho_partner * p.L * p.L * tau_h / (p.L - p.kappa_partner)
             F_n_cmd = _clip(F_h_n + F_w, p.F_max)
             tau_cmd = _clip(-p.b_partner * omega - p.kappa_partner * F_w
                             - self._pivot_share(v_n, omega, F_h_n), p.F_max * half)

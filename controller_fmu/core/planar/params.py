@@ -37,7 +37,7 @@ PARAMETERS = {
     "rho_partner": (5.0, "1/m2", "nonneg", "partner: lateral force per unit of wrist torque "
                     "and length, rho L tau_h (the human's arm-to-wrist stiffness ratio, "
                     "Kp_h/Kp_th = 10 for the virtual human, lowered for the estimate's noise)"),
-    "b_partner": (20.0, "N.m.s/rad", "nonneg", "partner: yaw damping of the robot's wrist"),
+    "b_partner": (0.0, "N.m.s/rad", "nonneg", "partner: yaw damping of the robot's wrist"),
     "kappa_partner": (0.584, "m", "real", "partner: robot wrist torque per unit of its wrist-term "
                       "force, -kappa rho L tau_h (h - I_z/(M h) = 0.584 m: the pair that turns "
                       "the table about the human's grasp without pushing his hand)"),
@@ -119,6 +119,11 @@ class PlanarControllerParams:
         for f in fields(self):
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name),
                                                     PARAMETERS[f.name][2]))
+        if self.kappa_partner >= self.L:
+            raise ControllerParameterError(
+                f"controller parameter 'kappa_partner' must be below the table length L = "
+                f"{self.L:g} m (the pair's lever about the human's grasp is L - kappa), got "
+                f"{self.kappa_partner!r}")
         # the 1D definition every channel starts from (checks b0, K_RRG bounds too)
         object.__setattr__(self, "axial", ControllerParams(
             **{name: getattr(self, name) for name in PARAMETERS_1D}))
