@@ -176,7 +176,9 @@ def test_the_partner_wrist_term_is_a_pair_with_the_moment_rho_L2_tau_and_a_pivot
     np.testing.assert_allclose(df["controller.F_r_n_cmd"].to_numpy()[1:], F_h_n + F_w, rtol=0,
                                atol=1e-9)
     expected = -15.0 * omega - 0.4 * F_w - share
-    assert np.abs(expected).max() < 0.5 * 35.0 * 2.0  # below the saturation F_max L/2
+    F_max = PlanarControllerParams().F_max
+    assert np.abs(expected).max() < 0.5 * F_max  # the law, not the saturation F_max L/2
+    assert np.abs(F_h_n + F_w).max() < F_max
     np.testing.assert_allclose(tau_r, expected, rtol=0, atol=1e-9)
     assert np.abs(share).max() > 1.0  # the pivot share acts in a pivot
 
