@@ -54,12 +54,24 @@ on (v_e, F_e). Across the table they differ:
   with the same arm would push K_h (dn_h + L dtheta):
 
       F_r,e = F_h,e (the axial observer's estimate),   F_r,n = F_h,n + rho L tau_h,
-      tau_r = -b_partner omega,
 
   rho the arm-to-wrist stiffness ratio K_h/K_th (10 1/m^2 for the virtual human). F_h,n is
   the translation observer's; tau_h, which rho L amplifies, is the thesis's observer on the
   angular momentum about the human's grasp, which F_h,n does not drive, with a wrist's
   random walk R_w_tau (``observer.WristObserver``), not the two primitives' difference.
+  The robot's wrist acts too. The wrist term's moment about the human's grasp,
+  rho L^2 tau_h, is given as the pair (F_w, -kappa F_w), F_w = rho L^2 tau_h / (L - kappa):
+  with kappa = h - I_z/(M h) (``wrench.hand_still_lever``) it turns the table about the
+  human's grasp without accelerating it, so his arm does not answer the estimate's noise.
+  And in a turn about the robot's own grasp, where its force can do no work, its wrist adds
+  k_pivot times the human's moment about that grasp, -L F_h,n:
+
+      F_r,n = F_h,n + F_w,
+      tau_r = -b_partner omega - kappa F_w - g k_pivot L mean(F_h,n),
+      g = (h mean(omega))^2 / ((h mean(omega))^2 + mean(v_n)^2 + v_pivot^2),
+
+  mean() a first-order low-pass of time constant T_cls, g the evidence that the
+  instantaneous centre of rotation is on the normal through the robot's grasp.
 """
 
 import math
