@@ -43,7 +43,7 @@ def test_the_wrist_torque_estimate_is_the_true_torque_through_one_filter():
 
 def test_the_partner_mirrors_along_and_adds_rho_L_tau_across():
     params = {"controller.rho_partner": 4.0, "controller.b_partner": 15.0,
-              "controller.kappa_partner": 0.0, "controller.k_pivot": 0.0}
+              "controller.k_pair": 0.0, "controller.k_pivot": 0.0}
     df = run_planar_in_process("diagonal_turn", "partner", 1, params)
     c = {k: df[f"controller.{k}"].to_numpy()[1:] for k in
          ("F_r_e_cmd", "F_r_n_cmd", "F_h_e_est", "F_h_n_est", "tau_h_est", "tau_r")}
@@ -60,9 +60,12 @@ def test_the_partner_parameters_are_checked():
     from controller_fmu.core.errors import ControllerParameterError
     with pytest.raises(ControllerParameterError, match="rho_partner"):
         PlanarControllerParams(strategy="partner", rho_partner=-1.0)
-    for kappa in (2.0, 3.5):  # the pair's lever L - kappa must stay positive
-        with pytest.raises(ControllerParameterError, match="kappa_partner"):
-            PlanarControllerParams(strategy="partner", kappa_partner=kappa)
+    for k_pair in (3.5, 10.0):  # the pair's lever L - k_pair kappa must stay positive
+        with pytest.raises(ControllerParameterError, match="k_pair"):
+            PlanarControllerParams(strategy="partner", k_pair=k_pair)
+    # the lever follows the table: a short wide one has a negative kappa, still allowed
+    short = PlanarControllerParams(strategy="partner", L=0.5, W=1.0)
+    assert short.pair_lever() == pytest.approx((2 * 0.5 ** 2 - 1.0) / (6 * 0.5), rel=1e-12)
     for name in ("k_pivot", "v_pivot"):
         with pytest.raises(ControllerParameterError, match=name):
             PlanarControllerParams(strategy="partner", **{name: -1.0})
@@ -153,12 +156,14 @@ def test_the_hand_still_pair_turns_the_table_about_the_human_grasp():
 
 def test_the_partner_wrist_term_is_a_pair_with_the_moment_rho_L2_tau_and_a_pivot_share():
     """F_r,n = F_h,n + F_w and tau_r = -b_partner omega - kappa F_w - g k_pivot L F_h,n
-    (low-passed), F_w = rho L^2 tau_h / (L - kappa): the pair's moment about the human's
-    grasp, (L - kappa) F_w, is the wrist term's rho L^2 tau_h whatever kappa; the pivot
-    evidence g is rebuilt here from the recorded inputs, sample by sample."""
+    (low-passed), F_w = rho L^2 tau_h / (L - kappa), kappa = k_pair (h - I_z/(M h)): the
+    pair's moment about the human's grasp, (L - kappa) F_w, is the wrist term's
+    rho L^2 tau_h whatever kappa; the pivot evidence g is rebuilt here from the recorded
+    inputs, sample by sample."""
     params = {"controller.rho_partner": 4.0, "controller.b_partner": 15.0,
-              "controller.kappa_partner": 0.4, "controller.k_pivot": 0.7,
+              "controller.k_pair": 0.6, "controller.k_pivot": 0.7,
               "controller.v_pivot": 0.03}
+    kappa = 0.6 * (1.0 - 44.0 * (2.0 ** 2 + 1.0 ** 2) / 12.0 / 44.0)  # I_z/(M h), h = 1
     df = run_planar_in_process("pivot", "partner", 2, params)
     tau_r = df["controller.tau_r"].to_numpy()[1:]
     tau_h = df["controller.tau_h_est"].to_numpy()[1:]
@@ -172,10 +177,10 @@ def test_the_partner_wrist_term_is_a_pair_with_the_moment_rho_L2_tau_and_a_pivot
         f += r * (np.array([v_n[k], omega[k], F_h_n[k]]) - f)
         g = (1.0 * f[1]) ** 2 / ((1.0 * f[1]) ** 2 + f[0] ** 2 + 0.03 ** 2)
         share[k] = g * 0.7 * 2.0 * f[2]
-    F_w = 4.0 * 2.0 ** 2 * tau_h / (2.0 - 0.4)
+    F_w = 4.0 * 2.0 ** 2 * tau_h / (2.0 - kappa)
     np.testing.assert_allclose(df["controller.F_r_n_cmd"].to_numpy()[1:], F_h_n + F_w, rtol=0,
                                atol=1e-9)
-    expected = -15.0 * omega - 0.4 * F_w - share
+    expected = -15.0 * omega - kappa * F_w - share
     F_max = PlanarControllerParams().F_max
     assert np.abs(expected).max() < 0.5 * F_max  # the law, not the saturation F_max L/2
     assert np.abs(F_h_n + F_w).max() < F_max

@@ -60,9 +60,10 @@ on (v_e, F_e). Across the table they differ:
   angular momentum about the human's grasp, which F_h,n does not drive, with a wrist's
   random walk R_w_tau (``observer.WristObserver``), not the two primitives' difference.
   The robot's wrist acts too. The wrist term's moment about the human's grasp,
-  rho L^2 tau_h, is given as the pair (F_w, -kappa F_w), F_w = rho L^2 tau_h / (L - kappa):
-  with kappa = h - I_z/(M h) (``wrench.hand_still_lever``) it turns the table about the
-  human's grasp without accelerating it, so his arm does not answer the estimate's noise.
+  rho L^2 tau_h, is given as the pair (F_w, -kappa F_w), F_w = rho L^2 tau_h / (L - kappa),
+  kappa = k_pair (h - I_z/(M h)) (``wrench.hand_still_lever``): with k_pair = 1 it turns the
+  table about the human's grasp without accelerating it, so his arm does not answer the
+  estimate's noise.
   And in a turn about the robot's own grasp, where its force can do no work, its wrist adds
   k_pivot times the human's moment about that grasp, -L F_h,n:
 
@@ -143,6 +144,7 @@ class PlanarController:
         # human's grasp (which the human's lateral force does not drive), a wrist's random walk
         self.wrist = WristObserver(p.M, I_z, self.half, p.Ts, p.R_v, p.R_omega, p.R_w_tau)
         self.rate_cls = min(1.0, p.Ts / p.T_cls)
+        self.kappa = p.pair_lever()  # the partner's pair: k_pair times the hand-still lever
         self.reset()
 
     def reset(self):
@@ -207,9 +209,9 @@ class PlanarController:
             tau_h = self.wrist.update(v_e, v_n, omega, F_n, tau)
             # the wrist term's moment about the human's grasp, rho L^2 tau_h, as the pair
             # (F_w, -kappa F_w), whose moment about that grasp is (L - kappa) F_w
-            F_w = p.rho_partner * p.L * p.L * tau_h / (p.L - p.kappa_partner)
+            F_w = p.rho_partner * p.L * p.L * tau_h / (p.L - self.kappa)
             F_n_cmd = _clip(F_h_n + F_w, p.F_max)
-            tau_cmd = _clip(-p.b_partner * omega - p.kappa_partner * F_w
+            tau_cmd = _clip(-p.b_partner * omega - self.kappa * F_w
                             - self._pivot_share(v_n, omega, F_h_n), p.F_max * half)
         elif p.strategy == "caster":
             F_n_cmd = _clip(-p.B_lat * v_n, p.F_max)

@@ -13,6 +13,7 @@ from ..errors import ControllerParameterError
 from ..params import PARAMETERS as PARAMETERS_1D
 from ..params import ControllerParams
 from ..params import _check as _check_1d
+from .wrench import hand_still_lever
 
 STRATEGIES = ("per-axis", "caster", "classifier", "blend", "partner")
 PARAMETERS = {
@@ -38,9 +39,9 @@ PARAMETERS = {
                     "and length, rho L tau_h (the human's arm-to-wrist stiffness ratio, "
                     "Kp_h/Kp_th = 10 for the virtual human, lowered for the estimate's noise)"),
     "b_partner": (0.0, "N.m.s/rad", "nonneg", "partner: yaw damping of the robot's wrist"),
-    "kappa_partner": (0.584, "m", "real", "partner: robot wrist torque per unit of its wrist-term "
-                      "force, -kappa rho L tau_h (h - I_z/(M h) = 0.584 m: the pair that turns "
-                      "the table about the human's grasp without pushing his hand)"),
+    "k_pair": (1.0, "1", "nonneg", "partner: share of the hand-still pair in the wrist term, a "
+               "robot wrist torque -k_pair kappa F_w with kappa = L/2 - I_z/(M L/2) (1: the pair "
+               "that turns the table about the human's grasp without pushing his hand)"),
     "k_pivot": (1.0, "1", "nonneg", "partner: share of the human's moment about the robot's "
                 "grasp the robot's wrist adds when the table turns about that grasp"),
     "v_pivot": (0.02, "m/s", "pos", "partner: lateral grasp speed that halves the pivot "
@@ -105,7 +106,7 @@ class PlanarControllerParams:
     b_rot: float = PARAMETERS["b_rot"][0]
     rho_partner: float = PARAMETERS["rho_partner"][0]
     b_partner: float = PARAMETERS["b_partner"][0]
-    kappa_partner: float = PARAMETERS["kappa_partner"][0]
+    k_pair: float = PARAMETERS["k_pair"][0]
     k_pivot: float = PARAMETERS["k_pivot"][0]
     v_pivot: float = PARAMETERS["v_pivot"][0]
     R_omega: float = PARAMETERS["R_omega"][0]
@@ -119,14 +120,20 @@ class PlanarControllerParams:
         for f in fields(self):
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name),
                                                     PARAMETERS[f.name][2]))
-        if self.kappa_partner >= self.L:
+        if self.L - self.pair_lever() <= 0.0:
             raise ControllerParameterError(
-                f"controller parameter 'kappa_partner' must be below the table length L = "
-                f"{self.L:g} m (the pair's lever about the human's grasp is L - kappa), got "
-                f"{self.kappa_partner!r}")
+                f"controller parameter 'k_pair' = {self.k_pair!r} makes the pair's lever about "
+                f"the human's grasp, L - k_pair kappa, non-positive for this table "
+                f"(L = {self.L:g} m, W = {self.W:g} m); use a smaller k_pair")
         # the 1D definition every channel starts from (checks b0, K_RRG bounds too)
         object.__setattr__(self, "axial", ControllerParams(
             **{name: getattr(self, name) for name in PARAMETERS_1D}))
+
+    def pair_lever(self):
+        """k_pair kappa: the partner's wrist torque per unit of its wrist-term force."""
+        half = 0.5 * self.L
+        return self.k_pair * hand_still_lever(self.M, self.M * (self.L ** 2 + self.W ** 2) / 12.0,
+                                              half)
 
     @classmethod
     def from_mapping(cls, values):
