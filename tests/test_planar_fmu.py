@@ -73,8 +73,10 @@ def _loop(plant, ctrl, n, k0=0, h=0.01):
     return np.array(rows)
 
 
-def test_state_rollback_is_bit_identical(planar_fmus):
-    plant, ctrl = _pair(planar_fmus)
+@pytest.mark.parametrize("scenario, strategy", [("rotate", "classifier"), ("pivot", "partner")])
+def test_state_rollback_is_bit_identical(planar_fmus, scenario, strategy):
+    # the partner's state includes its wrist observer and the pivot share's low-passes
+    plant, ctrl = _pair(planar_fmus, scenario, strategy)
     try:
         _loop(plant, ctrl, 250)
         states = [plant.fmu.getFMUstate(), ctrl.fmu.getFMUstate()]
