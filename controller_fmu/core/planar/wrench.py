@@ -1,4 +1,5 @@
-"""Planar grasp wrenches: their manipulation and internal parts, and the effective mass.
+"""Planar grasp wrenches: their manipulation and internal parts, the effective mass, and the
+hand-still lever of a lateral force at the robot's grasp.
 
 Coordinates at the table's centre, where its inertia is diagonal (M along e and n,
 I_z about the centre). A partner's wrench at its grasp (F, tau) has the centre
