@@ -23,6 +23,7 @@ signals, and maps the outcome to an exit code:
 import argparse
 import importlib
 import logging
+import os
 import signal
 import sys
 import traceback
@@ -61,6 +62,30 @@ class _VersionAction(argparse.Action):
         parser.exit()
 
 
+def _terminal_columns():
+    """The terminal's width as ``shutil.get_terminal_size().columns`` gives it: $COLUMNS,
+    else standard output's terminal, else 80."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns or 80
+        except (AttributeError, ValueError, OSError):
+            columns = 80
+    return columns
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, its help formatted to the width argparse would choose, found
+    without ``shutil``: argparse imports it (with ``bz2`` and ``lzma``) to check every
+    flag it adds. The verbs' sub-parsers are of this class too."""
+
+    def _get_formatter(self):
+        return self.formatter_class(prog=self.prog, width=_terminal_columns() - 2)
+
+
 # one module of orchestrator.commands per verb, in the order of ``phri-cosim --help``
 VERBS = ("build", "validate", "info", "simulate", "run", "batch", "report", "list", "tune",
          "bench")
@@ -78,7 +103,7 @@ def _chosen_verb(argv):
 
 def make_parser(verbs=VERBS):
     """The ``phri-cosim`` parser with the sub-parsers of ``verbs`` (default: all)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="phri-cosim",
         description="Haptic pHRI controller and table-plus-human plant as FMI 2.0 CS FMUs, "
                     "with a co-simulation master, batch runs and reports.",

@@ -9,7 +9,6 @@ a corrupt member is refused and the partial extraction removed. See docs/securit
 """
 
 import os
-import shutil
 import stat
 import zipfile
 import zlib
@@ -124,6 +123,8 @@ def safe_extract(archive, dest):
     (bad CRC, truncated or undecodable stream) is refused while extracting, and then
     everything extracted so far is removed again. Nothing is written outside ``dest``.
     """
+    import shutil  # not on the path of a run whose archives are in the extraction cache
+
     archive = Path(archive)
     dest = Path(dest)
     with _open_zip(archive) as zf:

@@ -20,6 +20,10 @@ same bytes uses it instead of extracting again. The rules (docs/security.md, "Ar
   entry that differs (a file changed, added, removed or truncated: by an FMU writing into
   its own folder, or by hand) is moved aside and made again, so every run starts from the
   archive's files as a fresh extraction would;
+- the manifest also lists the archive's member names: an FMU of an entry is screened
+  again from it (``fmu._screen``: its bytes, of the same SHA-256, passed
+  ``archive.check_archive`` when the entry was made; its modelDescription.xml is parsed
+  from the entry's file, with the same limits), without opening the archive;
 - the cache folder must belong to this user and be writable by no one else (else there is
   no cache);
 - at most ``MAX_ENTRIES`` entries are kept: making a new one removes the least recently
@@ -33,8 +37,6 @@ folder removed at exit). Removing the cache folder is always safe while no run u
 import contextlib
 import json
 import os
-import secrets
-import shutil
 import stat
 import time
 
@@ -46,6 +48,7 @@ STALE_TMP_S = 3600.0  # an unfinished extraction this old belongs to a process t
 
 _digests = {}  # (path, size, mtime_ns, inode) -> SHA-256 hex, this process's
 _checked = {}  # entry folder -> the manifest checked once in this process
+_member_names = {}  # entry folder -> its archive's member names (a checked manifest's)
 
 
 def file_sha256(path):
@@ -88,6 +91,25 @@ def root():
     return chosen
 
 
+def existing(sha256):
+    """The cache's entry of the archive of SHA-256 ``sha256`` if there is one that matches
+    its manifest, else None (nothing is extracted)."""
+    base = root()
+    if base is None:
+        return None
+    entry = os.path.join(base, sha256)
+    if entry in _checked or _valid(entry):
+        _checked[entry] = True
+        return entry
+    return None
+
+
+def member_names(entry):
+    """The member names of the archive ``entry`` (a checked entry) was extracted from, as
+    ``ZipFile.namelist()`` gave them when it was made (None for an entry not checked)."""
+    return _member_names.get(entry)
+
+
 def extracted(archive, sha256):
     """The folder holding ``archive`` (of SHA-256 ``sha256``) extracted, from the cache
     (made now when missing or not matching its manifest), or None: no cache, the archive
@@ -127,6 +149,9 @@ def _valid(entry):
             manifest = json.load(fh)
         files = manifest["files"]
         digests = manifest.get("digests", {})
+        names = manifest["names"]  # an entry made before they were recorded: made again
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            return False
         found = _tree(entry)
         if found.keys() != files.keys():
             return False
@@ -140,6 +165,7 @@ def _valid(entry):
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return False
     _digests.update(seen)
+    _member_names[entry] = frozenset(names)
     return True
 
 
@@ -172,7 +198,7 @@ def _make(base, archive, sha256):
     from .archive import safe_extract
 
     _prune(base)
-    tmp = os.path.join(base, f".tmp-{sha256[:16]}-{os.getpid()}-{secrets.token_hex(4)}")
+    tmp = os.path.join(base, f".tmp-{sha256[:16]}-{os.getpid()}-{os.urandom(4).hex()}")
     try:
         safe_extract(archive, tmp)
         files, digests = {}, {}
@@ -182,8 +208,13 @@ def _make(base, archive, sha256):
             files[rel] = [st.st_size, st.st_mtime_ns]
             if rel.lower().endswith(".fmu"):
                 digests[rel] = file_sha256(os.path.join(tmp, rel))
+        import zipfile  # a cache miss: safe_extract has imported it
+
+        with zipfile.ZipFile(archive) as zf:
+            names = zf.namelist()
         with open(os.path.join(tmp, MANIFEST), "w", encoding="utf-8") as fh:
-            json.dump({"archive_sha256": sha256, "files": files, "digests": digests}, fh)
+            json.dump({"archive_sha256": sha256, "files": files, "digests": digests,
+                       "names": names}, fh)
         _digests.pop(_key_of(archive), None)
         if file_sha256(archive) != sha256:  # changed while it was extracted: no entry
             return None
@@ -207,12 +238,14 @@ def _key_of(path):
 
 
 def _remove(path):
+    import shutil
+
     shutil.rmtree(path, ignore_errors=True)
 
 
 def _discard(base, entry):
     """Move ``entry`` aside (atomically: no run finds it half removed) and remove it."""
-    aside = os.path.join(base, f".tmp-discarded-{os.getpid()}-{secrets.token_hex(4)}")
+    aside = os.path.join(base, f".tmp-discarded-{os.getpid()}-{os.urandom(4).hex()}")
     try:
         os.rename(entry, aside)
     except OSError:

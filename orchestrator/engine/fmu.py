@@ -26,8 +26,6 @@ import contextlib
 import ctypes
 import logging
 import os
-import shutil
-import tempfile
 import threading
 from collections import deque
 from pathlib import Path
@@ -66,6 +64,8 @@ def _remove_at_exit(path):
 
     def remove():
         if os.getpid() == owner:
+            import shutil
+
             shutil.rmtree(path, ignore_errors=True)
 
     atexit.register(remove)
@@ -78,6 +78,8 @@ def release_extractions():
     global _extract_root
     with _extract_lock:
         if _extract_root is not None:
+            import shutil
+
             shutil.rmtree(_extract_root, ignore_errors=True)
         _extract_root = None
         _extracted.clear()
@@ -86,8 +88,6 @@ def release_extractions():
 def _extract_dir(sha256, archive):
     """The directory holding FMU ``archive`` extracted: once per process per content hash."""
     global _extract_root
-    from .archive import safe_extract
-
     with _extract_lock:
         if sha256 in _extracted:
             return _extracted[sha256]
@@ -97,7 +97,11 @@ def _extract_dir(sha256, archive):
         if cached is not None:  # the per-user cache's entry of these bytes
             _extracted[sha256] = cached
             return cached
+        from .archive import safe_extract  # with zipfile: not for an FMU the cache holds
+
         if _extract_root is None:
+            import tempfile
+
             _extract_root = tempfile.mkdtemp(prefix="phri-fmus-")
             _remove_at_exit(_extract_root)
         dest = Path(_extract_root) / sha256[:20]
@@ -220,12 +224,18 @@ def fmi_version_of(path):
 
 def _screen(path):
     """The parsed modelDescription.xml of the FMU ``path``, after the screen of
-    :func:`fmi_version_of`."""
-    import zipfile
-
-    from . import archive, ssp
+    :func:`fmi_version_of`; from the extraction cache's entry of the same bytes when there
+    is one (they passed ``archive.check_archive`` when it was made)."""
+    from . import ssp
 
     name = Path(path).name
+    cached = _screen_cached(path, name)
+    if cached is not None:
+        return cached
+    import zipfile
+
+    from . import archive
+
     try:
         zf = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError) as exc:
@@ -241,6 +251,29 @@ def _screen(path):
                 f"FMU {name}: modelDescription.xml is {info.file_size} bytes, more than the "
                 f"limit of {ssp.MAX_XML_BYTES}")
         data = archive.read_member(zf, info, path)
+    return ssp.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
+
+
+def _screen_cached(path, name):
+    """:func:`_screen` from the extraction cache, or None (no entry of these bytes, or one
+    whose manifest does not list the archive's member names)."""
+    from . import extract_cache, ssp
+
+    try:
+        entry = extract_cache.existing(file_sha256(path))
+    except OSError:
+        return None
+    names = extract_cache.member_names(entry) if entry is not None else None
+    if names is None:
+        return None
+    if "modelDescription.xml" not in names:
+        raise SystemDescriptionError(f"FMU {name}: no modelDescription.xml")
+    with open(os.path.join(entry, "modelDescription.xml"), "rb") as fh:
+        data = fh.read(ssp.MAX_XML_BYTES + 1)
+    if len(data) > ssp.MAX_XML_BYTES:
+        raise SystemDescriptionError(
+            f"FMU {name}: modelDescription.xml is {os.path.getsize(fh.name)} bytes, more "
+            f"than the limit of {ssp.MAX_XML_BYTES}")
     return ssp.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
 
 
@@ -366,6 +399,12 @@ class FMUModel:
         """The archive's member names, read once (a model is re-read when its file changes:
         ``FMUModel.load``)."""
         names = self.__dict__.get("_member_names")
+        if names is None:  # from the extraction cache's manifest of these bytes, if any
+            from . import extract_cache
+
+            entry = extract_cache.existing(self.sha256)
+            names = self._member_names = (extract_cache.member_names(entry)
+                                          if entry is not None else None)
         if names is None:
             import zipfile
 

@@ -34,19 +34,15 @@ import dataclasses
 import logging
 import math
 import os
-import shutil
-import tempfile
 import urllib.parse
 import weakref
 import xml.etree.ElementTree as ET
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as DefusedET
 
-from .archive import safe_extract
 from .errors import ConfigError, SystemDescriptionError
 from .units import base_unit_attributes
 
@@ -534,6 +530,10 @@ class _ExtractedSSP:
             self.dir = self.cached
             return
         import multiprocessing.util
+        import shutil
+        import tempfile
+
+        from .archive import safe_extract  # with zipfile: not when the cache holds it
 
         self.dir = tempfile.mkdtemp(prefix="phri-ssp-")
         self._cleanup = weakref.finalize(self, shutil.rmtree, self.dir, True)
@@ -545,6 +545,12 @@ class _ExtractedSSP:
         except BaseException:
             self._cleanup()
             raise
+
+
+def _is_zip(path):
+    import zipfile  # not for an .ssp, whose extraction the cache may hold
+
+    return zipfile.is_zipfile(path)
 
 
 def read_system(path, fmu_dirs=(), resolve=True):
@@ -564,7 +570,7 @@ def read_system(path, fmu_dirs=(), resolve=True):
         return parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
     if path.suffix.lower() == ".ssd":
         return parse_ssd(path, resolve=resolve, fmu_dirs=fmu_dirs)
-    if path.suffix.lower() == ".ssp" or zipfile.is_zipfile(path):
+    if path.suffix.lower() == ".ssp" or _is_zip(path):
         extracted = _ExtractedSSP(path)
         ssd = Path(extracted.dir) / SSD_NAME
         if not ssd.is_file():
@@ -702,6 +708,7 @@ def write_ssp(system, path, include_fmus=True, ssv=False):
     stamped by ``zipstamp.member_info`` (``SOURCE_DATE_EPOCH`` or 1980-01-01, mode
     0644), so one system and one set of FMUs give the same bytes."""
     import hashlib
+    import zipfile
 
     from .zipstamp import build_epoch, member_info
 

@@ -24,10 +24,7 @@ import ctypes
 import hashlib
 import logging
 import os
-import shutil
-import subprocess
 import sys
-import tempfile
 import threading
 from pathlib import Path
 
@@ -81,6 +78,8 @@ class _Failure(ctypes.Structure):
 def find_compiler():
     """The C compiler: ``$CC`` if set (and found), else cc, gcc or clang on PATH; or None.
     The one search: ``phri-cosim build`` (the shim, the native FMUs) uses it too."""
+    import shutil
+
     names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
     for name in names:
         path = shutil.which(name)
@@ -96,8 +95,7 @@ def cache_dir():
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
                                                                 ".cache")
         root = os.path.join(base, "phri-cosim")
-    for d in (Path(root),
-              Path(tempfile.gettempdir()) / f"phri-cosim-{os.getuid()}"):
+    for d in _cache_candidates(root):
         try:
             d.mkdir(parents=True, exist_ok=True)
             if os.access(d, os.W_OK | os.X_OK):
@@ -105,6 +103,13 @@ def cache_dir():
         except OSError:
             continue
     return None
+
+
+def _cache_candidates(root):
+    yield Path(root)
+    import tempfile  # only when the user cache directory is refused
+
+    yield Path(tempfile.gettempdir()) / f"phri-cosim-{os.getuid()}"
 
 
 def library_name():
@@ -117,6 +122,9 @@ def library_name():
 
 def _compile(compiler, dest):
     """Compile into ``dest`` atomically; returns None or why it failed."""
+    import subprocess
+    import tempfile
+
     fd, tmp = tempfile.mkstemp(prefix=dest.name + ".", suffix=".tmp", dir=dest.parent)
     os.close(fd)
     cmd = [compiler, *CFLAGS, str(SOURCE), "-o", tmp]

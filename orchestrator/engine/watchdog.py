@@ -38,11 +38,9 @@ import math
 import mmap
 import os
 import select
-import shutil
 import signal
 import struct
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 
@@ -143,7 +141,7 @@ def host(watch):
     command line ends it with :func:`exit_if_host`). Here: waits for it and returns its
     exit code; raises ``FMUError`` when it crashed or timed out and ``Interrupted`` when a
     second signal killed it, after writing ``watch.out/run.json``."""
-    tmp = tempfile.mkdtemp(prefix="phri-host-")
+    tmp = _mkdtemp("phri-host-")
     board = mmap.mmap(-1, NOTE_BYTES)  # shared (MAP_SHARED | MAP_ANONYMOUS) with the child
     table = _memory_file()
     pipes = [os.pipe(), os.pipe()]  # the child's stdout and stderr
@@ -161,7 +159,7 @@ def host(watch):
             os.close(w)
         board.close()
         _close_memory_file(table)
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_dir(tmp)
         raise
     if pid == 0:
         try:
@@ -180,7 +178,39 @@ def host(watch):
     finally:
         board.close()
         _close_memory_file(table)
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_dir(tmp)
+
+
+def _mkdtemp(prefix):
+    """``tempfile.mkdtemp(prefix=prefix)`` without importing ``tempfile`` (which imports
+    ``random`` and ``shutil`` with ``bz2`` and ``lzma``) on a run's path: a new folder,
+    mode 0o700, in the first of ``$TMPDIR``, ``$TEMP``, ``$TMP`` and ``/tmp`` that takes
+    it; ``tempfile``'s own search when none does."""
+    for base in (*(os.environ.get(k) for k in ("TMPDIR", "TEMP", "TMP")), "/tmp"):
+        if not base:
+            continue
+        path = os.path.join(os.path.abspath(base), prefix + os.urandom(6).hex())
+        try:
+            os.mkdir(path, 0o700)
+            return path
+        except FileExistsError:
+            continue
+        except OSError:
+            break
+    import tempfile
+
+    return tempfile.mkdtemp(prefix=prefix)
+
+
+def _remove_dir(path):
+    """Remove the host's folder: at once when empty (the spool's table is in memory),
+    else with ``shutil.rmtree``."""
+    try:
+        os.rmdir(path)
+    except OSError:
+        import shutil
+
+        shutil.rmtree(path, ignore_errors=True)
 
 
 def _memory_file():
@@ -211,7 +241,8 @@ def _become_host(tmp, board, pipes, parent, table):
     os.setpgid(0, 0)  # a terminal's Ctrl-C reaches the parent only, which passes it on
     _die_with_parent(parent)
     os.environ["TMPDIR"] = tmp  # the FMUs it extracts, and its children's
-    tempfile.tempdir = tmp
+    if "tempfile" in sys.modules:  # else its first gettempdir() finds $TMPDIR
+        sys.modules["tempfile"].tempdir = tmp
     spool.use(os.path.join(tmp, "rows.f64"), table and table[1])
     old = (sys.stdout, sys.stderr)
     sys.stdout, sys.stderr = (_text_pipe(w) for _, w in pipes)

@@ -13,7 +13,6 @@ archives ``phri-cosim run --export-ssp`` and ``write_ssp`` write stamp every mem
 
 import os
 import time
-import zipfile
 
 from .errors import ConfigError
 
@@ -40,6 +39,8 @@ def build_epoch(environ=None):
 
 def member_info(name, epoch):
     """The ``ZipInfo`` of member ``name``: time ``epoch`` (UTC), mode 0644, unix, deflated."""
+    import zipfile  # an archive is being written: not on a run's path
+
     info = zipfile.ZipInfo(name, time.gmtime(epoch)[:6])
     info.compress_type = zipfile.ZIP_DEFLATED
     info.create_system = 3  # unix, whatever the writing system

@@ -19,7 +19,6 @@ metrics.csv ``status`` = the error message) and the partial ``RunResult`` is
 attached to the exception as ``exc.result``.
 """
 
-import datetime as _dt
 import functools
 import json
 import logging
@@ -47,6 +46,7 @@ from ..engine.recording import (
     write_timeseries,
 )
 from ..engine.simulate import output_every
+from . import toml_cache
 from .controllers import CONTROLLERS, controller_switches
 from .core_params import check_core_parameters
 from .errors import translate_core_errors
@@ -157,7 +157,7 @@ class RunResult:
                 "metric_units": metric_units(),
                 "preflight": self.preflight, "versions": package_versions(),
                 "elapsed_s": self.elapsed_s, "files": self.files, "output": self.output,
-                "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
+                "created": _time.strftime("%Y-%m-%dT%H:%M:%S+00:00", _time.gmtime())}
 
     def __repr__(self):
         return (f"RunResult(run_id={self.run_id!r}, status={self.status!r}, "
@@ -258,7 +258,7 @@ def _scenario_duration(scenario):
     if os.path.isfile(scenario):
         from plant_fmu.core import load_scenario
 
-        return load_scenario(scenario).duration
+        return load_scenario(scenario, toml_loads=toml_cache.loads).duration
     return _text_duration(scenario)
 
 
@@ -266,7 +266,7 @@ def _scenario_duration(scenario):
 def _text_duration(scenario):
     from plant_fmu.core import load_scenario
 
-    return load_scenario(scenario).duration
+    return load_scenario(scenario, toml_loads=toml_cache.loads).duration
 
 
 @translate_core_errors
@@ -346,7 +346,8 @@ def _scenario_file_text(scenario):
 
     p = Path(scenario)
     if scenario.endswith(".toml") and p.is_file():
-        load_scenario(scenario)  # the file's own errors name it: size, encoding, TOML
+        # the file's own errors name it: size, encoding, TOML
+        load_scenario(scenario, toml_loads=toml_cache.loads)
         return p.read_text(encoding="utf-8")
     return scenario
 
@@ -381,7 +382,8 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
     from plant_fmu.core import ScenarioError, load_scenario
 
     try:
-        content = load_scenario(scenario).to_toml() if scenario is not None else None
+        content = (load_scenario(scenario, toml_loads=toml_cache.loads).to_toml()
+                   if scenario is not None else None)
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value
     parameters = resolved_parameters(controller, params, shipped_system=system is None)

@@ -26,16 +26,14 @@ new bytes (pythonfmu stamps the build time), and a batch must resume across it.
 ``docs/batch.md`` says the same for users.
 """
 
-import datetime
 import functools
 import hashlib
 import json
 import math
 import os
-import platform
 import re
-import subprocess
 import sys
+import time
 
 from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
 from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
@@ -140,7 +138,7 @@ def json_number(value):
 
 
 def utc_now():
-    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
 def _normalised(name):
@@ -213,6 +211,9 @@ def package_versions():
 
 
 def _package_versions():
+    import platform  # both in the thread of prefetch_versions, off a run's main path
+    import subprocess
+
     out = {"python": platform.python_version(), "platform": platform.platform()}
     for dist in VERSIONED:
         out[dist] = dist_version(dist)

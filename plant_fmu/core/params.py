@@ -69,6 +69,8 @@ class PlantParams:
 
     ``scenario_dir`` (not a parameter) is where shipped scenario names are looked
     up; None means the package's own ``scenarios`` folder (``load_scenario``).
+    ``toml_loads`` (not a parameter either) parses a scenario's TOML (``load_scenario``;
+    default ``tomllib.loads``).
     """
 
     M: float = PARAMETERS["M"][0]
@@ -83,21 +85,23 @@ class PlantParams:
     seed: int = PARAMETERS["seed"][0]
     scenario: str = PARAMETERS["scenario"][0]
     scenario_dir: InitVar[str | None] = None
+    toml_loads: InitVar[object] = None
 
-    def __post_init__(self, scenario_dir):
+    def __post_init__(self, scenario_dir, toml_loads):
         for f in fields(self):
             object.__setattr__(self, f.name, _check(f.name, getattr(self, f.name),
                                                     PARAMETERS[f.name][2]))
         object.__setattr__(self, "_scenario_dir", scenario_dir)
+        object.__setattr__(self, "_toml_loads", toml_loads)
         # resolve once, so a bad scenario fails here with its own message
         object.__setattr__(self, "resolved_scenario",
-                           load_scenario(self.scenario, scenario_dir))
+                           load_scenario(self.scenario, scenario_dir, toml_loads))
 
     @classmethod
-    def from_mapping(cls, values, scenario_dir=None):
+    def from_mapping(cls, values, scenario_dir=None, toml_loads=None):
         """Build from a mapping of parameter names, rejecting unknown keys; shipped
         scenario names are looked up in ``scenario_dir`` (see the class docstring)."""
-        return cls(scenario_dir=scenario_dir).with_values(**dict(values))
+        return cls(scenario_dir=scenario_dir, toml_loads=toml_loads).with_values(**dict(values))
 
     def with_values(self, **values):
         unknown = sorted(set(values) - set(PARAMETERS))
@@ -105,4 +109,5 @@ class PlantParams:
             raise PlantParameterError(
                 f"unknown plant parameter(s) {', '.join(map(repr, unknown))}; "
                 f"known: {', '.join(PARAMETERS)}")
-        return replace(self, scenario_dir=self._scenario_dir, **values)
+        return replace(self, scenario_dir=self._scenario_dir, toml_loads=self._toml_loads,
+                       **values)

@@ -22,7 +22,6 @@ import bisect
 import json
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 
 from .errors import ScenarioError
@@ -160,10 +159,12 @@ def _parse_waypoints(raw, where):
     return tuple(points)
 
 
-def load_scenario(spec, directory=None):
+def load_scenario(spec, directory=None, toml_loads=None):
     """Resolve a scenario name, file path, TOML text or inline JSON waypoints.
 
     A name is a scenario shipped in ``directory`` (default ``SCENARIO_DIR``).
+    ``toml_loads``: what parses TOML text into a table, raising ``ValueError`` on bad
+    TOML as ``tomllib.loads`` does (the default; a caller may keep parsed tables).
     """
     if isinstance(spec, Scenario):
         return spec
@@ -180,7 +181,7 @@ def load_scenario(spec, directory=None):
         return Scenario.from_dict({"name": "inline", "waypoints": waypoints}, "<inline>")
     # TOML text always has a key = value; an existing file is a path whatever its name
     if "=" in text and ("\n" in text or text.startswith("name")) and not os.path.isfile(text):
-        return _from_toml_text(text, "<inline TOML>")
+        return _from_toml_text(text, "<inline TOML>", toml_loads)
     directory = SCENARIO_DIR if directory is None else directory
     shipped = shipped_scenarios(directory)
     if text in shipped:
@@ -212,14 +213,18 @@ def load_scenario(spec, directory=None):
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ScenarioError(f"scenario file {path!r} is not UTF-8 text") from None
-    return _from_toml_text(text, path)
+    return _from_toml_text(text, path, toml_loads)
 
 
-def _from_toml_text(text, where):
+def _from_toml_text(text, where, toml_loads=None):
+    if toml_loads is None:
+        import tomllib  # with typing and datetime: only when TOML is parsed
+
+        toml_loads = tomllib.loads
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario {where} is not valid TOML: {exc}") from None
+        data = toml_loads(text)
     except RecursionError:
         raise ScenarioError(f"scenario {where} is nested too deeply to be a scenario") from None
+    except ValueError as exc:  # tomllib.TOMLDecodeError
+        raise ScenarioError(f"scenario {where} is not valid TOML: {exc}") from None
     return Scenario.from_dict(data, where)

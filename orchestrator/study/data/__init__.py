@@ -9,7 +9,6 @@ and a test checks the two agree. ``phri-cosim run --export-ssp PATH`` writes a
 self-contained archive with the FMUs inside.
 """
 
-import zipfile
 from pathlib import Path
 
 from ...engine.zipstamp import FIXED_EPOCH, member_info
@@ -24,6 +23,8 @@ def write_default_archive(ssd=SSD, ssp=SSP):
     any ``ssd``/``ssp`` pair, the shipped planar system's too. The member is stamped as
     every archive we write (``zipstamp.member_info``), at ``FIXED_EPOCH`` whatever
     ``SOURCE_DATE_EPOCH`` says, so the committed file does not depend on the environment."""
+    import zipfile
+
     with zipfile.ZipFile(ssp, "w") as zf:
         zf.writestr(member_info("SystemStructure.ssd", FIXED_EPOCH), Path(ssd).read_bytes())
     return ssp
