@@ -271,7 +271,7 @@ def _prune(base):
         if name.startswith(".tmp-"):
             if now - mtime > STALE_TMP_S:
                 _remove(path)
-        else:
+        elif not name.startswith("."):  # a dot-folder is no entry (the scenario tables')
             entries.append((mtime, path))
     entries.sort()
     for mtime, path in entries[:max(0, len(entries) - (MAX_ENTRIES - 1))]:

@@ -30,10 +30,10 @@ Between the time stamps (``InputSignals``, the rules of ``fmpy.simulation.Input`
 
 import csv
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import ConfigError
+from .records import record
 
 CLOSE = 1e-12  # relative: two times this close are the same instant
 
@@ -42,7 +42,7 @@ def isclose(a, b):
     return abs(a - b) <= CLOSE * max(1.0, abs(a), abs(b))
 
 
-@dataclass
+@record
 class InputTable:
     """The CSV's time column and its other columns, by header name, as floats."""
 

@@ -8,7 +8,6 @@ options (``orchestrator.engine.model_exchange``).
 """
 
 import math
-from dataclasses import dataclass, field
 
 from .errors import ConfigError
 from .model_exchange import (
@@ -18,11 +17,12 @@ from .model_exchange import (
     check_solver,
     interface_name,
 )
+from .records import field, record
 
 OPTIONS = tuple(SOLVER_OPTIONS)
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Integration:
     """The FMI interface of some components and the Model Exchange solver of a run.
 

@@ -81,7 +81,6 @@ import ctypes
 import logging
 import math
 import time as _time
-from dataclasses import dataclass
 
 from . import interrupts, spool, steploop, watchdog
 from .errors import ConfigError, FMUError
@@ -101,6 +100,7 @@ from .model_exchange import (
 )
 from .order import gauss_seidel_order
 from .recording import Recorder, first_nonfinite
+from .records import record
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 DEFAULT_STEP = 0.01  # s, when neither the caller nor the system's DefaultExperiment gives one
@@ -131,7 +131,7 @@ class _Compiled:
         self.sets = []  # (ctypes function, vrs, n, buffer, numpy view, source table, source idx)
 
 
-@dataclass
+@record
 class MasterResult:
     recorder: Recorder
     steps_done: int

@@ -28,7 +28,6 @@ values and the stop time are checked for every run.
 
 import math
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ConfigError, PreflightError, SystemDescriptionError
@@ -43,6 +42,7 @@ from .model_exchange import (
     requested_interfaces,
 )
 from .order import feedthrough_loops, gauss_seidel_order
+from .records import field, record
 from .units import compare_units
 
 OK, WARNING, ERROR = "ok", "warning", "error"
@@ -50,7 +50,7 @@ RUNS = ("2.0", "3.0")  # the FMI versions the master runs
 SETTABLE = ("parameter", "input")
 
 
-@dataclass
+@record
 class Check:
     item: str
     check: str
@@ -58,7 +58,7 @@ class Check:
     detail: str = ""
 
 
-@dataclass
+@record
 class PreflightReport:
     checks: list = field(default_factory=list)
     start_values: dict = field(default_factory=dict)  # component -> {variable: value}

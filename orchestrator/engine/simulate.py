@@ -9,7 +9,6 @@ DefaultExperiment unless overridden), the pre-flight check and the master.
 
 import math
 import time
-from dataclasses import dataclass, field
 
 from . import spool
 from .errors import ConfigError, SystemDescriptionError
@@ -19,6 +18,7 @@ from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
 from .recording import every_row
+from .records import field, record
 from .ssp import Parameter, in_archive, read_system
 
 
@@ -86,7 +86,7 @@ def experiment_times(sys_, step=None, start_time=None, stop_time=None, duration=
     return h, t0, t1
 
 
-@dataclass
+@record
 class Simulation:
     """A finished (or failed) simulation of a system."""
 

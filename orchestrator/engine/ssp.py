@@ -30,20 +30,20 @@ refused. See docs/security.md.
 
 import contextlib
 import copy
-import dataclasses
 import logging
 import math
 import os
 import urllib.parse
 import weakref
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as DefusedET
 
+from . import records
 from .errors import ConfigError, SystemDescriptionError
+from .records import field, record
 from .units import base_unit_attributes
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -74,7 +74,7 @@ def _q(ns, tag):
 # ---------------------------------------------------------------------------
 # data model
 
-@dataclass
+@record
 class Connector:
     """An SSD connector: a variable of the component's FMU exposed to the system."""
 
@@ -84,7 +84,7 @@ class Connector:
     unit: str | None = None
 
 
-@dataclass
+@record
 class Parameter:
     """One parameter value of a binding: SSV type (Real, Integer, Boolean, String) and value."""
 
@@ -93,7 +93,7 @@ class Parameter:
     value: object
 
 
-@dataclass
+@record
 class Component:
     """An FMU instance in the system. ``source`` is the URI as written in the SSD;
     ``path`` the FMU file it resolved to (None until resolved)."""
@@ -112,7 +112,7 @@ class Component:
         return None
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Connection:
     start_element: str
     start_connector: str
@@ -131,14 +131,14 @@ class Connection:
         return f"{self.start} -> {self.end}"
 
 
-@dataclass
+@record
 class DefaultExperiment:
     start_time: float = 0.0
     stop_time: float | None = None
     step_size: float | None = None
 
 
-@dataclass
+@record
 class System:
     """A flat co-simulation system: components (in SSD order), connections, experiment."""
 
@@ -164,7 +164,7 @@ class System:
         changes); the connections (frozen) and the values (numbers, strings) shared. A
         batch host makes one per run: ``copy.deepcopy`` took about 1 ms of it."""
         dup = copy.copy(self)
-        dup.components = {name: dataclasses.replace(
+        dup.components = {name: records.replace(
             c, connectors=[copy.copy(k) for k in c.connectors],
             parameters={n: copy.copy(p) for n, p in c.parameters.items()})
             for name, c in self.components.items()}

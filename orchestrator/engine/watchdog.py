@@ -42,10 +42,10 @@ import signal
 import struct
 import sys
 import time
-from dataclasses import dataclass
 
 from . import interrupts, outdir
 from .errors import ConfigError, FMUError
+from .records import record
 
 FORK_ENV = "PHRI_COSIM_FORK"  # "0": no run host, the work runs in the command's process
 MAX_RUN_TIMEOUT = 1e6  # s; the waits take milliseconds in a C int
@@ -55,7 +55,7 @@ POLL_S = 0.5  # s between looks at a silent child
 _board = None  # the shared note, in the run host only
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Watch:
     """What the watching process needs to record a run host that died.
 

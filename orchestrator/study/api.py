@@ -25,7 +25,6 @@ import logging
 import math
 import os
 import time as _time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..engine import outdir, spool
@@ -45,6 +44,7 @@ from ..engine.recording import (
     write_parquet,
     write_timeseries,
 )
+from ..engine.records import field, record
 from ..engine.simulate import output_every
 from . import toml_cache
 from .controllers import CONTROLLERS, controller_switches
@@ -241,7 +241,7 @@ def controller_name(switches):
 # ---------------------------------------------------------------------------
 # configuration
 
-@dataclass
+@record
 class Configured:
     system: object
     user_parameters: set

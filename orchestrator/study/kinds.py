@@ -15,9 +15,9 @@ a kind (no import circle).
 
 import importlib
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 from ..engine.errors import ConfigError
+from ..engine.records import field, record
 
 KINDS = {  # name -> the module whose KIND describes it, in display order
     "1d": "orchestrator.study.line",
@@ -26,7 +26,7 @@ KINDS = {  # name -> the module whose KIND describes it, in display order
 DEFAULT = "1d"  # a spec, batch or run without a `study`
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class RunRequest:
     """One ``phri-cosim run`` (or ``orchestrator`` API) run, whichever its study.
 
@@ -56,7 +56,7 @@ class RunRequest:
     parquet: bool = False  # timeseries.parquet too (pandas and pyarrow)
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class StudyKind:
     """What one study kind is made of.
 

@@ -4,8 +4,8 @@ scenario file it parsed before.
 
 :func:`loads` is ``tomllib.loads`` for the scenario loader of the plant's core
 (``load_scenario(..., toml_loads=loads)``): the table of a TOML text is looked up by the
-text's SHA-256 in ``CACHE/toml/`` (``CACHE`` the folder of the compiled step loop,
-``~/.cache/phri-cosim``; the same owner and mode checks as the extraction cache,
+text's SHA-256 in ``.toml/`` of the extraction cache's folder (``extract_cache.root``,
+``~/.cache/phri-cosim/extract`` by default, with its owner and mode checks,
 docs/security.md), else parsed by ``tomllib`` and written there. Only tables that JSON
 holds exactly are kept (strings, integers, floats, booleans, arrays, tables: a float's
 ``repr`` round-trips); one with a date, a time or a NaN is parsed every time. Bad TOML is never
@@ -18,7 +18,7 @@ import hashlib
 import json
 import os
 
-SUBDIR = "toml"
+SUBDIR = ".toml"  # in the extraction cache's folder, which does not prune it
 _memo = {}  # text -> table, this process's (a batch host configures the same scenarios)
 
 
@@ -28,7 +28,7 @@ def _folder():
     base = extract_cache.root()  # None: off, or not safely this user's
     if base is None:
         return None
-    folder = os.path.join(os.path.dirname(base), SUBDIR)
+    folder = os.path.join(base, SUBDIR)
     try:
         os.makedirs(folder, mode=0o700, exist_ok=True)
         st = os.stat(folder)

@@ -1,0 +1,200 @@
+"""What a command-line run no longer pays for at its start: the engine's records made
+without ``dataclasses``' code generation (the same ``__init__``, ``repr``, ``==``, hash and
+frozenness), a scenario's TOML parsed once per text (``study.toml_cache``), an FMU of the
+extraction cache screened from its entry (no ``zipfile``), and the second ``run`` of the
+same system importing none of ``zipfile``, ``tomllib``, ``tempfile``, ``shutil``,
+``datetime``, ``secrets``."""
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from orchestrator.engine import extract_cache as X
+from orchestrator.engine import fmu, records
+from orchestrator.engine import ssp as S
+from orchestrator.study import toml_cache
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _pair(frozen):
+    """The same class as a dataclass and as a record."""
+
+    def body():
+        class K:
+            a: int
+            b: float = 0.5
+            c: list = None  # replaced below by a factory
+            d: str = "x"
+
+            def __post_init__(self):
+                object.__setattr__(self, "seen", self.a * 2)
+        return K
+
+    d, r = body(), body()
+    d.c = dataclasses.field(default_factory=list)
+    r.c = records.field(default_factory=list)
+    return dataclasses.dataclass(frozen=frozen)(d), records.record(frozen=frozen)(r)
+
+
+@pytest.mark.parametrize("frozen", [False, True])
+def test_a_record_behaves_as_the_dataclass_of_the_same_class(frozen):
+    D, R = _pair(frozen)
+    for args, kwargs in [((1,), {}), ((1, 2.0), {"d": "y"}), ((), {"a": 3, "c": [1]})]:
+        d, r = D(*args, **kwargs), R(*args, **kwargs)
+        assert repr(d) == repr(r)  # the qualname differs only by the class's own
+        assert [getattr(d, n) for n in "abcd"] == [getattr(r, n) for n in "abcd"]
+        assert d.seen == r.seen == d.a * 2  # __post_init__ ran
+    assert R(1) == R(1) and R(1) != R(2) and R(1).__eq__(D(1)) is NotImplemented
+    assert R(1).c is not R(1).c  # a factory's default is made per instance
+    assert "c" not in R.__dict__ and R.b == 0.5  # as a dataclass leaves its class
+    assert R.__match_args__ == D.__match_args__ == ("a", "b", "c", "d")
+    for bad_args, bad_kwargs in [((), {}), ((1, 2, 3, 4, 5), {}), ((1,), {"a": 1}),
+                                 ((1,), {"e": 1})]:
+        with pytest.raises(TypeError):
+            D(*bad_args, **bad_kwargs)
+        with pytest.raises(TypeError):
+            R(*bad_args, **bad_kwargs)
+    if frozen:
+        r = R(1)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            r.a = 2
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            del r.a
+        assert hash(R(1, c=(1,))) == hash(R(1, c=(1,))) == hash((1, 0.5, (1,), "x"))
+    else:
+        r = R(1)
+        r.a = 5
+        assert r.a == 5 and R.__hash__ is D.__hash__ is None  # unhashable, as a dataclass
+    replaced = records.replace(R(1, d="q"), a=4)
+    assert replaced == R(4, d="q") and replaced.seen == 8
+    assert records.fields(R) == ("a", "b", "c", "d")
+
+
+def test_a_record_refuses_what_a_dataclass_refuses():
+    class Bad:
+        a: int = 1
+        b: int
+
+    with pytest.raises(TypeError, match="non-default argument 'b'"):
+        records.record(Bad)
+
+
+def test_the_engine_records_keep_their_reprs_and_equality():
+    c = S.Connector("x", "output")
+    assert repr(c) == "Connector(name='x', kind='output', type='Real', unit=None)"
+    assert c == S.Connector("x", "output", "Real") and c != S.Connector("x", "input")
+    k = S.Connection("a", "y", "b", "u")
+    assert {k, S.Connection("a", "y", "b", "u")} == {k}  # frozen: hashable
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        k.start_element = "z"
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv(X.ENV, str(folder))
+    monkeypatch.setattr(X, "_checked", {})
+    monkeypatch.setattr(X, "_digests", {})
+    monkeypatch.setattr(X, "_member_names", {})
+    monkeypatch.setattr(toml_cache, "_memo", {})
+    monkeypatch.setattr(fmu, "_extracted", {})
+    return folder
+
+
+def test_a_toml_table_is_parsed_once_and_read_back_equal(cache, monkeypatch):
+    text = ('name = "t"\nduration = 4.0\nwaypoints = [[0.0, 0.1], [1.5, -0.0], '
+            '[3.0, 1e-300]]\nnested = {k = 1, f = 0.1}\n')
+    first = toml_cache.loads(text)
+    assert first == tomllib.loads(text)
+    entries = os.listdir(cache / toml_cache.SUBDIR)
+    assert len(entries) == 1
+    # another process (this one, forgetting its memo) reads the entry, no TOML parser
+    monkeypatch.setattr(toml_cache, "_memo", {})
+    monkeypatch.setitem(sys.modules, "tomllib", None)  # an import of it would fail
+    again = toml_cache.loads(text)
+    assert again == first and again is not first
+    assert [type(v) for v in again["nested"].values()] == [int, float]
+    assert str(again["waypoints"][1][1]) == "-0.0"  # the sign of zero kept
+
+
+def test_bad_toml_and_dates_are_never_kept(cache):
+    with pytest.raises(tomllib.TOMLDecodeError):
+        toml_cache.loads("name = \n")
+    dated = 'name = "d"\nwhen = 1979-05-27\n'
+    assert toml_cache.loads(dated) == tomllib.loads(dated)
+    folder = cache / toml_cache.SUBDIR
+    assert not folder.exists() or os.listdir(folder) == []
+
+
+def test_a_scenario_through_the_cache_is_the_scenario_of_tomllib(cache):
+    from plant_fmu.core import load_scenario
+
+    for name in ("scenario1", "scenario2"):
+        assert load_scenario(name, toml_loads=toml_cache.loads) == load_scenario(name)
+        assert load_scenario(name, toml_loads=toml_cache.loads) == load_scenario(name)
+
+
+def test_an_fmu_of_the_cache_is_screened_from_its_entry(cache, native_plant_fmu, monkeypatch):
+    path = Path(native_plant_fmu)
+    from_zip = fmu._screen(path)  # no entry yet: the archive is opened
+    model = fmu.FMUModel(path)
+    names = model._names()
+    model.unzipdir  # noqa: B018 (makes the cache's entry)
+    entry = X.existing(model.sha256)
+    assert entry is not None
+    assert X.member_names(entry) == names  # the archive's names, recorded in the manifest
+    opened = []
+    real = __import__("zipfile").ZipFile
+    monkeypatch.setattr("zipfile.ZipFile", lambda *a, **k: opened.append(a) or real(*a, **k))
+    from_entry = fmu._screen(path)
+    assert opened == []
+    assert S.ET.tostring(from_entry) == S.ET.tostring(from_zip)
+    fresh = fmu.FMUModel(path)
+    fresh.__dict__.pop("_member_names", None)
+    assert fresh._names() == names and opened == []
+    # an entry of an older manifest (no member names) is made again, not trusted
+    manifest = Path(entry) / X.MANIFEST
+    data = json.loads(manifest.read_text())
+    del data["names"]
+    manifest.write_text(json.dumps(data))
+    monkeypatch.setattr(X, "_checked", {})
+    assert X.existing(model.sha256) is None
+
+
+PROBE = """
+import json, sys
+from orchestrator.cli import main
+code = main(sys.argv[1:])
+gone = sorted({m.split(".")[0] for m in sys.modules} & {
+    "zipfile", "tomllib", "tempfile", "shutil", "datetime", "secrets", "bz2", "lzma"})
+print(json.dumps({"code": code, "imported": gone}))
+"""
+
+
+def test_a_second_run_of_a_system_imports_no_zipfile_tomllib_or_tempfile(
+        tmp_path, native_plant_fmu, native_controller_fmu):
+    """The first run makes the cache's entries (and imports them to extract); the second,
+    a fresh process, finds everything in the cache."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0",
+        X.ENV: str(tmp_path / "cache")}
+    args = [sys.executable, "-c", PROBE, "run", "--scenario", "scenario1", "--controller",
+            "VIC+IFC", "--fmu", f"plant={native_plant_fmu}", "--fmu",
+            f"controller={native_controller_fmu}"]
+    seen = []
+    for i in range(2):
+        proc = subprocess.run([*args, "--out", str(tmp_path / f"run{i}")], capture_output=True,
+                              text=True, env=env, timeout=300, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        seen.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    assert "zipfile" in seen[0]["imported"]  # the probe sees what is imported
+    assert seen[1] == {"code": 0, "imported": []}, seen
+    assert (tmp_path / "run0" / "timeseries.csv").read_bytes() == \
+        (tmp_path / "run1" / "timeseries.csv").read_bytes()
