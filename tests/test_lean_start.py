@@ -1,6 +1,6 @@
 """What a command-line run no longer pays for at its start: the engine's records made
 without ``dataclasses``' code generation (the same ``__init__``, ``repr``, ``==``, hash and
-frozenness), a scenario's TOML parsed once per text (``study.toml_cache``), an FMU of the
+frozenness), a scenario's TOML parsed once per text (``study.startup_cache``), an FMU of the
 extraction cache screened from its entry (no ``zipfile``), and the second ``run`` of the
 same system importing none of ``zipfile``, ``tomllib``, ``tempfile``, ``shutil``,
 ``datetime``, ``secrets``."""
@@ -18,7 +18,7 @@ import pytest
 from orchestrator.engine import extract_cache as X
 from orchestrator.engine import fmu, records
 from orchestrator.engine import ssp as S
-from orchestrator.study import toml_cache
+from orchestrator.study import startup_cache
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -103,7 +103,7 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.setattr(X, "_checked", {})
     monkeypatch.setattr(X, "_digests", {})
     monkeypatch.setattr(X, "_member_names", {})
-    monkeypatch.setattr(toml_cache, "_memo", {})
+    monkeypatch.setattr(startup_cache, "_memo", {})
     monkeypatch.setattr(fmu, "_extracted", {})
     return folder
 
@@ -111,14 +111,14 @@ def cache(tmp_path, monkeypatch):
 def test_a_toml_table_is_parsed_once_and_read_back_equal(cache, monkeypatch):
     text = ('name = "t"\nduration = 4.0\nwaypoints = [[0.0, 0.1], [1.5, -0.0], '
             '[3.0, 1e-300]]\nnested = {k = 1, f = 0.1}\n')
-    first = toml_cache.loads(text)
+    first = startup_cache.toml_loads(text)
     assert first == tomllib.loads(text)
-    entries = os.listdir(cache / toml_cache.SUBDIR)
+    entries = os.listdir(cache / startup_cache.SUBDIR)
     assert len(entries) == 1
     # another process (this one, forgetting its memo) reads the entry, no TOML parser
-    monkeypatch.setattr(toml_cache, "_memo", {})
+    monkeypatch.setattr(startup_cache, "_memo", {})
     monkeypatch.setitem(sys.modules, "tomllib", None)  # an import of it would fail
-    again = toml_cache.loads(text)
+    again = startup_cache.toml_loads(text)
     assert again == first and again is not first
     assert [type(v) for v in again["nested"].values()] == [int, float]
     assert str(again["waypoints"][1][1]) == "-0.0"  # the sign of zero kept
@@ -126,10 +126,10 @@ def test_a_toml_table_is_parsed_once_and_read_back_equal(cache, monkeypatch):
 
 def test_bad_toml_and_dates_are_never_kept(cache):
     with pytest.raises(tomllib.TOMLDecodeError):
-        toml_cache.loads("name = \n")
+        startup_cache.toml_loads("name = \n")
     dated = 'name = "d"\nwhen = 1979-05-27\n'
-    assert toml_cache.loads(dated) == tomllib.loads(dated)
-    folder = cache / toml_cache.SUBDIR
+    assert startup_cache.toml_loads(dated) == tomllib.loads(dated)
+    folder = cache / startup_cache.SUBDIR
     assert not folder.exists() or os.listdir(folder) == []
 
 
@@ -137,8 +137,8 @@ def test_a_scenario_through_the_cache_is_the_scenario_of_tomllib(cache):
     from plant_fmu.core import load_scenario
 
     for name in ("scenario1", "scenario2"):
-        assert load_scenario(name, toml_loads=toml_cache.loads) == load_scenario(name)
-        assert load_scenario(name, toml_loads=toml_cache.loads) == load_scenario(name)
+        assert load_scenario(name, toml_loads=startup_cache.toml_loads) == load_scenario(name)
+        assert load_scenario(name, toml_loads=startup_cache.toml_loads) == load_scenario(name)
 
 
 def test_an_fmu_of_the_cache_is_screened_from_its_entry(cache, native_plant_fmu, monkeypatch):
@@ -198,3 +198,30 @@ def test_a_second_run_of_a_system_imports_no_zipfile_tomllib_or_tempfile(
     assert seen[1] == {"code": 0, "imported": []}, seen
     assert (tmp_path / "run0" / "timeseries.csv").read_bytes() == \
         (tmp_path / "run1" / "timeseries.csv").read_bytes()
+
+
+def test_the_platform_string_is_platforms_and_kept(cache, monkeypatch):
+    import platform
+
+    expected = platform.platform()
+    assert startup_cache.platform_string() == expected
+    stored = json.loads((cache / startup_cache.PLATFORM_FILE).read_text())
+    assert list(stored.values()) == [expected]
+    monkeypatch.setitem(sys.modules, "platform", None)  # an import of it would fail
+    assert startup_cache.platform_string() == expected
+    # another machine's (another kernel release) is worked out, and both are kept
+    real = os.uname()
+    monkeypatch.setattr(os, "uname", lambda: os.uname_result(
+        (real.sysname, real.nodename, real.release + "-other", real.version, real.machine)))
+    monkeypatch.delitem(sys.modules, "platform")
+    assert startup_cache.platform_string().startswith(real.sysname)
+    assert len(json.loads((cache / startup_cache.PLATFORM_FILE).read_text())) == 2
+
+
+def test_run_json_versions_keep_platforms_figures():
+    import platform
+
+    from orchestrator.study.record import _package_versions
+
+    got = _package_versions()
+    assert (got["python"], got["platform"]) == (platform.python_version(), platform.platform())

@@ -69,8 +69,33 @@ def file_sha256(path):
     return _digests[key]
 
 
+_roots = {}  # the environment root() read -> the folder it chose, this process's
+
+
 def root():
-    """The cache folder, or None (turned off, not creatable, or not safely this user's)."""
+    """The cache folder, or None (turned off, not creatable, or not safely this user's).
+    Chosen once per process for the same environment; its owner and mode are checked
+    (one ``stat``) at every call, and a folder gone since is made again."""
+    env = (os.environ.get(ENV), os.environ.get("PHRI_COSIM_CACHE"),
+           os.environ.get("XDG_CACHE_HOME"), os.environ.get("HOME"))
+    known = _roots.get(env)
+    if known is not None:
+        try:
+            if _safe(os.stat(known)):
+                return known
+        except OSError:
+            pass
+    chosen = _choose()
+    if chosen is not None:
+        _roots[env] = chosen
+    return chosen
+
+
+def _safe(st):
+    return st.st_uid == os.getuid() and not st.st_mode & 0o022 and stat.S_ISDIR(st.st_mode)
+
+
+def _choose():
     chosen = os.environ.get(ENV, "").strip()
     if chosen.lower() in ("0", "off", "no", "false") or not hasattr(os, "getuid"):
         return None  # off, or no owner to check (Windows)
@@ -86,7 +111,7 @@ def root():
         st = os.stat(chosen)
     except OSError:
         return None
-    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not stat.S_ISDIR(st.st_mode):
+    if not _safe(st):
         return None  # another user could plant or change entries
     return chosen
 

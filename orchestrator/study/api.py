@@ -46,7 +46,7 @@ from ..engine.recording import (
 )
 from ..engine.records import field, record
 from ..engine.simulate import output_every
-from . import toml_cache
+from . import startup_cache
 from .controllers import CONTROLLERS, controller_switches
 from .core_params import check_core_parameters
 from .errors import translate_core_errors
@@ -258,7 +258,7 @@ def _scenario_duration(scenario):
     if os.path.isfile(scenario):
         from plant_fmu.core import load_scenario
 
-        return load_scenario(scenario, toml_loads=toml_cache.loads).duration
+        return load_scenario(scenario, toml_loads=startup_cache.toml_loads).duration
     return _text_duration(scenario)
 
 
@@ -266,7 +266,7 @@ def _scenario_duration(scenario):
 def _text_duration(scenario):
     from plant_fmu.core import load_scenario
 
-    return load_scenario(scenario, toml_loads=toml_cache.loads).duration
+    return load_scenario(scenario, toml_loads=startup_cache.toml_loads).duration
 
 
 @translate_core_errors
@@ -347,7 +347,7 @@ def _scenario_file_text(scenario):
     p = Path(scenario)
     if scenario.endswith(".toml") and p.is_file():
         # the file's own errors name it: size, encoding, TOML
-        load_scenario(scenario, toml_loads=toml_cache.loads)
+        load_scenario(scenario, toml_loads=startup_cache.toml_loads)
         return p.read_text(encoding="utf-8")
     return scenario
 
@@ -382,7 +382,7 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
     from plant_fmu.core import ScenarioError, load_scenario
 
     try:
-        content = (load_scenario(scenario, toml_loads=toml_cache.loads).to_toml()
+        content = (load_scenario(scenario, toml_loads=startup_cache.toml_loads).to_toml()
                    if scenario is not None else None)
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value

@@ -15,7 +15,7 @@ from controller_fmu.core.params import ControllerParams
 from plant_fmu.core.params import PARAMETERS as PLANT_TABLE
 from plant_fmu.core.params import PlantParams
 
-from . import toml_cache
+from . import startup_cache
 from .errors import translate_core_errors
 
 # model identifier -> (the core's parameter table, the class that validates a mapping)
@@ -40,6 +40,6 @@ def check_core_parameters(models, start_values):
         table, params_class = known
         values = {k: v for k, v in (start_values.get(name) or {}).items() if k in table}
         if params_class is PlantParams:  # its scenario's TOML parsed once per text
-            params_class.from_mapping(values, toml_loads=toml_cache.loads)
+            params_class.from_mapping(values, toml_loads=startup_cache.toml_loads)
         else:
             params_class.from_mapping(values)

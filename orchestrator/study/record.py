@@ -185,8 +185,9 @@ _prefetched = None  # (pid, thread, [result]) of prefetch_versions
 
 def prefetch_versions():
     """Start :func:`package_versions` in a thread, for a run that writes run.json at its
-    end: ``platform.platform()`` (which runs ``uname -p``) and the checkout's ``git
-    status`` are two processes, which then run while the FMUs load and step. The next
+    end: the checkout's ``git status`` is a process (and ``platform.platform()``, which
+    runs ``uname -p``, another, when ``startup_cache`` does not hold its string), which
+    then runs while the FMUs load and step. The next
     :func:`package_versions` of this process takes its result."""
     global _prefetched
     import threading
@@ -211,10 +212,12 @@ def package_versions():
 
 
 def _package_versions():
-    import platform  # both in the thread of prefetch_versions, off a run's main path
-    import subprocess
+    import subprocess  # in the thread of prefetch_versions, off a run's main path
 
-    out = {"python": platform.python_version(), "platform": platform.platform()}
+    from .startup_cache import platform_string
+
+    # platform.python_version(): the first word of sys.version
+    out = {"python": sys.version.split()[0], "platform": platform_string()}
     for dist in VERSIONED:
         out[dist] = dist_version(dist)
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
