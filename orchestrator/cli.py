@@ -134,6 +134,30 @@ def main(argv=None):
         watchdog.exit_if_host(code)  # a forked run host ends here, its work done
 
 
+def run_cli():
+    """The program ``phri-cosim`` (its console script, ``python -m orchestrator.cli``):
+    :func:`main`, and then the process ends without the interpreter's finalization, which
+    takes longer than the rest of a short run's ending (freeing every module and object
+    one by one, about 20 ms here): the output streams are flushed and the ``atexit``
+    functions run (logging's flush, the removal of extractions outside the extraction
+    cache), as at a normal exit, then ``os._exit``. Only when no other thread runs; else,
+    and for a ``SystemExit`` (usage errors, ``--help``), the normal exit. :func:`main`
+    itself returns, for callers in a process that goes on."""
+    code = main()
+    threading = sys.modules.get("threading")
+    if threading is not None and threading.active_count() > 1:
+        sys.exit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - a closed or broken stream: as a normal exit
+            sys.exit(code)
+    import atexit
+
+    atexit._run_exitfuncs()  # what the interpreter runs at exit (threads are checked above)
+    os._exit(code if isinstance(code, int) and 0 <= code < 256 else EXIT_INTERNAL)
+
+
 def _outcome(args):
     """The verb's exit code: its own, or the one of the error it raised (the table in
     this module's docstring)."""
@@ -165,4 +189,4 @@ def _fail(args, exc, code):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_cli()

@@ -203,9 +203,16 @@ def _mkdtemp(prefix):
 
 
 def _remove_dir(path):
-    """Remove the host's folder: at once when empty (the spool's table is in memory),
-    else with ``shutil.rmtree``."""
+    """Remove the host's folder: its files (the spool's descriptions; its table is in
+    memory) one by one, and ``shutil.rmtree`` only for a folder in it (an FMU extracted
+    outside the extraction cache)."""
     try:
+        with os.scandir(path) as it:
+            entries = list(it)
+        for entry in entries:
+            if entry.is_dir(follow_symlinks=False):
+                raise IsADirectoryError(entry.path)
+            os.unlink(entry.path)
         os.rmdir(path)
     except OSError:
         import shutil
