@@ -18,6 +18,7 @@ Such an instance runs in the master's Python step loop, not the compiled one
 
 import ctypes
 
+from .fmi3_types import is_fmi3
 from .fmu import FMUInstance, fmpy_loader, host_imports_guarded
 
 STATUS3 = ("fmi3OK", "fmi3Warning", "fmi3Discard", "fmi3Error", "fmi3Fatal")
@@ -43,10 +44,6 @@ CALLS = {"fmi2GetReal": "fmi3GetFloat64", "fmi2GetInteger": "fmi3GetInt32",
          "fmi2NewDiscreteStates": "fmi3UpdateDiscreteStates",
          "fmi2CompletedIntegratorStep": "fmi3CompletedIntegratorStep"}
 DISCARD = 2
-
-
-def is_fmi3(model):
-    return model.fmi_version == "3.0"
 
 
 class FMU3Instance(FMUInstance):

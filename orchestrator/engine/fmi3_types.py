@@ -10,6 +10,11 @@ Enumeration, which FMI 3.0 gets and sets as Int64, Binary, Clock) and arrays kee
 engine does not take, so pre-flight refuses a connection, binding or recording of them.
 """
 
+def is_fmi3(model):
+    """Whether ``model`` (an ``FMUModel``) is an FMI 3.0 FMU."""
+    return model.fmi_version == "3.0"
+
+
 FMI2_CLASS_OF = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
 FMI3_NAME_OF = {v: k for k, v in FMI2_CLASS_OF.items()}
 

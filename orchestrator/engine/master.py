@@ -84,12 +84,9 @@ import time as _time
 
 from . import interrupts, spool, steploop, watchdog
 from .errors import ConfigError, FMUError
-from .events import EventRows, plan_cuts
-from .fmi3 import instance_class, is_fmi3
-from .fmi3_me import FMU3MEInstance
+from .fmi3_types import is_fmi3
 from .fmu import FMUInstance
 from .grid import fixed_step_components, n_steps, step_grid  # noqa: F401 (n_steps: re-exported)
-from .inputs import is_continuous
 from .model_exchange import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
@@ -141,7 +138,8 @@ class MasterResult:
     elapsed_s: float
     init_rounds: int
     loop: str | None = None  # the step loop that ran: "c" (steploop.c) or "python"
-    events: EventRows | None = None  # the rows between communication points (record_events)
+    # events.EventRows or None: the rows between communication points (record_events)
+    events: object = None
     # the size of the last, shorter step to the stop time (0.0: whole steps only); its row,
     # at the stop time, is the last one (``final_row``)
     last_step: float = 0.0
@@ -313,7 +311,7 @@ class Master:
                          if _ftype(model.variables[inp].type) == type_]
                 for discrete in (False, True):
                     part = [(inp, src) for inp, src in conns
-                            if not me or discrete != is_continuous(model.variables[inp])]
+                            if not me or discrete != _is_continuous(model.variables[inp])]
                     if not part or (discrete and not me):
                         continue
                     n = len(part)
@@ -398,7 +396,11 @@ class Master:
         if self.record_events and recorder.streaming:
             raise ConfigError("event rows are recorded into the whole-table recorder only; "
                               "drop record_events or the streaming recorder")
-        self.event_rows = EventRows(self, recorder) if self.record_events else None
+        self.event_rows = None
+        if self.record_events:
+            from .events import EventRows
+
+            self.event_rows = EventRows(self, recorder)
         instances = {}
         error = None
         rounds = 0
@@ -409,12 +411,18 @@ class Master:
             for name in self.system.components:
                 self._note("loading the shared library", name)
                 if self.interfaces[name] == MODEL_EXCHANGE:
-                    me_class = FMU3MEInstance if is_fmi3(self.models[name]) else MEInstance
+                    me_class = MEInstance
+                    if is_fmi3(self.models[name]):
+                        from .fmi3_me import FMU3MEInstance as me_class
                     inst = me_class(self.models[name], name, logging_on=self.logging_on,
                                       solver=self.solver, options=self.solver_options,
                                       step=self.step)
                 else:
-                    factory = self.instance_factory or instance_class(self.models[name])
+                    factory = self.instance_factory or FMUInstance
+                    if self.instance_factory is None and is_fmi3(self.models[name]):
+                        from .fmi3 import instance_class  # fmpy's FMI 3.0: only for one
+
+                        factory = instance_class(self.models[name])
                     inst = factory(self.models[name], name, logging_on=self.logging_on)
                 instances[name] = inst
                 self._note("fmi3Instantiate" + ("ModelExchange" if self.interfaces[name]
@@ -682,6 +690,8 @@ class Master:
 
     def _cuts(self):
         """The times the Python loop steps to besides t0 + k h (``events.plan_cuts``)."""
+        from .events import plan_cuts
+
         cs = {n: self.models[n] for n in self.system.components
               if self.interfaces[n] != MODEL_EXCHANGE}
         return plan_cuts(self.input_signals, self.start, self.stop, self.step, cs)
@@ -742,3 +752,9 @@ class Master:
 
 def _ftype(t):
     return "Integer" if t == "Enumeration" else t
+
+
+def _is_continuous(variable):
+    from .inputs import is_continuous  # Model Exchange inputs only
+
+    return is_continuous(variable)

@@ -12,8 +12,6 @@ import time
 
 from . import spool
 from .errors import ConfigError, SystemDescriptionError
-from .events import merge
-from .inputs import system_inputs
 from .integration import master_kwargs, preflight_kwargs
 from .master import DEFAULT_STEP, Master, check_algorithm
 from .preflight import preflight
@@ -122,7 +120,11 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     every = output_every(output_interval, h)
     report = check_system(sys_, h, t0, t1, algorithm, user, integration)
     report.raise_for_errors()
-    signals = system_inputs(input_file, sys_, report.models)
+    signals = None  # no input file
+    if input_file is not None:
+        from .inputs import system_inputs
+
+        signals = system_inputs(input_file, sys_, report.models)
     start = time.perf_counter()
     master = Master(sys_, report.models, report.start_values, algorithm=algorithm, step=h,
                     start=t0, stop=t1, order=report.order, record=record,
@@ -133,7 +135,10 @@ def simulate(system, *, fmus=None, params=None, algorithm="gauss-seidel", step=N
     res = master.run()
     df = res.recorder.frame()
     df = every_row(df, every, res.final_row)  # the row at the stop time is kept
-    df = merge(df, res.events)
+    if res.events is not None:
+        from .events import merge
+
+        df = merge(df, res.events)
     config = {"system": str(system), "fmu_overrides": {k: str(v) for k, v in (fmus or {}).items()},
               "params": dict(params or {}), "algorithm": algorithm, "step": h,
               "start_time": t0, "stop_time": t1, "order": res.order,

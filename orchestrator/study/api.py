@@ -29,7 +29,6 @@ from pathlib import Path
 
 from ..engine import outdir, spool
 from ..engine.errors import ConfigError
-from ..engine.inputs import system_inputs
 from ..engine.integration import master_kwargs
 from ..engine.recording import (
     CSV_NAME,
@@ -580,10 +579,15 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
         return spool.stream_recorder(columns, n_rows, units=units, order=order,
                                      sink=sinks[-1], keep=keep)
 
+    signals = None  # no input file
+    if input_file is not None:
+        from ..engine.inputs import system_inputs
+
+        signals = system_inputs(input_file, cfg.system, models)
     master = Master(cfg.system, models, report.start_values, algorithm=cfg.config["algorithm"],
                     step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
                     record=_with_metric_inputs(record, models), logging_on=logging_on,
-                    inputs=system_inputs(input_file, cfg.system, models),
+                    inputs=signals,
                     recorder_factory=streaming_recorder if stream_to is not None else None,
                     **master_kwargs(integration))
     master.interrupt_result = True  # an interrupted run is written, then raised

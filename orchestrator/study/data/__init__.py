@@ -11,8 +11,6 @@ self-contained archive with the FMUs inside.
 
 from pathlib import Path
 
-from ...engine.zipstamp import FIXED_EPOCH, member_info
-
 HERE = Path(__file__).resolve().parent
 SSD = HERE / "table_transport.ssd"
 SSP = HERE / "table_transport.ssp"
@@ -24,6 +22,8 @@ def write_default_archive(ssd=SSD, ssp=SSP):
     every archive we write (``zipstamp.member_info``), at ``FIXED_EPOCH`` whatever
     ``SOURCE_DATE_EPOCH`` says, so the committed file does not depend on the environment."""
     import zipfile
+
+    from ...engine.zipstamp import FIXED_EPOCH, member_info
 
     with zipfile.ZipFile(ssp, "w") as zf:
         zf.writestr(member_info("SystemStructure.ssd", FIXED_EPOCH), Path(ssd).read_bytes())
