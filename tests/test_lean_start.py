@@ -3,7 +3,8 @@ without ``dataclasses``' code generation (the same ``__init__``, ``repr``, ``==`
 frozenness), a scenario's TOML parsed once per text (``study.startup_cache``), an FMU of the
 extraction cache screened from its entry (no ``zipfile``), and the second ``run`` of the
 same system importing none of ``zipfile``, ``tomllib``, ``tempfile``, ``shutil``,
-``datetime``, ``secrets``."""
+``datetime``, ``secrets``, ``hashlib`` (OpenSSL), ``platform``, nor the engine's modules for
+FMI 3.0, event rows, input files and archives it writes."""
 
 import dataclasses
 import json
@@ -173,12 +174,15 @@ import json, sys
 from orchestrator.cli import main
 code = main(sys.argv[1:])
 gone = sorted({m.split(".")[0] for m in sys.modules} & {
-    "zipfile", "tomllib", "tempfile", "shutil", "datetime", "secrets", "bz2", "lzma"})
+    "zipfile", "tomllib", "tempfile", "shutil", "datetime", "secrets", "bz2", "lzma",
+    "hashlib", "_hashlib", "platform"} | {
+    m.rpartition(".")[2] for m in sys.modules if m.startswith("orchestrator.engine.")} & {
+    "events", "inputs", "fmi3", "fmi3_me", "zipstamp"})
 print(json.dumps({"code": code, "imported": gone}))
 """
 
 
-def test_a_second_run_of_a_system_imports_no_zipfile_tomllib_or_tempfile(
+def test_a_second_run_of_a_system_imports_none_of_what_its_cache_holds(
         tmp_path, native_plant_fmu, native_controller_fmu):
     """The first run makes the cache's entries (and imports them to extract); the second,
     a fresh process, finds everything in the cache."""
@@ -225,3 +229,40 @@ def test_run_json_versions_keep_platforms_figures():
 
     got = _package_versions()
     assert (got["python"], got["platform"]) == (platform.python_version(), platform.platform())
+
+
+def test_a_files_digest_is_kept_and_refused_once_the_file_changes(cache, tmp_path,
+                                                                   monkeypatch):
+    import hashlib
+
+    monkeypatch.setattr(X, "_stored", {})
+    f = tmp_path / "a.bin"
+    f.write_bytes(b"x" * 5000)
+    first = X.file_sha256(f)
+    assert first == hashlib.sha256(b"x" * 5000).hexdigest()
+    assert not (cache / X.DIGESTS).exists()  # just written: its ctime may still move
+    monkeypatch.setattr(X, "RACY_S", -1.0)  # as if it were older
+    monkeypatch.setattr(X, "_digests", {})
+    assert X.file_sha256(f) == first
+    stored = json.loads((cache / X.DIGESTS).read_text())
+    assert stored[os.path.realpath(f)][4] == first
+    # another process: the digest from the file, nothing hashed
+    monkeypatch.setattr(X, "_digests", {})
+    monkeypatch.setattr(X, "_stored", {})
+    monkeypatch.setitem(sys.modules, "hashlib", None)
+    assert X.file_sha256(f) == first
+    monkeypatch.delitem(sys.modules, "hashlib")
+    # the same size and modification time written back: the change time moved, hashed again
+    st = os.stat(f)
+    f.write_bytes(b"y" * 5000)
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    monkeypatch.setattr(X, "_digests", {})
+    monkeypatch.setattr(X, "_stored", {})
+    assert X.file_sha256(f) == hashlib.sha256(b"y" * 5000).hexdigest()
+
+
+def test_the_short_data_hash_is_sha256():
+    import hashlib
+
+    for data in (b"", b"abc", os.urandom(70000)):
+        assert X.sha256(data).hexdigest() == hashlib.sha256(data).hexdigest()

@@ -46,27 +46,93 @@ MAX_ENTRIES = 64
 PRUNE_AFTER_S = 3600.0  # an entry used this recently is never pruned
 STALE_TMP_S = 3600.0  # an unfinished extraction this old belongs to a process that died
 
+DIGESTS = ".digests.json"  # the files' digests kept between processes (see file_sha256)
+MAX_DIGESTS = 256
+RACY_S = 2.0  # a file changed this recently may change again within its ctime's tick
+
 _digests = {}  # (path, size, mtime_ns, inode) -> SHA-256 hex, this process's
+_stored = {}  # the cache folder -> the digests read from its DIGESTS, this process's
 _checked = {}  # entry folder -> the manifest checked once in this process
 _member_names = {}  # entry folder -> its archive's member names (a checked manifest's)
 
 
+def sha256(data=b""):
+    """A SHA-256 hash object of the interpreter's own implementation (``_sha256``), which
+    loads no OpenSSL (``hashlib`` does: about 3 ms of a run's start), for short data;
+    ``hashlib``'s where there is no ``_sha256``."""
+    try:
+        from _sha256 import sha256 as make
+    except ImportError:  # pragma: no cover - CPython builds it by default
+        from hashlib import sha256 as make
+    return make(data)
+
+
 def file_sha256(path):
     """SHA-256 (hex) of the file ``path``, computed once per process per version of the
-    file (its size, modification time and inode), or known from a checked manifest."""
-    import hashlib
-
+    file (its size, modification time and inode), or known from a checked manifest, or
+    from the cache folder's ``DIGESTS``: a file's digest is kept there with its size,
+    modification time, inode and change time (``st_ctime_ns``, which every write and
+    every change of the other three moves, and no one can set back), only when its change
+    time was ``RACY_S`` old when it was hashed and the file did not change while it was
+    read, and used only while all four match."""
     st = os.stat(path)
-    key = (os.path.realpath(path), st.st_size, st.st_mtime_ns, st.st_ino)
+    real = os.path.realpath(path)
+    key = (real, st.st_size, st.st_mtime_ns, st.st_ino)
     known = _digests.get(key)
     if known is not None:
         return known
+    version = [st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns]
+    base = root()
+    stored = _stored_digests(base).get(real) if base is not None else None
+    if isinstance(stored, list) and stored[:4] == version and isinstance(stored[4], str):
+        _digests[key] = stored[4]
+        return stored[4]
+    import hashlib  # OpenSSL's: faster for a whole archive
+
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(2**20), b""):
             h.update(chunk)
-    _digests[key] = h.hexdigest()
-    return _digests[key]
+    _digests[key] = digest = h.hexdigest()
+    after = os.stat(path)
+    if (base is not None and time.time() - st.st_ctime > RACY_S
+            and [after.st_size, after.st_mtime_ns, after.st_ino, after.st_ctime_ns] == version):
+        _store_digest(base, real, [*version, digest])
+    return digest
+
+
+def _stored_digests(base):
+    known = _stored.get(base)
+    if known is None:
+        try:
+            with open(os.path.join(base, DIGESTS), encoding="utf-8") as fh:
+                known = json.load(fh)
+        except (OSError, ValueError):
+            known = {}
+        if not isinstance(known, dict):
+            known = {}
+        _stored[base] = known
+    return known
+
+
+def _store_digest(base, real, value):
+    """Add ``real``'s digest to ``DIGESTS`` (at most ``MAX_DIGESTS``, the oldest go), as
+    read now: a racing process's additions are kept unless it writes at the same time."""
+    _stored.pop(base, None)
+    known = dict(_stored_digests(base))
+    known.pop(real, None)
+    known[real] = value
+    known = dict(list(known.items())[-MAX_DIGESTS:])
+    path = os.path.join(base, DIGESTS)
+    tmp = f"{path}.{os.getpid()}.{os.urandom(4).hex()}.tmp"
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(known, fh)
+        os.replace(tmp, path)  # atomic: a reader sees the old or the new file whole
+        _stored[base] = known
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
 
 
 _roots = {}  # the environment root() read -> the folder it chose, this process's
@@ -296,7 +362,7 @@ def _prune(base):
         if name.startswith(".tmp-"):
             if now - mtime > STALE_TMP_S:
                 _remove(path)
-        elif not name.startswith("."):  # a dot-folder is no entry (the scenario tables')
+        elif not name.startswith("."):  # a dot-name is no entry (DIGESTS, startup_cache's)
             entries.append((mtime, path))
     entries.sort()
     for mtime, path in entries[:max(0, len(entries) - (MAX_ENTRIES - 1))]:

@@ -21,7 +21,6 @@ compile fails.
 """
 
 import ctypes
-import hashlib
 import logging
 import os
 import sys
@@ -114,7 +113,9 @@ def _cache_candidates(root):
 
 def library_name():
     """``steploop-<hash>.so``: the hash of the source, the flags and the machine."""
-    h = hashlib.sha256(SOURCE.read_bytes())
+    from .extract_cache import sha256
+
+    h = sha256(SOURCE.read_bytes())
     h.update(" ".join(CFLAGS).encode())
     h.update(f"{sys.platform} {machine()}".encode())
     return f"steploop-{h.hexdigest()[:16]}.so"

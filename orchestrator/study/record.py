@@ -27,7 +27,6 @@ new bytes (pythonfmu stamps the build time), and a batch must resume across it.
 """
 
 import functools
-import hashlib
 import json
 import math
 import os
@@ -38,6 +37,7 @@ import time
 from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
 from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
 
+from ..engine.extract_cache import sha256
 from .controllers import controller_switches
 from .metrics import METRIC_COLUMNS, METRIC_UNITS
 
@@ -96,7 +96,7 @@ def _canonical(identity):
 
 def run_id(identity):
     """The run_id of an identity: SHA-256 of its canonical JSON, 16 hex digits."""
-    return hashlib.sha256(_canonical(identity).encode("utf-8")).hexdigest()[:RUN_ID_LENGTH]
+    return sha256(_canonical(identity).encode("utf-8")).hexdigest()[:RUN_ID_LENGTH]
 
 
 _SEED_MARK = "\x00seed\x00"
@@ -110,7 +110,7 @@ def run_ids_over_seeds(identity, seeds):
     if template.count(mark) != 1:  # the mark also stands elsewhere: encode each one
         return [run_id({**identity, "seed": s}) for s in seeds]
     head, tail = (part.encode("utf-8") for part in template.split(mark))
-    return [hashlib.sha256(head + json.dumps(s).encode() + tail).hexdigest()[:RUN_ID_LENGTH]
+    return [sha256(head + json.dumps(s).encode() + tail).hexdigest()[:RUN_ID_LENGTH]
             for s in seeds]
 
 

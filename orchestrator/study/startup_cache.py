@@ -19,7 +19,6 @@ as before, every time.
 """
 
 import contextlib
-import hashlib
 import json
 import os
 import sys
@@ -62,7 +61,9 @@ def toml_loads(text):
     known = _memo.get(text)
     if known is not None:
         return json.loads(known)
-    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    from ..engine.extract_cache import sha256
+
+    digest = sha256(text.encode("utf-8")).hexdigest()
     folder = _folder(SUBDIR)
     path = os.path.join(folder, digest + ".json") if folder is not None else None
     if path is not None:
