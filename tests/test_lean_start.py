@@ -225,10 +225,13 @@ def test_the_platform_string_is_platforms_and_kept(cache, monkeypatch):
 def test_run_json_versions_keep_platforms_figures():
     import platform
 
-    from orchestrator.study.record import _package_versions
+    from orchestrator.study.record import package_versions, prefetch_versions
 
-    got = _package_versions()
+    prefetch_versions()  # git status started now, read by the next package_versions
+    got = package_versions()
     assert (got["python"], got["platform"]) == (platform.python_version(), platform.platform())
+    if (ROOT / ".git").exists():
+        assert len(got["git"]["commit"]) == 40 and isinstance(got["git"]["dirty"], bool)
 
 
 def test_a_files_digest_is_kept_and_refused_once_the_file_changes(cache, tmp_path,

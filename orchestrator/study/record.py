@@ -180,23 +180,18 @@ def dist_version(dist):
         return None
 
 
-_prefetched = None  # (pid, thread, [result]) of prefetch_versions
+_prefetched = None  # (pid, the git status process or None) of prefetch_versions
+_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+GIT_TIMEOUT_S = 5.0
 
 
 def prefetch_versions():
-    """Start :func:`package_versions` in a thread, for a run that writes run.json at its
-    end: the checkout's ``git status`` is a process (and ``platform.platform()``, which
-    runs ``uname -p``, another, when ``startup_cache`` does not hold its string), which
-    then runs while the FMUs load and step. The next
-    :func:`package_versions` of this process takes its result."""
+    """Start the checkout's ``git status`` (a process, in a source checkout) for a run
+    that writes run.json at its end, so that it runs while the FMUs load and step; the
+    next :func:`package_versions` of this process reads its output. (A process started
+    now, not a thread: a thread would take the interpreter's lock from the run.)"""
     global _prefetched
-    import threading
-
-    result = []
-    thread = threading.Thread(target=lambda: result.append(_package_versions()),
-                              name="phri-cosim-versions", daemon=True)
-    thread.start()
-    _prefetched = (os.getpid(), thread, result)
+    _prefetched = (os.getpid(), _start_git_status())
 
 
 def package_versions():
@@ -205,33 +200,54 @@ def package_versions():
     global _prefetched
     pending, _prefetched = _prefetched, None
     if pending is not None and pending[0] == os.getpid():  # not a fork's copy of it
-        pending[1].join()
-        if pending[2]:
-            return pending[2][0]
-    return _package_versions()
+        return _package_versions(pending[1])
+    return _package_versions(_start_git_status())
 
 
-def _package_versions():
-    import subprocess  # in the thread of prefetch_versions, off a run's main path
+def _start_git_status():
+    """The ``git status`` process of a source checkout (None: not one, or no git): one
+    git, the commit on its "# branch.oid" line, a change on any other line."""
+    if not os.path.exists(os.path.join(_ROOT, ".git")):  # a directory, or a worktree's file
+        return None
+    import subprocess
 
+    try:
+        return subprocess.Popen(["git", "-C", _ROOT, "status", "--porcelain=v2", "--branch",
+                                 "--", "orchestrator", "controller_fmu", "plant_fmu"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _git_of(proc):
+    """run.json's ``git`` from the output of :func:`_start_git_status`'s process, or None."""
+    import subprocess
+
+    try:
+        stdout, _ = proc.communicate(timeout=GIT_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        return None
+    except (OSError, subprocess.SubprocessError):
+        return None
+    lines = stdout.splitlines()
+    oid = [line.split()[2] for line in lines if line.startswith("# branch.oid ")]
+    if proc.returncode == 0 and oid and oid[0] != "(initial)":
+        return {"commit": oid[0], "dirty": any(not line.startswith("#") for line in lines)}
+    return None
+
+
+def _package_versions(git_status):
     from .startup_cache import platform_string
 
     # platform.python_version(): the first word of sys.version
     out = {"python": sys.version.split()[0], "platform": platform_string()}
     for dist in VERSIONED:
         out[dist] = dist_version(dist)
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    if os.path.exists(os.path.join(root, ".git")):  # a directory, or a worktree's file
-        try:  # one git: the commit on its "# branch.oid" line, a change on any other line
-            status = subprocess.run(["git", "-C", root, "status", "--porcelain=v2", "--branch",
-                                     "--", "orchestrator", "controller_fmu", "plant_fmu"],
-                                    capture_output=True, text=True, timeout=5)
-            lines = status.stdout.splitlines()
-            oid = [line.split()[2] for line in lines if line.startswith("# branch.oid ")]
-            if status.returncode == 0 and oid and oid[0] != "(initial)":
-                out["git"] = {"commit": oid[0],
-                              "dirty": any(not line.startswith("#") for line in lines)}
-        except (OSError, subprocess.SubprocessError):
-            pass
+    if git_status is not None:
+        git = _git_of(git_status)
+        if git is not None:
+            out["git"] = git
     out["executable"] = sys.executable
     return out
