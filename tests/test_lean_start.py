@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from orchestrator.engine import digest, fmu, records
 from orchestrator.engine import extract_cache as X
-from orchestrator.engine import fmu, records
 from orchestrator.engine import ssp as S
 from orchestrator.study import startup_cache
 
@@ -268,4 +268,4 @@ def test_the_short_data_hash_is_sha256():
     import hashlib
 
     for data in (b"", b"abc", os.urandom(70000)):
-        assert X.sha256(data).hexdigest() == hashlib.sha256(data).hexdigest()
+        assert digest.sha256(data).hexdigest() == hashlib.sha256(data).hexdigest()

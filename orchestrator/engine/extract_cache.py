@@ -56,17 +56,6 @@ _checked = {}  # entry folder -> the manifest checked once in this process
 _member_names = {}  # entry folder -> its archive's member names (a checked manifest's)
 
 
-def sha256(data=b""):
-    """A SHA-256 hash object of the interpreter's own implementation (``_sha256``), which
-    loads no OpenSSL (``hashlib`` does: about 3 ms of a run's start), for short data;
-    ``hashlib``'s where there is no ``_sha256``."""
-    try:
-        from _sha256 import sha256 as make
-    except ImportError:  # pragma: no cover - CPython builds it by default
-        from hashlib import sha256 as make
-    return make(data)
-
-
 def file_sha256(path):
     """SHA-256 (hex) of the file ``path``, computed once per process per version of the
     file (its size, modification time and inode), or known from a checked manifest, or

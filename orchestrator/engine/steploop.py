@@ -113,7 +113,7 @@ def _cache_candidates(root):
 
 def library_name():
     """``steploop-<hash>.so``: the hash of the source, the flags and the machine."""
-    from .extract_cache import sha256
+    from .digest import sha256
 
     h = sha256(SOURCE.read_bytes())
     h.update(" ".join(CFLAGS).encode())

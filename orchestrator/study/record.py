@@ -37,7 +37,7 @@ import time
 from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
 from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
 
-from ..engine.extract_cache import sha256
+from ..engine.digest import sha256
 from .controllers import controller_switches
 from .metrics import METRIC_COLUMNS, METRIC_UNITS
 

@@ -61,7 +61,7 @@ def toml_loads(text):
     known = _memo.get(text)
     if known is not None:
         return json.loads(known)
-    from ..engine.extract_cache import sha256
+    from ..engine.digest import sha256
 
     digest = sha256(text.encode("utf-8")).hexdigest()
     folder = _folder(SUBDIR)
