@@ -269,3 +269,20 @@ def test_the_short_data_hash_is_sha256():
 
     for data in (b"", b"abc", os.urandom(70000)):
         assert digest.sha256(data).hexdigest() == hashlib.sha256(data).hexdigest()
+
+
+def test_a_refused_run_leaves_no_git_status_running(tmp_path):
+    """A run whose configuration is refused writes no run.json: the git status started for
+    it is ended and reaped, not left to the garbage collector."""
+    import orchestrator
+    from orchestrator.study import record
+
+    with pytest.raises(orchestrator.ConfigError):
+        orchestrator.run("no-such-scenario", "SIC", 0, out=tmp_path / "o",
+                         fmus={"plant": "/nonexistent/p.fmu"})
+    assert record._prefetched is None
+    record.prefetch_versions()
+    proc = record._prefetched[1]
+    record.drop_prefetched()
+    assert record._prefetched is None
+    assert proc is None or proc.returncode is not None  # reaped

@@ -52,6 +52,7 @@ from .errors import translate_core_errors
 from .metrics import METRIC_COLUMNS, METRIC_INPUTS, compute_metrics
 from .parameters import by_component, check_not_set_by_run
 from .record import (
+    drop_prefetched,
     file_digest,
     json_number,
     metric_units,
@@ -510,19 +511,23 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
     else:
         if out is not None:  # run.json's versions: their processes run beside the run
             prefetch_versions()
-        cfg = configure(scenario, controller, seed, params, system=system, fmus=fmus,
-                        algorithm=algorithm, step=step, start_time=start_time,
-                        stop_time=stop_time, order=order, fmu_dirs=fmu_dirs,
-                        integration=integration)
-        result = _run_fmus(cfg, record=record, output_interval=output_interval,
-                           export_ssp=export_ssp, logging_on=logging_on,
-                           integration=integration, input_file=input_file,
-                           stream_to=out if stream and out is not None else None)
-        result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
-                                cfg.config["seed"], params, system=system, fmus=fmus,
-                                step=step, algorithm=algorithm, start_time=start_time,
-                                stop_time=stop_time, integration=integration,
-                                input_file=input_file)
+        try:
+            cfg = configure(scenario, controller, seed, params, system=system, fmus=fmus,
+                            algorithm=algorithm, step=step, start_time=start_time,
+                            stop_time=stop_time, order=order, fmu_dirs=fmu_dirs,
+                            integration=integration)
+            result = _run_fmus(cfg, record=record, output_interval=output_interval,
+                               export_ssp=export_ssp, logging_on=logging_on,
+                               integration=integration, input_file=input_file,
+                               stream_to=out if stream and out is not None else None)
+            result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
+                                    cfg.config["seed"], params, system=system, fmus=fmus,
+                                    step=step, algorithm=algorithm, start_time=start_time,
+                                    stop_time=stop_time, integration=integration,
+                                    input_file=input_file)
+        except BaseException:
+            drop_prefetched()  # no run.json from here: its git status is not read
+            raise
     if not math.isfinite(result.elapsed_s):
         result.elapsed_s = _time.perf_counter() - t_wall
     if out is not None:

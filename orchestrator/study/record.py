@@ -26,6 +26,7 @@ new bytes (pythonfmu stamps the build time), and a batch must resume across it.
 ``docs/batch.md`` says the same for users.
 """
 
+import contextlib
 import functools
 import json
 import math
@@ -191,7 +192,20 @@ def prefetch_versions():
     next :func:`package_versions` of this process reads its output. (A process started
     now, not a thread: a thread would take the interpreter's lock from the run.)"""
     global _prefetched
+    drop_prefetched()
     _prefetched = (os.getpid(), _start_git_status())
+
+
+def drop_prefetched():
+    """End and reap the process :func:`prefetch_versions` started, for a run that writes
+    no run.json after all (its configuration was refused)."""
+    global _prefetched
+    pending, _prefetched = _prefetched, None
+    if pending is not None and pending[0] == os.getpid() and pending[1] is not None:
+        with contextlib.suppress(OSError):
+            pending[1].kill()
+        with contextlib.suppress(Exception):
+            pending[1].communicate()
 
 
 def package_versions():
