@@ -23,6 +23,7 @@ signals, and maps the outcome to an exit code:
 import argparse
 import importlib
 import logging
+import os
 import signal
 import sys
 import traceback
@@ -61,6 +62,30 @@ class _VersionAction(argparse.Action):
         parser.exit()
 
 
+def _terminal_columns():
+    """The terminal's width as ``shutil.get_terminal_size().columns`` gives it: $COLUMNS,
+    else standard output's terminal, else 80."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns or 80
+        except (AttributeError, ValueError, OSError):
+            columns = 80
+    return columns
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, its help formatted to the width argparse would choose, found
+    without ``shutil``: argparse imports it (with ``bz2`` and ``lzma``) to check every
+    flag it adds. The verbs' sub-parsers are of this class too."""
+
+    def _get_formatter(self):
+        return self.formatter_class(prog=self.prog, width=_terminal_columns() - 2)
+
+
 # one module of orchestrator.commands per verb, in the order of ``phri-cosim --help``
 VERBS = ("build", "validate", "info", "simulate", "run", "batch", "report", "list", "tune",
          "bench")
@@ -78,7 +103,7 @@ def _chosen_verb(argv):
 
 def make_parser(verbs=VERBS):
     """The ``phri-cosim`` parser with the sub-parsers of ``verbs`` (default: all)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="phri-cosim",
         description="Haptic pHRI controller and table-plus-human plant as FMI 2.0 CS FMUs, "
                     "with a co-simulation master, batch runs and reports.",
@@ -107,6 +132,30 @@ def main(argv=None):
     finally:
         signal.signal(signal.SIGTERM, previous)
         watchdog.exit_if_host(code)  # a forked run host ends here, its work done
+
+
+def run_cli():
+    """The program ``phri-cosim`` (its console script, ``python -m orchestrator.cli``):
+    :func:`main`, and then the process ends without the interpreter's finalization, which
+    takes longer than the rest of a short run's ending (freeing every module and object
+    one by one, about 20 ms here): the output streams are flushed and the ``atexit``
+    functions run (logging's flush, the removal of extractions outside the extraction
+    cache), as at a normal exit, then ``os._exit``. Only when no other thread runs; else,
+    and for a ``SystemExit`` (usage errors, ``--help``), the normal exit. :func:`main`
+    itself returns, for callers in a process that goes on."""
+    code = main()
+    threading = sys.modules.get("threading")
+    if threading is not None and threading.active_count() > 1:
+        sys.exit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - a closed or broken stream: as a normal exit
+            sys.exit(code)
+    import atexit
+
+    atexit._run_exitfuncs()  # what the interpreter runs at exit (threads are checked above)
+    os._exit(code if isinstance(code, int) and 0 <= code < 256 else EXIT_INTERNAL)
 
 
 def _outcome(args):
@@ -140,4 +189,4 @@ def _fail(args, exc, code):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_cli()

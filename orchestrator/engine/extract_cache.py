@@ -20,6 +20,10 @@ same bytes uses it instead of extracting again. The rules (docs/security.md, "Ar
   entry that differs (a file changed, added, removed or truncated: by an FMU writing into
   its own folder, or by hand) is moved aside and made again, so every run starts from the
   archive's files as a fresh extraction would;
+- the manifest also lists the archive's member names: an FMU of an entry is screened
+  again from it (``fmu._screen``: its bytes, of the same SHA-256, passed
+  ``archive.check_archive`` when the entry was made; its modelDescription.xml is parsed
+  from the entry's file, with the same limits), without opening the archive;
 - the cache folder must belong to this user and be writable by no one else (else there is
   no cache);
 - at most ``MAX_ENTRIES`` entries are kept: making a new one removes the least recently
@@ -33,8 +37,6 @@ folder removed at exit). Removing the cache folder is always safe while no run u
 import contextlib
 import json
 import os
-import secrets
-import shutil
 import stat
 import time
 
@@ -44,30 +46,111 @@ MAX_ENTRIES = 64
 PRUNE_AFTER_S = 3600.0  # an entry used this recently is never pruned
 STALE_TMP_S = 3600.0  # an unfinished extraction this old belongs to a process that died
 
+DIGESTS = ".digests.json"  # the files' digests kept between processes (see file_sha256)
+MAX_DIGESTS = 256
+RACY_S = 2.0  # a file changed this recently may change again within its ctime's tick
+
 _digests = {}  # (path, size, mtime_ns, inode) -> SHA-256 hex, this process's
+_stored = {}  # the cache folder -> the digests read from its DIGESTS, this process's
 _checked = {}  # entry folder -> the manifest checked once in this process
+_member_names = {}  # entry folder -> its archive's member names (a checked manifest's)
 
 
 def file_sha256(path):
     """SHA-256 (hex) of the file ``path``, computed once per process per version of the
-    file (its size, modification time and inode), or known from a checked manifest."""
-    import hashlib
-
+    file (its size, modification time and inode), or known from a checked manifest, or
+    from the cache folder's ``DIGESTS``: a file's digest is kept there with its size,
+    modification time, inode and change time (``st_ctime_ns``, which every write and
+    every change of the other three moves, and no one can set back), only when its change
+    time was ``RACY_S`` old when it was hashed and the file did not change while it was
+    read, and used only while all four match."""
     st = os.stat(path)
-    key = (os.path.realpath(path), st.st_size, st.st_mtime_ns, st.st_ino)
+    real = os.path.realpath(path)
+    key = (real, st.st_size, st.st_mtime_ns, st.st_ino)
     known = _digests.get(key)
     if known is not None:
         return known
+    version = [st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns]
+    base = root()
+    stored = _stored_digests(base).get(real) if base is not None else None
+    if isinstance(stored, list) and stored[:4] == version and isinstance(stored[4], str):
+        _digests[key] = stored[4]
+        return stored[4]
+    import hashlib  # OpenSSL's: faster for a whole archive
+
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(2**20), b""):
             h.update(chunk)
-    _digests[key] = h.hexdigest()
-    return _digests[key]
+    _digests[key] = digest = h.hexdigest()
+    after = os.stat(path)
+    if (base is not None and time.time() - st.st_ctime > RACY_S
+            and [after.st_size, after.st_mtime_ns, after.st_ino, after.st_ctime_ns] == version):
+        _store_digest(base, real, [*version, digest])
+    return digest
+
+
+def _stored_digests(base):
+    known = _stored.get(base)
+    if known is None:
+        try:
+            with open(os.path.join(base, DIGESTS), encoding="utf-8") as fh:
+                known = json.load(fh)
+        except (OSError, ValueError):
+            known = {}
+        if not isinstance(known, dict):
+            known = {}
+        _stored[base] = known
+    return known
+
+
+def _store_digest(base, real, value):
+    """Add ``real``'s digest to ``DIGESTS`` (at most ``MAX_DIGESTS``, the oldest go), as
+    read now: a racing process's additions are kept unless it writes at the same time."""
+    _stored.pop(base, None)
+    known = dict(_stored_digests(base))
+    known.pop(real, None)
+    known[real] = value
+    known = dict(list(known.items())[-MAX_DIGESTS:])
+    path = os.path.join(base, DIGESTS)
+    tmp = f"{path}.{os.getpid()}.{os.urandom(4).hex()}.tmp"
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(known, fh)
+        os.replace(tmp, path)  # atomic: a reader sees the old or the new file whole
+        _stored[base] = known
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+
+
+_roots = {}  # the environment root() read -> the folder it chose, this process's
 
 
 def root():
-    """The cache folder, or None (turned off, not creatable, or not safely this user's)."""
+    """The cache folder, or None (turned off, not creatable, or not safely this user's).
+    Chosen once per process for the same environment; its owner and mode are checked
+    (one ``stat``) at every call, and a folder gone since is made again."""
+    env = (os.environ.get(ENV), os.environ.get("PHRI_COSIM_CACHE"),
+           os.environ.get("XDG_CACHE_HOME"), os.environ.get("HOME"))
+    known = _roots.get(env)
+    if known is not None:
+        try:
+            if _safe(os.stat(known)):
+                return known
+        except OSError:
+            pass
+    chosen = _choose()
+    if chosen is not None:
+        _roots[env] = chosen
+    return chosen
+
+
+def _safe(st):
+    return st.st_uid == os.getuid() and not st.st_mode & 0o022 and stat.S_ISDIR(st.st_mode)
+
+
+def _choose():
     chosen = os.environ.get(ENV, "").strip()
     if chosen.lower() in ("0", "off", "no", "false") or not hasattr(os, "getuid"):
         return None  # off, or no owner to check (Windows)
@@ -83,9 +166,28 @@ def root():
         st = os.stat(chosen)
     except OSError:
         return None
-    if st.st_uid != os.getuid() or st.st_mode & 0o022 or not stat.S_ISDIR(st.st_mode):
+    if not _safe(st):
         return None  # another user could plant or change entries
     return chosen
+
+
+def existing(sha256):
+    """The cache's entry of the archive of SHA-256 ``sha256`` if there is one that matches
+    its manifest, else None (nothing is extracted)."""
+    base = root()
+    if base is None:
+        return None
+    entry = os.path.join(base, sha256)
+    if entry in _checked or _valid(entry):
+        _checked[entry] = True
+        return entry
+    return None
+
+
+def member_names(entry):
+    """The member names of the archive ``entry`` (a checked entry) was extracted from, as
+    ``ZipFile.namelist()`` gave them when it was made (None for an entry not checked)."""
+    return _member_names.get(entry)
 
 
 def extracted(archive, sha256):
@@ -127,6 +229,9 @@ def _valid(entry):
             manifest = json.load(fh)
         files = manifest["files"]
         digests = manifest.get("digests", {})
+        names = manifest["names"]  # an entry made before they were recorded: made again
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            return False
         found = _tree(entry)
         if found.keys() != files.keys():
             return False
@@ -140,6 +245,7 @@ def _valid(entry):
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return False
     _digests.update(seen)
+    _member_names[entry] = frozenset(names)
     return True
 
 
@@ -172,7 +278,7 @@ def _make(base, archive, sha256):
     from .archive import safe_extract
 
     _prune(base)
-    tmp = os.path.join(base, f".tmp-{sha256[:16]}-{os.getpid()}-{secrets.token_hex(4)}")
+    tmp = os.path.join(base, f".tmp-{sha256[:16]}-{os.getpid()}-{os.urandom(4).hex()}")
     try:
         safe_extract(archive, tmp)
         files, digests = {}, {}
@@ -182,8 +288,13 @@ def _make(base, archive, sha256):
             files[rel] = [st.st_size, st.st_mtime_ns]
             if rel.lower().endswith(".fmu"):
                 digests[rel] = file_sha256(os.path.join(tmp, rel))
+        import zipfile  # a cache miss: safe_extract has imported it
+
+        with zipfile.ZipFile(archive) as zf:
+            names = zf.namelist()
         with open(os.path.join(tmp, MANIFEST), "w", encoding="utf-8") as fh:
-            json.dump({"archive_sha256": sha256, "files": files, "digests": digests}, fh)
+            json.dump({"archive_sha256": sha256, "files": files, "digests": digests,
+                       "names": names}, fh)
         _digests.pop(_key_of(archive), None)
         if file_sha256(archive) != sha256:  # changed while it was extracted: no entry
             return None
@@ -207,12 +318,14 @@ def _key_of(path):
 
 
 def _remove(path):
+    import shutil
+
     shutil.rmtree(path, ignore_errors=True)
 
 
 def _discard(base, entry):
     """Move ``entry`` aside (atomically: no run finds it half removed) and remove it."""
-    aside = os.path.join(base, f".tmp-discarded-{os.getpid()}-{secrets.token_hex(4)}")
+    aside = os.path.join(base, f".tmp-discarded-{os.getpid()}-{os.urandom(4).hex()}")
     try:
         os.rename(entry, aside)
     except OSError:
@@ -238,7 +351,7 @@ def _prune(base):
         if name.startswith(".tmp-"):
             if now - mtime > STALE_TMP_S:
                 _remove(path)
-        else:
+        elif not name.startswith("."):  # a dot-name is no entry (DIGESTS, startup_cache's)
             entries.append((mtime, path))
     entries.sort()
     for mtime, path in entries[:max(0, len(entries) - (MAX_ENTRIES - 1))]:

@@ -32,20 +32,16 @@ import contextlib
 import logging
 import math
 import os
-import shutil
-import tempfile
 import urllib.parse
 import weakref
 import xml.etree.ElementTree as ET
-import zipfile
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as DefusedET
 
-from .archive import safe_extract
 from .errors import ConfigError, SystemDescriptionError
+from .records import field, record
 from .units import base_unit_attributes
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -76,7 +72,7 @@ def _q(ns, tag):
 # ---------------------------------------------------------------------------
 # data model
 
-@dataclass
+@record
 class Connector:
     """An SSD connector: a variable of the component's FMU exposed to the system."""
 
@@ -86,7 +82,7 @@ class Connector:
     unit: str | None = None
 
 
-@dataclass
+@record
 class Parameter:
     """One parameter value of a binding: SSV type (Real, Integer, Boolean, String) and value."""
 
@@ -95,7 +91,7 @@ class Parameter:
     value: object
 
 
-@dataclass
+@record
 class Component:
     """An FMU instance in the system. ``source`` is the URI as written in the SSD;
     ``path`` the FMU file it resolved to (None until resolved)."""
@@ -114,7 +110,7 @@ class Component:
         return None
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Connection:
     start_element: str
     start_connector: str
@@ -133,14 +129,14 @@ class Connection:
         return f"{self.start} -> {self.end}"
 
 
-@dataclass
+@record
 class DefaultExperiment:
     start_time: float = 0.0
     stop_time: float | None = None
     step_size: float | None = None
 
 
-@dataclass
+@record
 class System:
     """A flat co-simulation system: components (in SSD order), connections, experiment."""
 
@@ -542,6 +538,10 @@ class _ExtractedSSP:
             self.dir = self.cached
             return
         import multiprocessing.util
+        import shutil
+        import tempfile
+
+        from .archive import safe_extract  # with zipfile: not when the cache holds it
 
         self.dir = tempfile.mkdtemp(prefix="phri-ssp-")
         self._cleanup = weakref.finalize(self, shutil.rmtree, self.dir, True)
@@ -553,6 +553,12 @@ class _ExtractedSSP:
         except BaseException:
             self._cleanup()
             raise
+
+
+def _is_zip(path):
+    import zipfile  # not for an .ssp, whose extraction the cache may hold
+
+    return zipfile.is_zipfile(path)
 
 
 def read_system(path, fmu_dirs=(), resolve=True):
@@ -572,7 +578,7 @@ def read_system(path, fmu_dirs=(), resolve=True):
         return parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
     if path.suffix.lower() == ".ssd":
         return parse_ssd(path, resolve=resolve, fmu_dirs=fmu_dirs)
-    if path.suffix.lower() == ".ssp" or zipfile.is_zipfile(path):
+    if path.suffix.lower() == ".ssp" or _is_zip(path):
         extracted = _ExtractedSSP(path)
         ssd = Path(extracted.dir) / SSD_NAME
         if not ssd.is_file():
@@ -710,6 +716,7 @@ def write_ssp(system, path, include_fmus=True, ssv=False):
     stamped by ``zipstamp.member_info`` (``SOURCE_DATE_EPOCH`` or 1980-01-01, mode
     0644), so one system and one set of FMUs give the same bytes."""
     import hashlib
+    import zipfile
 
     from .zipstamp import build_epoch, member_info
 

@@ -38,16 +38,14 @@ import math
 import mmap
 import os
 import select
-import shutil
 import signal
 import struct
 import sys
-import tempfile
 import time
-from dataclasses import dataclass
 
 from . import interrupts, outdir
 from .errors import ConfigError, FMUError
+from .records import record
 
 FORK_ENV = "PHRI_COSIM_FORK"  # "0": no run host, the work runs in the command's process
 MAX_RUN_TIMEOUT = 1e6  # s; the waits take milliseconds in a C int
@@ -57,7 +55,7 @@ POLL_S = 0.5  # s between looks at a silent child
 _board = None  # the shared note, in the run host only
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Watch:
     """What the watching process needs to record a run host that died.
 
@@ -143,7 +141,7 @@ def host(watch):
     command line ends it with :func:`exit_if_host`). Here: waits for it and returns its
     exit code; raises ``FMUError`` when it crashed or timed out and ``Interrupted`` when a
     second signal killed it, after writing ``watch.out/run.json``."""
-    tmp = tempfile.mkdtemp(prefix="phri-host-")
+    tmp = _mkdtemp("phri-host-")
     board = mmap.mmap(-1, NOTE_BYTES)  # shared (MAP_SHARED | MAP_ANONYMOUS) with the child
     table = _memory_file()
     pipes = [os.pipe(), os.pipe()]  # the child's stdout and stderr
@@ -161,7 +159,7 @@ def host(watch):
             os.close(w)
         board.close()
         _close_memory_file(table)
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_dir(tmp)
         raise
     if pid == 0:
         try:
@@ -180,7 +178,46 @@ def host(watch):
     finally:
         board.close()
         _close_memory_file(table)
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_dir(tmp)
+
+
+def _mkdtemp(prefix):
+    """``tempfile.mkdtemp(prefix=prefix)`` without importing ``tempfile`` (which imports
+    ``random`` and ``shutil`` with ``bz2`` and ``lzma``) on a run's path: a new folder,
+    mode 0o700, in the first of ``$TMPDIR``, ``$TEMP``, ``$TMP`` and ``/tmp`` that takes
+    it; ``tempfile``'s own search when none does."""
+    for base in (*(os.environ.get(k) for k in ("TMPDIR", "TEMP", "TMP")), "/tmp"):
+        if not base:
+            continue
+        path = os.path.join(os.path.abspath(base), prefix + os.urandom(6).hex())
+        try:
+            os.mkdir(path, 0o700)
+            return path
+        except FileExistsError:
+            continue
+        except OSError:
+            break
+    import tempfile
+
+    return tempfile.mkdtemp(prefix=prefix)
+
+
+def _remove_dir(path):
+    """Remove the host's folder: its files (the spool's descriptions; its table is in
+    memory) one by one, and ``shutil.rmtree`` only for a folder in it (an FMU extracted
+    outside the extraction cache)."""
+    try:
+        with os.scandir(path) as it:
+            entries = list(it)
+        for entry in entries:
+            if entry.is_dir(follow_symlinks=False):
+                raise IsADirectoryError(entry.path)
+            os.unlink(entry.path)
+        os.rmdir(path)
+    except OSError:
+        import shutil
+
+        shutil.rmtree(path, ignore_errors=True)
 
 
 def _memory_file():
@@ -211,7 +248,8 @@ def _become_host(tmp, board, pipes, parent, table):
     os.setpgid(0, 0)  # a terminal's Ctrl-C reaches the parent only, which passes it on
     _die_with_parent(parent)
     os.environ["TMPDIR"] = tmp  # the FMUs it extracts, and its children's
-    tempfile.tempdir = tmp
+    if "tempfile" in sys.modules:  # else its first gettempdir() finds $TMPDIR
+        sys.modules["tempfile"].tempdir = tmp
     spool.use(os.path.join(tmp, "rows.f64"), table and table[1])
     old = (sys.stdout, sys.stderr)
     sys.stdout, sys.stderr = (_text_pipe(w) for _, w in pipes)

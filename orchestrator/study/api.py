@@ -19,19 +19,16 @@ metrics.csv ``status`` = the error message) and the partial ``RunResult`` is
 attached to the exception as ``exc.result``.
 """
 
-import datetime as _dt
 import functools
 import json
 import logging
 import math
 import os
 import time as _time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..engine import outdir, spool
 from ..engine.errors import ConfigError
-from ..engine.inputs import system_inputs
 from ..engine.integration import master_kwargs
 from ..engine.recording import (
     CSV_NAME,
@@ -46,13 +43,16 @@ from ..engine.recording import (
     write_parquet,
     write_timeseries,
 )
+from ..engine.records import field, record
 from ..engine.simulate import output_every
+from . import startup_cache
 from .controllers import CONTROLLERS, controller_switches
 from .core_params import check_core_parameters
 from .errors import translate_core_errors
 from .metrics import METRIC_COLUMNS, METRIC_INPUTS, compute_metrics
 from .parameters import by_component, check_not_set_by_run
 from .record import (
+    drop_prefetched,
     file_digest,
     json_number,
     metric_units,
@@ -157,7 +157,7 @@ class RunResult:
                 "metric_units": metric_units(),
                 "preflight": self.preflight, "versions": package_versions(),
                 "elapsed_s": self.elapsed_s, "files": self.files, "output": self.output,
-                "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
+                "created": _time.strftime("%Y-%m-%dT%H:%M:%S+00:00", _time.gmtime())}
 
     def __repr__(self):
         return (f"RunResult(run_id={self.run_id!r}, status={self.status!r}, "
@@ -241,7 +241,7 @@ def controller_name(switches):
 # ---------------------------------------------------------------------------
 # configuration
 
-@dataclass
+@record
 class Configured:
     system: object
     user_parameters: set
@@ -258,7 +258,7 @@ def _scenario_duration(scenario):
     if os.path.isfile(scenario):
         from plant_fmu.core import load_scenario
 
-        return load_scenario(scenario).duration
+        return load_scenario(scenario, toml_loads=startup_cache.toml_loads).duration
     return _text_duration(scenario)
 
 
@@ -266,7 +266,7 @@ def _scenario_duration(scenario):
 def _text_duration(scenario):
     from plant_fmu.core import load_scenario
 
-    return load_scenario(scenario).duration
+    return load_scenario(scenario, toml_loads=startup_cache.toml_loads).duration
 
 
 @translate_core_errors
@@ -346,7 +346,8 @@ def _scenario_file_text(scenario):
 
     p = Path(scenario)
     if scenario.endswith(".toml") and p.is_file():
-        load_scenario(scenario)  # the file's own errors name it: size, encoding, TOML
+        # the file's own errors name it: size, encoding, TOML
+        load_scenario(scenario, toml_loads=startup_cache.toml_loads)
         return p.read_text(encoding="utf-8")
     return scenario
 
@@ -381,7 +382,8 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
     from plant_fmu.core import ScenarioError, load_scenario
 
     try:
-        content = load_scenario(scenario).to_toml() if scenario is not None else None
+        content = (load_scenario(scenario, toml_loads=startup_cache.toml_loads).to_toml()
+                   if scenario is not None else None)
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value
     parameters = resolved_parameters(controller, params, shipped_system=system is None)
@@ -509,19 +511,23 @@ def run(scenario=None, controller=None, seed=None, params=None, *, system=None, 
     else:
         if out is not None:  # run.json's versions: their processes run beside the run
             prefetch_versions()
-        cfg = configure(scenario, controller, seed, params, system=system, fmus=fmus,
-                        algorithm=algorithm, step=step, start_time=start_time,
-                        stop_time=stop_time, order=order, fmu_dirs=fmu_dirs,
-                        integration=integration)
-        result = _run_fmus(cfg, record=record, output_interval=output_interval,
-                           export_ssp=export_ssp, logging_on=logging_on,
-                           integration=integration, input_file=input_file,
-                           stream_to=out if stream and out is not None else None)
-        result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
-                                cfg.config["seed"], params, system=system, fmus=fmus,
-                                step=step, algorithm=algorithm, start_time=start_time,
-                                stop_time=stop_time, integration=integration,
-                                input_file=input_file)
+        try:
+            cfg = configure(scenario, controller, seed, params, system=system, fmus=fmus,
+                            algorithm=algorithm, step=step, start_time=start_time,
+                            stop_time=stop_time, order=order, fmu_dirs=fmu_dirs,
+                            integration=integration)
+            result = _run_fmus(cfg, record=record, output_interval=output_interval,
+                               export_ssp=export_ssp, logging_on=logging_on,
+                               integration=integration, input_file=input_file,
+                               stream_to=out if stream and out is not None else None)
+            result.run_id = _run_id("fmu", cfg.config["scenario"], cfg.config["controller"],
+                                    cfg.config["seed"], params, system=system, fmus=fmus,
+                                    step=step, algorithm=algorithm, start_time=start_time,
+                                    stop_time=stop_time, integration=integration,
+                                    input_file=input_file)
+        except BaseException:
+            drop_prefetched()  # no run.json from here: its git status is not read
+            raise
     if not math.isfinite(result.elapsed_s):
         result.elapsed_s = _time.perf_counter() - t_wall
     if out is not None:
@@ -578,10 +584,15 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
         return spool.stream_recorder(columns, n_rows, units=units, order=order,
                                      sink=sinks[-1], keep=keep)
 
+    signals = None  # no input file
+    if input_file is not None:
+        from ..engine.inputs import system_inputs
+
+        signals = system_inputs(input_file, cfg.system, models)
     master = Master(cfg.system, models, report.start_values, algorithm=cfg.config["algorithm"],
                     step=cfg.step, start=cfg.start, stop=cfg.stop, order=report.order,
                     record=_with_metric_inputs(record, models), logging_on=logging_on,
-                    inputs=system_inputs(input_file, cfg.system, models),
+                    inputs=signals,
                     recorder_factory=streaming_recorder if stream_to is not None else None,
                     **master_kwargs(integration))
     master.interrupt_result = True  # an interrupted run is written, then raised

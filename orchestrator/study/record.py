@@ -26,20 +26,19 @@ new bytes (pythonfmu stamps the build time), and a batch must resume across it.
 ``docs/batch.md`` says the same for users.
 """
 
-import datetime
+import contextlib
 import functools
-import hashlib
 import json
 import math
 import os
-import platform
 import re
-import subprocess
 import sys
+import time
 
 from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
 from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
 
+from ..engine.digest import sha256
 from .controllers import controller_switches
 from .metrics import METRIC_COLUMNS, METRIC_UNITS
 
@@ -98,7 +97,7 @@ def _canonical(identity):
 
 def run_id(identity):
     """The run_id of an identity: SHA-256 of its canonical JSON, 16 hex digits."""
-    return hashlib.sha256(_canonical(identity).encode("utf-8")).hexdigest()[:RUN_ID_LENGTH]
+    return sha256(_canonical(identity).encode("utf-8")).hexdigest()[:RUN_ID_LENGTH]
 
 
 _SEED_MARK = "\x00seed\x00"
@@ -112,7 +111,7 @@ def run_ids_over_seeds(identity, seeds):
     if template.count(mark) != 1:  # the mark also stands elsewhere: encode each one
         return [run_id({**identity, "seed": s}) for s in seeds]
     head, tail = (part.encode("utf-8") for part in template.split(mark))
-    return [hashlib.sha256(head + json.dumps(s).encode() + tail).hexdigest()[:RUN_ID_LENGTH]
+    return [sha256(head + json.dumps(s).encode() + tail).hexdigest()[:RUN_ID_LENGTH]
             for s in seeds]
 
 
@@ -140,7 +139,7 @@ def json_number(value):
 
 
 def utc_now():
-    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
 def _normalised(name):
@@ -182,22 +181,31 @@ def dist_version(dist):
         return None
 
 
-_prefetched = None  # (pid, thread, [result]) of prefetch_versions
+_prefetched = None  # (pid, the git status process or None) of prefetch_versions
+_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+GIT_TIMEOUT_S = 5.0
 
 
 def prefetch_versions():
-    """Start :func:`package_versions` in a thread, for a run that writes run.json at its
-    end: ``platform.platform()`` (which runs ``uname -p``) and the checkout's ``git
-    status`` are two processes, which then run while the FMUs load and step. The next
-    :func:`package_versions` of this process takes its result."""
+    """Start the checkout's ``git status`` (a process, in a source checkout) for a run
+    that writes run.json at its end, so that it runs while the FMUs load and step; the
+    next :func:`package_versions` of this process reads its output. (A process started
+    now, not a thread: a thread would take the interpreter's lock from the run.)"""
     global _prefetched
-    import threading
+    drop_prefetched()
+    _prefetched = (os.getpid(), _start_git_status())
 
-    result = []
-    thread = threading.Thread(target=lambda: result.append(_package_versions()),
-                              name="phri-cosim-versions", daemon=True)
-    thread.start()
-    _prefetched = (os.getpid(), thread, result)
+
+def drop_prefetched():
+    """End and reap the process :func:`prefetch_versions` started, for a run that writes
+    no run.json after all (its configuration was refused)."""
+    global _prefetched
+    pending, _prefetched = _prefetched, None
+    if pending is not None and pending[0] == os.getpid() and pending[1] is not None:
+        with contextlib.suppress(OSError):
+            pending[1].kill()
+        with contextlib.suppress(Exception):
+            pending[1].communicate()
 
 
 def package_versions():
@@ -206,28 +214,54 @@ def package_versions():
     global _prefetched
     pending, _prefetched = _prefetched, None
     if pending is not None and pending[0] == os.getpid():  # not a fork's copy of it
-        pending[1].join()
-        if pending[2]:
-            return pending[2][0]
-    return _package_versions()
+        return _package_versions(pending[1])
+    return _package_versions(_start_git_status())
 
 
-def _package_versions():
-    out = {"python": platform.python_version(), "platform": platform.platform()}
+def _start_git_status():
+    """The ``git status`` process of a source checkout (None: not one, or no git): one
+    git, the commit on its "# branch.oid" line, a change on any other line."""
+    if not os.path.exists(os.path.join(_ROOT, ".git")):  # a directory, or a worktree's file
+        return None
+    import subprocess
+
+    try:
+        return subprocess.Popen(["git", "-C", _ROOT, "status", "--porcelain=v2", "--branch",
+                                 "--", "orchestrator", "controller_fmu", "plant_fmu"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _git_of(proc):
+    """run.json's ``git`` from the output of :func:`_start_git_status`'s process, or None."""
+    import subprocess
+
+    try:
+        stdout, _ = proc.communicate(timeout=GIT_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        return None
+    except (OSError, subprocess.SubprocessError):
+        return None
+    lines = stdout.splitlines()
+    oid = [line.split()[2] for line in lines if line.startswith("# branch.oid ")]
+    if proc.returncode == 0 and oid and oid[0] != "(initial)":
+        return {"commit": oid[0], "dirty": any(not line.startswith("#") for line in lines)}
+    return None
+
+
+def _package_versions(git_status):
+    from .startup_cache import platform_string
+
+    # platform.python_version(): the first word of sys.version
+    out = {"python": sys.version.split()[0], "platform": platform_string()}
     for dist in VERSIONED:
         out[dist] = dist_version(dist)
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    if os.path.exists(os.path.join(root, ".git")):  # a directory, or a worktree's file
-        try:  # one git: the commit on its "# branch.oid" line, a change on any other line
-            status = subprocess.run(["git", "-C", root, "status", "--porcelain=v2", "--branch",
-                                     "--", "orchestrator", "controller_fmu", "plant_fmu"],
-                                    capture_output=True, text=True, timeout=5)
-            lines = status.stdout.splitlines()
-            oid = [line.split()[2] for line in lines if line.startswith("# branch.oid ")]
-            if status.returncode == 0 and oid and oid[0] != "(initial)":
-                out["git"] = {"commit": oid[0],
-                              "dirty": any(not line.startswith("#") for line in lines)}
-        except (OSError, subprocess.SubprocessError):
-            pass
+    if git_status is not None:
+        git = _git_of(git_status)
+        if git is not None:
+            out["git"] = git
     out["executable"] = sys.executable
     return out

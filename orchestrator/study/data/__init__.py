@@ -9,10 +9,7 @@ and a test checks the two agree. ``phri-cosim run --export-ssp PATH`` writes a
 self-contained archive with the FMUs inside.
 """
 
-import zipfile
 from pathlib import Path
-
-from ...engine.zipstamp import FIXED_EPOCH, member_info
 
 HERE = Path(__file__).resolve().parent
 SSD = HERE / "table_transport.ssd"
@@ -24,6 +21,10 @@ def write_default_archive(ssd=SSD, ssp=SSP):
     any ``ssd``/``ssp`` pair, the shipped planar system's too. The member is stamped as
     every archive we write (``zipstamp.member_info``), at ``FIXED_EPOCH`` whatever
     ``SOURCE_DATE_EPOCH`` says, so the committed file does not depend on the environment."""
+    import zipfile
+
+    from ...engine.zipstamp import FIXED_EPOCH, member_info
+
     with zipfile.ZipFile(ssp, "w") as zf:
         zf.writestr(member_info("SystemStructure.ssd", FIXED_EPOCH), Path(ssd).read_bytes())
     return ssp
