@@ -84,3 +84,47 @@ def test_compute_metrics_uses_the_lists_when_numpy_is_not_imported(monkeypatch):
     monkeypatch.delitem(__import__("sys").modules, "numpy")
     assert compute_metrics(*args) == 1
     assert used == ["arrays", "lists"]
+
+
+def _composed(t, x, x_des, v, F_h, F_r):
+    """The metrics as the definitions compose them, one numpy call each (the array
+    formulation before it was packed into one block and one reduction)."""
+    err2 = (x_des - x) ** 2
+    speed = metrics.abs_velocity_integrals(t, v)
+    E_r = float(np.sum(np.abs(F_r[1:]) * speed))
+    E_h = float(np.sum(np.abs(F_h[1:]) * speed))
+    E_total = float(np.sum(np.abs(F_r[1:] + F_h[1:]) * speed))
+    return {
+        "ISE": float(np.trapezoid(err2, t)),
+        "ITSE": float(np.trapezoid((t - t[0]) * err2, t)),
+        "F_r_avg": metrics._held_average(np.abs(F_r), t),
+        "F_h_avg": metrics._held_average(np.abs(F_h), t),
+        "F_int_avg": metrics._held_average(np.abs(metrics.internal_force(F_h, F_r)), t),
+        "E_r": E_r, "E_h": E_h,
+        "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),
+        "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
+        "F_int_avg_241": metrics._held_average(
+            np.abs(metrics.internal_force_241(F_h, F_r)), t),
+    }
+
+
+@pytest.mark.parametrize("n", [2, 3, 8, 9, 129, 1201, 4097, 12001])
+def test_metrics_on_arrays_is_the_composed_definitions_bit_for_bit(n):
+    rng = np.random.default_rng(100 + n)
+    for trial in range(4):
+        t = np.cumsum(rng.uniform(0.001, 0.02, n)) + rng.uniform(0.0, 5.0)
+        cols = [rng.standard_normal(n) * 10.0 ** rng.integers(-3, 4) for _ in range(5)]
+        if trial == 1:  # zeros, signed zeros: ties of |F_h| <= |F_r|, F_h F_r <= 0
+            for c in cols:
+                c[rng.random(n) < 0.3] = 0.0
+            cols[4][::3] = -0.0
+        if trial == 2:  # the partners never oppose; v never changes sign
+            cols[3], cols[4], cols[2] = np.abs(cols[3]), np.abs(cols[4]), np.abs(cols[2])
+        if trial == 3:  # equal magnitudes
+            cols[4] = -cols[3]
+        table = np.column_stack([t, *cols])  # strided columns, as a run's table gives them
+        args = tuple(table[:, j] for j in range(6))
+        ours, theirs = metrics_on_arrays(*args), _composed(*args)
+        assert list(ours) == list(METRIC_COLUMNS)
+        for name in METRIC_COLUMNS:
+            assert _bits(ours[name]) == _bits(theirs[name]), (n, trial, name)

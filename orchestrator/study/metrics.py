@@ -177,33 +177,62 @@ def compute_metrics(time, x, x_des, v, F_h, F_r):
 
 
 def metrics_on_arrays(time, x, x_des, v, F_h, F_r):
-    """:func:`compute_metrics` with numpy."""
+    """:func:`compute_metrics` with numpy, in few passes: the element-wise operations of
+    the definitions (``numpy.trapezoid``, :func:`_held_average`, :func:`internal_force`,
+    :func:`internal_force_241`, :func:`abs_velocity_integrals`), each on the steps
+    k = 1..n the sums read, written into the rows of one block, and the block's rows
+    summed in one reduction (each row a contiguous run: numpy's pairwise sum, as
+    ``numpy.sum`` of that row alone). The same bits as those functions composed
+    (``tests/test_metrics_lean.py``)."""
     import numpy as np
 
     t = np.asarray(time, dtype=float)
-    x = np.asarray(x, dtype=float)
-    x_des = np.asarray(x_des, dtype=float)
-    v = np.asarray(v, dtype=float)
-    F_h = np.asarray(F_h, dtype=float)
-    F_r = np.asarray(F_r, dtype=float)
+    x, x_des, v, F_h, F_r = (np.asarray(c, dtype=float) for c in (x, x_des, v, F_h, F_r))
     if t.ndim != 1 or len(t) < 2:
         raise ValueError("metrics need at least two recorded time points")
+    dt = t[1:] - t[:-1]  # numpy.diff
     err2 = (x_des - x) ** 2
-    speed = abs_velocity_integrals(t, v)  # int |v| over each step
-    E_r = float(np.sum(np.abs(F_r[1:]) * speed))  # (3.6)
-    E_h = float(np.sum(np.abs(F_h[1:]) * speed))  # (3.7)
-    E_total = float(np.sum(np.abs(F_r[1:] + F_h[1:]) * speed))
+    itse = (t - t[0]) * err2
+    r, h, a, b = F_r[1:], F_h[1:], v[:-1], v[1:]
+    # the rows summed: 0-4 the held forces |F_r|, |F_h|, |F_r + F_h|, |(2.40)|, |(2.41)|
+    # times dt; 5-7 |F_r|, |F_h|, |F_r + F_h| times the integral of |v|; 8-9 the trapezoids
+    block = np.empty((10, len(dt)))
+    force = block[5:8]
+    np.abs(r, out=force[0])
+    np.abs(h, out=force[1])
+    np.abs(np.add(r, h), out=force[2])
+    opposing = h * r <= 0.0
+    # (2.40) the smaller of two opposing forces, (2.41) -F_r when they disagree: |.| of each
+    np.copyto(block[3], np.where(opposing, np.where(force[1] <= force[0], force[1], force[0]),
+                                 0.0))
+    np.copyto(block[4], np.where(opposing, force[0], 0.0))
+    block[:3] = force
+    np.multiply(block[:5], dt, out=block[:5])
+    # int |v| over each step, v linear in it (abs_velocity_integrals)
+    s = np.abs(a) + np.abs(b)
+    tri = s.copy()
+    with np.errstate(divide="ignore", invalid="ignore"):  # inf / inf: NaN, as before
+        np.divide(a * a + b * b, s, out=tri, where=a * b < 0.0)
+    np.multiply(force, 0.5 * dt * tri, out=force)
+    trap = block[8:]
+    np.add(err2[1:], err2[:-1], out=trap[0])
+    np.add(itse[1:], itse[:-1], out=trap[1])
+    np.multiply(dt, trap, out=trap)
+    np.divide(trap, 2.0, out=trap)
+    (Fr_avg, Fh_avg, _, Fint_avg, F241_avg, E_r, E_h, E_total, ISE, ITSE) = \
+        np.add.reduce(block, axis=1).tolist()
+    span = float(t[-1] - t[0])
     return {
-        "ISE": _integral(err2, t),  # (3.1)
-        "ITSE": _integral((t - t[0]) * err2, t),  # (3.2)
-        "F_r_avg": _held_average(np.abs(F_r), t),  # (3.3)
-        "F_h_avg": _held_average(np.abs(F_h), t),  # (3.4)
-        "F_int_avg": _held_average(np.abs(internal_force(F_h, F_r)), t),  # (3.5)
-        "E_r": E_r,
-        "E_h": E_h,
+        "ISE": ISE,  # (3.1)
+        "ITSE": ITSE,  # (3.2)
+        "F_r_avg": Fr_avg / span,  # (3.3)
+        "F_h_avg": Fh_avg / span,  # (3.4)
+        "F_int_avg": Fint_avg / span,  # (3.5)
+        "E_r": E_r,  # (3.6)
+        "E_h": E_h,  # (3.7)
         "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
         "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
-        "F_int_avg_241": _held_average(np.abs(internal_force_241(F_h, F_r)), t),  # (3.5), (2.41)
+        "F_int_avg_241": F241_avg / span,  # (3.5), (2.41)
     }
 
 
