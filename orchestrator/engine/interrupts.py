@@ -9,6 +9,7 @@ of SIGINT and SIGTERM by ones that only note the signal; the code in the block l
 command line's raises ``KeyboardInterrupt``, or its subclass for SIGTERM).
 """
 
+import _signal  # signal's own functions, without its enum conversion of every handler
 import contextlib
 import os
 import signal
@@ -69,11 +70,14 @@ def deferred(escalate=False):
         if pending.signum is None:
             pending.signum, pending.frame = signum, frame
 
+    # ``_signal`` is what ``signal.signal`` calls: the handlers as ints (SIG_DFL 0,
+    # SIG_IGN 1, equal to signal's enum members) or callables, without the conversion to
+    # the enum, which costs a raised and caught ValueError per Python handler
     for signum in SIGNALS:
-        if signal.getsignal(signum) != signal.SIG_IGN:  # an ignored signal stays ignored
-            pending.handlers[signum] = signal.signal(signum, note)
+        if _signal.getsignal(signum) != signal.SIG_IGN:  # an ignored signal stays ignored
+            pending.handlers[signum] = _signal.signal(signum, note)
     try:
         yield pending
     finally:
         for signum, handler in pending.handlers.items():
-            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+            _signal.signal(signum, signal.SIG_DFL if handler is None else handler)

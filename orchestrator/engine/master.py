@@ -164,8 +164,11 @@ class Master:
                  start=0.0, stop=None, order=None, record=None, max_init_rounds=None,
                  logging_on=True, instance_factory=None, recorder_factory=None,
                  interfaces=None, solver=DEFAULT_SOLVER, solver_options=None, inputs=None,
-                 on_instance=None, record_events=False, tolerance=None):
+                 on_instance=None, record_events=False, tolerance=None, plans=None):
         self.system = system
+        # a ``reuse.MasterPlans`` kept across the runs of one system (a batch run host):
+        # the layout, the compiled calls and the packed loop made once, not every run
+        self.plans = plans
         # the relative tolerance a Co-Simulation component gets in fmi2SetupExperiment
         # (fmi3EnterInitializationMode): ``tolerance``, else its FMU's DefaultExperiment
         # tolerance, else none (toleranceDefined false), as fmpy.simulate_fmu sets one up
@@ -219,7 +222,10 @@ class Master:
         # (columns, n_rows, units=, order=) -> a Recorder; a batch run host records into
         # a file it can recover after a crash (``orchestrator.study.batch``)
         self.recorder_factory = recorder_factory or Recorder
-        self._plan_variables(record)
+        if plans is None:
+            self._plan_variables(record)
+        else:
+            plans.layout(self, record)
         columns = 1 + len(self.recorded)
         size = (self.steps + 1) * columns * 8
         if size > MAX_RECORDING_BYTES:
@@ -432,7 +438,10 @@ class Master:
                 signals = self.input_signals.get(name)
                 if signals is not None and isinstance(inst, MEInstance):
                     inst.use_inputs(signals, connected=bool(self.inputs[name]))
-            self._compile(instances)
+            if self.plans is None:
+                self._compile(instances)
+            else:
+                self.plans.compile(self, instances)
             rounds = self._initialize(instances)
             for cc in self.compiled.values():
                 self._get_outputs(cc, self.start)
@@ -488,7 +497,8 @@ class Master:
         columns = recorder.columns
         wanted = [j for j, c in enumerate(columns) if c in sources] \
             if self._nonfinite is None else []
-        others = [columns.index(a) for a in self.recorded
+        position = {c: j for j, c in enumerate(columns)}
+        others = [position[a] for a in self.recorded
                   if a not in sources and a in self.real_index
                   and a not in self._nonfinite_recorded]
         bad = first_nonfinite(recorder, lo, hi, wanted + others)
@@ -586,12 +596,13 @@ class Master:
             log.info("the Python step loop runs: %s", why)
             return None, None, why
         try:
-            plan = steploop.Plan(ordered, jacobi=self.algorithm == "jacobi", t0=self.start,
-                                 h=self.step, n_steps=self.n, R_c=self.R_c, I_c=self.I_c,
-                                 rec_real=self.rec_real, rec_int=self.rec_int,
-                                 data=recorder.buf, n_columns=recorder.width,
-                                 rows_slot=getattr(recorder, "rows_slot", None),
-                                 window=recorder.streaming)
+            pack = steploop.Plan if self.plans is None else self.plans.packed
+            plan = pack(ordered, jacobi=self.algorithm == "jacobi", t0=self.start,
+                        h=self.step, n_steps=self.n, R_c=self.R_c, I_c=self.I_c,
+                        rec_real=self.rec_real, rec_int=self.rec_int,
+                        data=recorder.buf, n_columns=recorder.width,
+                        rows_slot=getattr(recorder, "rows_slot", None),
+                        window=recorder.streaming)
         except ValueError as exc:
             log.info("the Python step loop runs: %s", exc)
             return None, None, str(exc)

@@ -224,7 +224,8 @@ def c_function_address(f):
 
 
 class Plan:
-    """The master's compiled plan packed into ``steploop.c``'s structures, once per run.
+    """The master's compiled plan packed into ``steploop.c``'s structures (:meth:`retarget`
+    points a packed plan at another run's grid and recording table).
 
     ``ordered``: the master's ``_Compiled`` components in stepping order; ``R_c``/``I_c``
     the value tables; ``data`` the recording table (a flat ctypes double array, row-major,
@@ -238,17 +239,9 @@ class Plan:
 
     def __init__(self, ordered, *, jacobi, t0, h, n_steps, R_c, I_c, rec_real, rec_int, data,
                  n_columns, rows_slot=None, window=False):
-        needed = min(n_steps, CHUNK) + 1 if window else n_steps + 1
-        if not (isinstance(data, ctypes.Array) and data._type_ is ctypes.c_double
-                and n_columns == 1 + len(rec_real) + len(rec_int)
-                and len(data) >= needed * n_columns):
-            raise ValueError("the recording table is not a ctypes double array of a row per "
-                             "communication point and a column per variable")
-        if rows_slot is not None and not (isinstance(rows_slot, ctypes.Array)
-                                          and rows_slot._type_ is ctypes.c_double):
-            raise ValueError("the recorder's rows_slot is not a ctypes double array")
         self.ordered = ordered
-        self._keep = [data, rows_slot]  # everything a pointer in the plan points into
+        self.n_columns = 1 + len(rec_real) + len(rec_int)
+        self._fixed = []  # everything a pointer in the plan points into, but the recording
         self.components = (_Component * len(ordered))()
         for c_comp, cc in zip(self.components, ordered, strict=True):
             sets = (_Transfer * max(1, len(cc.sets)))()
@@ -265,20 +258,38 @@ class Plan:
             c_comp.do_step = do_step
             c_comp.n_sets, c_comp.n_gets = len(cc.sets), len(cc.gets)
             c_comp.sets, c_comp.gets = sets, gets
-            self._keep += [sets, gets]
+            self._fixed += [sets, gets]
         n_real, n_int = len(rec_real), len(rec_int)
         rec_real, rec_int = _int64s(rec_real), _int64s(rec_int)
-        self._keep += [rec_real, rec_int]
+        self._fixed += [rec_real, rec_int, R_c, I_c]
         p = self.plan = _Plan()
         p.n_components, p.jacobi = len(ordered), 1 if jacobi else 0
         p.components = self.components
-        p.t0, p.h = t0, h
         p.R, p.I = ctypes.addressof(R_c), ctypes.addressof(I_c)
-        p.data, p.n_columns, p.row0 = ctypes.addressof(data), n_columns, 0
         p.n_rec_real, p.n_rec_int = n_real, n_int
         p.rec_real, p.rec_int = ctypes.addressof(rec_real), ctypes.addressof(rec_int)
-        p.rows = None if rows_slot is None else ctypes.addressof(rows_slot)
         self.failure = _Failure()
+        self.retarget(t0=t0, h=h, n_steps=n_steps, data=data, n_columns=n_columns,
+                      rows_slot=rows_slot, window=window)
+
+    def retarget(self, *, t0, h, n_steps, data, n_columns, rows_slot=None, window=False):
+        """The run's grid and recording table: a plan packed for one run of the same
+        components and value tables serves the next (``orchestrator.engine.reuse``).
+        Raises ``ValueError`` as the constructor does."""
+        needed = min(n_steps, CHUNK) + 1 if window else n_steps + 1
+        if not (isinstance(data, ctypes.Array) and data._type_ is ctypes.c_double
+                and n_columns == self.n_columns and len(data) >= needed * n_columns):
+            raise ValueError("the recording table is not a ctypes double array of a row per "
+                             "communication point and a column per variable")
+        if rows_slot is not None and not (isinstance(rows_slot, ctypes.Array)
+                                          and rows_slot._type_ is ctypes.c_double):
+            raise ValueError("the recorder's rows_slot is not a ctypes double array")
+        self._keep = [data, rows_slot]  # the recording the plan points into
+        p = self.plan
+        p.t0, p.h = t0, h
+        p.data, p.n_columns, p.row0 = ctypes.addressof(data), n_columns, 0
+        p.rows = None if rows_slot is None else ctypes.addressof(rows_slot)
+        ctypes.memset(ctypes.addressof(self.failure), 0, ctypes.sizeof(self.failure))
 
     def rebase(self, row0):
         """The recording table now holds the rows from ``row0`` on (a chunk window)."""
@@ -291,7 +302,7 @@ class Plan:
         x.fn, x.real, x.n = addr, 1 if real else 0, n
         x.vrs, x.buf = ctypes.addressof(vrs), buf
         if src is not None:
-            self._keep.append(src)
+            self._fixed.append(src)
             x.src = ctypes.addressof(src)
 
     def run(self, fn, k0, k1):

@@ -14,6 +14,7 @@ import socket
 import time
 
 from ...engine.errors import ConfigError
+from ...engine.reuse import MasterPlans
 from ...engine.spool import SpoolRecorder
 from .. import kinds
 from ..inprocess import check_supported
@@ -141,6 +142,7 @@ class FMURunner:
         self._loaded = None  # the system as read once (load_system), copied for each run
         self._preflight = None  # what the pre-flight found about it (PreflightCache)
         self.pool = _InstancePool()
+        self._plans = MasterPlans()  # the master's layout, calls and packed loop, kept
         self.spool_path = None  # set by the run host: record into a recoverable file
         self.poisoned = False  # an FMU returned fmi2Fatal: the host must not run again
 
@@ -192,7 +194,7 @@ class FMURunner:
         master = Master(
             system, report.models, report.start_values, algorithm=cfg.algorithm,
             step=step, start=start, stop=stop,
-            order=report.order, instance_factory=self.pool.factory,
+            order=report.order, instance_factory=self.pool.factory, plans=self._plans,
             recorder_factory=None if spool is None else
             (lambda *a, **k: SpoolRecorder(spool, *a, **k)), **master_kwargs(cfg.integration))
         result = master.run()

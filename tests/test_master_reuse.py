@@ -1,0 +1,95 @@
+"""A batch run host keeps its master's layout, compiled calls and packed loop across runs
+(``orchestrator.engine.reuse.MasterPlans``): a run's bits must not depend on the runs
+before it in the same host. Runs A, B (another scenario length, controller and seed), a
+failing run, then A again in one host are compared with A and B each in a fresh host,
+every recorded value to the bit, and the plans must really have been replayed."""
+
+import pytest
+
+from orchestrator.engine.fmu import FMUModel
+from orchestrator.study.batch.runners import FMURunner, execute_run
+from orchestrator.study.batch.spec import RunConfig
+
+
+def _runner(native_fmus):
+    paths = {"plant": native_fmus["plant2"], "controller": native_fmus["controller2"]}
+    return FMURunner(fmus={r: (str(p), FMUModel.load(p).sha256) for r, p in paths.items()})
+
+
+def _bits(runner, cfg):
+    table = runner.run_table(cfg)
+    rec = table.recorder
+    return list(rec.columns), rec.rows, bytes(memoryview(rec.buf).cast("B")[:8 * rec.rows
+                                                                           * rec.width])
+
+
+A = RunConfig(run_id="", scenario="scenario1", scenario_source="scenario1",
+              controller="VIC+IFC", seed=3)
+B = RunConfig(run_id="", scenario="scenario2", scenario_source="scenario2",
+              controller="SIC", seed=11)
+# a controller gain the FMU refuses at initialisation: the failed run frees an instance
+BAD = RunConfig(run_id="", scenario="scenario1", scenario_source="scenario1",
+                controller="VIC+IFC", seed=3, params={"controller.Kp": -1.0})
+
+
+def test_a_run_in_a_used_host_is_the_run_in_a_fresh_host(native_fmus):
+    fresh = {}
+    for name, cfg in (("A", A), ("B", B)):
+        runner = _runner(native_fmus)
+        try:
+            fresh[name] = _bits(runner, cfg)
+        finally:
+            runner.close()
+    assert fresh["A"][1] != fresh["B"][1]  # B really has another grid
+    runner = _runner(native_fmus)
+    try:
+        first = _bits(runner, A)
+        b = _bits(runner, B)
+        bad = execute_run(runner, BAD)
+        again = _bits(runner, A)
+        twice = _bits(runner, A)
+        replayed = dict(runner._plans.replayed)
+    finally:
+        runner.close()
+    assert bad["status"] != "ok"
+    assert first == fresh["A"]
+    assert b == fresh["B"]
+    assert again == fresh["A"]
+    assert twice == fresh["A"]
+    # the layout every run but the first; the compiled calls and the packed loop where
+    # the instances were the same (not right after the failed run's fresh instance)
+    assert replayed["layout"] >= 4
+    assert replayed["compiled"] >= 2 and replayed["packed"] >= 2
+
+
+def test_values_left_in_the_replayed_tables_do_not_reach_the_next_run(native_fmus):
+    runner = _runner(native_fmus)
+    try:
+        _bits(runner, A)
+        (_, (R_c, I_c, compiled, _, _)) = runner._plans._compiled
+        R_c[0] = 1e300  # what a run left behind in the value table and an input buffer
+        next(cc for cc in compiled.values() if cc.sets).sets[0][3][0] = -7.0
+        second = _bits(runner, A)
+        assert runner._plans.replayed["compiled"] == 1
+    finally:
+        runner.close()
+    assert list(R_c) != [] and 1e300 not in list(R_c)
+    runner = _runner(native_fmus)
+    try:
+        assert second == _bits(runner, A)
+    finally:
+        runner.close()
+
+
+def test_plan_retarget_refuses_a_table_of_another_width(native_fmus):
+    runner = _runner(native_fmus)
+    try:
+        _bits(runner, A)
+        plan = runner._plans._packed[1]
+        import ctypes
+
+        with pytest.raises(ValueError):
+            plan.retarget(t0=0.0, h=0.01, n_steps=10, data=(ctypes.c_double * 1000)(),
+                          n_columns=plan.n_columns + 1)
+    finally:
+        runner.close()
