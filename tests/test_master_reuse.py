@@ -93,3 +93,46 @@ def test_plan_retarget_refuses_a_table_of_another_width(native_fmus):
                           n_columns=plan.n_columns + 1)
     finally:
         runner.close()
+
+
+def _configuration(got):
+    system, report, step, start, stop = got
+    params = [(c.name, [(p.name, p.type, repr(p.value)) for p in c.parameters.values()])
+              for c in system.components.values()]
+    return (params, report.as_list(), [(n, list(v.items())) for n, v in
+                                       report.start_values.items()],
+            report.order, report.interfaces, step, start, stop)
+
+
+def test_a_run_reseeded_is_configured_as_a_whole_configuration(native_fmus):
+    """A run that differs from one before it in its seed alone is reseeded; its system and
+    report are the ones configure makes, binding for binding and check for check."""
+    runner = _runner(native_fmus)
+    try:
+        runner.run_table(A)  # configures A whole, kept without its seed
+        for seed in (0, 4, 2**31 - 1):
+            cfg = RunConfig(run_id="", scenario=A.scenario, scenario_source=A.scenario_source,
+                            controller=A.controller, seed=seed)
+            key = next(iter(runner._configured))
+            reseeded = runner._configured[key].reseeded(seed)
+            assert reseeded is not None
+            whole = runner._configure(cfg, runner._system, runner._fmus, runner._loaded,
+                                      runner._preflight)
+            assert _configuration(reseeded) == _configuration(whole), seed
+            assert reseeded[0].components["plant"].parameters["seed"].value == seed
+        # a seed the plant refuses is configured whole, and the run fails naming it
+        out = execute_run(runner, RunConfig(run_id="", scenario=A.scenario,
+                                            scenario_source=A.scenario_source,
+                                            controller=A.controller, seed=2**40))
+        assert out["status"] != "ok" and "plant.seed" in out["status"]
+        # the next seed's run, reseeded in this host, is its run in a fresh host
+        c5 = RunConfig(run_id="", scenario=A.scenario, scenario_source=A.scenario_source,
+                       controller=A.controller, seed=5)
+        used = _bits(runner, c5)
+    finally:
+        runner.close()
+    runner = _runner(native_fmus)
+    try:
+        assert used == _bits(runner, c5)
+    finally:
+        runner.close()

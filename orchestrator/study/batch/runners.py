@@ -143,6 +143,7 @@ class FMURunner:
         self._preflight = None  # what the pre-flight found about it (PreflightCache)
         self.pool = _InstancePool()
         self._plans = MasterPlans()  # the master's layout, calls and packed loop, kept
+        self._configured = {}  # a run's configuration without its seed -> _Reseedable
         self.spool_path = None  # set by the run host: record into a recoverable file
         self.poisoned = False  # an FMU returned fmi2Fatal: the host must not run again
 
@@ -166,6 +167,26 @@ class FMURunner:
         return (configured.system, configured.report, configured.step, configured.start,
                 configured.stop)
 
+    def _configure_run(self, cfg):
+        """:meth:`_configure` of a host's run. A run that differs from one configured
+        before in its seed alone takes that one's configured system and report with its own
+        seed bound and checked (:class:`_Reseedable`): the rest of the configuration and
+        the pre-flight are the same for every seed. A seed the plant refuses, and every
+        run that cannot be reseeded, are configured whole (the error reported as always)."""
+        key = _seedless_key(cfg)
+        hit = self._configured.get(key) if key is not None else None
+        if hit is not None and hit.loaded is self._loaded and hit.preflight is self._preflight:
+            got = hit.reseeded(cfg.seed)
+            if got is not None:
+                return got
+        got = self._configure(cfg, self._system, self._fmus, self._loaded, self._preflight)
+        keep = None if key is None else _Reseedable.of(got, self._loaded, self._preflight)
+        if keep is not None:
+            if len(self._configured) >= MAX_CONFIGURED:
+                self._configured.pop(next(iter(self._configured)))
+            self._configured[key] = keep
+        return got
+
     def run(self, cfg):
         """The run's time series as a DataFrame (so are a failure's ``partial`` rows)."""
         try:
@@ -187,8 +208,7 @@ class FMURunner:
 
             self._loaded = load_system(self._system_source(), self._fmus)
             self._preflight = PreflightCache()
-        system, report, step, start, stop = self._configure(cfg, self._system, self._fmus,
-                                                            self._loaded, self._preflight)
+        system, report, step, start, stop = self._configure_run(cfg)
         report.raise_for_errors()
         spool = self.spool_path
         master = Master(
@@ -215,6 +235,87 @@ class FMURunner:
         if self._tmp:
             import shutil
             shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+MAX_CONFIGURED = 64  # seedless configurations a host keeps (scenarios x controllers x grid)
+
+
+def _seedless_key(cfg):
+    """What a run's configuration depends on but its seed (None: not kept). A scenario
+    file counts with its size and modification time."""
+    if cfg.seed is None:
+        return None
+    try:
+        st = os.stat(cfg.scenario_source)
+        stamp = (st.st_size, st.st_mtime_ns)
+    except (OSError, TypeError, ValueError):
+        stamp = None
+    key = (cfg.scenario_source, stamp, cfg.controller,
+           tuple(sorted((k, type(v).__name__, v) for k, v in (cfg.params or {}).items())),
+           cfg.step, cfg.algorithm, cfg.integration)
+    try:
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+class _Reseedable:
+    """A run's configuration (system, report, step, start, stop) that another seed can
+    be given: the plant's ``seed`` binding checked (``coerce_value``, as the pre-flight
+    checks it) and set in a copy of the system and of the report's start values, in
+    place, so that every binding keeps its position; all else is the same for every
+    seed (the pre-flight's checks name bindings, not their values)."""
+
+    __slots__ = ("configured", "var", "loaded", "preflight")
+
+    def __init__(self, configured, var, loaded, preflight):
+        self.configured, self.var = configured, var
+        self.loaded, self.preflight = loaded, preflight
+
+    @classmethod
+    def of(cls, configured, loaded, preflight):
+        from ..api import PLANT
+
+        system, report = configured[0], configured[1]
+        model = report.models.get(PLANT)
+        comp = system.components.get(PLANT)
+        if (report.errors or model is None or comp is None or "seed" not in comp.parameters
+                or "seed" not in report.start_values.get(PLANT, {})):
+            return None
+        var = model.variable("seed")
+        if var is None:
+            return None
+        # copies: the run that was configured uses the originals
+        report = _copy_report(report)
+        return cls((system.copy(), report, *configured[2:]), var, loaded, preflight)
+
+    def reseeded(self, seed):
+        """The configuration with ``seed``, or None when the plant refuses it."""
+        from ...engine.fmu import coerce_value
+        from ..api import PLANT
+
+        try:
+            value = coerce_value(self.var, seed, f"{PLANT}.seed")
+        except ConfigError:
+            return None  # configured whole: the pre-flight reports it
+        system, report, step, start, stop = self.configured
+        system = system.copy()
+        system.components[PLANT].parameters["seed"].value = value
+        report = _copy_report(report)
+        report.start_values[PLANT]["seed"] = value
+        return system, report, step, start, stop
+
+
+def _copy_report(report):
+    """A copy of a pre-flight report to hand a run: its own checks list and start values
+    (the models are shared: the host's)."""
+    import copy
+
+    report = copy.copy(report)
+    report.checks = list(report.checks)
+    report.start_values = {n: dict(v) for n, v in report.start_values.items()}
+    return report
 
 
 class RunTable:
