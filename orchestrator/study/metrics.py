@@ -191,32 +191,34 @@ def metrics_on_arrays(time, x, x_des, v, F_h, F_r):
     if t.ndim != 1 or len(t) < 2:
         raise ValueError("metrics need at least two recorded time points")
     dt = t[1:] - t[:-1]  # numpy.diff
-    err2 = (x_des - x) ** 2
-    itse = (t - t[0]) * err2
-    r, h, a, b = F_r[1:], F_h[1:], v[:-1], v[1:]
+    n = len(dt)
     # the rows summed: 0-4 the held forces |F_r|, |F_h|, |F_r + F_h|, |(2.40)|, |(2.41)|
     # times dt; 5-7 |F_r|, |F_h|, |F_r + F_h| times the integral of |v|; 8-9 the trapezoids
-    block = np.empty((10, len(dt)))
-    force = block[5:8]
-    np.abs(r, out=force[0])
-    np.abs(h, out=force[1])
-    np.abs(np.add(r, h), out=force[2])
+    block = np.empty((10, n))
+    r, h = F_r[1:], F_h[1:]
+    absr, absh = block[0], block[1]
+    np.abs(r, out=absr)
+    np.abs(h, out=absh)
+    np.abs(np.add(r, h), out=block[2])
     opposing = h * r <= 0.0
     # (2.40) the smaller of two opposing forces, (2.41) -F_r when they disagree: |.| of each
-    np.copyto(block[3], np.where(opposing, np.where(force[1] <= force[0], force[1], force[0]),
-                                 0.0))
-    np.copyto(block[4], np.where(opposing, force[0], 0.0))
-    block[:3] = force
-    np.multiply(block[:5], dt, out=block[:5])
+    np.copyto(block[3], np.where(opposing, np.where(absh <= absr, absh, absr), 0.0))
+    np.copyto(block[4], np.where(opposing, absr, 0.0))
     # int |v| over each step, v linear in it (abs_velocity_integrals)
-    s = np.abs(a) + np.abs(b)
-    tri = s.copy()
+    a, b = v[:-1], v[1:]
+    speed = np.abs(a) + np.abs(b)
+    tri = speed.copy()
     with np.errstate(divide="ignore", invalid="ignore"):  # inf / inf: NaN, as before
-        np.divide(a * a + b * b, s, out=tri, where=a * b < 0.0)
-    np.multiply(force, 0.5 * dt * tri, out=force)
+        np.divide(a * a + b * b, speed, out=tri, where=a * b < 0.0)
+    np.multiply(0.5 * dt, tri, out=speed)
+    np.multiply(block[:3], speed, out=block[5:8])
+    np.multiply(block[:5], dt, out=block[:5])
+    # the trapezoids of (x_des - x)^2 and (t - t0) (x_des - x)^2 (numpy.trapezoid)
+    y = np.empty((2, n + 1))
+    np.square(np.subtract(x_des, x), out=y[0])
+    np.multiply(t - t[0], y[0], out=y[1])
     trap = block[8:]
-    np.add(err2[1:], err2[:-1], out=trap[0])
-    np.add(itse[1:], itse[:-1], out=trap[1])
+    np.add(y[:, 1:], y[:, :-1], out=trap)
     np.multiply(dt, trap, out=trap)
     np.divide(trap, 2.0, out=trap)
     (Fr_avg, Fh_avg, _, Fint_avg, F241_avg, E_r, E_h, E_total, ISE, ITSE) = \
