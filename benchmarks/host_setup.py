@@ -7,10 +7,13 @@ One ``FMURunner`` (what a run host builds once) runs scenario1 with VIC+IFC N ti
 pooled instances (fmi2Reset), the loop, the metrics. ``Master._loop`` is timed by a
 wrapper (master.py itself is not changed), so each run splits into its loop and the
 rest. Three variants alternate run by run, so their differences are paired: the host as
-built (the system read and pre-flight-checked once per host, ``once``), the same host
+built (the system read and pre-flight-checked once per host, a run that differs from one
+before only in its seed reseeded, the master's plan kept: ``once``), the same host
 made to check the system again for every run (``preflight_each_run``: a fresh
-``PreflightCache``) and made to read it again too (``per_run``). Medians over the runs;
-CPU time of the process.
+``PreflightCache``, so every run is configured whole) and made to read it again too
+(``per_run``). The loop is ``Master._loop``: the C steps and the packing of the plan
+for them (``steploop.Plan``, or its retargeting when kept). Medians over the runs; CPU
+time of the process.
 """
 
 import argparse
