@@ -85,7 +85,9 @@ class RSSMonitor:
     """Polls this process's descendants: the peak RSS of each run host and Dask worker.
 
     Every ``interval`` seconds: the process tree (from /proc: a few ms, command lines
-    read once per process), then each run host's and worker's VmHWM (its own peak).
+    read once per process), then each run host's and worker's VmHWM (its own peak). The
+    first polls come sooner (20 ms, doubling up to ``interval``): a short batch's hosts
+    can come and go within half a second, and VmHWM is only read while a host lives.
     """
 
     def __init__(self, interval=0.5):
@@ -97,6 +99,7 @@ class RSSMonitor:
     def _poll(self):
         me = os.getpid()
         kinds = {}  # pid -> kind (None: not ours to watch)
+        wait = 0.02
         while not self._stop.is_set():
             known = {}
             for pid in _descendants(me):
@@ -112,7 +115,8 @@ class RSSMonitor:
                     continue
                 old = self.peak.get(pid, (kind, 0.0))[1]
                 self.peak[pid] = (kind, max(old, st[0], st[1]))
-            self._stop.wait(self.interval)
+            self._stop.wait(wait)
+            wait = min(self.interval, 2 * wait)
 
     def __enter__(self):
         self._thread.start()
