@@ -286,3 +286,36 @@ def test_a_refused_run_leaves_no_git_status_running(tmp_path):
     record.drop_prefetched()
     assert record._prefetched is None
     assert proc is None or proc.returncode is not None  # reaped
+
+
+def test_run_jsons_git_status_never_writes_the_checkouts_index(tmp_path, monkeypatch):
+    """The git status of run.json takes no lock in the checkout: a run may end it at any
+    moment (a refused configuration, Ctrl-C), and a plain ``git status`` refreshes a
+    stat-dirty index under .git/index.lock, which a killed git leaves behind."""
+    import time
+
+    from orchestrator.study import record
+
+    repo = tmp_path / "checkout"
+    (repo / "orchestrator").mkdir(parents=True)
+    (repo / "orchestrator" / "x.py").write_text("x = 1\n")
+    git = ["git", "-C", str(repo), "-c", "user.email=t@t", "-c", "user.name=t"]
+    for args in (["init", "-q"], ["add", "."], ["commit", "-qm", "x"]):
+        subprocess.run(git + args, check=True)
+    index = repo / ".git" / "index"
+
+    def stat_dirty():  # the file's times change, not its content: git would refresh
+        time.sleep(1.1)
+        os.utime(repo / "orchestrator" / "x.py")
+        return index.stat().st_mtime_ns
+
+    before = stat_dirty()
+    subprocess.run(git + ["status", "--porcelain=v2", "--", "orchestrator"], check=True,
+                   capture_output=True)
+    assert index.stat().st_mtime_ns != before, "a plain git status did not refresh here"
+
+    before = stat_dirty()
+    monkeypatch.setattr(record, "_ROOT", str(repo))
+    got = record._git_of(record._start_git_status())
+    assert got is not None and got["dirty"] is False
+    assert index.stat().st_mtime_ns == before  # no refresh: no lock taken

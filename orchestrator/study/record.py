@@ -220,13 +220,17 @@ def package_versions():
 
 def _start_git_status():
     """The ``git status`` process of a source checkout (None: not one, or no git): one
-    git, the commit on its "# branch.oid" line, a change on any other line."""
+    git, the commit on its "# branch.oid" line, a change on any other line. Without
+    optional locks: a plain ``git status`` may refresh the index under ``.git/index.lock``,
+    and a run that ends it early (a refused configuration, the timeout, Ctrl-C) would leave
+    that lock in the user's checkout, where every later git command then fails."""
     if not os.path.exists(os.path.join(_ROOT, ".git")):  # a directory, or a worktree's file
         return None
     import subprocess
 
     try:
-        return subprocess.Popen(["git", "-C", _ROOT, "status", "--porcelain=v2", "--branch",
+        return subprocess.Popen(["git", "--no-optional-locks", "-C", _ROOT, "status",
+                                 "--porcelain=v2", "--branch",
                                  "--", "orchestrator", "controller_fmu", "plant_fmu"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     except (OSError, subprocess.SubprocessError):
