@@ -20,6 +20,7 @@ import pytest
 from timing import calibrated_timeout
 
 from orchestrator.study.batch import load_metrics, load_spec, run_batch
+from orchestrator.study.batch.hosts import HOST_DEPTH
 from orchestrator.study.inprocess import run_in_process
 from orchestrator.study.metrics import METRIC_COLUMNS, metrics_from_timeseries
 
@@ -250,9 +251,11 @@ def test_resume_after_ctrl_c_and_after_kill_no_duplicates_nothing_lost(tmp_path)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "rerun the same command to resume" in err
     first = rows(out)
-    # each host may have one run in flight that passed the gate before the limit was
-    # reached (the pool hands a host its next run before it records the last one)
-    assert 3 <= len(first) <= 3 + 2
+    # a host holds two runs (the one it runs and the next) and starts the next as soon as
+    # it has reported the last, before the parent has written that row: each of the two
+    # hosts may pass two runs through the gate before the limit shows in metrics.csv
+    in_flight = 2 * HOST_DEPTH  # --workers 2
+    assert 3 <= len(first) <= 3 + in_flight
 
     # SIGKILL: no chance to clean up at all
     gate.write_text(str(len(first) + 3))
@@ -261,7 +264,7 @@ def test_resume_after_ctrl_c_and_after_kill_no_duplicates_nothing_lost(tmp_path)
     proc.kill()
     proc.wait(timeout=120)
     second = rows(out)
-    assert len(first) + 3 <= len(second) <= len(first) + 3 + 2
+    assert len(first) + 3 <= len(second) <= len(first) + 3 + in_flight
     assert second[:len(first)] == first
 
     gate.write_text("")
