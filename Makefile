@@ -18,11 +18,12 @@ TEST_JOBS ?= 2
 # - TEST_PACKAGES, for `make test` only: unzip (the harness), binutils (readelf, nm), cmake
 #   (fmpy's source-code build), libtbb12 (Ecos, PyPI ecospy), mingw-w64 and wine (the
 #   native FMUs' win64 DLLs and the test that runs them: about 1 GB installed, and a 700 MB
-#   wine prefix made once in ~/.cache/phri-cosim).
+#   wine prefix made once in ~/.cache/phri-cosim), locales (a decimal-comma locale that
+#   tests/test_csv_c.py builds with localedef).
 # tests/tools.py names the tool each test needs. Installed when missing, if this is root with
 # apt-get; otherwise the tests needing them skip (and under CI=true those skips fail).
 BUILD_PACKAGES := gcc libc6-dev
-TEST_PACKAGES := unzip binutils cmake libtbb12 gcc-mingw-w64-x86-64-win32 wine64 wine
+TEST_PACKAGES := unzip binutils cmake libtbb12 gcc-mingw-w64-x86-64-win32 wine64 wine locales
 
 .PHONY: all test lint clean build-packages debian-packages
 

@@ -5,10 +5,14 @@ order and column permutation, whatever the process's locale."""
 import ctypes
 import locale
 import math
+import os
 import random
+import shutil
 import struct
+import subprocess
 
 import pytest
+from tools import MISSING_TOOL
 
 from orchestrator.engine import recording, steploop
 
@@ -80,23 +84,42 @@ def test_ties_round_half_to_even_as_python_does():
     assert text == expected == "1.0000076293945312\n1.0000228881835938\n"
 
 
-def test_the_c_formatter_ignores_the_process_locale():
-    """A locale with a decimal comma (if the system has one) set as the process's numeric
-    locale, as an FMU's code might: the fields keep their decimal point."""
-    _c_formatter()
-    previous = locale.setlocale(locale.LC_NUMERIC)
+def _decimal_comma_locale(tmp_path, monkeypatch):
+    """The name of a locale with a decimal comma: the system's, or else de_DE.UTF-8 built
+    with glibc's localedef into ``tmp_path`` (found through LOCPATH), so that the test does
+    not depend on the locales a machine happens to have generated."""
     for name in ("de_DE.UTF-8", "de_DE.utf8", "fr_FR.UTF-8", "fr_FR.utf8"):
         try:
             locale.setlocale(locale.LC_NUMERIC, name)
-            break
+            return name
         except locale.Error:
             continue
-    else:
-        pytest.skip("no locale with a decimal comma installed")
+    localedef = shutil.which("localedef")
+    if localedef is None or not os.path.isfile("/usr/share/i18n/locales/de_DE"):
+        pytest.skip(f"{MISSING_TOOL}localedef and the de_DE locale source (Debian package "
+                    "locales): no locale with a decimal comma to test under")
+    built = subprocess.run([localedef, "-i", "de_DE", "-f", "UTF-8",
+                            str(tmp_path / "de_DE.UTF-8")], capture_output=True, text=True)
+    if built.returncode not in (0, 1):  # 1: built, with warnings
+        pytest.skip(f"localedef could not build de_DE.UTF-8: {built.stderr.strip()}")
+    monkeypatch.setenv("LOCPATH", str(tmp_path))
+    return "de_DE.UTF-8"
+
+
+def test_the_c_formatter_ignores_the_process_locale(tmp_path, monkeypatch):
+    """A locale with a decimal comma set as the process's numeric locale, as an FMU's code
+    might: the fields keep their decimal point."""
+    _c_formatter()
+    previous = locale.setlocale(locale.LC_NUMERIC)
     try:
+        locale.setlocale(locale.LC_NUMERIC, _decimal_comma_locale(tmp_path, monkeypatch))
         assert locale.localeconv()["decimal_point"] == ","
-        buf, n = _table([0.5, -1.25e-7], 2)
-        assert recording.csv_rows(buf, 2, [0, 1], range(n)) == b"0.5,-1.2500000000000001e-07\n"
+        # the last two are outside the integer path's range: snprintf formats them
+        values = [0.5, -1.25e-7, 1.5e-300, -3.25e300]
+        buf, n = _table(values, 4)
+        expected = ",".join(format(v, ".17g") for v in values) + "\n"  # what Python writes
+        assert "." in expected and recording.csv_rows(buf, 4, range(4), range(n)) == \
+            expected.encode()
     finally:
         locale.setlocale(locale.LC_NUMERIC, previous)
 
