@@ -200,3 +200,20 @@ def native_fmus(_built_all):
         pytest.fail(f"phri-cosim build made no {', '.join(missing)} although a C compiler "
                     f"({compiler()}) is on PATH")
     return {mine: Path(_built_all[key]) for mine, key in keys.items()}
+
+
+@pytest.fixture
+def extract_cache_folder(tmp_path, monkeypatch):
+    """A fresh extraction cache folder of this test (``PHRI_COSIM_EXTRACT_CACHE``), nothing
+    of it known to this process yet: the engine's and the start-up cache's memos emptied."""
+    from orchestrator.engine import extract_cache, fmu
+    from orchestrator.study import startup_cache
+
+    folder = tmp_path / "cache"
+    monkeypatch.setenv(extract_cache.ENV, str(folder))
+    for name in ("_checked", "_digests", "_member_names"):
+        monkeypatch.setattr(extract_cache, name, {})
+    monkeypatch.setattr(startup_cache, "_memo", {})
+    monkeypatch.setattr(fmu, "_extracted", {})
+    return folder
+

@@ -22,14 +22,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
-def cache(tmp_path, monkeypatch):
-    """A fresh cache folder of this test, nothing of it known to this process yet."""
-    folder = tmp_path / "cache"
-    monkeypatch.setenv(X.ENV, str(folder))
-    monkeypatch.setattr(X, "_checked", {})
-    monkeypatch.setattr(X, "_digests", {})
-    monkeypatch.setattr(fmu, "_extracted", {})
-    return folder
+def cache(extract_cache_folder):
+    """A fresh extraction cache folder (the conftest's ``extract_cache_folder``)."""
+    return extract_cache_folder
 
 
 def _zip(path, members):

@@ -98,15 +98,9 @@ def test_the_engine_records_keep_their_reprs_and_equality():
 
 
 @pytest.fixture
-def cache(tmp_path, monkeypatch):
-    folder = tmp_path / "cache"
-    monkeypatch.setenv(X.ENV, str(folder))
-    monkeypatch.setattr(X, "_checked", {})
-    monkeypatch.setattr(X, "_digests", {})
-    monkeypatch.setattr(X, "_member_names", {})
-    monkeypatch.setattr(startup_cache, "_memo", {})
-    monkeypatch.setattr(fmu, "_extracted", {})
-    return folder
+def cache(extract_cache_folder):
+    """A fresh extraction cache folder (the conftest's ``extract_cache_folder``)."""
+    return extract_cache_folder
 
 
 def test_a_toml_table_is_parsed_once_and_read_back_equal(cache, monkeypatch):
