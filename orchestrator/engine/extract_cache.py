@@ -171,6 +171,14 @@ def _choose():
     return chosen
 
 
+def _usable(entry):
+    """Whether the cache's ``entry`` matches its manifest: checked once per process."""
+    if entry in _checked or _valid(entry):
+        _checked[entry] = True
+        return True
+    return False
+
+
 def existing(sha256):
     """The cache's entry of the archive of SHA-256 ``sha256`` if there is one that matches
     its manifest, else None (nothing is extracted)."""
@@ -178,10 +186,7 @@ def existing(sha256):
     if base is None:
         return None
     entry = os.path.join(base, sha256)
-    if entry in _checked or _valid(entry):
-        _checked[entry] = True
-        return entry
-    return None
+    return entry if _usable(entry) else None
 
 
 def member_names(entry):
@@ -200,8 +205,7 @@ def extracted(archive, sha256):
     if base is None:
         return None
     entry = os.path.join(base, sha256)
-    if entry in _checked or _valid(entry):
-        _checked[entry] = True
+    if _usable(entry):
         _touch(entry)
         return entry
     if os.path.lexists(entry):  # an entry that does not match its manifest: aside, again
