@@ -161,14 +161,18 @@ def _choose():
         if base is None:
             return None
         chosen = os.path.join(str(base), "extract")
+    return private_folder(chosen)
+
+
+def private_folder(path):
+    """``path``, made (mode 0700) if missing, when it is a directory of this user that
+    no one else may write to; else None (another user could plant or change entries)."""
     try:
-        os.makedirs(chosen, mode=0o700, exist_ok=True)
-        st = os.stat(chosen)
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        st = os.stat(path)
     except OSError:
         return None
-    if not _safe(st):
-        return None  # another user could plant or change entries
-    return chosen
+    return path if _safe(st) else None
 
 
 def _usable(entry):

@@ -34,15 +34,7 @@ def _folder(sub=None):
     base = extract_cache.root()  # None: off, or not safely this user's
     if base is None or sub is None:
         return base
-    folder = os.path.join(base, sub)
-    try:
-        os.makedirs(folder, mode=0o700, exist_ok=True)
-        st = os.stat(folder)
-    except OSError:
-        return None
-    if st.st_uid != os.getuid() or st.st_mode & 0o022:
-        return None
-    return folder
+    return extract_cache.private_folder(os.path.join(base, sub))
 
 
 def _write_atomic(path, text):
