@@ -84,7 +84,8 @@ class MasterPlans:
         key = (tuple(id(cc) for cc in ordered), bool(jacobi), id(run["R_c"]), id(run["I_c"]))
         hit = self._packed
         if hit is not None and hit[0] == key:
-            run.pop("R_c"), run.pop("I_c"), run.pop("rec_real"), run.pop("rec_int")
+            for compiled_only in ("R_c", "I_c", "rec_real", "rec_int"):  # the plan has them
+                del run[compiled_only]
             hit[1].retarget(**run)
             self.replayed["packed"] += 1
             return hit[1]
