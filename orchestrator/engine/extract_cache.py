@@ -112,16 +112,24 @@ def _store_digest(base, real, value):
     known.pop(real, None)
     known[real] = value
     known = dict(list(known.items())[-MAX_DIGESTS:])
-    path = os.path.join(base, DIGESTS)
+    if write_file(os.path.join(base, DIGESTS), json.dumps(known)):
+        _stored[base] = known
+
+
+def write_file(path, text):
+    """Write ``text`` to the cache file ``path`` atomically (a racing process reads the old
+    or the new file whole); True if it was written. A cache may fail to keep something: an
+    error leaves no file behind and is not raised."""
     tmp = f"{path}.{os.getpid()}.{os.urandom(4).hex()}.tmp"
     try:
         with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(known, fh)
-        os.replace(tmp, path)  # atomic: a reader sees the old or the new file whole
-        _stored[base] = known
+            fh.write(text)
+        os.replace(tmp, path)
+        return True
     except OSError:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        return False
 
 
 _roots = {}  # the environment root() read -> the folder it chose, this process's

@@ -23,29 +23,18 @@ import json
 import os
 import sys
 
+from ..engine import extract_cache
+
 SUBDIR = ".toml"
 PLATFORM_FILE = ".platform.json"
 _memo = {}  # text -> its table as JSON, this process's (a batch host configures them often)
 
 
 def _folder(sub=None):
-    from ..engine import extract_cache
-
     base = extract_cache.root()  # None: off, or not safely this user's
     if base is None or sub is None:
         return base
     return extract_cache.private_folder(os.path.join(base, sub))
-
-
-def _write_atomic(path, text):
-    tmp = f"{path}.{os.getpid()}.{os.urandom(4).hex()}.tmp"
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)  # atomic: a racing process reads a whole file or none
-    except OSError:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
 
 
 def toml_loads(text):
@@ -78,7 +67,7 @@ def toml_loads(text):
         return table
     _memo[text] = dumped
     if path is not None:
-        _write_atomic(path, f'{{"sha256": "{digest}", "table": {dumped}}}\n')
+        extract_cache.write_file(path, f'{{"sha256": "{digest}", "table": {dumped}}}\n')
     return table
 
 
@@ -116,5 +105,5 @@ def platform_string():
         known = {k: v for k, v in known.items() if isinstance(v, str)} if isinstance(
             known, dict) else {}
         known[key] = value
-        _write_atomic(path, json.dumps(dict(list(known.items())[-8:])) + "\n")
+        extract_cache.write_file(path, json.dumps(dict(list(known.items())[-8:])) + "\n")
     return value
