@@ -8,6 +8,7 @@ import struct
 
 import numpy as np
 import pytest
+from tools import needs_compiler
 
 from orchestrator.study import metrics
 from orchestrator.study.metrics import (
@@ -80,10 +81,74 @@ def test_compute_metrics_uses_the_lists_when_numpy_is_not_imported(monkeypatch):
     used = []
     monkeypatch.setattr(metrics, "metrics_on_lists", lambda *a: used.append("lists") or 1)
     monkeypatch.setattr(metrics, "metrics_on_arrays", lambda *a: used.append("arrays") or 2)
+    monkeypatch.setattr(metrics, "c_sums_function", lambda: None)  # metrics.c not built
     assert compute_metrics(*args) == 2
     monkeypatch.delitem(__import__("sys").modules, "numpy")
     assert compute_metrics(*args) == 1
     assert used == ["arrays", "lists"]
+
+
+@needs_compiler
+def test_compute_metrics_uses_c_when_numpy_is_not_imported_and_it_is_built(monkeypatch):
+    args = ([0.0, 0.01, 0.02], [0.0, 0.1, 0.2], [0.0, 0.2, 0.1], [0.0, 1.0, -1.0],
+            [1.0, -2.0, 3.0], [0.5, 2.0, -3.0])
+    expected = metrics_on_arrays(*(np.array(a) for a in args))
+    monkeypatch.delitem(__import__("sys").modules, "numpy")
+    monkeypatch.setattr(metrics, "metrics_on_lists", lambda *a: pytest.fail("the lists ran"))
+    called = []
+    real = metrics.metrics_in_c
+    monkeypatch.setattr(metrics, "metrics_in_c",
+                        lambda *a, **k: called.append(1) or real(*a, **k))
+    got = compute_metrics(*args)
+    assert called == [1]
+    assert {k: _bits(v) for k, v in got.items()} == {k: _bits(v) for k, v in expected.items()}
+
+
+def _c(*args):
+    fn = metrics.c_sums_function()
+    assert fn is not None, "metrics.c was not built"
+    return metrics.metrics_in_c(*args, sums=fn)
+
+
+@needs_compiler
+@pytest.mark.parametrize("n", [2, 3, 7, 8, 9, 129, 130, 1201, 4097, 30001])
+def test_metrics_in_c_are_the_lists_and_the_arrays_bit_for_bit(n):
+    rng = np.random.default_rng(200 + n)
+    for trial in range(4):
+        t = np.cumsum(rng.uniform(0.001, 0.02, n)) + rng.uniform(0.0, 5.0)
+        cols = [rng.standard_normal(n) * 10.0 ** rng.integers(-3, 4) for _ in range(5)]
+        if trial == 1:  # zeros, signed zeros: ties of |F_h| <= |F_r|, F_h F_r <= 0
+            for c in cols:
+                c[rng.random(n) < 0.3] = 0.0
+            cols[4][::3] = -0.0
+        if trial == 2:  # the partners never oppose; v never changes sign
+            cols[3], cols[4], cols[2] = np.abs(cols[3]), np.abs(cols[4]), np.abs(cols[2])
+        if trial == 3:  # equal magnitudes
+            cols[4] = -cols[3]
+        args = (t, *cols)
+        ours = _c(*(a.tolist() for a in args))
+        lists, arrays = metrics_on_lists(*args), metrics_on_arrays(*args)
+        assert list(ours) == list(METRIC_COLUMNS)
+        for name in METRIC_COLUMNS:
+            assert _bits(ours[name]) == _bits(lists[name]) == _bits(arrays[name]), \
+                (n, trial, name)
+
+
+@needs_compiler
+def test_metrics_in_c_keep_specials_and_refusals():
+    t = [0.0, 0.01, 0.02, 0.03]
+    nan, inf = float("nan"), float("inf")
+    for args in ((t, [0.0, nan, 0.1, 0.2], [0.0, 0.1, 0.2, 0.3], [0.0, 1.0, -1.0, inf],
+                  [1.0, -2.0, 3.0, 0.0], [0.0, 2.0, -3.0, 4.0]),
+                 (t, [0.0] * 4, [0.0] * 4, [0.0, inf, -inf, 0.0], [inf, -inf, 1.0, nan],
+                  [-inf, inf, -0.0, 1e308])):
+        ours, theirs = _c(*args), metrics_on_lists(*args)
+        for name in METRIC_COLUMNS:
+            assert _bits(ours[name]) == _bits(theirs[name]), name
+    with pytest.raises(ValueError, match="at least two"):
+        _c([0.0], [0.0], [0.0], [0.0], [0.0], [0.0])
+    with pytest.raises(ValueError, match="one length"):
+        _c(t, t, t, t, t, t[:3])
 
 
 def _composed(t, x, x_des, v, F_h, F_r):

@@ -85,3 +85,19 @@ def test_an_unchanged_source_is_not_built_again(cache, monkeypatch, tmp_path):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))  # a build would fail
     assert build() == first
     assert first.stat().st_mtime_ns == stamp
+
+
+def test_another_source_is_built_under_its_own_name(cache, tmp_path):
+    directory, _ = cache
+    other = tmp_path / "other.c"
+    other.write_text(MARKER % "5")
+    lib, why = steploop.compiled(other, lambda path: ctypes.CDLL(str(path)))
+    assert why is None and lib.phri_steploop_marker() == 5
+    built = sorted(p.name for p in directory.glob("other-*.so"))
+    assert built == [steploop.library_name(other)]
+    assert libraries(directory) == []  # the step loop's own library is not built for it
+    assert steploop.compiled(other, lambda path: pytest.fail("loaded again")) == (lib, None)
+    other.write_text(MARKER % "6")  # edited: built and loaded anew
+    lib2, why = steploop.compiled(other, lambda path: ctypes.CDLL(str(path)))
+    assert why is None and lib2.phri_steploop_marker() == 6
+    assert len(list(directory.glob("other-*.so"))) == 2

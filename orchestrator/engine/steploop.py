@@ -112,24 +112,27 @@ def _cache_candidates(root):
     yield Path(tempfile.gettempdir()) / f"phri-cosim-{os.getuid()}"
 
 
-def library_name():
-    """``steploop-<hash>.so``: the hash of the source, the flags and the machine."""
+def library_name(source=None):
+    """``steploop-<hash>.so`` (``<stem>-<hash>.so`` of another ``source``): the hash of
+    the source, the flags and the machine."""
     from .digest import sha256
 
-    h = sha256(SOURCE.read_bytes())
+    source = SOURCE if source is None else source
+    h = sha256(source.read_bytes())
     h.update(" ".join(CFLAGS).encode())
     h.update(f"{sys.platform} {machine()}".encode())
-    return f"steploop-{h.hexdigest()[:16]}.so"
+    return f"{source.stem}-{h.hexdigest()[:16]}.so"
 
 
-def _compile(compiler, dest):
-    """Compile into ``dest`` atomically; returns None or why it failed."""
+def _compile(compiler, dest, source=None):
+    """Compile ``source`` (default ``steploop.c``) into ``dest`` atomically; returns None
+    or why it failed."""
     import subprocess
     import tempfile
 
     fd, tmp = tempfile.mkstemp(prefix=dest.name + ".", suffix=".tmp", dir=dest.parent)
     os.close(fd)
-    cmd = [compiler, *CFLAGS, str(SOURCE), "-o", tmp]
+    cmd = [compiler, *CFLAGS, str(SOURCE if source is None else source), "-o", tmp]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if proc.returncode != 0:
@@ -156,15 +159,15 @@ def _load(path):
     return lib
 
 
-def _where():
+def _where(source):
     """What :func:`cache_dir` and :func:`library_name` depend on: the cache's variables,
     the source file (its path, size and modification time) and the flags."""
     try:
-        st = os.stat(SOURCE)
+        st = os.stat(source)
     except OSError:
         return None
     return (os.environ.get("PHRI_COSIM_CACHE"), os.environ.get("XDG_CACHE_HOME"),
-            os.environ.get("HOME"), str(SOURCE), st.st_size, st.st_mtime_ns, st.st_ino,
+            os.environ.get("HOME"), str(source), st.st_size, st.st_mtime_ns, st.st_ino,
             tuple(CFLAGS))
 
 
@@ -172,23 +175,32 @@ def _library():
     """(the loaded ``steploop.c`` library, None), or (None, why the Python loop runs)."""
     if os.environ.get(ENV, "").strip().lower() == "python":
         return None, f"{ENV}=python is set"
+    return compiled(SOURCE, _load)
+
+
+def compiled(source, load):
+    """(``load(path)`` of the C file ``source`` built as :func:`_library` builds the step
+    loop's: once per version of it into the cache directory, loaded once per process,
+    None), or (None, why it is not available). The step loop's builder for another C
+    source: the study's metrics (``orchestrator/study/metrics.c``)."""
+    source = Path(source)
     if sys.platform == "win32":
         return None, "the compiled step loop is not built on Windows"
-    where = _where()
+    where = _where(source)
     lib = _loaded.get(_resolved.get(where))
     if lib is not None:  # every run but the first: no directory made, no source hashed
         return lib, None
     directory = cache_dir()
     if directory is None:
         return None, "no writable cache directory for the compiled step loop"
-    path = directory / library_name()
+    path = directory / library_name(source)
     with _lock:
         if path in _loaded:
             _resolved[where] = path
             return _loaded[path], None
         if path.is_file():
             try:
-                _loaded[path] = _load(path)
+                _loaded[path] = load(path)
                 _resolved[where] = path
                 return _loaded[path], None
             except (OSError, AttributeError) as exc:  # e.g. truncated by hand: build again
@@ -197,10 +209,10 @@ def _library():
         if compiler is None:
             return None, ("no C compiler ($CC, cc, gcc, clang) to build the compiled step "
                           "loop (Debian package gcc)")
-        why = _failed.get((path, compiler)) or _compile(compiler, path)
+        why = _failed.get((path, compiler)) or _compile(compiler, path, source)
         if why is None:
             try:
-                _loaded[path] = _load(path)
+                _loaded[path] = load(path)
                 _resolved[where] = path
                 return _loaded[path], None
             except (OSError, AttributeError) as exc:

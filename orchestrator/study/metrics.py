@@ -34,6 +34,7 @@ opposing forces, kept as the second reading (docs/claims.md).
 import sys
 from array import array
 from itertools import pairwise
+from pathlib import Path
 
 METRIC_UNITS = {  # the metrics.csv columns and their units, in column order
     "ISE": "m2.s", "ITSE": "m2.s2", "F_r_avg": "N", "F_h_avg": "N", "F_int_avg": "N",
@@ -158,22 +159,85 @@ def _trapezoid(y, dt):
                                     for d, (a, b) in zip(dt, pairwise(y), strict=True))))
 
 
-def _held(y, t, dt):
-    """:func:`_held_average` of the values ``y``."""
-    return pairwise_sum(array("d", (b * d for b, d in zip(y[1:], dt, strict=True)))) \
-        / (t[-1] - t[0])
+def _held(y, dt):
+    """The sum of :func:`_held_average` of the values ``y`` (before its division by the
+    time span)."""
+    return pairwise_sum(array("d", (b * d for b, d in zip(y[1:], dt, strict=True))))
 
 
 def compute_metrics(time, x, x_des, v, F_h, F_r):
     """The metrics of (3.1)-(3.8) as a dict (keys ``METRIC_COLUMNS``).
 
     ``relative_effort`` = E_h / E_r (Figure 4.6a); ``F_int_avg`` is (3.5) with (2.40),
-    ``F_int_avg_241`` (3.5) with (2.41). On arrays when numpy is imported, else on lists:
-    the same bits (see the module docstring).
+    ``F_int_avg_241`` (3.5) with (2.41). On arrays when numpy is imported, else in C
+    (``metrics.c``) where it is built, else on lists: the same bits (see the module
+    docstring).
     """
     if "numpy" in sys.modules:
         return metrics_on_arrays(time, x, x_des, v, F_h, F_r)
+    sums = c_sums_function()
+    if sums is not None:
+        return metrics_in_c(time, x, x_des, v, F_h, F_r, sums=sums)
     return metrics_on_lists(time, x, x_des, v, F_h, F_r)
+
+
+def _from_sums(sums, span):
+    """The metrics from ``sums``, the nine sums over the steps in the order of
+    ``metrics.c``'s (held |F_r|, |F_h|, |(2.40)|, |(2.41)| times dt; E_r, E_h, the energy
+    of F_r + F_h; the trapezoids of (3.1) and (3.2)), and the time span t_n - t_0."""
+    Fr, Fh, Fint, F241, E_r, E_h, E_total, ISE, ITSE = sums
+    return {
+        "ISE": ISE,  # (3.1)
+        "ITSE": ITSE,  # (3.2)
+        "F_r_avg": Fr / span,  # (3.3)
+        "F_h_avg": Fh / span,  # (3.4)
+        "F_int_avg": Fint / span,  # (3.5)
+        "E_r": E_r,  # (3.6)
+        "E_h": E_h,  # (3.7)
+        "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
+        "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
+        "F_int_avg_241": F241 / span,  # (3.5), (2.41)
+    }
+
+
+C_SOURCE = Path(__file__).resolve().parent / "metrics.c"
+N_SUMS = 9  # the sums phri_metric_sums writes (metrics.c)
+
+
+def _load_c(path):
+    import ctypes
+
+    lib = ctypes.CDLL(str(path))
+    fn = lib.phri_metric_sums
+    fn.argtypes = (*(ctypes.c_void_p,) * 6, ctypes.c_int64, ctypes.c_void_p)
+    fn.restype = ctypes.c_int
+    return lib
+
+
+def c_sums_function():
+    """The C function ``phri_metric_sums`` of ``metrics.c`` (built by the step loop's
+    builder, ``orchestrator.engine.steploop.compiled``), or None where it cannot be built
+    (then the lists compute the metrics)."""
+    from ..engine import steploop
+
+    lib, _ = steploop.compiled(C_SOURCE, _load_c)
+    return None if lib is None else lib.phri_metric_sums
+
+
+def metrics_in_c(time, x, x_des, v, F_h, F_r, *, sums):
+    """:func:`compute_metrics` by ``sums`` (:func:`c_sums_function`): the operations of
+    :func:`metrics_on_lists` in C, in the same order."""
+    cols = [_floats(c) for c in (time, x, x_des, v, F_h, F_r)]
+    n = len(cols[0])
+    if n < 2:
+        raise ValueError("metrics need at least two recorded time points")
+    if any(len(c) != n for c in cols):
+        raise ValueError("metrics need columns of one length")
+    out = array("d", bytes(8 * N_SUMS))
+    if sums(*(c.buffer_info()[0] for c in cols), n, out.buffer_info()[0]) != 0:
+        raise MemoryError("phri_metric_sums: no memory for the terms of the sums")
+    t = cols[0]
+    return _from_sums(out, t[-1] - t[0])
 
 
 def metrics_on_arrays(time, x, x_des, v, F_h, F_r):
@@ -223,19 +287,8 @@ def metrics_on_arrays(time, x, x_des, v, F_h, F_r):
     np.divide(trap, 2.0, out=trap)
     (Fr_avg, Fh_avg, _, Fint_avg, F241_avg, E_r, E_h, E_total, ISE, ITSE) = \
         np.add.reduce(block, axis=1).tolist()
-    span = float(t[-1] - t[0])
-    return {
-        "ISE": ISE,  # (3.1)
-        "ITSE": ITSE,  # (3.2)
-        "F_r_avg": Fr_avg / span,  # (3.3)
-        "F_h_avg": Fh_avg / span,  # (3.4)
-        "F_int_avg": Fint_avg / span,  # (3.5)
-        "E_r": E_r,  # (3.6)
-        "E_h": E_h,  # (3.7)
-        "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
-        "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
-        "F_int_avg_241": F241_avg / span,  # (3.5), (2.41)
-    }
+    return _from_sums((Fr_avg, Fh_avg, Fint_avg, F241_avg, E_r, E_h, E_total, ISE, ITSE),
+                      float(t[-1] - t[0]))
 
 
 def metrics_on_lists(time, x, x_des, v, F_h, F_r):
@@ -264,19 +317,16 @@ def metrics_on_lists(time, x, x_des, v, F_h, F_r):
     f_int = array("d", ((h if abs(h) <= abs(r) else -r) if h * r <= 0.0 else 0.0
                         for h, r in zip(F_h, F_r, strict=True)))
     f_241 = array("d", (-r if h * r <= 0.0 else 0.0 for h, r in zip(F_h, F_r, strict=True)))
-    return {
-        "ISE": _trapezoid(err2, dt),  # (3.1)
-        "ITSE": _trapezoid(array("d", ((tk - t0) * e for tk, e in zip(t, err2, strict=True))),
-                           dt),  # (3.2)
-        "F_r_avg": _held(array("d", map(abs, F_r)), t, dt),  # (3.3)
-        "F_h_avg": _held(array("d", map(abs, F_h)), t, dt),  # (3.4)
-        "F_int_avg": _held(array("d", map(abs, f_int)), t, dt),  # (3.5)
-        "E_r": E_r,
-        "E_h": E_h,
-        "efficiency": E_total / (E_r + E_h) if E_r + E_h > 0.0 else float("nan"),  # (3.8)
-        "relative_effort": E_h / E_r if E_r > 0.0 else float("nan"),
-        "F_int_avg_241": _held(array("d", map(abs, f_241)), t, dt),  # (3.5), (2.41)
-    }
+    return _from_sums((
+        _held(array("d", map(abs, F_r)), dt),  # (3.3)
+        _held(array("d", map(abs, F_h)), dt),  # (3.4)
+        _held(array("d", map(abs, f_int)), dt),  # (3.5)
+        _held(array("d", map(abs, f_241)), dt),  # (3.5), (2.41)
+        E_r, E_h, E_total,
+        _trapezoid(err2, dt),  # (3.1)
+        _trapezoid(array("d", ((tk - t0) * e for tk, e in zip(t, err2, strict=True))),
+                   dt),  # (3.2)
+    ), t[-1] - t[0])
 
 
 def metrics_from_timeseries(df, plant="plant"):
