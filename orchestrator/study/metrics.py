@@ -15,13 +15,15 @@ recorded communication points t_0 < t_1 < ... < t_n:
 - The position error (3.1)-(3.2) uses the trapezoidal rule over the points.
 
 :func:`compute_metrics` computes them on numpy arrays (:func:`metrics_on_arrays`) when
-numpy is imported already (a batch host, the API with its DataFrames), else with the
-standard library only (:func:`metrics_on_lists`; a run of the FMUs from the command line
-imports no numpy): the same operations in the same order as the array expressions,
-``numpy.sum``'s pairwise summation reproduced by :func:`pairwise_sum`, so both give the
-same metrics to the last bit (``tests/test_metrics_lean.py``). On 1 201 points the arrays
-take a tenth of a millisecond, the lists a few: the lists are for a process that would
-otherwise import numpy (a tenth of a second) for them.
+numpy is imported already (a batch host, the API with its DataFrames), else (a run of the
+FMUs from the command line imports no numpy) in C, ``metrics.c``, where a C compiler
+built it (:func:`metrics_in_c`), else with the standard library only
+(:func:`metrics_on_lists`): the same operations in the same order as the array
+expressions, ``numpy.sum``'s pairwise summation reproduced by :func:`pairwise_sum`, so
+all three give the same metrics to the last bit (``tests/test_metrics_lean.py``). On
+1 201 points the arrays and the C take a tenth of a millisecond, the lists a few: the
+lists are for a process that would otherwise import numpy (a tenth of a second) for
+them.
 
 Two internal-force columns, both on the true forces (the human's and the robot's actual
 force on the table): ``F_int_avg_241`` follows (2.41), as the thesis computes it ("the
