@@ -122,7 +122,7 @@ def csv_rows(buf, width, perm, rows):
                   ctypes.addressof(rows_c), n, ctypes.addressof(out), cap)
         if size < 0:  # cannot happen with the room above: a bug
             raise RuntimeError("phri_csv_rows: the output buffer is too small")
-        return out.raw[:size]
+        return ctypes.string_at(out, size)  # one copy (``out.raw[:size]`` makes two)
     table = memoryview(buf).cast("B").cast("d")
     flat = [table[r * width + j] for r in rows for j in perm]
     return csv_text(Rows(flat, width)).encode()

@@ -161,8 +161,31 @@ static const uint64_t POW10[20] = {
     10000000000000ull, 100000000000000ull, 1000000000000000ull, 10000000000000000ull,
     100000000000000000ull, 1000000000000000000ull, 10000000000000000000ull};
 
+/* "00" .. "99" */
+static const char DIGIT_PAIRS[201] =
+    "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+    "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+    "8081828384858687888990919293949596979899";
+
+/* The n decimal digits of v (v < 10^n, n even, n <= 8) into out, leading zeros kept. */
+static void digits_u32(uint32_t v, int n, char *out) {
+    for (int i = n - 2; i >= 0; i -= 2) {
+        memcpy(out + i, DIGIT_PAIRS + 2 * (v % 100), 2);
+        v /= 100;
+    }
+}
+
 #if defined(__SIZEOF_INT128__)
 __extension__ typedef unsigned __int128 u128;
+
+/* 5^0 .. 5^27, the powers of 5 below 2^64 */
+static const uint64_t POW5[28] = {
+    1ull, 5ull, 25ull, 125ull, 625ull, 3125ull, 15625ull, 78125ull, 390625ull, 1953125ull,
+    9765625ull, 48828125ull, 244140625ull, 1220703125ull, 6103515625ull, 30517578125ull,
+    152587890625ull, 762939453125ull, 3814697265625ull, 19073486328125ull,
+    95367431640625ull, 476837158203125ull, 2384185791015625ull, 11920928955078125ull,
+    59604644775390625ull, 298023223876953125ull, 1490116119384765625ull,
+    7450580596923828125ull};
 
 /* 10^q as a 128-bit integer, q <= 38. */
 static u128 pow10_128(int q) {
@@ -188,8 +211,7 @@ static int digits17(uint64_t m, int e, uint64_t *digits, int *exp10) {
         u128 q, num, den;
         if (p >= 0) {
             if (p > 32) return 0;
-            u128 five = 1;
-            for (int i = 0; i < p; i++) five *= 5;
+            u128 five = p <= 27 ? (u128)POW5[p] : (u128)POW5[27] * POW5[p - 27];  /* 5^p */
             num = (u128)m * five;           /* < 2^53 5^32 < 2^128 */
             int shift = p + e;              /* m 2^e 10^p = num 2^shift */
             if (shift >= 0) {
@@ -251,8 +273,11 @@ static int format_17g(double v, char *out, size_t room) {
 #else
     return snprintf(out, room, "%.17g", v);
 #endif
-    char dig[17];
-    for (int i = 16; i >= 0; i--) { dig[i] = (char)('0' + d % 10); d /= 10; }
+    char dig[17];                            /* d < 10^17: 1 + 8 + 8 digits */
+    const uint64_t high = d / 100000000ull;  /* < 10^9 */
+    dig[0] = (char)('0' + high / 100000000ull);
+    digits_u32((uint32_t)(high % 100000000ull), 8, dig + 1);
+    digits_u32((uint32_t)(d % 100000000ull), 8, dig + 9);
     int n = 17;
     while (n > 1 && dig[n - 1] == '0') n--;  /* %g drops trailing zeros */
     int pos = 0;
