@@ -152,3 +152,22 @@ def test_a_stream_writes_the_kept_rows_in_output_order(tmp_path):
     b.close()
     assert a.rows == b.rows == len(range(40 + (-40) % 3, n + 40, 3)) + 1
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_a_stream_of_every_row_writes_the_formatters_bytes(tmp_path):
+    """``CsvStream.write_table`` of every row (the C formatter's output written from its
+    memory map) appends exactly ``csv_rows``' bytes of each chunk after the header."""
+    values = _doubles(300, seed=11)
+    width = 3
+    buf, n = _table(values, width)
+    perm = [1, 2, 0]
+    s = recording.CsvStream(tmp_path / "s.csv", ["a", "b", "c"])
+    table = memoryview(buf).cast("B").cast("d")
+    expected = b"a,b,c\n"
+    for first, count in ((0, 7), (7, n - 7)):
+        chunk = (ctypes.c_double * (count * width))(*table[first * width:(first + count) * width])
+        s.write_table(chunk, count, width, perm, first)
+        expected += _python_bytes(chunk, width, perm, range(count))
+    s.close()
+    assert s.rows == n
+    assert (tmp_path / "s.csv").read_bytes() == expected

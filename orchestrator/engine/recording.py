@@ -109,23 +109,38 @@ def csv_rows(buf, width, perm, rows):
     ``buf`` (``width`` doubles to a row), columns in the storage order ``perm``, as the
     UTF-8 bytes of :func:`csv_text`: formatted in C by the compiled step loop's library
     (``steploop.c``, ``phri_csv_rows``) when it is available, else by :func:`csv_text`."""
-    n = len(rows)
-    if n == 0 or width == 0:
+    if len(rows) == 0 or width == 0:
         return b""
-    fn = steploop.csv_function()
-    if fn is not None:
-        cap = n * (width * CSV_FIELD_MAX + 1)
-        out = ctypes.create_string_buffer(cap)
-        perm_c = (ctypes.c_int64 * width)(*perm)
-        rows_c = rows if isinstance(rows, ctypes.Array) else (ctypes.c_int64 * n)(*rows)
-        size = fn(ctypes.addressof(buf), width, ctypes.addressof(perm_c),
-                  ctypes.addressof(rows_c), n, ctypes.addressof(out), cap)
-        if size < 0:  # cannot happen with the room above: a bug
-            raise RuntimeError("phri_csv_rows: the output buffer is too small")
-        return ctypes.string_at(out, size)  # one copy (``out.raw[:size]`` makes two)
+    formatted = _c_csv_rows(buf, width, perm, rows)
+    if formatted is not None:
+        out, size = formatted
+        return out[:size]
     table = memoryview(buf).cast("B").cast("d")
     flat = [table[r * width + j] for r in rows for j in perm]
     return csv_text(Rows(flat, width)).encode()
+
+
+def _c_csv_rows(buf, width, perm, rows):
+    """(an anonymous memory map, the bytes ``phri_csv_rows`` wrote at its start) for
+    :func:`csv_rows`, or None without the compiled library. A memory map: its pages are
+    zero until written, so the room for the longest fields costs no page that is not
+    written (a zeroed buffer of that room took longer than the formatting), and its
+    bytes go to a file without a copy (``CsvStream.write_table``)."""
+    import mmap
+
+    fn = steploop.csv_function()
+    if fn is None:
+        return None
+    n = len(rows)
+    cap = n * (width * CSV_FIELD_MAX + 1)
+    out = mmap.mmap(-1, cap)
+    perm_q = array("q", perm)
+    rows_q = rows if isinstance(rows, array) and rows.typecode == "q" else array("q", rows)
+    size = fn(ctypes.addressof(buf), width, perm_q.buffer_info()[0], rows_q.buffer_info()[0],
+              n, ctypes.addressof(ctypes.c_char.from_buffer(out)), cap)
+    if size < 0:  # cannot happen with the room above: a bug
+        raise RuntimeError("phri_csv_rows: the output buffer is too small")
+    return out, size
 
 
 CSV_FIELD_MAX = 32  # bytes one field takes at most in phri_csv_rows (steploop.c's constant)
@@ -322,7 +337,14 @@ class CsvStream:
         the storage order; ``perm``: the storage column of each output column), absolute
         rows ``first``, ``first + 1``, ...: the bytes :meth:`write` writes for them."""
         idx = kept(first, n, self.every, self.final_row) if self.every > 1 else range(n)
-        self._write(csv_rows(buf, width, perm, idx), len(idx))
+        formatted = _c_csv_rows(buf, width, perm, idx) if len(idx) and width else None
+        if formatted is None:
+            self._write(csv_rows(buf, width, perm, idx), len(idx))
+            return
+        out, size = formatted
+        with memoryview(out) as view:
+            self._write(view[:size], len(idx))
+        out.close()
 
     def _write(self, data, n_rows):
         self._fh.write(data)
