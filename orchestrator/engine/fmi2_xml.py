@@ -17,17 +17,29 @@ FMI 3.0 FMUs are read by fmpy (``FMUModel``).
 
 
 class _Record:
-    """Attributes set from keywords over the class's ``DEFAULTS`` (lists copied)."""
+    """Attributes set from keywords over the class's ``DEFAULTS`` (lists copied).
+
+    Set in the instance's ``__dict__`` at once (a model variable has some 45 of them, and
+    a modelDescription hundreds of variables): what ``setattr`` one by one sets on these
+    classes, which have no descriptors among the names of their ``DEFAULTS``."""
 
     DEFAULTS = {}
+    _LISTS = ()  # the names of DEFAULTS whose default is a list (copied per instance)
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls._LISTS = tuple(k for k, v in cls.DEFAULTS.items() if isinstance(v, list))
 
     def __init__(self, **values):
-        for key, default in self.DEFAULTS.items():
-            setattr(self, key, list(default) if isinstance(default, list) else default)
-        for key, value in values.items():
-            if key not in self.DEFAULTS:
-                raise TypeError(f"{type(self).__name__}: unexpected attribute {key!r}")
-            setattr(self, key, value)
+        d = self.__dict__
+        d.update(self.DEFAULTS)
+        for key in self._LISTS:
+            d[key] = list(self.DEFAULTS[key])
+        if values:
+            for key in values:
+                if key not in self.DEFAULTS:
+                    raise TypeError(f"{type(self).__name__}: unexpected attribute {key!r}")
+            d.update(values)
 
     def __repr__(self):
         name = getattr(self, "name", None) or getattr(self, "modelIdentifier", None)

@@ -213,12 +213,45 @@ def _shallow(obj):
 # ---------------------------------------------------------------------------
 # reading
 
+class _Refused(Exception):
+    """An entity declaration or an external reference met by :func:`_declares_none`."""
+
+
+def _refuse(*args):
+    raise _Refused
+
+
+def _declares_none(data):
+    """True when ``data`` is well-formed XML that declares no entity (parsed or not) and
+    refers to no external entity: expat in C with only the handlers defusedxml's parser
+    refuses these with (``forbid_entities``, ``forbid_external``) and no handler per
+    element."""
+    from xml.parsers import expat
+
+    parser = expat.ParserCreate()
+    parser.EntityDeclHandler = parser.UnparsedEntityDeclHandler = _refuse
+    parser.ExternalEntityRefHandler = _refuse
+    try:
+        parser.Parse(data, True)
+    except (_Refused, expat.ExpatError, LookupError, UnicodeError, ValueError, TypeError):
+        return False
+    return True
+
+
 def parse_xml_bytes(data, where):
     """Parse untrusted XML: no DTD entities, no external references (defusedxml).
 
     Entity declarations are what entity-expansion ("billion laughs") and external
     entity (XXE) attacks need; SSP and FMI files never need them, so any is refused.
+
+    A document that :func:`_declares_none` is then parsed by ElementTree's parser in C
+    (defusedxml's calls Python for every element, several times slower); every other
+    one, and one the C parser refuses, by defusedxml's, which refuses it as before, with
+    the same message.
     """
+    if _declares_none(data):
+        with contextlib.suppress(ET.ParseError, LookupError, UnicodeError, ValueError):
+            return ET.fromstring(data)
     try:
         return DefusedET.fromstring(data, forbid_dtd=False, forbid_entities=True,
                                     forbid_external=True)
