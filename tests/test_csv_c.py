@@ -156,10 +156,12 @@ def test_a_stream_writes_the_kept_rows_in_output_order(tmp_path):
 
 def test_a_stream_of_every_row_writes_the_formatters_bytes(tmp_path):
     """``CsvStream.write_table`` of every row (the C formatter's output written from its
-    memory map) appends exactly ``csv_rows``' bytes of each chunk after the header."""
+    memory map, a block of rows at a time) appends exactly ``csv_rows``' bytes of each
+    chunk after the header."""
     values = _doubles(300, seed=11)
     width = 3
     buf, n = _table(values, width)
+    assert n - 7 > recording.CSV_BLOCK_ROWS  # the second chunk takes more than one block
     perm = [1, 2, 0]
     s = recording.CsvStream(tmp_path / "s.csv", ["a", "b", "c"])
     table = memoryview(buf).cast("B").cast("d")

@@ -120,30 +120,32 @@ def csv_rows(buf, width, perm, rows):
     return csv_text(Rows(flat, width)).encode()
 
 
-def _c_csv_rows(buf, width, perm, rows):
+def _c_csv_rows(buf, width, perm, rows, out=None):
     """(an anonymous memory map, the bytes ``phri_csv_rows`` wrote at its start) for
-    :func:`csv_rows`, or None without the compiled library. A memory map: its pages are
-    zero until written, so the room for the longest fields costs no page that is not
-    written (a zeroed buffer of that room took longer than the formatting), and its
-    bytes go to a file without a copy (``CsvStream.write_table``)."""
+    :func:`csv_rows`, or None without the compiled library; ``out``: the memory map to
+    write into (room for ``len(rows)`` rows of the longest fields), else a new one. A
+    memory map: its pages are zero until written, so the room for the longest fields
+    costs no page that is not written (a zeroed buffer of that room took longer than the
+    formatting), and its bytes go to a file without a copy (``CsvStream.write_table``)."""
     import mmap
 
     fn = steploop.csv_function()
     if fn is None:
         return None
     n = len(rows)
-    cap = n * (width * CSV_FIELD_MAX + 1)
-    out = mmap.mmap(-1, cap)
+    if out is None:
+        out = mmap.mmap(-1, n * (width * CSV_FIELD_MAX + 1))
     perm_q = array("q", perm)
     rows_q = rows if isinstance(rows, array) and rows.typecode == "q" else array("q", rows)
     size = fn(ctypes.addressof(buf), width, perm_q.buffer_info()[0], rows_q.buffer_info()[0],
-              n, ctypes.addressof(ctypes.c_char.from_buffer(out)), cap)
+              n, ctypes.addressof(ctypes.c_char.from_buffer(out)), len(out))
     if size < 0:  # cannot happen with the room above: a bug
         raise RuntimeError("phri_csv_rows: the output buffer is too small")
     return out, size
 
 
 CSV_FIELD_MAX = 32  # bytes one field takes at most in phri_csv_rows (steploop.c's constant)
+CSV_BLOCK_ROWS = 256  # rows a stream formats at once (CsvStream.write_table)
 
 
 def nan_buffer(n):
@@ -320,6 +322,7 @@ class CsvStream:
         self.every = int(every)
         self.final_row = final_row
         self.rows = 0  # rows written
+        self._room = None  # the C formatter's buffer (write_table)
         self._fh = open(self.path, "wb")  # noqa: SIM115
         self._fh.write(csv_header(self.columns).encode())
         self._fh.flush()
@@ -335,16 +338,31 @@ class CsvStream:
     def write_table(self, buf, n, width, perm, first):
         """The first ``n`` rows of the ctypes table ``buf`` (``width`` doubles to a row,
         the storage order; ``perm``: the storage column of each output column), absolute
-        rows ``first``, ``first + 1``, ...: the bytes :meth:`write` writes for them."""
-        idx = kept(first, n, self.every, self.final_row) if self.every > 1 else range(n)
-        formatted = _c_csv_rows(buf, width, perm, idx) if len(idx) and width else None
-        if formatted is None:
+        rows ``first``, ``first + 1``, ...: the bytes :meth:`write` writes for them. In C,
+        ``CSV_BLOCK_ROWS`` rows at a time into one buffer kept for the stream (the same
+        few pages written over, whatever the chunk's length)."""
+        idx = kept(first, n, self.every, self.final_row) if self.every > 1 \
+            else array("q", range(n))
+        if not len(idx) or not width or steploop.csv_function() is None:
             self._write(csv_rows(buf, width, perm, idx), len(idx))
             return
-        out, size = formatted
-        with memoryview(out) as view:
-            self._write(view[:size], len(idx))
-        out.close()
+        room = CSV_BLOCK_ROWS * (width * CSV_FIELD_MAX + 1)
+        if self._room is None or len(self._room) < room:
+            import mmap
+
+            self._release_room()
+            self._room = mmap.mmap(-1, room)
+        with memoryview(self._room) as view:
+            for lo in range(0, len(idx), CSV_BLOCK_ROWS):
+                _, size = _c_csv_rows(buf, width, perm, idx[lo:lo + CSV_BLOCK_ROWS],
+                                      self._room)
+                self._fh.write(view[:size])
+        self._write(b"", len(idx))
+
+    def _release_room(self):
+        if self._room is not None:
+            self._room.close()
+            self._room = None
 
     def _write(self, data, n_rows):
         self._fh.write(data)
@@ -352,6 +370,7 @@ class CsvStream:
         self.rows += n_rows
 
     def close(self):
+        self._release_room()
         if not self._fh.closed:
             self._fh.close()
 
