@@ -236,8 +236,7 @@ def metrics_in_c(time, x, x_des, v, F_h, F_r, *, sums):
     if any(len(c) != n for c in cols):
         raise ValueError("metrics need columns of one length")
     out = array("d", bytes(8 * N_SUMS))
-    if sums(*(c.buffer_info()[0] for c in cols), n, out.buffer_info()[0]) != 0:
-        raise MemoryError("phri_metric_sums: no memory for the terms of the sums")
+    sums(*(c.buffer_info()[0] for c in cols), n, out.buffer_info()[0])
     t = cols[0]
     return _from_sums(out, t[-1] - t[0])
 
