@@ -24,8 +24,8 @@ libcosim's parser matches prefixed element names literally. Archives are
 extracted with ``orchestrator.engine.archive.safe_extract``: no absolute paths, no
 ``..``, no links, bounded size and member count, no zip bombs, corrupt members refused.
 XML (SSD, SSV, and FMUs' modelDescription.xml in ``orchestrator.engine.fmu``) is parsed
-with defusedxml by ``parse_xml_bytes``: DTD entities and external references are
-refused. See docs/security.md.
+with defusedxml's refusals by ``parse_xml_bytes``: DTD entities and external references
+are refused. See docs/security.md.
 """
 
 import contextlib
