@@ -90,14 +90,19 @@ def test_steady_state_gain_matches_scipy_dare(M, Ts, R_v, R_w, W_x, W_v):
 
 
 def _matmul_by_index(a, b):
-    """linalg.matmul as it was written first: sum() over a generator, index by index."""
-    return [[sum(a[i][k] * b[k][j] for k in range(len(b))) for j in range(len(b[0]))]
-            for i in range(len(a))]
+    """The product the C twins compute: index by index, each element a running sum from
+    0.0 in index order k."""
+    out = [[0.0] * len(b[0]) for _ in a]
+    for i in range(len(a)):
+        for j in range(len(b[0])):
+            for k in range(len(b)):
+                out[i][j] += a[i][k] * b[k][j]
+    return out
 
 
 def test_matmul_is_bit_for_bit_the_index_by_index_sum():
-    """The map-based product adds the same products in the same order (the C twins
-    reproduce that sum), including signed zeros, infinities and NaN."""
+    """The product adds the same products in the same order as the C twins, including
+    signed zeros, infinities and NaN."""
     import random
     import struct
 
@@ -118,6 +123,14 @@ def test_matmul_is_bit_for_bit_the_index_by_index_sum():
             [[struct.pack("<d", x) for x in row] for row in ref]
     with pytest.raises(ValueError, match="matmul"):
         linalg.matmul([[1.0, 2.0]], [[1.0], [2.0], [3.0]])
+
+
+def test_matmul_rounds_as_a_plain_running_sum_under_every_interpreter():
+    """1 + 1e100 + 1 - 1e100: a running sum loses both ones (0.0); a compensated sum (CPython
+    3.12's sum()) keeps them (2.0), and the gains would then depend on the interpreter."""
+    from controller_fmu.core import linalg
+
+    assert linalg.matmul([[1.0, 1e100, 1.0, -1e100]], [[1.0]] * 4) == [[0.0]]
 
 
 @pytest.mark.parametrize("M, Ts, R_v, R_w, W_x, W_v", GAIN_CASES[:5])

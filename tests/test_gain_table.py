@@ -13,26 +13,10 @@ def _inputs(p):
     return observer.model_inputs(p.M, p.Ts, p.R_v, p.R_w, p.W_x, p.W_v)
 
 
-# the table holds the bits of the interpreter that computed it: where sum() adds otherwise
-# (CPython 3.12's is compensated) it is not used, and there is nothing to compare
-same_sum = pytest.mark.skipif(
-    observer.sum_probe() != observer.SUM_PROBE,
-    reason="sum() adds otherwise here than where gains.py was computed: the table is unused")
-
-
-@same_sum
 def test_the_shipped_table_is_current():
     assert gain_table.main([]) == 0, "run python -m doctools.gain_table --write"
 
 
-def test_the_table_is_unused_where_sum_adds_otherwise(monkeypatch):
-    assert observer.shipped_gains() == (
-        dict(observer.GAINS) if observer.sum_probe() == observer.SUM_PROBE else {})
-    monkeypatch.setattr(observer, "SUM_PROBE", observer.sum_probe() + 1.0)
-    assert observer.shipped_gains() == {}
-
-
-@same_sum
 def test_the_shipped_gain_is_the_iterations_result_to_the_bit():
     p = ControllerParams()
     K, P_prior, P_post, iterations = observer.steady_state_gain(*_inputs(p))
@@ -53,11 +37,10 @@ def no_iteration(monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(observer, "steady_state_gain", counted)
-    monkeypatch.setattr(observer, "_GAIN_CACHE", observer.shipped_gains())
+    monkeypatch.setattr(observer, "_GAIN_CACHE", dict(observer.GAINS))
     return calls
 
 
-@same_sum
 def test_a_default_controller_takes_the_shipped_gain_without_iterating(no_iteration):
     c = HapticController(ControllerParams())
     assert no_iteration == []
@@ -76,7 +59,6 @@ def test_other_parameters_iterate_and_never_take_the_default_gain(no_iteration):
     assert len(no_iteration) == 1  # then cached in the process
 
 
-@same_sum
 def test_a_full_cache_keeps_the_shipped_gains(no_iteration, monkeypatch):
     monkeypatch.setattr(observer, "_GAIN_CACHE_SIZE", 2)
     for r_v in (3e-5, 4e-5, 5e-5):

@@ -5,18 +5,26 @@ interpreter, so it cannot depend on numpy. The observer is 3x3 and the predictor
 2x2; these few helpers are all it needs.
 """
 
-
 from operator import mul
 
 
+def dot(row, column):
+    """The products row[k] * column[k] (two sequences of one length) added one by one from
+    0.0 in index order k, as the C twins add them. Not ``sum()``: from CPython 3.12 on it
+    compensates its rounding errors, and the gains would then depend on the interpreter."""
+    total = 0.0
+    for product in map(mul, row, column):
+        total += product
+    return total
+
+
 def matmul(a, b):
-    """Matrix product a @ b: element (i, j) is ``sum()`` of a[i][k] * b[k][j] in index order
-    k (the products and the sum the C twins reproduce), the products made by ``map``."""
+    """Matrix product a @ b: element (i, j) is ``dot`` of row i of a and column j of b."""
     n = len(b)
     if any(len(row) != n for row in a):
         raise ValueError(f"matmul: rows of {[len(r) for r in a]} elements against {n} rows")
     columns = list(zip(*b, strict=True))
-    return [[sum(map(mul, row, column)) for column in columns] for row in a]
+    return [[dot(row, column) for column in columns] for row in a]
 
 
 def transpose(a):

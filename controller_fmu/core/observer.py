@@ -13,7 +13,7 @@ P = (I - K C) P (docs/thesis-reading.md).
 """
 
 from .errors import ControllerParameterError
-from .gains import GAINS, SUM_PROBE
+from .gains import GAINS
 from .linalg import add, identity, matmul, scale, sub, transpose
 
 
@@ -76,25 +76,11 @@ def gain_key(A, C, Q, R):
     return (tuple(map(tuple, A)), tuple(map(tuple, C)), tuple(map(tuple, Q)), R)
 
 
-def sum_probe():
-    """What ``sum()`` makes of four floats that a plain running sum loses (0.0) and a
-    compensated one keeps (2.0, CPython 3.12 on): the iteration's products add with
-    ``sum()``, so its bits depend on it."""
-    return sum((1.0, 1e100, 1.0, -1e100))
-
-
-def shipped_gains():
-    """The shipped gains (``gains.py``), where ``sum()`` adds as it did where they were
-    computed; else none (the iteration runs)."""
-    return dict(GAINS) if sum_probe() == SUM_PROBE else {}
-
-
 # Steady-state gains already computed, keyed by the model: building a controller (every
 # FMU instantiation and reset, every batch run) then skips the Riccati iteration, which
 # costs milliseconds. The values are the ones the iteration returns; those of the default
 # parameters are shipped (GAINS), the others are computed once per process.
-_SHIPPED = shipped_gains()
-_GAIN_CACHE = dict(_SHIPPED)
+_GAIN_CACHE = dict(GAINS)
 _GAIN_CACHE_SIZE = 256
 
 
@@ -106,7 +92,7 @@ def _cached_gain(A, C, Q, R):
         hit = (tuple(K), tuple(map(tuple, P_prior)), tuple(map(tuple, P_post)), iterations)
         if len(_GAIN_CACHE) >= _GAIN_CACHE_SIZE:
             _GAIN_CACHE.clear()
-            _GAIN_CACHE.update(_SHIPPED)
+            _GAIN_CACHE.update(GAINS)
         _GAIN_CACHE[key] = hit
     K, P_prior, P_post, iterations = hit
     return list(K), [list(r) for r in P_prior], [list(r) for r in P_post], iterations

@@ -3,8 +3,7 @@
  * Every expression keeps the Python one's operand order and grouping (Python
  * evaluates a + b + c as (a + b) + c, as C does), min/max are written as the
  * comparisons Python's make, and sums over matrix rows add from 0.0 in index order
- * like linalg.matmul's sum() (with CPython >= 3.12's compensated float sum when the
- * building Python has it, PHRC_COMPENSATED_SUM). See haptic_controller.h.
+ * like linalg.dot. See haptic_controller.h.
  */
 #include "haptic_controller.h"
 
@@ -15,53 +14,17 @@
 
 #include "phri_controller_generated.h"
 
-/* -- linalg.py: sum() over a row ------------------------------------------- */
-
-typedef struct {
-    double s, c;
-    int n;
-} Sum;
-
-static void sum_add(Sum *a, double x)
-{
-    if (a->n++ == 0) { /* sum() starts from the int 0: 0 + x is 0.0 + x */
-        a->s = 0.0 + x;
-        return;
-    }
-#if PHRC_COMPENSATED_SUM
-    /* CPython >= 3.12 (bltinmodule.c): Neumaier's improved Kahan-Babuska summation */
-    double t = a->s + x;
-    if (fabs(a->s) >= fabs(x))
-        a->c += (a->s - t) + x;
-    else
-        a->c += (x - t) + a->s;
-    a->s = t;
-#else
-    a->s = a->s + x;
-#endif
-}
-
-static double sum_result(const Sum *a)
-{
-    if (a->n == 0)
-        return 0.0;
-#if PHRC_COMPENSATED_SUM
-    if (a->c != 0.0 && isfinite(a->c))
-        return a->s + a->c;
-#endif
-    return a->s;
-}
-
-/* out (ra x cb) = a (ra x ca) @ b (ca x cb), row-major, like linalg.matmul */
+/* out (ra x cb) = a (ra x ca) @ b (ca x cb), row-major, like linalg.matmul: each
+ * element the products added one by one from 0.0 in index order (linalg.dot) */
 static void matmul(const double *a, int ra, int ca, const double *b, int cb, double *out)
 {
     double tmp[9];
     for (int i = 0; i < ra; i++)
         for (int j = 0; j < cb; j++) {
-            Sum s = {0.0, 0.0, 0};
+            double total = 0.0;
             for (int k = 0; k < ca; k++)
-                sum_add(&s, a[i * ca + k] * b[k * cb + j]);
-            tmp[i * cb + j] = sum_result(&s);
+                total += a[i * ca + k] * b[k * cb + j];
+            tmp[i * cb + j] = total;
         }
     memcpy(out, tmp, (size_t)(ra * cb) * sizeof(double));
 }

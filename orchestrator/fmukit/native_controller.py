@@ -17,10 +17,8 @@ defaults (exact hexadecimal doubles), units and rules from
 ``controller_fmu.core.params.PARAMETERS``; the rule table ``fuzzy.RULES``; the
 Riccati tolerance and iteration limit (``steady_state_gain``'s defaults); the
 plausibility limits of the inputs (controller.py), ``MIN_TS``/``MAX_TS``,
-``MAX_SAMPLES_PER_STEP`` (slave.py) and the shell's time tolerance; the value
-references of the slave; and whether the building Python's ``sum()`` of floats is
-compensated (CPython >= 3.12), since the Riccati iteration's matrix products add
-with ``sum()``.
+``MAX_SAMPLES_PER_STEP`` (slave.py) and the shell's time tolerance; and the value
+references of the slave.
 
 ``modelDescription.xml`` is the pythonfmu slave's own description
 (``HapticControllerSlave.to_xml()``) with the model identifier, GUID and
@@ -31,7 +29,6 @@ and the description. The FMU is also a source-code FMU (``sources/`` and
 """
 
 import inspect
-import sys
 from pathlib import Path
 
 from .native import NativeBuildError, NativeFMU, build_native_fmu, c_double, c_string
@@ -115,8 +112,6 @@ def generated_header(guid):
         "#define PHRI_CONTROLLER_GENERATED_H",
         f"#define PHRC_MODEL_IDENTIFIER {c_string(MODEL_IDENTIFIER)}",
         f"#define PHRC_GUID {c_string(guid)}",
-        "/* sum() of floats is compensated (Neumaier) from CPython 3.12 on */",
-        f"#define PHRC_COMPENSATED_SUM {int(sys.version_info >= (3, 12))}",
         f"#define PHRC_RICCATI_TOL ({c_double(tol)})",
         f"#define PHRC_RICCATI_MAX_ITER {int(max_iter)}L",
         f"#define PHRC_MIN_TS ({c_double(params_module.MIN_TS)})",
