@@ -7,9 +7,10 @@ whole processes: wall time, CPU time and peak RSS, in alternating pairs.
 For each FMU set (both native FMUs; both Python FMUs) the configured system (scenario1,
 VIC+IFC, seed 0) is exported once as an ``.ssp`` (``orchestrator.run(export_ssp=...)``),
 then, after one untimed warm-up of each (our bytecode compiled, the files cached), the
-pairs run back to back: ``python -m orchestrator.cli run --system SSP --out DIR`` (CSV
-only, streamed) and ``ecos simulate --path SSP`` (the ``ecos`` binary of PyPI ``ecospy``,
-which writes its CSV into its working directory), both to 12 s with h = 10 ms. Each
+pairs run back to back: ``phri-cosim run --system SSP --out DIR`` (CSV only, streamed; the
+console script as pip writes it, ``CONSOLE_SCRIPT``, the checkout by PYTHONPATH) and ``ecos
+simulate --path SSP`` (the ``ecos`` binary of PyPI ``ecospy``, which writes its CSV into its
+working directory), both to 12 s with h = 10 ms. Each
 figure is taken by ``os.wait4`` on the child: wall from start to exit, user + system CPU,
 ``ru_maxrss``. The ratio of a pair is ours / Ecos's; the figure reported is the median
 over the pairs. ``--baseline CHECKOUT`` times another checkout's run of the same system
@@ -81,11 +82,30 @@ def ecos_binary(workdir):
     return exe
 
 
+# what pip writes for the console script ``phri-cosim`` (pyproject.toml's entry point): the
+# command a user types, with the checkout taken from PYTHONPATH, so a baseline checkout
+# runs the same way
+CONSOLE_SCRIPT = """#!{python}
+import sys
+from orchestrator.cli import run_cli
+if __name__ == '__main__':
+    sys.exit(run_cli())
+"""
+
+
+def console_script(workdir):
+    """``phri-cosim``'s console script for this interpreter, written into ``workdir``."""
+    path = Path(workdir) / "phri-cosim"
+    path.write_text(CONSOLE_SCRIPT.format(python=sys.executable), encoding="utf-8")
+    path.chmod(0o755)
+    return path
+
+
 def commands(workdir, ssp, ecos, stop):
     ours_out = Path(workdir) / "ours"
     ecos_dir = Path(workdir) / "ecos_out"
     ecos_dir.mkdir(exist_ok=True)
-    ours = [sys.executable, "-m", "orchestrator.cli", "run", "--system", str(ssp),
+    ours = [str(console_script(workdir)), "run", "--system", str(ssp),
             "--scenario", "scenario1", "--controller", "VIC+IFC", "--out", str(ours_out)]
     if stop != 12.0:
         ours += ["--stop-time", repr(stop)]
