@@ -313,3 +313,26 @@ def test_run_jsons_git_status_never_writes_the_checkouts_index(tmp_path, monkeyp
     got = record._git_of(record._start_git_status())
     assert got is not None and got["dirty"] is False
     assert index.stat().st_mtime_ns == before  # no refresh: no lock taken
+
+
+def test_a_scenario_name_is_read_once_a_scenario_file_every_time(tmp_path, monkeypatch):
+    """The configuration and the run's id read a shipped scenario once per process; a
+    scenario file is read again each time (it may change between runs of one process)."""
+    import plant_fmu.core
+    from orchestrator.study import api
+
+    api._text_scenario.cache_clear()
+    calls = []
+    real = plant_fmu.core.load_scenario
+    monkeypatch.setattr(plant_fmu.core, "load_scenario",
+                        lambda spec, **k: calls.append(spec) or real(spec, **k))
+    first = api._load_scenario("scenario1")
+    assert api._load_scenario("scenario1") is first
+    assert api._scenario_duration("scenario1") == first.duration
+    assert calls == ["scenario1"]
+    path = tmp_path / "mine.toml"
+    path.write_text('name = "mine"\nduration = 2.0\nwaypoints = [[0.0, 0.0], [1.0, 0.1]]\n')
+    assert api._scenario_duration(str(path)) == 2.0
+    path.write_text('name = "mine"\nduration = 3.5\nwaypoints = [[0.0, 0.0], [1.0, 0.1]]\n')
+    assert api._scenario_duration(str(path)) == 3.5
+    assert calls == ["scenario1", str(path), str(path)]

@@ -252,21 +252,26 @@ class Configured:
     config: dict = field(default_factory=dict)
 
 
-def _scenario_duration(scenario):
-    """The scenario's duration; a name or a text is parsed once per process (a batch host
-    configures the same scenarios over and over), a file path every time."""
-    if os.path.isfile(scenario):
-        from plant_fmu.core import load_scenario
+def _load_scenario(scenario):
+    """The ``plant_fmu.core.Scenario`` of a scenario value; a name or a text is parsed once
+    per process (a batch host configures the same scenarios over and over, and a run's id
+    reads the one its configuration read), a file path every time."""
+    if isinstance(scenario, str) and not os.path.isfile(scenario):
+        return _text_scenario(scenario)
+    from plant_fmu.core import load_scenario
 
-        return load_scenario(scenario, toml_loads=startup_cache.toml_loads).duration
-    return _text_duration(scenario)
+    return load_scenario(scenario, toml_loads=startup_cache.toml_loads)
 
 
 @functools.lru_cache(maxsize=256)
-def _text_duration(scenario):
+def _text_scenario(scenario):
     from plant_fmu.core import load_scenario
 
-    return load_scenario(scenario, toml_loads=startup_cache.toml_loads).duration
+    return load_scenario(scenario, toml_loads=startup_cache.toml_loads)  # frozen: shared
+
+
+def _scenario_duration(scenario):
+    return _load_scenario(scenario).duration
 
 
 @translate_core_errors
@@ -379,11 +384,10 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
             algorithm="gauss-seidel", start_time=None, stop_time=None, integration=None,
             input_file=None):
     """The run's id (``orchestrator.study.record``), the same as a batch gives the same run."""
-    from plant_fmu.core import ScenarioError, load_scenario
+    from plant_fmu.core import ScenarioError
 
     try:
-        content = (load_scenario(scenario, toml_loads=startup_cache.toml_loads).to_toml()
-                   if scenario is not None else None)
+        content = _load_scenario(scenario).to_toml() if scenario is not None else None
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value
     parameters = resolved_parameters(controller, params, shipped_system=system is None)
