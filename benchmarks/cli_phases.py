@@ -1,7 +1,8 @@
 """Where one ``phri-cosim run`` of an exported system spends its time, phase by phase, in
 fresh processes (the run in the process itself, ``PHRI_COSIM_FORK=0``):
 
-    python -m benchmarks.cli_phases --system SSP [--runs N] [--json PATH]
+    python -m benchmarks.cli_phases --system SSP [--runs N] [--baseline CHECKOUT]
+                                    [--json PATH]
 
 For each of ``N`` child processes (median reported): the interpreter's start (``python -c
 pass`` and ``python -S -c pass``, timed as whole processes), importing
@@ -10,7 +11,9 @@ and ``orchestrator.engine.master`` with what they import), then ``orchestrator.c
 with its parts: ``configure`` (the system read, the scenario, the pre-flight check),
 ``Master.run`` (instantiation, the steps, the CSV), ``metrics_of`` and ``RunResult.write``
 (metrics.csv, run.json). Wall-clock figures (``time.perf_counter``); on a loaded machine
-compare medians of several runs. Benchmarks print figures; nothing is asserted.
+compare medians of several runs. ``--baseline CHECKOUT`` runs another checkout's process
+after ours in every round: its phases beside ours and the paired ratio, ours / its.
+Benchmarks print figures; nothing is asserted.
 """
 
 import argparse
@@ -69,41 +72,83 @@ def _whole(cmd, env):
     return time.perf_counter() - t
 
 
-def measure(system, runs=9, workdir=None):
-    """{phase: median seconds} over ``runs`` fresh processes (see the module docstring)."""
+def _env(root):
     env = {**os.environ, "PHRI_COSIM_FORK": "0", "PYTHONPATH": os.pathsep.join(
-        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
+        [str(root), *filter(None, [os.environ.get("PYTHONPATH")])])}
     env.pop("PYTHONDONTWRITEBYTECODE", None)  # the bytecode written once, as installed
-    with tempfile.TemporaryDirectory(prefix="phri-bench-phases-", dir=workdir) as tmp:
-        cmd = [sys.executable, "-c", CHILD, "run", "--system", str(system), "--scenario",
-               "scenario1", "--controller", "VIC+IFC", "--out", str(Path(tmp) / "out")]
-        subprocess.run(cmd, env=env, check=True, capture_output=True)  # warm-up
-        rows = []
-        for _ in range(runs):
-            proc = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
-            row = json.loads(proc.stdout.strip().splitlines()[-1])
-            row["python_start_s"] = _whole([sys.executable, "-c", "pass"], env)
-            row["python_start_no_site_s"] = _whole([sys.executable, "-S", "-c", "pass"], env)
-            rows.append(row)
+    return env
+
+
+def _medians(rows):
     keys = [k for k in rows[0] if k != "code"]
-    return {"runs": runs, **{k: statistics.median(r[k] for r in rows) for k in keys}}
+    return {k: statistics.median(r[k] for r in rows) for k in keys}
+
+
+def measure(system, runs=9, workdir=None, baseline=None):
+    """{phase: median seconds} over ``runs`` fresh processes (see the module docstring).
+    ``baseline``: another checkout's root, whose process runs after ours in every round
+    (``baseline``: its medians; ``ratio_to_baseline``: the median of ours / its, paired).
+    The processes run in a temporary folder, so each imports its own checkout."""
+    roots = [ROOT, *([Path(baseline).resolve()] if baseline else [])]
+    envs = [_env(root) for root in roots]
+    with tempfile.TemporaryDirectory(prefix="phri-bench-phases-", dir=workdir) as tmp:
+        cmds = [[sys.executable, "-c", CHILD, "run", "--system", str(Path(system).resolve()),
+                 "--scenario", "scenario1", "--controller", "VIC+IFC", "--out",
+                 str(Path(tmp) / f"out{i}")] for i in range(len(roots))]
+        for cmd, env in zip(cmds, envs, strict=True):  # warm-up
+            subprocess.run(cmd, env=env, check=True, capture_output=True, cwd=tmp)
+        rows = [[] for _ in roots]
+        for _ in range(runs):
+            for cmd, env, got in zip(cmds, envs, rows, strict=True):
+                proc = subprocess.run(cmd, env=env, check=True, capture_output=True,
+                                      text=True, cwd=tmp)
+                row = json.loads(proc.stdout.strip().splitlines()[-1])
+                row["rest"] = row["main_s"] - sum(row.get(k, 0.0) for k in PARTS)
+                row["python_start_s"] = _whole([sys.executable, "-c", "pass"], env)
+                row["python_start_no_site_s"] = _whole([sys.executable, "-S", "-c", "pass"],
+                                                       env)
+                got.append(row)
+    out = {"runs": runs, **_medians(rows[0])}
+    if baseline:
+        out["baseline"] = {"checkout": str(roots[1]), **_medians(rows[1])}
+        out["ratio_to_baseline"] = {
+            k: statistics.median(a[k] / b[k] for a, b in zip(rows[0], rows[1], strict=True))
+            for k in out["baseline"] if k != "checkout"
+            and all(b.get(k, 0) > 0 and k in a for a, b in zip(rows[0], rows[1], strict=True))}
+    return out
+
+
+PARTS = ("configure", "Master.run", "metrics_of", "RunResult.write")
+
+
+def _ms(r):
+    return {k: v * 1e3 for k, v in r.items() if k.endswith("_s") or k in (*PARTS, "rest")}
 
 
 def print_phases(echo, r):
-    ms = {k: v * 1e3 for k, v in r.items() if k.endswith("_s") or k in (
-        "configure", "Master.run", "metrics_of", "RunResult.write")}
-    rest = ms["main_s"] - sum(ms.get(k, 0.0) for k in ("configure", "Master.run", "metrics_of",
-                                                        "RunResult.write"))
-    echo(f"median of {r['runs']} processes, {r['modules']:.0f} modules imported:")
-    echo(f"  interpreter start       {ms['python_start_s']:6.1f} ms (python -S: "
-         f"{ms['python_start_no_site_s']:.1f} ms)")
-    echo(f"  import orchestrator.cli {ms['cli_import_s']:6.1f} ms")
-    echo(f"  the run path's imports  {ms['run_path_imports_s']:6.1f} ms")
-    echo(f"  main                    {ms['main_s']:6.1f} ms:")
-    for k in ("configure", "Master.run", "metrics_of", "RunResult.write"):
-        echo(f"    {k:21s} {ms.get(k, 0.0):6.1f} ms")
-    echo(f"    the rest              {rest:6.1f} ms (flags, the study kind, --out, the "
-         "summary; and imports done on the way)")
+    ms = _ms(r)
+    base = _ms(r["baseline"]) if "baseline" in r else None
+    ratio = r.get("ratio_to_baseline", {})
+
+    def line(label, key, note=""):
+        text = f"  {label:24s}{ms.get(key, 0.0):6.1f} ms"
+        if base is not None:
+            paired = f"{ratio[key]:.2f}" if key in ratio else "  - "
+            text += f"  {base.get(key, 0.0):6.1f} ms  {paired}"
+        echo(text + note)
+
+    echo(f"median of {r['runs']} processes, {r['modules']:.0f} modules imported"
+         + (f"; then the baseline {r['baseline']['checkout']} and ours / its, paired:"
+            if base is not None else ":"))
+    line("interpreter start", "python_start_s",
+         f" (python -S: {ms['python_start_no_site_s']:.1f} ms)")
+    line("import orchestrator.cli", "cli_import_s")
+    line("the run path's imports", "run_path_imports_s")
+    line("main", "main_s", ":")
+    for k in PARTS:
+        line(f"  {k}", k)
+    line("  the rest", "rest", " (flags, the study kind, --out, the summary; and imports "
+         "done on the way)")
 
 
 def main(argv=None):
@@ -112,9 +157,12 @@ def main(argv=None):
     parser.add_argument("--system", required=True, metavar="SSP",
                         help="the exported system (benchmarks.cli_end_to_end.export)")
     parser.add_argument("--runs", type=int, default=9, help="processes (default 9)")
+    parser.add_argument("--baseline", metavar="CHECKOUT",
+                        help="another checkout's root, run after ours in every round "
+                             "(its phases and ours / its, paired)")
     parser.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     args = parser.parse_args(argv)
-    r = measure(args.system, args.runs)
+    r = measure(args.system, args.runs, baseline=args.baseline)
     print_phases(print, r)
     if args.json:
         Path(args.json).write_text(json.dumps(r, indent=2) + "\n")

@@ -327,3 +327,33 @@ def test_cli_phases_splits_one_run(tmp_path, native_plant_fmu, native_controller
                                   "python_start_s", "python_start_no_site_s"))
     assert sum(r[k] for k in parts) < r["main_s"]
     assert r["modules"] > 100
+    assert r["rest"] == pytest.approx(r["main_s"] - sum(r[k] for k in parts))
+
+
+def test_cli_phases_pairs_a_baseline_checkout(tmp_path, native_plant_fmu,
+                                              native_controller_fmu, capsys):
+    """``--baseline CHECKOUT``: the other checkout's process runs in every round, its own
+    code imported (a copy of this checkout whose ``main`` sleeps 50 ms longer), its phases
+    and the paired ratios reported."""
+    import shutil
+
+    from benchmarks import cli_end_to_end, cli_phases
+
+    ssp = cli_end_to_end.export({"plant_native": native_plant_fmu,
+                                 "controller_native": native_controller_fmu}, "native",
+                                tmp_path / "native.ssp")
+    other = tmp_path / "other"
+    for package in ("orchestrator", "controller_fmu", "plant_fmu"):
+        shutil.copytree(cli_phases.ROOT / package, other / package,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    cli = other / "orchestrator" / "cli.py"
+    cli.write_text(cli.read_text().replace(
+        "def main(argv=None):\n", "def main(argv=None):\n    __import__('time').sleep(0.05)\n", 1))
+    out = tmp_path / "phases.json"
+    assert cli_phases.main(["--system", str(ssp), "--runs", "1", "--baseline", str(other),
+                            "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["baseline"]["checkout"] == str(other.resolve())
+    assert r["baseline"]["main_s"] > r["main_s"] + 0.04  # its own main ran, not ours
+    assert 0 < r["ratio_to_baseline"]["main_s"] < 1
+    assert "ours / its, paired" in capsys.readouterr().out
