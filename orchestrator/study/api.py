@@ -256,17 +256,17 @@ def _scenario_duration(scenario):
     """The scenario's duration; a name or a text is parsed once per process (a batch host
     configures the same scenarios over and over), a file path every time."""
     if os.path.isfile(scenario):
-        from plant_fmu.core import load_scenario
+        from plant_fmu.core.scenario_text import read_scenario
 
-        return load_scenario(scenario, toml_loads=startup_cache.toml_loads).duration
+        return read_scenario(scenario, toml_loads=startup_cache.toml_loads)[3]  # its duration
     return _text_duration(scenario)
 
 
 @functools.lru_cache(maxsize=256)
 def _text_duration(scenario):
-    from plant_fmu.core import load_scenario
+    from plant_fmu.core.scenario_text import read_scenario
 
-    return load_scenario(scenario, toml_loads=startup_cache.toml_loads).duration
+    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)[3]  # its duration
 
 
 @translate_core_errors
@@ -342,12 +342,12 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
 def _scenario_file_text(scenario):
     """A scenario file path is read and passed inline (FMUs get no file paths); names and
     inline waypoints go as they are."""
-    from plant_fmu.core import load_scenario
+    from plant_fmu.core.scenario_text import read_scenario
 
     p = Path(scenario)
     if scenario.endswith(".toml") and p.is_file():
         # the file's own errors name it: size, encoding, TOML
-        load_scenario(scenario, toml_loads=startup_cache.toml_loads)
+        read_scenario(scenario, toml_loads=startup_cache.toml_loads)
         return p.read_text(encoding="utf-8")
     return scenario
 
@@ -379,10 +379,11 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
             algorithm="gauss-seidel", start_time=None, stop_time=None, integration=None,
             input_file=None):
     """The run's id (``orchestrator.study.record``), the same as a batch gives the same run."""
-    from plant_fmu.core import ScenarioError, load_scenario
+    from plant_fmu.core.errors import ScenarioError
+    from plant_fmu.core.scenario_text import read_scenario, scenario_toml
 
     try:
-        content = (load_scenario(scenario, toml_loads=startup_cache.toml_loads).to_toml()
+        content = (scenario_toml(*read_scenario(scenario, toml_loads=startup_cache.toml_loads))
                    if scenario is not None else None)
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value

@@ -35,8 +35,8 @@ import re
 import sys
 import time
 
-from controller_fmu.core.params import PARAMETERS as CONTROLLER_PARAMETERS
-from plant_fmu.core.params import PARAMETERS as PLANT_PARAMETERS
+from controller_fmu.core.table import PARAMETERS as CONTROLLER_PARAMETERS
+from plant_fmu.core.table import PARAMETERS as PLANT_PARAMETERS
 
 from ..engine.digest import sha256
 from .controllers import controller_switches

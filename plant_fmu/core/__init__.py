@@ -2,16 +2,34 @@
 
 Shipped inside TableHumanPlant.fmu under a unique name: it imports nothing
 outside itself and the standard library, and only through relative imports.
+
+The names below are imported from their modules when first asked for (a module
+``__getattr__``, PEP 562): ``import plant_fmu.core.table`` to check parameter values
+runs this file, and must not import the whole plant with it.
 """
 
-from .errors import PlantInputError, PlantParameterError, PlantStateError, ScenarioError
-from .params import PARAMETERS, PlantParams
-from .plant import OUTPUT_UNITS, PlantOutputs, TableHumanPlant
-from .rng import SplitMix64
-from .scenario import Scenario, load_scenario, shipped_scenarios
+import importlib
 
-__all__ = [
-    "OUTPUT_UNITS", "PARAMETERS", "PlantInputError", "PlantOutputs", "PlantParameterError",
-    "PlantParams", "PlantStateError", "Scenario", "ScenarioError", "SplitMix64",
-    "TableHumanPlant", "load_scenario", "shipped_scenarios",
-]
+_HOMES = {  # public name -> the module of this package that defines it
+    "PlantInputError": "errors", "PlantParameterError": "errors",
+    "PlantStateError": "errors", "ScenarioError": "errors",
+    "PARAMETERS": "table", "PlantParams": "params",
+    "OUTPUT_UNITS": "plant", "PlantOutputs": "plant", "TableHumanPlant": "plant",
+    "SplitMix64": "rng",
+    "Scenario": "scenario", "load_scenario": "scenario", "shipped_scenarios": "scenario_text",
+}
+
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name):
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{home}", __name__), name)
+    globals()[name] = value  # found once
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *_HOMES})

@@ -10,9 +10,9 @@ classifier's scales, the blend's shares and the partner's gains.
 from dataclasses import dataclass, fields, replace
 
 from ..errors import ControllerParameterError
-from ..params import PARAMETERS as PARAMETERS_1D
 from ..params import ControllerParams
-from ..params import _check as _check_1d
+from ..table import PARAMETERS as PARAMETERS_1D
+from ..table import check as _check_1d
 from .wrench import hand_still_lever
 
 STRATEGIES = ("per-axis", "caster", "classifier", "blend", "partner")

@@ -9,8 +9,8 @@ import math
 from dataclasses import InitVar, dataclass, fields, replace
 
 from ..errors import PlantParameterError
-from ..params import PARAMETERS as PARAMETERS_1D
-from ..params import _check
+from ..table import PARAMETERS as PARAMETERS_1D
+from ..table import check as _check
 from .scenario import load_planar_scenario
 
 PARAMETERS = {

@@ -18,13 +18,12 @@ import tomllib
 from dataclasses import dataclass
 
 from ..errors import ScenarioError
-from ..scenario import (
+from ..scenario import Scenario, load_scenario
+from ..scenario_text import (
     MAX_ABS_POSITION,
     MAX_WAYPOINTS,
     MIN_SEGMENT,
-    Scenario,
     _number,
-    load_scenario,
     scenario_fields,
     shipped_scenarios,
 )
