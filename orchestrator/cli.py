@@ -22,13 +22,11 @@ signals, and maps the outcome to an exit code:
 
 import argparse
 import importlib
-import logging
 import os
 import signal
 import sys
-import traceback
 
-from .engine import watchdog
+from .engine import lazylog, watchdog
 from .engine.errors import ConfigError, PhriCosimError
 
 EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_RUN_FAILED = 1, 2, 3
@@ -122,8 +120,8 @@ def main(argv=None):
     verb = _chosen_verb(argv)  # only its parser: a run does not build (import) the others'
     args = make_parser(VERBS if verb is None else (verb,)).parse_args(argv)
     args.argv = argv  # for a watched run host
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    lazylog.set_up(lazylog.DEBUG if args.verbose else lazylog.WARNING,
+                   "%(levelname)s %(name)s: %(message)s")
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     code = EXIT_INTERNAL
     try:
@@ -176,6 +174,8 @@ def _outcome(args):
         print(f"phri-cosim {args.verb}: terminated", file=sys.stderr)
         return EXIT_TERMINATED
     except Exception:
+        import traceback  # only for a bug's report
+
         traceback.print_exc()
         print(f"phri-cosim {args.verb}: internal error (a bug of phri-cosim, please report it "
               "with the traceback above)", file=sys.stderr)

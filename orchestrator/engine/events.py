@@ -30,13 +30,14 @@ an event at a communication point is that point's row).
 """
 
 import ctypes
-import logging
 import math
+
+from .lazylog import Logger
 
 CLOSE = 1e-12  # relative: an event this close to a communication point is at it
 EVENT, CUT, AFTER = 0, 1, 2  # AFTER: the right limit of an event at the start time
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 KINDS = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 

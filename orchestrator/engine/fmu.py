@@ -24,7 +24,6 @@ FMI 2.0 section 2.1.3 requires.
 import atexit
 import contextlib
 import ctypes
-import logging
 import os
 import threading
 from collections import deque
@@ -32,15 +31,15 @@ from pathlib import Path
 
 from . import fmi2_binding, fmi3_types
 from .errors import FMUError, SystemDescriptionError
+from .lazylog import CRITICAL, DEBUG, ERROR, INFO, WARNING, Logger
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
-_LEVELS = (logging.DEBUG, logging.WARNING, logging.WARNING, logging.ERROR, logging.CRITICAL,
-           logging.INFO)
+_LEVELS = (DEBUG, WARNING, WARNING, ERROR, CRITICAL, INFO)
 INT32 = (-(2**31), 2**31 - 1)
 SSV_TYPE_OF = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
                "Boolean": "Boolean", "String": "String"}
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 _extract_lock = threading.Lock()
 _sinks = {}  # live instance name -> FMUInstance (log messages are routed by instance name)
@@ -144,9 +143,8 @@ def _route_message(env, instance_name, status, category, message):
             inst._log(status, category, message)
         else:
             text = message.decode("utf-8", "replace") if message else ""
-            logging.getLogger("orchestrator.engine.fmu").log(
-                _LEVELS[status] if 0 <= status < len(_LEVELS) else logging.ERROR,
-                "[%s] %s", name, text)
+            log.log(_LEVELS[status] if 0 <= status < len(_LEVELS) else ERROR,
+                    "[%s] %s", name, text)
     except Exception:  # a logger callback must never raise into the FMU
         pass
 
@@ -491,7 +489,7 @@ class FMUInstance:
         self.model = model
         self.name = name
         self.instance_name = _register_sink(name, self)
-        self.logger = logging.getLogger(f"orchestrator.engine.fmu.{name}")
+        self.logger = Logger(f"orchestrator.engine.fmu.{name}")
         self.messages = deque(maxlen=10)  # (status, message) of warnings and worse
         self.logging_on = logging_on
         self.state = "loaded"  # instantiated, error, fatal, freed
@@ -559,7 +557,7 @@ class FMUInstance:
         try:
             text = message.decode("utf-8", "replace") if message else ""
             cat = category.decode("utf-8", "replace") if category else ""
-            level = _LEVELS[status] if 0 <= status < len(_LEVELS) else logging.ERROR
+            level = _LEVELS[status] if 0 <= status < len(_LEVELS) else ERROR
             if status >= 1:
                 self.messages.append((status, text))
             self.logger.log(level, "[%s] %s%s", STATUS[status] if 0 <= status < 6 else status,

@@ -78,7 +78,6 @@ stop time is taken by ``_loop_python`` after the compiled loop's whole steps.
 """
 
 import ctypes
-import logging
 import math
 import time as _time
 
@@ -87,6 +86,7 @@ from .errors import ConfigError, FMUError
 from .fmi3_types import is_fmi3
 from .fmu import FMUInstance
 from .grid import fixed_step_components, n_steps, step_grid  # noqa: F401 (n_steps: re-exported)
+from .lazylog import Logger
 from .model_exchange import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
@@ -104,7 +104,7 @@ DEFAULT_STEP = 0.01  # s, when neither the caller nor the system's DefaultExperi
 NUMERIC = ("Real", "Integer", "Enumeration", "Boolean")
 MAX_RECORDING_BYTES = 2**30  # the preallocated recording table of one run
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 
 def check_algorithm(name):

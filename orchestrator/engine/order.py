@@ -2,11 +2,11 @@
 stepping order and the direct-feedthrough loops (the rules are in
 orchestrator.engine.master's docstring)."""
 
-import logging
 
 from .errors import ConfigError
+from .lazylog import Logger
 
-log = logging.getLogger("orchestrator.engine.master")
+log = Logger("orchestrator.engine.master")
 
 
 def feedthrough_kind(model, output):

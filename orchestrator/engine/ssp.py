@@ -29,7 +29,6 @@ refused. See docs/security.md.
 """
 
 import contextlib
-import logging
 import math
 import os
 import urllib.parse
@@ -41,6 +40,7 @@ from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as DefusedET
 
 from .errors import ConfigError, SystemDescriptionError
+from .lazylog import Logger
 from .records import field, record
 from .units import base_unit_attributes
 
@@ -59,7 +59,7 @@ IMPLEMENTATIONS = ("any", CO_SIMULATION, MODEL_EXCHANGE)  # ssd:Component/@imple
 
 MAX_XML_BYTES = 16 * 2**20
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 for _prefix, _uri in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("osp", OSP_NS)):
     ET.register_namespace(_prefix, _uri)

@@ -21,13 +21,13 @@ compile fails.
 """
 
 import ctypes
-import logging
 import os
 import sys
 import threading
 from pathlib import Path
 
 from .fmi2_binding import machine
+from .lazylog import Logger
 
 # steps per call: Ctrl-C and SIGTERM get through between calls, and a streaming recorder
 # writes its rows out (``recording.CHUNK_ROWS``, the rows it holds between flushes)
@@ -38,7 +38,7 @@ ENV = "PHRI_COSIM_STEP_LOOP"  # "python": always the Python loop
 CFLAGS = ("-std=c11", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra")
 PHASE_SET, PHASE_STEP, PHASE_GET = 0, 1, 2
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 _lock = threading.Lock()
 _loaded = {}  # .so path -> the loaded library

@@ -23,7 +23,7 @@ factor * value + offset (FMI 2.0 ``BaseUnit``; SSP 1.0 ``ssc:BaseUnit`` is the s
 
 import math
 import re
-from typing import NamedTuple
+from collections import namedtuple
 
 BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")  # FMI 2.0 / SSP 1.0 BaseUnit exponents
 
@@ -68,12 +68,12 @@ class UnitError(ValueError):
     """A unit string that does not follow the unit grammar or uses an unknown symbol."""
 
 
-class Unit(NamedTuple):
-    """A parsed unit: SI value = factor * value + offset, dimension = base exponents."""
+class Unit(namedtuple("Unit", "exponents factor offset", defaults=(1.0, 0.0))):
+    """A parsed unit: SI value = factor * value + offset, dimension = base exponents
+    (``exponents``: base unit -> non-zero integer exponent). ``collections.namedtuple``,
+    not ``typing.NamedTuple``: the same tuple without importing ``typing`` on a run's path."""
 
-    exponents: dict  # base unit -> non-zero integer exponent
-    factor: float = 1.0
-    offset: float = 0.0
+    __slots__ = ()
 
     def same_as(self, other, rel_tol=1e-12):
         """True when both units measure the same quantity on the same scale."""

@@ -33,7 +33,6 @@ import contextlib
 import ctypes
 import io
 import json
-import logging
 import math
 import mmap
 import os
@@ -127,7 +126,8 @@ def exit_if_host(code):
     watching process goes on. Elsewhere a no-op."""
     if _board is None:
         return
-    for handler in logging.getLogger().handlers:
+    logging = sys.modules.get("logging")  # not imported: no handler (engine.lazylog)
+    for handler in logging.getLogger().handlers if logging else ():
         with contextlib.suppress(Exception):
             handler.flush()
     for stream in (sys.stdout, sys.stderr):
@@ -253,8 +253,9 @@ def _become_host(tmp, board, pipes, parent, table):
     spool.use(os.path.join(tmp, "rows.f64"), table and table[1])
     old = (sys.stdout, sys.stderr)
     sys.stdout, sys.stderr = (_text_pipe(w) for _, w in pipes)
-    for handler in logging.getLogger().handlers:  # the command line's log lines too
-        if isinstance(handler, logging.StreamHandler) and handler.stream in old:
+    logging = sys.modules.get("logging")  # not imported: no handler yet (engine.lazylog)
+    for handler in logging.getLogger().handlers if logging else ():  # the command line's
+        if isinstance(handler, logging.StreamHandler) and handler.stream in old:  # log lines
             handler.setStream(sys.stderr if handler.stream is old[1] else sys.stdout)
     _board = board
 

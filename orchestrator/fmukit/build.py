@@ -44,7 +44,6 @@ order and timestamps, a GUID derived from the content, ``generationDateAndTime``
 
 import hashlib
 import importlib
-import logging
 import os
 import shutil
 import sys
@@ -55,9 +54,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..engine.errors import FMUError
+from ..engine.lazylog import Logger
 from .bytecode import add_bytecode
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 SHELL = Path(__file__).resolve().parent / "shell.py"
 UNITS = Path(__file__).resolve().parents[1] / "engine" / "units.py"

@@ -21,7 +21,6 @@ attached to the exception as ``exc.result``.
 
 import functools
 import json
-import logging
 import math
 import os
 import time as _time
@@ -30,6 +29,7 @@ from pathlib import Path
 from ..engine import outdir, spool
 from ..engine.errors import ConfigError
 from ..engine.integration import master_kwargs
+from ..engine.lazylog import Logger
 from ..engine.recording import (
     CSV_NAME,
     PARQUET_NAME,
@@ -64,7 +64,7 @@ from .record import (
     run_identity,
 )
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 PLANT, CONTROLLER = "plant", "controller"
 METRICS_NAME = "metrics.csv"

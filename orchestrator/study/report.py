@@ -24,7 +24,6 @@ and ``index.md`` lists every run so recomputed.
 """
 
 import json
-import logging
 import math
 import os
 import re
@@ -34,10 +33,11 @@ import numpy as np
 import pandas as pd
 
 from ..engine.errors import ConfigError
+from ..engine.lazylog import Logger
 from . import figure_output, grid, kinds, plots
 from .parameters import parse_value
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 ID_COLUMNS = ("run_id", "scenario", "controller", "seed", "status")
 REQUIRED_METRICS = ("ISE", "ITSE", "F_r_avg", "F_h_avg", "F_int_avg", "E_r", "E_h", "efficiency")

@@ -10,7 +10,6 @@ counts always agree with ``metrics.csv``.
 import contextlib
 import dataclasses
 import json
-import logging
 import os
 import time
 from collections import Counter
@@ -18,6 +17,7 @@ from dataclasses import dataclass, field
 
 from ...engine import outdir
 from ...engine.errors import ConfigError
+from ...engine.lazylog import Logger
 from ...engine.watchdog import check_timeout
 from .. import kinds
 from ..progress import Progress
@@ -34,7 +34,7 @@ from .hosts import MAX_WORKERS, local_pool
 from .spec import BatchSpec, load_spec, resolve_spec_path
 from .store import MetricStore, atomic_write
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 TIMESERIES_FORMATS = ("parquet", "csv")
 UNITS_FILE = "metrics.units.json"

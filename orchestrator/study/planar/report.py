@@ -14,7 +14,6 @@ in-process runner, which the FMU runs equal bit for bit; ``index.md`` says which
 position and heading errors, from the batch's own means.
 """
 
-import logging
 import os
 from pathlib import Path
 
@@ -25,12 +24,13 @@ from controller_fmu.core.planar import STRATEGIES
 from plant_fmu.core.planar.scenario import load_planar_scenario
 
 from ...engine.errors import ConfigError
+from ...engine.lazylog import Logger
 from ..report import _batch_fixed, _batch_spec, representative_runs, run_params
 from . import figures
 from .inprocess import run_planar_in_process
 from .metrics import PLANAR_METRIC_COLUMNS
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 TIMESERIES_COLUMNS = ("time", "plant.x", "plant.y", "plant.theta", "plant.x_des",
                       "plant.y_des", "plant.theta_des", "plant.xh", "plant.yh", "plant.xr",
