@@ -313,3 +313,23 @@ def test_run_jsons_git_status_never_writes_the_checkouts_index(tmp_path, monkeyp
     got = record._git_of(record._start_git_status())
     assert got is not None and got["dirty"] is False
     assert index.stat().st_mtime_ns == before  # no refresh: no lock taken
+
+
+def test_run_jsons_git_process_gives_its_stdout_and_code_and_is_killed_at_its_timeout():
+    """The process behind run.json's git status (``record._Piped``, posix_spawn and a pipe):
+    its whole stdout and exit code, never its stderr; past the timeout it is killed and
+    reaped, and its pipe is closed either way."""
+    import time
+
+    from orchestrator.study import record
+
+    proc = record._Piped(["sh", "-c", "printf 'a\\nb'; echo oops >&2; exit 3"])
+    assert proc.output(10.0) == "a\nb" and proc.returncode == 3
+    assert proc._stdout is None
+    start = time.monotonic()
+    proc = record._Piped(["sleep", "30"])
+    assert proc.output(0.2) is None
+    assert time.monotonic() - start < 10.0 and proc.returncode == -9  # SIGKILL, reaped
+    with pytest.raises(ChildProcessError):
+        os.waitpid(proc.pid, os.WNOHANG)  # no zombie left
+    proc.close()  # again: nothing

@@ -32,6 +32,7 @@ import json
 import math
 import os
 import re
+import signal
 import sys
 import time
 
@@ -202,10 +203,7 @@ def drop_prefetched():
     global _prefetched
     pending, _prefetched = _prefetched, None
     if pending is not None and pending[0] == os.getpid() and pending[1] is not None:
-        with contextlib.suppress(OSError):
-            pending[1].kill()
-        with contextlib.suppress(Exception):
-            pending[1].communicate()
+        pending[1].close()
 
 
 def package_versions():
@@ -218,6 +216,65 @@ def package_versions():
     return _package_versions(_start_git_status())
 
 
+class _Piped:
+    """A process with its stdout on a pipe and its stderr on /dev/null, started by
+    ``os.posix_spawnp``: what run.json's ``git status`` needs of ``subprocess.Popen``,
+    without importing ``subprocess`` (and its ``selectors``, ``signal`` and ``threading``
+    set-up) on a run's path."""
+
+    def __init__(self, argv):
+        read, write = os.pipe()  # both close-on-exec: the child keeps only its stdout
+        try:
+            self.pid = os.posix_spawnp(argv[0], argv, os.environ, file_actions=[
+                (os.POSIX_SPAWN_DUP2, write, 1),
+                (os.POSIX_SPAWN_OPEN, 2, os.devnull, os.O_WRONLY, 0)])
+        except BaseException:
+            os.close(read)
+            raise
+        finally:
+            os.close(write)
+        self._stdout = read
+        self.returncode = None
+
+    def output(self, timeout):
+        """Its whole stdout as text once it has closed it, the process reaped
+        (``returncode``); None if that takes more than ``timeout`` s: it is then killed.
+        Either way the process is reaped and the pipe closed."""
+        import select
+
+        chunks, deadline = [], time.monotonic() + timeout
+        try:
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0 or not select.select([self._stdout], [], [], left)[0]:
+                    return None
+                chunk = os.read(self._stdout, 65536)
+                if not chunk:
+                    self._reap()
+                    return b"".join(chunks).decode("utf-8", "replace")
+                chunks.append(chunk)
+        finally:
+            self.close()
+
+    def close(self):
+        """Kill it unless it has been reaped, reap it, close the pipe (again: nothing)."""
+        if self.returncode is None:
+            with contextlib.suppress(OSError):
+                os.kill(self.pid, signal.SIGKILL)  # as Popen.kill
+            self._reap()
+        if self._stdout is not None:
+            os.close(self._stdout)
+            self._stdout = None
+
+    def _reap(self):
+        try:
+            _, status = os.waitpid(self.pid, 0)
+        except ChildProcessError:  # reaped already elsewhere
+            self.returncode = -1
+        else:
+            self.returncode = os.waitstatus_to_exitcode(status)
+
+
 def _start_git_status():
     """The ``git status`` process of a source checkout (None: not one, or no git): one
     git, the commit on its "# branch.oid" line, a change on any other line. Without
@@ -226,28 +283,21 @@ def _start_git_status():
     that lock in the user's checkout, where every later git command then fails."""
     if not os.path.exists(os.path.join(_ROOT, ".git")):  # a directory, or a worktree's file
         return None
-    import subprocess
-
     try:
-        return subprocess.Popen(["git", "--no-optional-locks", "-C", _ROOT, "status",
-                                 "--porcelain=v2", "--branch",
-                                 "--", "orchestrator", "controller_fmu", "plant_fmu"],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    except (OSError, subprocess.SubprocessError):
+        return _Piped(["git", "--no-optional-locks", "-C", _ROOT, "status",
+                       "--porcelain=v2", "--branch",
+                       "--", "orchestrator", "controller_fmu", "plant_fmu"])
+    except OSError:
         return None
 
 
 def _git_of(proc):
     """run.json's ``git`` from the output of :func:`_start_git_status`'s process, or None."""
-    import subprocess
-
     try:
-        stdout, _ = proc.communicate(timeout=GIT_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
+        stdout = proc.output(GIT_TIMEOUT_S)
+    except OSError:
         return None
-    except (OSError, subprocess.SubprocessError):
+    if stdout is None:  # timed out
         return None
     lines = stdout.splitlines()
     oid = [line.split()[2] for line in lines if line.startswith("# branch.oid ")]
