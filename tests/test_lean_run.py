@@ -338,3 +338,27 @@ def test_prefetched_versions_are_the_versions(monkeypatch):
     record.prefetch_versions()
     monkeypatch.setattr(record, "_prefetched", (-1, record._prefetched[1], ["not this"]))
     assert record.package_versions() == direct  # another process's prefetch: not used
+
+
+def test_the_csv_lines_are_the_csv_modules():
+    """``recording.csv_line`` (no csv import on a run's path) writes what
+    ``csv.writer(lineterminator="\\n").writerow`` writes, quoting included, for fields of
+    every character that matters to it and for the one-empty-field row."""
+    import csv
+    import io
+    import random
+
+    from orchestrator.engine.recording import csv_line
+
+    def by_csv(fields):
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(fields)
+        return buf.getvalue()
+
+    rnd = random.Random(7)
+    alphabet = ['a', 'Z', '0', '.', ' ', ',', '"', '\n', '\r', '\t', "'", ';', 'é', '']
+    rows = [[], [""], ["", ""], ['"'], [","], ["a\nb"], ["a\rb"], [" x "]]
+    rows += [["".join(rnd.choice(alphabet) for _ in range(rnd.randrange(0, 6)))
+              for _ in range(rnd.randrange(1, 5))] for _ in range(3000)]
+    for fields in rows:
+        assert csv_line(fields) == by_csv(fields), fields

@@ -28,10 +28,8 @@ field metadata. Units go to run.json and to ``DataFrame.attrs["units"]``; the CS
 itself stays a plain table so every CSV reader has the same layout.
 """
 
-import csv
 import ctypes
 import importlib.util
-import io
 import json
 import math
 import sys
@@ -50,11 +48,25 @@ def have_pyarrow():
     return importlib.util.find_spec("pyarrow") is not None
 
 
+def csv_line(fields):
+    """One row of strings as ``csv.writer(fh, lineterminator="\\n").writerow`` writes it
+    (the csv module's default dialect, which pandas uses too), without importing csv: a
+    field is quoted only when it holds a comma, a double quote (doubled) or a newline, and
+    a row of one empty field is ``""``, so that it is no empty line."""
+    if len(fields) == 1 and fields[0] == "":
+        return '""\n'
+    return ",".join(map(_csv_field, fields)) + "\n"
+
+
+def _csv_field(text):
+    if "," in text or '"' in text or "\n" in text:
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
 def csv_header(columns):
     """The header line, quoted as the csv module (and pandas) quote: only when needed."""
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(columns)
-    return buf.getvalue()
+    return csv_line(list(columns))
 
 
 class Rows:
@@ -204,10 +216,9 @@ def write_csv_records(path, rows):
     ``DataFrame(rows).to_csv(index=False)`` writes for rows of the same keys."""
     columns = list(rows[0]) if rows else []
     with open(path, "w", encoding="utf-8", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(columns)
+        fh.write(csv_line(columns))
         for row in rows:
-            writer.writerow([_field(row.get(c)) for c in columns])
+            fh.write(csv_line([_field(row.get(c)) for c in columns]))
 
 
 class Recorder:
