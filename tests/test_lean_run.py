@@ -123,10 +123,17 @@ def test_parquet_only_when_asked(tmp_path, native):
     assert record["output"]["parquet"] is True
 
 
+# what a native run imports no longer, and must not again: each was gone from its path by a
+# change of its own (see test_a_warm_native_run_imports_none_of_what_it_does_without)
+DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "csv",
+                "traceback", "tomllib")
+
 PROBE = """
 import json, sys
+before = set(sys.modules)  # the interpreter's and site's (and a coverage hook's)
 from orchestrator.cli import main
 code = main(sys.argv[1:])
+added = set(sys.modules) - before
 top = {m.split(".")[0] for m in sys.modules}
 heavy = sorted(top & {"pandas", "pyarrow", "matplotlib"})
 # a co-simulation run needs none of them (multiprocessing, pickle and socket came with the
@@ -134,7 +141,7 @@ heavy = sorted(top & {"pandas", "pyarrow", "matplotlib"})
 # is for the "did you mean" of a name not found)
 lean = sorted(top & {"numpy", "fmpy", "lxml", "multiprocessing", "pickle", "socket", "difflib"})
 print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules,
-                  "lean": lean}))
+                  "lean": lean, "added": sorted(added)}))
 """
 
 
@@ -153,6 +160,7 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     probe = json.loads(proc.stdout.strip().splitlines()[-1])
+    del probe["added"]
     assert probe == {"code": 0, "heavy": [], "metadata": False, "lean": []}, proc.stderr
     assert (out / "timeseries.csv").is_file() and not (out / "timeseries.parquet").exists()
     # and the Parquet opt-in does import them: the probe sees what is imported
@@ -163,6 +171,34 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "pandas" in json.loads(proc.stdout.strip().splitlines()[-1])["heavy"]
+
+
+def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native):
+    """A ``run`` of the native FMUs imports none of ``DONE_WITHOUT`` (each costs its start:
+    the cores' parameter checks without dataclasses, so without inspect; loggers that
+    import logging for a record to show; no NamedTuple of typing; run.json's git status by
+    posix_spawn; the CSV quoted without csv; traceback for a bug's report only). Measured
+    in the second of two runs with one start-up cache: the first parses the scenario's TOML
+    (tomllib, which imports typing) and asks ``platform`` (which runs uname through
+    subprocess), the second finds both kept; the first shows that the probe sees them."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0",
+        "PHRI_COSIM_EXTRACT_CACHE": str(tmp_path / "cache")}
+    probes = []
+    for n in (1, 2):
+        proc = subprocess.run(
+            [sys.executable, "-c", PROBE, "run", "--scenario", "scenario1", "--controller",
+             "VIC+IFC", "--fmu", f"plant={native['plant']}", "--fmu",
+             f"controller={native['controller']}", "--out", str(tmp_path / f"run{n}")],
+            capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        probes.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    cold, warm = (set(p["added"]) for p in probes)
+    assert {"tomllib", "typing", "subprocess"} <= cold  # what a cold start-up cache costs
+    assert sorted(warm & set(DONE_WITHOUT)) == []
+    assert not any(m.startswith(("controller_fmu.core.controller", "plant_fmu.core.plant",
+                                 "controller_fmu.core.params", "plant_fmu.core.params"))
+                   for m in warm)  # the cores' tables only, not the controller and plant
 
 
 @pytest.mark.parametrize("fmu_set", ["native", "python"])
@@ -362,3 +398,33 @@ def test_the_csv_lines_are_the_csv_modules():
               for _ in range(rnd.randrange(1, 5))] for _ in range(3000)]
     for fields in rows:
         assert csv_line(fields) == by_csv(fields), fields
+
+
+def test_the_command_lines_log_lines_are_as_logging_set_up_writes_them(tmp_path, native):
+    """The loggers import logging only for a record to show (``engine.lazylog``); the
+    command line's set-up (``WARNING name: message`` on stderr) is done before the first:
+    the pre-flight's warnings and the FMU's own error message keep their form, debug
+    records appear with ``-v`` only, and a run without a record imports no logging."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0"}
+    run = ["run", "--scenario", "scenario1", "--controller", "VIC", "--fmu",
+           f"plant={native['plant']}", "--fmu", f"controller={native['controller']}"]
+
+    def phri(*args):
+        return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args],
+                              capture_output=True, text=True, env=env, timeout=300,
+                              cwd=tmp_path)
+
+    proc = phri(*run, "--out", str(tmp_path / "a"), "--step", "0.003")
+    assert proc.returncode == 3, proc.stderr
+    lines = proc.stderr.splitlines()
+    for role in ("plant", "controller"):
+        assert any(line.startswith(f"WARNING orchestrator.study.api: pre-flight: {role}: "
+                                   "communication step: h = 0.003 s") for line in lines), lines
+    assert any(line.startswith("ERROR orchestrator.engine.fmu.controller: [fmi2Error] ")
+               for line in lines), lines
+    quiet = phri(*run, "--out", str(tmp_path / "b"))
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+    loud = phri("-v", *run, "--out", str(tmp_path / "c"))
+    assert loud.returncode == 0, loud.stderr
+    assert "DEBUG orchestrator.engine.master: step loop: " in loud.stderr
