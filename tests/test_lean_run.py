@@ -428,3 +428,37 @@ def test_the_command_lines_log_lines_are_as_logging_set_up_writes_them(tmp_path,
     loud = phri("-v", *run, "--out", str(tmp_path / "c"))
     assert loud.returncode == 0, loud.stderr
     assert "DEBUG orchestrator.engine.master: step loop: " in loud.stderr
+
+
+def test_a_lazy_loggers_records_are_the_records_of_loggings_logger(caplog):
+    """Once logging is imported (here by pytest), ``lazylog.Logger(name)`` passes every
+    record to ``logging.getLogger(name)``, at its level, with its caller's function and
+    line, as a logger of logging would."""
+    import logging
+
+    from orchestrator.engine.lazylog import Logger
+
+    log = Logger("orchestrator.lazy_test")
+
+    def caller():
+        log.debug("d %s", 1)
+        log.info("i")
+        log.warning("w %d", 2)
+        log.log(logging.ERROR, "e")
+        log.critical("c")
+        return caller.__code__.co_firstlineno
+
+    with caplog.at_level(logging.DEBUG, logger="orchestrator.lazy_test"):
+        first = caller()
+    got = [(r.name, r.levelno, r.getMessage(), r.funcName, r.lineno - first)
+           for r in caplog.records]
+    assert got == [("orchestrator.lazy_test", logging.DEBUG, "d 1", "caller", 1),
+                   ("orchestrator.lazy_test", logging.INFO, "i", "caller", 2),
+                   ("orchestrator.lazy_test", logging.WARNING, "w 2", "caller", 3),
+                   ("orchestrator.lazy_test", logging.ERROR, "e", "caller", 4),
+                   ("orchestrator.lazy_test", logging.CRITICAL, "c", "caller", 5)]
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="orchestrator.lazy_test"):
+        caller()
+    assert [r.levelno for r in caplog.records] == [logging.WARNING, logging.ERROR,
+                                                   logging.CRITICAL]
