@@ -20,10 +20,10 @@ signals, and maps the outcome to an exit code:
 ====  ==================================================================
 """
 
+import _signal  # signal's own module: see engine/interrupts.py
 import argparse
 import importlib
 import os
-import signal
 import sys
 
 from .engine import lazylog, watchdog
@@ -122,13 +122,13 @@ def main(argv=None):
     args.argv = argv  # for a watched run host
     lazylog.set_up(lazylog.DEBUG if args.verbose else lazylog.WARNING,
                    "%(levelname)s %(name)s: %(message)s")
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    previous = _signal.signal(_signal.SIGTERM, _on_sigterm)
     code = EXIT_INTERNAL
     try:
         code = _outcome(args)
         return code
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        _signal.signal(_signal.SIGTERM, previous)
         watchdog.exit_if_host(code)  # a forked run host ends here, its work done
 
 
@@ -168,7 +168,7 @@ def _outcome(args):
     except OSError as exc:  # a file that cannot be read or written: say which, no traceback
         return _fail(args, exc, EXIT_USAGE)
     except KeyboardInterrupt as exc:
-        if not (isinstance(exc, Terminated) or getattr(exc, "signum", None) == signal.SIGTERM):
+        if not (isinstance(exc, Terminated) or getattr(exc, "signum", None) == _signal.SIGTERM):
             print(f"phri-cosim {args.verb}: interrupted", file=sys.stderr)
             return EXIT_INTERRUPTED
         print(f"phri-cosim {args.verb}: terminated", file=sys.stderr)

@@ -126,7 +126,7 @@ def test_parquet_only_when_asked(tmp_path, native):
 # what a native run imports no longer, and must not again: each was gone from its path by a
 # change of its own (see test_a_warm_native_run_imports_none_of_what_it_does_without)
 DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "csv",
-                "traceback", "tomllib")
+                "traceback", "tomllib", "signal")
 
 PROBE = """
 import json, sys
@@ -177,7 +177,8 @@ def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native
     """A ``run`` of the native FMUs imports none of ``DONE_WITHOUT`` (each costs its start:
     the cores' parameter checks without dataclasses, so without inspect; loggers that
     import logging for a record to show; no NamedTuple of typing; run.json's git status by
-    posix_spawn; the CSV quoted without csv; traceback for a bug's report only). Measured
+    posix_spawn; the CSV quoted without csv; traceback for a bug's report only; ``_signal``,
+    not signal's enums, for the handlers). Measured
     in the second of two runs with one start-up cache: the first parses the scenario's TOML
     (tomllib, which imports typing) and asks ``platform`` (which runs uname through
     subprocess), the second finds both kept; the first shows that the probe sees them."""

@@ -9,13 +9,24 @@ of SIGINT and SIGTERM by ones that only note the signal; the code in the block l
 command line's raises ``KeyboardInterrupt``, or its subclass for SIGTERM).
 """
 
-import _signal  # signal's own functions, without its enum conversion of every handler
+import _signal
 import contextlib
 import os
-import signal
 import threading
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# ``_signal`` is the module ``signal`` wraps, with the same functions and constants: the
+# handlers and signal numbers as ints (SIG_DFL 0, SIG_IGN 1, equal to signal's enum
+# members) or callables. ``signal`` itself converts them to enums (a raised and caught
+# ValueError per Python handler), and its import builds those enums (about 2 ms a run):
+# the run path's modules use ``_signal``, and ``signal`` only for a signal's name.
+SIGNALS = (_signal.SIGINT, _signal.SIGTERM)
+
+
+def signal_name(signum):
+    """``SIGINT``, ``SIGKILL``, ... of a signal number (``signal.Signals``)."""
+    import signal
+
+    return signal.Signals(signum).name
 
 
 class Interrupted(KeyboardInterrupt):
@@ -24,7 +35,7 @@ class Interrupted(KeyboardInterrupt):
 
     def __init__(self, signum):
         self.signum = signum
-        super().__init__(f"interrupted ({signal.Signals(signum).name})")
+        super().__init__(f"interrupted ({signal_name(signum)})")
 
 
 class Pending:
@@ -39,13 +50,13 @@ class Pending:
         """Act on the noted signal as its original handler would have (after the block)."""
         if self.signum is None:
             return
-        signum, handler = self.signum, self.handlers.get(self.signum, signal.SIG_DFL)
+        signum, handler = self.signum, self.handlers.get(self.signum, _signal.SIG_DFL)
         self.signum = None
         if callable(handler):
             handler(signum, self.frame)
-        elif handler == signal.SIG_DFL and signum == signal.SIGINT:
+        elif handler == _signal.SIG_DFL and signum == _signal.SIGINT:
             raise KeyboardInterrupt
-        elif handler == signal.SIG_DFL:
+        elif handler == _signal.SIG_DFL:
             os.kill(os.getpid(), signum)
 
 
@@ -70,14 +81,11 @@ def deferred(escalate=False):
         if pending.signum is None:
             pending.signum, pending.frame = signum, frame
 
-    # ``_signal`` is what ``signal.signal`` calls: the handlers as ints (SIG_DFL 0,
-    # SIG_IGN 1, equal to signal's enum members) or callables, without the conversion to
-    # the enum, which costs a raised and caught ValueError per Python handler
     for signum in SIGNALS:
-        if _signal.getsignal(signum) != signal.SIG_IGN:  # an ignored signal stays ignored
+        if _signal.getsignal(signum) != _signal.SIG_IGN:  # an ignored signal stays ignored
             pending.handlers[signum] = _signal.signal(signum, note)
     try:
         yield pending
     finally:
         for signum, handler in pending.handlers.items():
-            _signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+            _signal.signal(signum, _signal.SIG_DFL if handler is None else handler)

@@ -28,6 +28,7 @@ process as it did before: a crashing FMU then ends the verb, and ``--run-timeout
 refused.
 """
 
+import _signal  # signal's own module: see engine/interrupts.py
 import codecs
 import contextlib
 import ctypes
@@ -37,7 +38,6 @@ import math
 import mmap
 import os
 import select
-import signal
 import struct
 import sys
 import time
@@ -149,11 +149,11 @@ def host(watch):
         with contextlib.suppress(Exception):
             stream.flush()  # else the child would write this process's buffers again
     parent = os.getpid()
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
+    mask = _signal.pthread_sigmask(_signal.SIG_BLOCK, interrupts.SIGNALS)
     try:
         pid = os.fork()
     except BaseException:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        _signal.pthread_sigmask(_signal.SIG_SETMASK, mask)
         for r, w in pipes:
             os.close(r)
             os.close(w)
@@ -168,7 +168,7 @@ def host(watch):
             os.write(2, b"phri-cosim: the run host could not start\n")
             os._exit(70)
         finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+            _signal.pthread_sigmask(_signal.SIG_SETMASK, mask)
         return None
     for _, w in pipes:
         os.close(w)
@@ -271,7 +271,7 @@ def _die_with_parent(parent):
         return
     with contextlib.suppress(Exception):
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        libc.prctl(1, _signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
     if os.getppid() != parent:  # it died before the prctl
         os._exit(70)
 
@@ -282,34 +282,34 @@ def _watch(pid, watch, mask, fds, board, spool_at):
     def forward(signum, frame):
         signals.append(signum)
         with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signum if len(signals) == 1 else signal.SIGKILL)
+            os.kill(pid, signum if len(signals) == 1 else _signal.SIGKILL)
 
-    old = {s: signal.signal(s, forward) for s in interrupts.SIGNALS}
+    old = {s: _signal.signal(s, forward) for s in interrupts.SIGNALS}
     with contextlib.suppress(OSError):
         os.setpgid(pid, pid)
-    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+    _signal.pthread_sigmask(_signal.SIG_SETMASK, mask)
     deadline = None if watch.timeout is None else time.monotonic() + watch.timeout
     status = None
     try:
         status = _relay_until_exit(pid, fds, deadline)
         if status is None:  # past the deadline
             with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
+                os.kill(pid, _signal.SIGKILL)
             status = os.waitpid(pid, 0)[1]
             if os.waitstatus_to_exitcode(status) >= 0:  # it ended just then, by itself
                 return os.waitstatus_to_exitcode(status)
             _fail(watch, board, spool_at, "timeout",
                   f"timeout: the run exceeded --run-timeout {watch.timeout:g} s; its run host "
-                  "was killed", signum=signal.SIGKILL)
+                  "was killed", signum=_signal.SIGKILL)
     finally:
         for s, handler in old.items():
-            signal.signal(s, handler)
+            _signal.signal(s, handler)
         for fd in fds:
             with contextlib.suppress(OSError):
                 os.close(fd)
         if status is None:  # this process is failing: the host goes with it
             with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
+                os.kill(pid, _signal.SIGKILL)
             with contextlib.suppress(ChildProcessError):
                 os.waitpid(pid, 0)
     code = os.waitstatus_to_exitcode(status)
@@ -322,14 +322,14 @@ def _watch(pid, watch, mask, fds, board, spool_at):
               f"interrupted ({first}): the run host did not stop at the first signal and "
               "was killed", interrupted=signals[0], signum=-code)
     why = ("not by phri-cosim: the system's out-of-memory killer or another process"
-           if -code == signal.SIGKILL else "an FMU's native code failed")
+           if -code == _signal.SIGKILL else "an FMU's native code failed")
     _fail(watch, board, spool_at, "crashed",
           f"crashed: the run host was killed by {name} ({why})", signum=-code)
 
 
 def _signal_name(signum):
     try:
-        return signal.Signals(signum).name
+        return interrupts.signal_name(signum)
     except ValueError:
         return f"signal {signum}"
 

@@ -26,13 +26,13 @@ new bytes (pythonfmu stamps the build time), and a batch must resume across it.
 ``docs/batch.md`` says the same for users.
 """
 
+import _signal  # signal's own module: see engine/interrupts.py
 import contextlib
 import functools
 import json
 import math
 import os
 import re
-import signal
 import sys
 import time
 
@@ -260,7 +260,7 @@ class _Piped:
         """Kill it unless it has been reaped, reap it, close the pipe (again: nothing)."""
         if self.returncode is None:
             with contextlib.suppress(OSError):
-                os.kill(self.pid, signal.SIGKILL)  # as Popen.kill
+                os.kill(self.pid, _signal.SIGKILL)  # as Popen.kill
             self._reap()
         if self._stdout is not None:
             os.close(self._stdout)
