@@ -126,7 +126,7 @@ def test_parquet_only_when_asked(tmp_path, native):
 # what a native run imports no longer, and must not again: each was gone from its path by a
 # change of its own (see test_a_warm_native_run_imports_none_of_what_it_does_without)
 DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "csv",
-                "traceback", "tomllib", "signal")
+                "traceback", "tomllib", "signal", "threading")
 
 PROBE = """
 import json, sys
@@ -178,7 +178,8 @@ def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native
     the cores' parameter checks without dataclasses, so without inspect; loggers that
     import logging for a record to show; no NamedTuple of typing; run.json's git status by
     posix_spawn; the CSV quoted without csv; traceback for a bug's report only; ``_signal``,
-    not signal's enums, for the handlers). Measured
+    not signal's enums, for the handlers; ``_thread``'s locks, and the main thread known
+    without threading while no thread was started). Measured
     in the second of two runs with one start-up cache: the first parses the scenario's TOML
     (tomllib, which imports typing) and asks ``platform`` (which runs uname through
     subprocess), the second finds both kept; the first shows that the probe sees them."""
@@ -463,3 +464,23 @@ def test_a_lazy_loggers_records_are_the_records_of_loggings_logger(caplog):
         caller()
     assert [r.levelno for r in caplog.records] == [logging.WARNING, logging.ERROR,
                                                    logging.CRITICAL]
+
+
+def test_the_main_thread_is_known_with_and_without_threading():
+    """``interrupts.in_main_thread``: True here, False in a thread; and in a process that
+    has not imported ``threading``, True without importing it."""
+    import threading
+
+    from orchestrator.engine import interrupts
+
+    assert interrupts.in_main_thread()
+    seen = []
+    worker = threading.Thread(target=lambda: seen.append(interrupts.in_main_thread()))
+    worker.start()
+    worker.join()
+    assert seen == [False]
+    code = ("import sys; from orchestrator.engine import interrupts; "
+            "print(interrupts.in_main_thread(), 'threading' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-S", "-c", code], capture_output=True, text=True,
+                          timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.stdout.split() == ["True", "False"], proc.stderr

@@ -25,7 +25,7 @@ import atexit
 import contextlib
 import ctypes
 import os
-import threading
+from _thread import allocate_lock  # threading.Lock, without importing threading
 from collections import deque
 from pathlib import Path
 
@@ -41,9 +41,9 @@ SSV_TYPE_OF = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
 
 log = Logger(__name__)
 
-_extract_lock = threading.Lock()
+_extract_lock = allocate_lock()
 _sinks = {}  # live instance name -> FMUInstance (log messages are routed by instance name)
-_sink_lock = threading.Lock()
+_sink_lock = allocate_lock()
 _router = None  # the logger callback of fmpy's C types (MEInstance)
 _extract_root = None
 _extracted = {}  # sha256 -> directory

@@ -12,7 +12,7 @@ command line's raises ``KeyboardInterrupt``, or its subclass for SIGTERM).
 import _signal
 import contextlib
 import os
-import threading
+import sys
 
 # ``_signal`` is the module ``signal`` wraps, with the same functions and constants: the
 # handlers and signal numbers as ints (SIG_DFL 0, SIG_IGN 1, equal to signal's enum
@@ -20,6 +20,14 @@ import threading
 # ValueError per Python handler), and its import builds those enums (about 2 ms a run):
 # the run path's modules use ``_signal``, and ``signal`` only for a signal's name.
 SIGNALS = (_signal.SIGINT, _signal.SIGTERM)
+
+
+def in_main_thread():
+    """True in the main thread, the only one where Python sets and runs signal handlers.
+    Found without importing ``threading`` (about 2 ms of a run) while it is not imported:
+    then no thread has been started through it, and this is the main thread."""
+    threading = sys.modules.get("threading")
+    return threading is None or threading.current_thread() is threading.main_thread()
 
 
 def signal_name(signum):
@@ -67,7 +75,7 @@ def deferred(escalate=False):
     run stuck in an FMU can still be stopped by a second Ctrl-C). Outside the main thread
     (where Python runs no handlers) the block runs as it is."""
     pending = Pending()
-    if threading.current_thread() is not threading.main_thread():
+    if not in_main_thread():
         yield pending
         return
 

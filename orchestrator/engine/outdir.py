@@ -21,7 +21,7 @@ import contextlib
 import fcntl
 import json
 import os
-import threading
+from _thread import allocate_lock  # threading.Lock, without importing threading
 
 from .errors import ConfigError
 
@@ -33,7 +33,7 @@ RECORD_FILES = (("batch.json", "batch"), ("study.db", "tune"), ("run.json", "run
 SAME_RESULTS = {"run": "run", "simulate": "run"}  # verbs whose results are one kind
 
 _held = {}  # real path -> [open lock file, verb, claims]
-_held_lock = threading.Lock()
+_held_lock = allocate_lock()
 
 
 def _kind(verb):

@@ -23,7 +23,7 @@ compile fails.
 import ctypes
 import os
 import sys
-import threading
+from _thread import allocate_lock  # threading.Lock, without importing threading
 from pathlib import Path
 
 from .fmi2_binding import machine
@@ -40,7 +40,7 @@ PHASE_SET, PHASE_STEP, PHASE_GET = 0, 1, 2
 
 log = Logger(__name__)
 
-_lock = threading.Lock()
+_lock = allocate_lock()
 _loaded = {}  # .so path -> the loaded library
 _failed = {}  # (.so path, compiler) -> why the compile failed
 _resolved = {}  # _where() -> the .so path last loaded for it

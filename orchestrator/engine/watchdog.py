@@ -89,10 +89,8 @@ def check_timeout(t):
 def can_fork():
     """True where the run host can be forked: POSIX, not ``PHRI_COSIM_FORK=0``, and the
     main thread (the only one that can set the signal handlers the watching needs)."""
-    import threading
-
     return (hasattr(os, "fork") and os.environ.get(FORK_ENV, "1").strip() != "0"
-            and threading.current_thread() is threading.main_thread())
+            and interrupts.in_main_thread())
 
 
 def in_host():
