@@ -20,15 +20,13 @@ signals, and maps the outcome to an exit code:
 ====  ==================================================================
 """
 
+import _signal  # signal's own module: see engine/interrupts.py
 import argparse
 import importlib
-import logging
 import os
-import signal
 import sys
-import traceback
 
-from .engine import watchdog
+from .engine import lazylog, watchdog
 from .engine.errors import ConfigError, PhriCosimError
 
 EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_RUN_FAILED = 1, 2, 3
@@ -122,15 +120,15 @@ def main(argv=None):
     verb = _chosen_verb(argv)  # only its parser: a run does not build (import) the others'
     args = make_parser(VERBS if verb is None else (verb,)).parse_args(argv)
     args.argv = argv  # for a watched run host
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    lazylog.set_up(lazylog.DEBUG if args.verbose else lazylog.WARNING,
+                   "%(levelname)s %(name)s: %(message)s")
+    previous = _signal.signal(_signal.SIGTERM, _on_sigterm)
     code = EXIT_INTERNAL
     try:
         code = _outcome(args)
         return code
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        _signal.signal(_signal.SIGTERM, previous)
         watchdog.exit_if_host(code)  # a forked run host ends here, its work done
 
 
@@ -170,12 +168,14 @@ def _outcome(args):
     except OSError as exc:  # a file that cannot be read or written: say which, no traceback
         return _fail(args, exc, EXIT_USAGE)
     except KeyboardInterrupt as exc:
-        if not (isinstance(exc, Terminated) or getattr(exc, "signum", None) == signal.SIGTERM):
+        if not (isinstance(exc, Terminated) or getattr(exc, "signum", None) == _signal.SIGTERM):
             print(f"phri-cosim {args.verb}: interrupted", file=sys.stderr)
             return EXIT_INTERRUPTED
         print(f"phri-cosim {args.verb}: terminated", file=sys.stderr)
         return EXIT_TERMINATED
     except Exception:
+        import traceback  # only for a bug's report
+
         traceback.print_exc()
         print(f"phri-cosim {args.verb}: internal error (a bug of phri-cosim, please report it "
               "with the traceback above)", file=sys.stderr)

@@ -123,10 +123,17 @@ def test_parquet_only_when_asked(tmp_path, native):
     assert record["output"]["parquet"] is True
 
 
+# what a native run imports no longer, and must not again: each was gone from its path by a
+# change of its own (see test_a_warm_native_run_imports_none_of_what_it_does_without)
+DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "csv",
+                "traceback", "tomllib", "signal", "threading")
+
 PROBE = """
 import json, sys
+before = set(sys.modules)  # the interpreter's and site's (and a coverage hook's)
 from orchestrator.cli import main
 code = main(sys.argv[1:])
+added = set(sys.modules) - before
 top = {m.split(".")[0] for m in sys.modules}
 heavy = sorted(top & {"pandas", "pyarrow", "matplotlib"})
 # a co-simulation run needs none of them (multiprocessing, pickle and socket came with the
@@ -134,7 +141,7 @@ heavy = sorted(top & {"pandas", "pyarrow", "matplotlib"})
 # is for the "did you mean" of a name not found)
 lean = sorted(top & {"numpy", "fmpy", "lxml", "multiprocessing", "pickle", "socket", "difflib"})
 print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules,
-                  "lean": lean}))
+                  "lean": lean, "added": sorted(added)}))
 """
 
 
@@ -153,6 +160,7 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     probe = json.loads(proc.stdout.strip().splitlines()[-1])
+    del probe["added"]
     assert probe == {"code": 0, "heavy": [], "metadata": False, "lean": []}, proc.stderr
     assert (out / "timeseries.csv").is_file() and not (out / "timeseries.parquet").exists()
     # and the Parquet opt-in does import them: the probe sees what is imported
@@ -163,6 +171,36 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "pandas" in json.loads(proc.stdout.strip().splitlines()[-1])["heavy"]
+
+
+def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native):
+    """A ``run`` of the native FMUs imports none of ``DONE_WITHOUT`` (each costs its start:
+    the cores' parameter checks without dataclasses, so without inspect; loggers that
+    import logging for a record to show; no NamedTuple of typing; run.json's git status by
+    posix_spawn; the CSV quoted without csv; traceback for a bug's report only; ``_signal``,
+    not signal's enums, for the handlers; ``_thread``'s locks, and the main thread known
+    without threading while no thread was started). Measured
+    in the second of two runs with one start-up cache: the first parses the scenario's TOML
+    (tomllib, which imports typing) and asks ``platform`` (which runs uname through
+    subprocess), the second finds both kept; the first shows that the probe sees them."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0",
+        "PHRI_COSIM_EXTRACT_CACHE": str(tmp_path / "cache")}
+    probes = []
+    for n in (1, 2):
+        proc = subprocess.run(
+            [sys.executable, "-c", PROBE, "run", "--scenario", "scenario1", "--controller",
+             "VIC+IFC", "--fmu", f"plant={native['plant']}", "--fmu",
+             f"controller={native['controller']}", "--out", str(tmp_path / f"run{n}")],
+            capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        probes.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    cold, warm = (set(p["added"]) for p in probes)
+    assert {"tomllib", "typing", "subprocess"} <= cold  # what a cold start-up cache costs
+    assert sorted(warm & set(DONE_WITHOUT)) == []
+    assert not any(m.startswith(("controller_fmu.core.controller", "plant_fmu.core.plant",
+                                 "controller_fmu.core.params", "plant_fmu.core.params"))
+                   for m in warm)  # the cores' tables only, not the controller and plant
 
 
 @pytest.mark.parametrize("fmu_set", ["native", "python"])
@@ -338,3 +376,111 @@ def test_prefetched_versions_are_the_versions(monkeypatch):
     record.prefetch_versions()
     monkeypatch.setattr(record, "_prefetched", (-1, record._prefetched[1], ["not this"]))
     assert record.package_versions() == direct  # another process's prefetch: not used
+
+
+def test_the_csv_lines_are_the_csv_modules():
+    """``recording.csv_line`` (no csv import on a run's path) writes what
+    ``csv.writer(lineterminator="\\n").writerow`` writes, quoting included, for fields of
+    every character that matters to it and for the one-empty-field row."""
+    import csv
+    import io
+    import random
+
+    from orchestrator.engine.recording import csv_line
+
+    def by_csv(fields):
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(fields)
+        return buf.getvalue()
+
+    rnd = random.Random(7)
+    alphabet = ['a', 'Z', '0', '.', ' ', ',', '"', '\n', '\r', '\t', "'", ';', 'é', '']
+    rows = [[], [""], ["", ""], ['"'], [","], ["a\nb"], ["a\rb"], [" x "]]
+    rows += [["".join(rnd.choice(alphabet) for _ in range(rnd.randrange(0, 6)))
+              for _ in range(rnd.randrange(1, 5))] for _ in range(3000)]
+    for fields in rows:
+        assert csv_line(fields) == by_csv(fields), fields
+
+
+def test_the_command_lines_log_lines_are_as_logging_set_up_writes_them(tmp_path, native):
+    """The loggers import logging only for a record to show (``engine.lazylog``); the
+    command line's set-up (``WARNING name: message`` on stderr) is done before the first:
+    the pre-flight's warnings and the FMU's own error message keep their form, debug
+    records appear with ``-v`` only, and a run without a record imports no logging."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0"}
+    run = ["run", "--scenario", "scenario1", "--controller", "VIC", "--fmu",
+           f"plant={native['plant']}", "--fmu", f"controller={native['controller']}"]
+
+    def phri(*args):
+        return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args],
+                              capture_output=True, text=True, env=env, timeout=300,
+                              cwd=tmp_path)
+
+    proc = phri(*run, "--out", str(tmp_path / "a"), "--step", "0.003")
+    assert proc.returncode == 3, proc.stderr
+    lines = proc.stderr.splitlines()
+    for role in ("plant", "controller"):
+        assert any(line.startswith(f"WARNING orchestrator.study.api: pre-flight: {role}: "
+                                   "communication step: h = 0.003 s") for line in lines), lines
+    assert any(line.startswith("ERROR orchestrator.engine.fmu.controller: [fmi2Error] ")
+               for line in lines), lines
+    quiet = phri(*run, "--out", str(tmp_path / "b"))
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+    loud = phri("-v", *run, "--out", str(tmp_path / "c"))
+    assert loud.returncode == 0, loud.stderr
+    assert "DEBUG orchestrator.engine.master: step loop: " in loud.stderr
+
+
+def test_a_lazy_loggers_records_are_the_records_of_loggings_logger(caplog):
+    """Once logging is imported (here by pytest), ``lazylog.Logger(name)`` passes every
+    record to ``logging.getLogger(name)``, at its level, with its caller's function and
+    line, as a logger of logging would."""
+    import logging
+
+    from orchestrator.engine.lazylog import Logger
+
+    log = Logger("orchestrator.lazy_test")
+
+    def caller():
+        log.debug("d %s", 1)
+        log.info("i")
+        log.warning("w %d", 2)
+        log.log(logging.ERROR, "e")
+        log.critical("c")
+        return caller.__code__.co_firstlineno
+
+    with caplog.at_level(logging.DEBUG, logger="orchestrator.lazy_test"):
+        first = caller()
+    got = [(r.name, r.levelno, r.getMessage(), r.funcName, r.lineno - first)
+           for r in caplog.records]
+    assert got == [("orchestrator.lazy_test", logging.DEBUG, "d 1", "caller", 1),
+                   ("orchestrator.lazy_test", logging.INFO, "i", "caller", 2),
+                   ("orchestrator.lazy_test", logging.WARNING, "w 2", "caller", 3),
+                   ("orchestrator.lazy_test", logging.ERROR, "e", "caller", 4),
+                   ("orchestrator.lazy_test", logging.CRITICAL, "c", "caller", 5)]
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="orchestrator.lazy_test"):
+        caller()
+    assert [r.levelno for r in caplog.records] == [logging.WARNING, logging.ERROR,
+                                                   logging.CRITICAL]
+
+
+def test_the_main_thread_is_known_with_and_without_threading():
+    """``interrupts.in_main_thread``: True here, False in a thread; and in a process that
+    has not imported ``threading``, True without importing it."""
+    import threading
+
+    from orchestrator.engine import interrupts
+
+    assert interrupts.in_main_thread()
+    seen = []
+    worker = threading.Thread(target=lambda: seen.append(interrupts.in_main_thread()))
+    worker.start()
+    worker.join()
+    assert seen == [False]
+    code = ("import sys; from orchestrator.engine import interrupts; "
+            "print(interrupts.in_main_thread(), 'threading' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-S", "-c", code], capture_output=True, text=True,
+                          timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.stdout.split() == ["True", "False"], proc.stderr

@@ -315,20 +315,40 @@ def test_run_jsons_git_status_never_writes_the_checkouts_index(tmp_path, monkeyp
     assert index.stat().st_mtime_ns == before  # no refresh: no lock taken
 
 
+def test_run_jsons_git_process_gives_its_stdout_and_code_and_is_killed_at_its_timeout():
+    """The process behind run.json's git status (``record._Piped``, posix_spawn and a pipe):
+    its whole stdout and exit code, never its stderr; past the timeout it is killed and
+    reaped, and its pipe is closed either way."""
+    import time
+
+    from orchestrator.study import record
+
+    proc = record._Piped(["sh", "-c", "printf 'a\\nb'; echo oops >&2; exit 3"])
+    assert proc.output(10.0) == "a\nb" and proc.returncode == 3
+    assert proc._stdout is None
+    start = time.monotonic()
+    proc = record._Piped(["sleep", "30"])
+    assert proc.output(0.2) is None
+    assert time.monotonic() - start < 10.0 and proc.returncode == -9  # SIGKILL, reaped
+    with pytest.raises(ChildProcessError):
+        os.waitpid(proc.pid, os.WNOHANG)  # no zombie left
+    proc.close()  # again: nothing
+
+
 def test_a_scenario_name_is_read_once_a_scenario_file_every_time(tmp_path, monkeypatch):
     """The configuration and the run's id read a shipped scenario once per process; a
     scenario file is read again each time (it may change between runs of one process)."""
-    import plant_fmu.core
     from orchestrator.study import api
+    from plant_fmu.core import scenario_text
 
     api._text_scenario.cache_clear()
     calls = []
-    real = plant_fmu.core.load_scenario
-    monkeypatch.setattr(plant_fmu.core, "load_scenario",
+    real = scenario_text.read_scenario
+    monkeypatch.setattr(scenario_text, "read_scenario",
                         lambda spec, **k: calls.append(spec) or real(spec, **k))
-    first = api._load_scenario("scenario1")
-    assert api._load_scenario("scenario1") is first
-    assert api._scenario_duration("scenario1") == first.duration
+    first = api._read_scenario("scenario1")
+    assert api._read_scenario("scenario1") is first
+    assert api._scenario_duration("scenario1") == first[3]
     assert calls == ["scenario1"]
     path = tmp_path / "mine.toml"
     path.write_text('name = "mine"\nduration = 2.0\nwaypoints = [[0.0, 0.0], [1.0, 0.1]]\n')

@@ -21,7 +21,6 @@ attached to the exception as ``exc.result``.
 
 import functools
 import json
-import logging
 import math
 import os
 import time as _time
@@ -30,6 +29,7 @@ from pathlib import Path
 from ..engine import outdir, spool
 from ..engine.errors import ConfigError
 from ..engine.integration import master_kwargs
+from ..engine.lazylog import Logger
 from ..engine.recording import (
     CSV_NAME,
     PARQUET_NAME,
@@ -64,7 +64,7 @@ from .record import (
     run_identity,
 )
 
-log = logging.getLogger(__name__)
+log = Logger(__name__)
 
 PLANT, CONTROLLER = "plant", "controller"
 METRICS_NAME = "metrics.csv"
@@ -252,26 +252,27 @@ class Configured:
     config: dict = field(default_factory=dict)
 
 
-def _load_scenario(scenario):
-    """The ``plant_fmu.core.Scenario`` of a scenario value; a name or a text is parsed once
-    per process (a batch host configures the same scenarios over and over, and a run's id
+def _read_scenario(scenario):
+    """(name, description, waypoints, duration) of a scenario value
+    (``plant_fmu.core.scenario_text.read_scenario``); a name or a text is read once per
+    process (a batch host configures the same scenarios over and over, and a run's id
     reads the one its configuration read), a file path every time."""
     if isinstance(scenario, str) and not os.path.isfile(scenario):
         return _text_scenario(scenario)
-    from plant_fmu.core import load_scenario
+    from plant_fmu.core.scenario_text import read_scenario
 
-    return load_scenario(scenario, toml_loads=startup_cache.toml_loads)
+    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)
 
 
 @functools.lru_cache(maxsize=256)
 def _text_scenario(scenario):
-    from plant_fmu.core import load_scenario
+    from plant_fmu.core.scenario_text import read_scenario
 
-    return load_scenario(scenario, toml_loads=startup_cache.toml_loads)  # frozen: shared
+    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)  # a tuple: shared
 
 
 def _scenario_duration(scenario):
-    return _load_scenario(scenario).duration
+    return _read_scenario(scenario)[3]  # its duration
 
 
 @translate_core_errors
@@ -347,12 +348,12 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
 def _scenario_file_text(scenario):
     """A scenario file path is read and passed inline (FMUs get no file paths); names and
     inline waypoints go as they are."""
-    from plant_fmu.core import load_scenario
+    from plant_fmu.core.scenario_text import read_scenario
 
     p = Path(scenario)
     if scenario.endswith(".toml") and p.is_file():
         # the file's own errors name it: size, encoding, TOML
-        load_scenario(scenario, toml_loads=startup_cache.toml_loads)
+        read_scenario(scenario, toml_loads=startup_cache.toml_loads)
         return p.read_text(encoding="utf-8")
     return scenario
 
@@ -384,10 +385,11 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
             algorithm="gauss-seidel", start_time=None, stop_time=None, integration=None,
             input_file=None):
     """The run's id (``orchestrator.study.record``), the same as a batch gives the same run."""
-    from plant_fmu.core import ScenarioError
+    from plant_fmu.core.errors import ScenarioError
+    from plant_fmu.core.scenario_text import scenario_toml
 
     try:
-        content = _load_scenario(scenario).to_toml() if scenario is not None else None
+        content = scenario_toml(*_read_scenario(scenario)) if scenario is not None else None
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value
     parameters = resolved_parameters(controller, params, shipped_system=system is None)
