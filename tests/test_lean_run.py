@@ -126,7 +126,7 @@ def test_parquet_only_when_asked(tmp_path, native):
 # what a native run imports no longer, and must not again: each was gone from its path by a
 # change of its own (see test_a_warm_native_run_imports_none_of_what_it_does_without)
 DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "csv",
-                "traceback", "tomllib", "signal", "threading")
+                "traceback", "tomllib", "signal", "threading", "defusedxml")
 
 PROBE = """
 import json, sys
@@ -179,7 +179,8 @@ def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native
     import logging for a record to show; no NamedTuple of typing; run.json's git status by
     posix_spawn; the CSV quoted without csv; traceback for a bug's report only; ``_signal``,
     not signal's enums, for the handlers; ``_thread``'s locks, and the main thread known
-    without threading while no thread was started). Measured
+    without threading while no thread was started; defusedxml's parser only for an XML
+    document that declares an entity or is malformed). Measured
     in the second of two runs with one start-up cache: the first parses the scenario's TOML
     (tomllib, which imports typing) and asks ``platform`` (which runs uname through
     subprocess), the second finds both kept; the first shows that the probe sees them."""

@@ -36,9 +36,6 @@ import weakref
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from defusedxml import DefusedXmlException
-from defusedxml import ElementTree as DefusedET
-
 from .errors import ConfigError, SystemDescriptionError
 from .lazylog import Logger
 from .records import field, record
@@ -252,6 +249,9 @@ def parse_xml_bytes(data, where):
     if _declares_none(data):
         with contextlib.suppress(ET.ParseError, LookupError, UnicodeError, ValueError):
             return ET.fromstring(data)
+    from defusedxml import DefusedXmlException  # with its own, pure-Python ElementTree
+    from defusedxml import ElementTree as DefusedET
+
     try:
         return DefusedET.fromstring(data, forbid_dtd=False, forbid_entities=True,
                                     forbid_external=True)
