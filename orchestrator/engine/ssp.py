@@ -223,14 +223,14 @@ def _declares_none(data):
     refers to no external entity: expat in C with only the handlers defusedxml's parser
     refuses these with (``forbid_entities``, ``forbid_external``) and no handler per
     element."""
-    from xml.parsers import expat
+    import pyexpat  # xml.parsers.expat's module itself, which ElementTree's C parser loaded
 
-    parser = expat.ParserCreate()
+    parser = pyexpat.ParserCreate()
     parser.EntityDeclHandler = parser.UnparsedEntityDeclHandler = _refuse
     parser.ExternalEntityRefHandler = _refuse
     try:
         parser.Parse(data, True)
-    except (_Refused, expat.ExpatError, LookupError, UnicodeError, ValueError, TypeError):
+    except (_Refused, pyexpat.ExpatError, LookupError, UnicodeError, ValueError, TypeError):
         return False
     return True
 
