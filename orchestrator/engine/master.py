@@ -279,6 +279,11 @@ class Master:
         self.inputs = {n: [] for n in names}
         for c in system.connections:
             self.inputs[c.end_element].append((c.end_connector, c.start))
+        # the recording table's storage columns: time, the recorded Reals, the integers
+        self.storage = (["time"] + [a for a in recorded if a in self.real_index]
+                        + [a for a in recorded if a in self.int_index])
+        self.finite = _FiniteColumns(system.connections, self.storage, recorded,
+                                     self.real_index)
 
     def _compile(self, instances):
         self.R_c = (ctypes.c_double * max(1, len(self.real_index)))()
@@ -395,10 +400,8 @@ class Master:
         return result
 
     def _run(self):
-        columns_storage = (["time"] + [a for a in self.recorded if a in self.real_index]
-                           + [a for a in self.recorded if a in self.int_index])
         recorder = spool.recorder_factory(self.recorder_factory)(
-            columns_storage, self.steps + 1, units=self.units, order=["time"] + self.recorded)
+            self.storage, self.steps + 1, units=self.units, order=["time"] + self.recorded)
         if self.record_events and recorder.streaming:
             raise ConfigError("event rows are recorded into the whole-table recorder only; "
                               "drop record_events or the streaming recorder")
@@ -501,14 +504,12 @@ class Master:
         """Remember the first non-finite connection source in the rows ``lo`` to ``hi``
         of the recording table's storage (by row, then by column) and the other recorded
         outputs that are not finite (``recording.first_nonfinite``)."""
-        sources = {c.start for c in self.system.connections}
         columns = recorder.columns
-        wanted = [j for j, c in enumerate(columns) if c in sources] \
-            if self._nonfinite is None else []
-        position = {c: j for j, c in enumerate(columns)}
-        others = [position[a] for a in self.recorded
-                  if a not in sources and a in self.real_index
-                  and a not in self._nonfinite_recorded]
+        finite = self.finite if columns == self.storage else _FiniteColumns(
+            self.system.connections, columns, self.recorded, self.real_index)
+        wanted = finite.wanted if self._nonfinite is None else []
+        seen = self._nonfinite_recorded
+        others = [j for a, j in finite.others if a not in seen]
         bad = first_nonfinite(recorder, lo, hi, wanted + others)
         found = min(((bad[j], j) for j in wanted if bad[j] is not None), default=None)
         if found is not None:
@@ -518,7 +519,7 @@ class Master:
                                float(buf[(lo + r) * w]))
         for j in others:
             if bad[j] is not None:
-                self._nonfinite_recorded.add(columns[j])
+                seen.add(columns[j])
 
     def _check_finite(self, error):
         """Flag a non-finite (NaN, inf) output that a connection passed on.
@@ -530,11 +531,11 @@ class Master:
         that failed gets the non-finite value added to its message (the FMU it
         reached often refused it).
         """
-        sources = {c.start: c.end for c in self.system.connections}
+        sources = self.finite.sources
         found = self._nonfinite
         if found is None and getattr(self, "R", None) is not None:
-            for addr, i in self.real_index.items():
-                if addr in sources and not math.isfinite(self.R[i]):
+            for addr, i in self.finite.exchanged:
+                if not math.isfinite(self.R[i]):
                     found = (addr, float(self.R[i]), None)
                     break
         if found is None:
@@ -759,6 +760,23 @@ class Master:
             self._note("{fmi}ExitInitializationMode", name)
             inst.exit_initialization()
         return rounds
+
+
+class _FiniteColumns:
+    """What the non-finite checks of a run look at, worked out with the master's layout:
+    ``sources`` {connection source: its end}; ``wanted`` the storage columns of the
+    recorded connection sources; ``others`` (address, storage column) of the other
+    recorded Reals; ``exchanged`` (address, value-table index) of the Real sources."""
+
+    __slots__ = ("sources", "wanted", "others", "exchanged")
+
+    def __init__(self, connections, columns, recorded, real_index):
+        self.sources = {c.start: c.end for c in connections}
+        position = {c: j for j, c in enumerate(columns)}
+        self.wanted = [j for j, c in enumerate(columns) if c in self.sources]
+        self.others = [(a, position[a]) for a in recorded
+                       if a not in self.sources and a in real_index]
+        self.exchanged = [(a, i) for a, i in real_index.items() if a in self.sources]
 
 
 def _ftype(t):

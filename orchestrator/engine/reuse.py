@@ -24,7 +24,8 @@ import ctypes
 
 from . import steploop
 
-LAYOUT = ("real_index", "int_index", "reads", "recorded", "units", "inputs")
+LAYOUT = ("real_index", "int_index", "reads", "recorded", "units", "inputs", "storage",
+          "finite")
 COMPILED = ("R_c", "I_c", "compiled", "rec_real", "rec_int")
 
 
