@@ -52,6 +52,16 @@ typedef struct {
     double inputs[PHRC_N_INPUTS];
     double out[PHRC_N_OUTPUTS];
     phrc_controller core;
+    /* the last two controllers built from parameters (phrc_init is a function of the
+     * values alone): the same values, to the bit, build one again by copying it, so that
+     * a pooled instance's fmi2Reset (the default values) and next initialisation (a
+     * batch run's) do not iterate the Riccati equation again for values it has seen */
+    struct {
+        int valid;
+        double values[PHRC_N_PARAMS];
+        phrc_controller core;
+    } built[2];
+    int built_next; /* the entry the next new build replaces */
 } Instance;
 
 static const char *py_bool(double v) { return v != 0.0 ? "True" : "False"; }
@@ -70,10 +80,21 @@ static const char *param_repr(int index, double v, char *buf, size_t size)
 static int build_core(FiInstance *fi, char *err, size_t size)
 {
     Instance *in = (Instance *)fi;
+    for (int i = 0; i < 2; i++)
+        if (in->built[i].valid &&
+            memcmp(in->values, in->built[i].values, sizeof in->values) == 0) {
+            in->core = in->built[i].core;
+            return 0;
+        }
     phrc_controller core;
     if (phrc_init(&core, in->values, err, size) != 0)
         return -1;
     in->core = core;
+    int i = in->built_next;
+    in->built[i].core = core;
+    memcpy(in->built[i].values, in->values, sizeof in->values);
+    in->built[i].valid = 1;
+    in->built_next = 1 - i;
     return 0;
 }
 
