@@ -171,6 +171,20 @@ class System:
         dup.experiment = _shallow(self.experiment)
         return dup
 
+    def with_binding(self, component, name, value):
+        """A copy whose binding ``component.name`` (one there is) is ``value``: new objects
+        on the path to it only (this system, its components dict, that component, its
+        parameters dict, that parameter), everything else shared with this one. For a
+        caller that keeps this system unchanged and hands the copies to readers (a batch
+        host's master reads a system, never changes it)."""
+        dup = _shallow(self)
+        dup.components = dict(self.components)
+        comp = dup.components[component] = _shallow(self.components[component])
+        comp.parameters = dict(comp.parameters)
+        binding = comp.parameters[name] = _shallow(comp.parameters[name])
+        binding.value = value
+        return dup
+
     def replace_fmu(self, component, path):
         """Use the FMU at ``path`` for ``component`` (``--fmu ROLE=PATH``)."""
         path = Path(path)

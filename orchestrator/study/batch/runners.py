@@ -300,21 +300,27 @@ class _Reseedable:
         except ConfigError:
             return None  # configured whole: the pre-flight reports it
         system, report, step, start, stop = self.configured
-        system = system.copy()
-        system.components[PLANT].parameters["seed"].value = value
-        report = _copy_report(report)
+        # copies of the kept configuration's path to the seed alone: the rest is shared,
+        # only read by the run (the master reads its system and start values)
+        system = system.with_binding(PLANT, "seed", value)
+        report = _copy_report(report, only=PLANT)
         report.start_values[PLANT]["seed"] = value
         return system, report, step, start, stop
 
 
-def _copy_report(report):
+def _copy_report(report, only=None):
     """A copy of a pre-flight report to hand a run: its own checks list and start values
-    (the models are shared: the host's)."""
+    (of the component ``only`` when given, the others' shared; the models are shared:
+    the host's)."""
     import copy
 
     report = copy.copy(report)
     report.checks = list(report.checks)
-    report.start_values = {n: dict(v) for n, v in report.start_values.items()}
+    if only is None:
+        report.start_values = {n: dict(v) for n, v in report.start_values.items()}
+    else:
+        report.start_values = dict(report.start_values)
+        report.start_values[only] = dict(report.start_values[only])
     return report
 
 
