@@ -487,6 +487,8 @@ def fmpy_loader(cls):
 class FMUInstance:
     """One instantiated co-simulation slave of an ``FMUModel``."""
 
+    _set_plans = None  # (variable names) -> the calls of set_values, per instance
+
     def __init__(self, model, name, logging_on=True):
         self.model = model
         self.name = name
@@ -628,26 +630,21 @@ class FMUInstance:
         self.state = "instantiated"
 
     def set_values(self, values):
-        """Set {name: value} (already coerced) with one call per type."""
-        groups = {}
-        for name, value in values.items():
-            var = self.model.variables[name]
-            groups.setdefault(var.type, []).append((var.valueReference, value))
-        for type_, items in groups.items():
-            n = len(items)
-            vrs = (ctypes.c_uint * n)(*(vr for vr, _ in items))
-            if type_ == "Real":
-                buf = (ctypes.c_double * n)(*(v for _, v in items))
-                self._call("fmi2SetReal", self.component, vrs, n, buf)
-            elif type_ in ("Integer", "Enumeration"):
-                buf = (ctypes.c_int * n)(*(v for _, v in items))
-                self._call("fmi2SetInteger", self.component, vrs, n, buf)
-            elif type_ == "Boolean":
-                buf = (ctypes.c_int * n)(*(1 if v else 0 for _, v in items))
-                self._call("fmi2SetBoolean", self.component, vrs, n, buf)
-            elif type_ == "String":
-                buf = (ctypes.c_char_p * n)(*(str(v).encode("utf-8") for _, v in items))
-                self._call("fmi2SetString", self.component, vrs, n, buf)
+        """Set {name: value} (already coerced) with one call per type, in the order the
+        types first appear in ``values``."""
+        names = tuple(values)
+        plans = self._set_plans
+        if plans is None:
+            plans = self._set_plans = {}
+        plan = plans.get(names)
+        if plan is None:  # the calls for these names, worked out once per instance
+            plan = plans[names] = _set_plan(self.model, names)
+        for call, vrs, n, ctype, convert, group in plan:
+            if convert is None:
+                buf = ctype(*[values[k] for k in group])
+            else:
+                buf = ctype(*[convert(values[k]) for k in group])
+            self._call(call, self.component, vrs, n, buf)
 
     def setup(self, start, stop=None, tolerance=None):
         """fmi2SetupExperiment; ``tolerance``: the relative tolerance (toleranceDefined
@@ -692,3 +689,30 @@ class FMUInstance:
             self.state = "freed"
         # "fatal": FMI 2.0 allows no further call; the instance is abandoned
         _unregister_sink(self.instance_name)
+
+
+# what set_values calls for each type: (call, ctypes element type, conversion or None)
+_SETTERS = {"Real": ("fmi2SetReal", ctypes.c_double, None),
+            "Integer": ("fmi2SetInteger", ctypes.c_int, None),
+            "Enumeration": ("fmi2SetInteger", ctypes.c_int, None),
+            "Boolean": ("fmi2SetBoolean", ctypes.c_int, lambda v: 1 if v else 0),
+            "String": ("fmi2SetString", ctypes.c_char_p, lambda v: str(v).encode("utf-8"))}
+
+
+def _set_plan(model, names):
+    """The calls that set the variables ``names`` of ``model``: one per type, in the order
+    the types first appear (the names of one type in their order); (call, value
+    references, count, ctypes array type, conversion or None, the names)."""
+    groups = {}
+    for name in names:
+        var = model.variables[name]
+        groups.setdefault(var.type, []).append((var.valueReference, name))
+    plan = []
+    for type_, items in groups.items():
+        if type_ not in _SETTERS:  # as before: a type without a set call is not set
+            continue
+        call, ctype, convert = _SETTERS[type_]
+        n = len(items)
+        vrs = (ctypes.c_uint * n)(*(vr for vr, _ in items))
+        plan.append((call, vrs, n, ctype * n, convert, tuple(k for _, k in items)))
+    return tuple(plan)
