@@ -191,13 +191,11 @@ class Master:
         self.max_init_rounds = max_init_rounds or len(names) + 1
         self.logging_on = logging_on
         # CoSimulation, or ModelExchange integrated by ``solver`` (model_exchange.MEInstance)
-        interfaces = requested_interfaces(system, interfaces)
-        unknown = sorted(set(interfaces) - set(names))
-        if unknown:
-            raise ConfigError(f"interfaces given for unknown component(s) {', '.join(unknown)}; "
-                              f"components: {', '.join(names)}")
-        self.interfaces = {n: choose_interface(models[n], interfaces.get(n), n) for n in names}
-        fixed = fixed_step_components(models, self.interfaces) if self.last else []
+        if plans is None:
+            self.interfaces, fixed = self._choose_interfaces(interfaces)
+        else:
+            self.interfaces, fixed = plans.interfaces(self, interfaces)
+        fixed = fixed if self.last else []
         if fixed and not self.n:  # fmpy would take no step at all
             raise ConfigError(
                 f"the run from {self.start} s to {stop} s is shorter than one step of "
@@ -231,6 +229,18 @@ class Master:
                 f"recording {self.steps + 1} rows of {columns} columns needs {size} bytes, more "
                 f"than the limit of {MAX_RECORDING_BYTES}; give a larger step, a shorter run "
                 "or record fewer variables")
+
+    def _choose_interfaces(self, interfaces):
+        """({component: the interface it runs through}, the Co-Simulation components that
+        cannot take a step of another size) for the ``interfaces`` asked for."""
+        names = list(self.system.components)
+        interfaces = requested_interfaces(self.system, interfaces)
+        unknown = sorted(set(interfaces) - set(names))
+        if unknown:
+            raise ConfigError(f"interfaces given for unknown component(s) {', '.join(unknown)}; "
+                              f"components: {', '.join(names)}")
+        chosen = {n: choose_interface(self.models[n], interfaces.get(n), n) for n in names}
+        return chosen, fixed_step_components(self.models, chosen)
 
     # -- what is read, written and recorded ------------------------------------------
 

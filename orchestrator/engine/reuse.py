@@ -34,10 +34,26 @@ class MasterPlans:
     objects they were made from kept alive, so that their identities stay theirs)."""
 
     def __init__(self):
+        self._interfaces = None  # (key, the interfaces, the fixed-step ones, the models)
         self._layout = None  # (key, the LAYOUT values, the models)
         self._compiled = None  # (key, the COMPILED values)
         self._packed = None  # (key, steploop.Plan)
-        self.replayed = {"layout": 0, "compiled": 0, "packed": 0}  # hits, for the tests
+        self.replayed = {"interfaces": 0, "layout": 0, "compiled": 0, "packed": 0}  # hits, for the tests
+
+    def interfaces(self, master, requested):
+        """``master._choose_interfaces(requested)`` (copies), or its last result when made
+        from the same components, implementations, models and request."""
+        system, models = master.system, master.models
+        key = (tuple((n, c.implementation, id(models[n])) for n, c in system.components.items()),
+               None if requested is None else tuple(requested.items()))
+        hit = self._interfaces
+        if hit is None or hit[0] != key:
+            chosen, fixed = master._choose_interfaces(requested)
+            # the models kept alive with the key, so that their identities stay theirs
+            hit = self._interfaces = (key, chosen, fixed, tuple(models.values()))
+        else:
+            self.replayed["interfaces"] += 1
+        return dict(hit[1]), list(hit[2])
 
     def layout(self, master, record):
         """``master._plan_variables(record)``, or its last result when made from the same."""
