@@ -136,3 +136,31 @@ def test_a_run_reseeded_is_configured_as_a_whole_configuration(native_fmus):
         assert used == _bits(runner, c5)
     finally:
         runner.close()
+
+
+def test_a_pooled_native_controller_builds_each_runs_parameters_not_a_kept_one(native_fmus):
+    """The native controller keeps the controllers it built and copies one back for
+    parameter values equal to the bit: runs that differ in a Riccati input (R_v) or only
+    in the last parameter (b_max), one after another in one host and back again, each
+    equal that run in a fresh host, to the bit."""
+    def cfg(params):
+        return RunConfig(run_id="", scenario="scenario1", scenario_source="scenario1",
+                         controller="VIC+IFC", seed=3, params=params)
+
+    configs = [cfg({}), cfg({"controller.R_v": 1e-4}), cfg({"controller.b_max": -10.0}),
+               cfg({"controller.R_v": 1e-4, "controller.b_max": -10.0}),
+               cfg({"controller.R_v": 1e-4}), cfg({})]
+    runner = _runner(native_fmus)
+    try:
+        used = [_bits(runner, c) for c in configs]
+        assert runner.pool.reused >= len(configs) - 1  # really the same instances
+    finally:
+        runner.close()
+    for c, got in zip(configs[:4], used[:4], strict=True):
+        runner = _runner(native_fmus)
+        try:
+            assert got == _bits(runner, c), c.params
+        finally:
+            runner.close()
+    assert used[4] == used[1] and used[5] == used[0]
+    assert len({u[2] for u in used[:4]}) == 4  # the four really differ

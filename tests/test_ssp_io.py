@@ -331,3 +331,29 @@ def test_a_copy_equals_a_deep_copy_and_shares_nothing_a_run_changes(built_fmus):
         p.value = "changed"
     dup.experiment.stop_time = 99.0
     assert original.components == before and original.experiment == deep.experiment
+
+
+def test_with_binding_changes_one_binding_of_a_copy_and_leaves_the_original_alone(built_fmus):
+    """``System.with_binding`` (a reseeded batch run's system): the copy's binding has the
+    new value, every other binding and field equals the original's, and the original
+    (the host's kept configuration) still has its own value."""
+    import copy as copy_module
+
+    from orchestrator.engine.simulate import load_system
+    from orchestrator.study.data import SSP
+
+    original = load_system(SSP, {r: built_fmus[r] for r in ("plant", "controller")})
+    seed = original.components["plant"].parameters["seed"]
+    old = seed.value
+    before = copy_module.deepcopy(original.components)
+    dup = original.with_binding("plant", "seed", 12345)
+    assert dup.components["plant"].parameters["seed"].value == 12345
+    assert original.components["plant"].parameters["seed"] is seed and seed.value == old
+    assert original.components == before
+    assert dup.connections == original.connections and dup.experiment == original.experiment
+    for name, comp in dup.components.items():
+        for k, p in comp.parameters.items():
+            if (name, k) != ("plant", "seed"):
+                assert p.value == original.components[name].parameters[k].value, (name, k)
+    assert dup.with_binding("plant", "seed", 7).components["plant"].parameters["seed"].value \
+        == 7 and dup.components["plant"].parameters["seed"].value == 12345
