@@ -289,4 +289,7 @@ def metrics_from_timeseries(df, plant="plant"):
     position = {c: i for i, c in enumerate(df.columns)}
     where = [position[name] for name in names]  # KeyError: a column is missing
     table = df.to_numpy(dtype=float)
+    if "numpy" in sys.modules:  # the columns gathered into contiguous rows: the metrics'
+        # element-wise operations then run on unit strides (the same values, the same bits)
+        return metrics_on_arrays(*table.T[where])
     return compute_metrics(*(table[:, j] for j in where))
