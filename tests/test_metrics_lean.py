@@ -128,3 +128,80 @@ def test_metrics_on_arrays_is_the_composed_definitions_bit_for_bit(n):
         assert list(ours) == list(METRIC_COLUMNS)
         for name in METRIC_COLUMNS:
             assert _bits(ours[name]) == _bits(theirs[name]), (n, trial, name)
+
+
+def _table(n, seed):
+    """A recorded table's columns (time, x, F_h, x_des, v, F_r, in another order than the
+    metrics read them) with zero forces, signed zeros and sign changes of v in steps."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.01 + 0.5
+    x, x_des, v = (np.cumsum(rng.standard_normal(n)) * 0.01 for _ in range(3))
+    F_h = rng.standard_normal(n) * 5.0 * 10.0 ** rng.integers(-3, 4, n)
+    F_r = rng.standard_normal(n) * 5.0
+    F_h[::7] = 0.0
+    F_r[::11] = -0.0
+    v[::5] = 0.0
+    return np.column_stack([t, x, F_h, x_des, v, F_r]), [0, 1, 3, 4, 2, 5]
+
+
+def _compiled(table, where):
+    sums = metrics._compiled_sums(table, where)
+    if sums is None:
+        pytest.skip("the compiled library is not available (no C compiler)")
+    t = where[0]
+    return metrics._metrics_of_sums(sums, float(table[-1, t] - table[0, t]))
+
+
+@pytest.mark.parametrize("n", [2, 3, 7, 8, 9, 16, 17, 128, 129, 130, 257, 1201, 8193, 30001])
+def test_the_compiled_sums_give_the_array_metrics_bit_for_bit(n):
+    """``phri_metrics_sums`` (steploop.c), from a row-major recorded table and from a
+    column-major one (a DataFrame's), gives metrics_on_arrays' metrics to the last bit."""
+    table, where = _table(n, n)
+    theirs = metrics_on_arrays(*(table[:, j] for j in where))
+    for layout in (np.ascontiguousarray(table), np.asfortranarray(table)):
+        ours = _compiled(layout, where)
+        assert list(ours) == list(METRIC_COLUMNS)
+        for name in METRIC_COLUMNS:
+            assert _bits(ours[name]) == _bits(theirs[name]), (n, name, ours[name], theirs[name])
+
+
+def test_the_compiled_sums_keep_specials():
+    nan, inf = float("nan"), float("inf")
+    table = np.array([[0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+                      [0.01, nan, -2.0, 0.1, 1.0, 2.0],
+                      [0.02, 0.1, 3.0, 0.2, -1.0, -3.0],
+                      [0.03, 0.2, 0.0, 0.3, inf, 4.0],
+                      [0.04, 0.2, -0.0, 0.3, -inf, -0.0]])
+    where = [0, 1, 3, 4, 2, 5]
+    theirs = metrics_on_arrays(*(table[:, j] for j in where))
+    with np.errstate(invalid="ignore"):
+        ours = _compiled(table, where)
+    for name in METRIC_COLUMNS:
+        assert _bits(ours[name]) == _bits(theirs[name]), name
+
+
+def test_metrics_from_timeseries_takes_the_compiled_sums_and_falls_back(monkeypatch):
+    """A recorded table's metrics come from the compiled sums where the library is
+    there, else from the arrays: the same bits either way."""
+    from orchestrator.engine import steploop
+
+    table, where = _table(1201, 5)
+    names = ["time", "plant.x", "plant.F_h", "plant.x_des", "plant.v", "plant.F_r_act"]
+
+    class Recorded:  # what metrics_from_timeseries reads of a batch host's table
+        columns = names
+
+        @staticmethod
+        def to_numpy(dtype=float):
+            return table
+
+    calls = []
+    real = steploop.metrics_sums_function
+    monkeypatch.setattr(steploop, "metrics_sums_function",
+                        lambda: calls.append(1) or real())
+    compiled = metrics.metrics_from_timeseries(Recorded())
+    assert calls
+    monkeypatch.setattr(steploop, "metrics_sums_function", lambda: None)
+    arrays = metrics.metrics_from_timeseries(Recorded())
+    assert {k: _bits(v) for k, v in compiled.items()} == {k: _bits(v) for k, v in arrays.items()}
+    assert arrays == metrics_on_arrays(*(table[:, j] for j in where))

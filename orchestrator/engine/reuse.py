@@ -38,7 +38,8 @@ class MasterPlans:
         self._layout = None  # (key, the LAYOUT values, the models)
         self._compiled = None  # (key, the COMPILED values)
         self._packed = None  # (key, steploop.Plan)
-        self.replayed = {"interfaces": 0, "layout": 0, "compiled": 0, "packed": 0}  # hits, for the tests
+        # hits, for the tests
+        self.replayed = {"interfaces": 0, "layout": 0, "compiled": 0, "packed": 0}
 
     def interfaces(self, master, requested):
         """``master._choose_interfaces(requested)`` (copies), or its last result when made

@@ -153,6 +153,10 @@ def _load(path):
     csv.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
                     ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64)
     csv.restype = ctypes.c_int64
+    sums = lib.phri_metrics_sums
+    sums.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
+                     ctypes.c_void_p, ctypes.c_void_p)
+    sums.restype = ctypes.c_int64
     return lib
 
 
@@ -220,6 +224,13 @@ def csv_function():
     None where the compiled loop is not available (then ``recording.csv_text`` formats)."""
     lib, _ = _library()
     return None if lib is None else lib.phri_csv_rows
+
+
+def metrics_sums_function():
+    """The C function ``phri_metrics_sums`` (the sums of the 1-D study's metrics, read by
+    ``orchestrator.study.metrics``), or None where the compiled loop is not available."""
+    lib, _ = _library()
+    return None if lib is None else lib.phri_metrics_sums
 
 
 # --------------------------------------------------------------------------- the plan

@@ -223,7 +223,14 @@ def metrics_on_arrays(time, x, x_des, v, F_h, F_r):
     np.divide(trap, 2.0, out=trap)
     (Fr_avg, Fh_avg, _, Fint_avg, F241_avg, E_r, E_h, E_total, ISE, ITSE) = \
         np.add.reduce(block, axis=1).tolist()
-    span = float(t[-1] - t[0])
+    return _metrics_of_sums((Fr_avg, Fh_avg, Fint_avg, F241_avg, E_r, E_h, E_total, ISE,
+                             ITSE), float(t[-1] - t[0]))
+
+
+def _metrics_of_sums(sums, span):
+    """The metrics from their sums over the steps (:func:`metrics_on_arrays`' rows, in
+    ``phri_metrics_sums``' order) and the time span t_n - t_0."""
+    Fr_avg, Fh_avg, Fint_avg, F241_avg, E_r, E_h, E_total, ISE, ITSE = sums
     return {
         "ISE": ISE,  # (3.1)
         "ITSE": ITSE,  # (3.2)
@@ -289,7 +296,36 @@ def metrics_from_timeseries(df, plant="plant"):
     position = {c: i for i, c in enumerate(df.columns)}
     where = [position[name] for name in names]  # KeyError: a column is missing
     table = df.to_numpy(dtype=float)
+    sums = _compiled_sums(table, where)
+    if sums is not None:
+        return _metrics_of_sums(sums, float(table[-1, where[0]] - table[0, where[0]]))
     if "numpy" in sys.modules:  # the columns gathered into contiguous rows: the metrics'
         # element-wise operations then run on unit strides (the same values, the same bits)
         return metrics_on_arrays(*table.T[where])
     return compute_metrics(*(table[:, j] for j in where))
+
+
+def _compiled_sums(table, where):
+    """The sums of :func:`_metrics_of_sums` from a 2-D float64 array, by the compiled
+    ``phri_metrics_sums`` (``orchestrator/engine/steploop.c``: the operations of
+    :func:`metrics_on_lists` one row at a time, numpy's pairwise sums; the same bits as
+    :func:`metrics_on_arrays`, ``tests/test_metrics_lean.py``), or None: no compiled
+    library (``PHRI_COSIM_STEP_LOOP=python``, no C compiler), or a table it does not
+    take (fewer than two rows, another type or layout)."""
+    import ctypes
+
+    from ..engine.steploop import metrics_sums_function
+
+    shape, strides = getattr(table, "shape", ()), getattr(table, "strides", ())
+    if (len(shape) != 2 or shape[0] < 2 or getattr(table, "dtype", None) != "float64"
+            or strides[0] % 8 or strides[1] % 8):
+        return None
+    fn = metrics_sums_function()
+    if fn is None:
+        return None
+    cols = (ctypes.c_int64 * 6)(*where)
+    out = (ctypes.c_double * 9)()
+    if fn(table.ctypes.data, shape[0], strides[0] // 8, strides[1] // 8,
+          ctypes.addressof(cols), ctypes.addressof(out)) != 0:
+        return None  # its scratch memory was refused: the arrays compute them
+    return tuple(out)
