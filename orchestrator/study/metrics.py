@@ -317,15 +317,15 @@ def _compiled_sums(table, where):
     from ..engine.steploop import metrics_sums_function
 
     shape, strides = getattr(table, "shape", ()), getattr(table, "strides", ())
-    if (len(shape) != 2 or shape[0] < 2 or getattr(table, "dtype", None) != "float64"
-            or strides[0] % 8 or strides[1] % 8):
+    if (len(shape) != 2 or shape[0] < 2 or getattr(table, "dtype", None) is None
+            or table.dtype.char != "d" or strides[0] % 8 or strides[1] % 8):
         return None
     fn = metrics_sums_function()
     if fn is None:
         return None
     cols = (ctypes.c_int64 * 6)(*where)
     out = (ctypes.c_double * 9)()
-    if fn(table.ctypes.data, shape[0], strides[0] // 8, strides[1] // 8,
+    if fn(table.__array_interface__["data"][0], shape[0], strides[0] // 8, strides[1] // 8,
           ctypes.addressof(cols), ctypes.addressof(out)) != 0:
         return None  # its scratch memory was refused: the arrays compute them
     return tuple(out)
