@@ -30,7 +30,6 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 #if defined(__APPLE__)
 #include <xlocale.h>
@@ -326,81 +325,97 @@ int64_t phri_csv_rows(const double *data, int64_t width, const int64_t *perm,
     return pos;
 }
 
-/* numpy's sum of a contiguous float64 run (pairwise_sum in numpy's loops_utils.h, as
+/* The 1-D study's metrics: the terms of step k (rows k and k + 1 of the table) summed in
+   numpy's pairwise order (pairwise_sum in numpy's loops_utils.h, as
    orchestrator/study/metrics.py _pairwise): fewer than 8 values one after the other; up
    to 128 in eight running sums, combined ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)),
-   then the remainder; more: the two halves, split at n / 2 rounded down to a multiple of 8 */
-static double pairwise(const double *a, int64_t n) {
-    if (n < 8) {
-        double res = 0.0;
-        for (int64_t i = 0; i < n; i++) res += a[i];
-        return res;
-    }
-    if (n <= 128) {
-        double r[8];
-        for (int j = 0; j < 8; j++) r[j] = a[j];
-        int64_t i = 8;
-        for (; i < n - n % 8; i += 8)
-            for (int j = 0; j < 8; j++) r[j] += a[i + j];
-        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; i++) res += a[i];
-        return res;
-    }
-    int64_t n2 = n / 2;
-    n2 -= n2 % 8;
-    return pairwise(a, n2) + pairwise(a + n2, n - n2);
-}
+   then the remainder; more: the two halves, split at n / 2 rounded down to a multiple of
+   8. The terms of a block of at most 128 steps are made when it is summed, so no array
+   of every step's terms is ever held. */
 
 #define METRIC_SUMS 9
+#define METRIC_BLOCK 128
+
+typedef struct {
+    const double *T, *X, *XD, *V, *FH, *FR;
+    int64_t row_stride;
+    double t0;
+} metric_table;
+
+/* the METRIC_SUMS terms of step k into terms[j * METRIC_BLOCK + i] */
+static void metric_terms(const metric_table *m, int64_t k, double *terms, int i) {
+#define AT(col, row) (m->col)[(row) * m->row_stride]
+    const double dt = AT(T, k + 1) - AT(T, k);
+    const double r = AT(FR, k + 1), h = AT(FH, k + 1);
+    const double absr = fabs(r), absh = fabs(h);
+    const int opposing = h * r <= 0.0;
+    /* the integral of |v| over the step, v linear in it (abs_velocity_integrals) */
+    const double a = AT(V, k), b = AT(V, k + 1);
+    const double speed = fabs(a) + fabs(b);
+    const double tri = a * b < 0.0 ? (a * a + b * b) / speed : speed;
+    const double w = 0.5 * dt * tri;
+    const double d0 = AT(XD, k) - AT(X, k), d1 = AT(XD, k + 1) - AT(X, k + 1);
+    const double e0 = d0 * d0, e1 = d1 * d1;
+    const double te0 = (AT(T, k) - m->t0) * e0, te1 = (AT(T, k + 1) - m->t0) * e1;
+#undef AT
+    terms[0 * METRIC_BLOCK + i] = absr * dt;
+    terms[1 * METRIC_BLOCK + i] = absh * dt;
+    terms[2 * METRIC_BLOCK + i] = (opposing ? (absh <= absr ? absh : absr) : 0.0) * dt;
+    terms[3 * METRIC_BLOCK + i] = (opposing ? absr : 0.0) * dt;
+    terms[4 * METRIC_BLOCK + i] = absr * w;
+    terms[5 * METRIC_BLOCK + i] = absh * w;
+    terms[6 * METRIC_BLOCK + i] = fabs(r + h) * w;
+    terms[7 * METRIC_BLOCK + i] = dt * (e1 + e0) / 2.0;
+    terms[8 * METRIC_BLOCK + i] = dt * (te1 + te0) / 2.0;
+}
+
+/* the pairwise sums of the terms of steps lo .. lo + n - 1 into out */
+static void metric_sums(const metric_table *m, int64_t lo, int64_t n, double *out) {
+    if (n > METRIC_BLOCK) {
+        int64_t n2 = n / 2;
+        n2 -= n2 % 8;
+        double right[METRIC_SUMS];
+        metric_sums(m, lo, n2, out);
+        metric_sums(m, lo + n2, n - n2, right);
+        for (int j = 0; j < METRIC_SUMS; j++) out[j] = out[j] + right[j];
+        return;
+    }
+    double terms[METRIC_SUMS * METRIC_BLOCK];
+    for (int i = 0; i < n; i++) metric_terms(m, lo + i, terms, i);
+    for (int j = 0; j < METRIC_SUMS; j++) {
+        const double *a = terms + j * METRIC_BLOCK;
+        double res = 0.0;
+        if (n < 8) {
+            for (int i = 0; i < n; i++) res += a[i];
+        } else {
+            double r[8];
+            for (int q = 0; q < 8; q++) r[q] = a[q];
+            int i = 8;
+            for (; i < n - n % 8; i += 8)
+                for (int q = 0; q < 8; q++) r[q] += a[i + q];
+            res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+            for (; i < n; i++) res += a[i];
+        }
+        out[j] = res;
+    }
+}
 
 /* The sums of the metrics over the steps k = 1..n-1 of the table's n_rows >= 2 rows
    (element (row, column) at data[row * row_stride + column * column_stride]; cols: the
-   columns of time, x, x_des, v, F_h, F_r). out, in this order: sum |F_r| dt, |F_h| dt,
-   |(2.40)| dt, |(2.41)| dt (the held forces of (3.3)-(3.5)), |F_r| w, |F_h| w,
-   |F_r + F_h| w (w the integral of |v| over the step, (3.6)-(3.8)), and the trapezoids of
-   (x_des - x)^2 and (t - t0) (x_des - x)^2 ((3.1), (3.2)); each sum starts from 0.0, as
-   numpy's reduction does. Returns 0, or -1 when its scratch memory cannot be had. */
+   columns of time, x, x_des, v, F_h, F_r), operation for operation as metrics_on_lists.
+   out, in this order: sum |F_r| dt, |F_h| dt, |(2.40)| dt, |(2.41)| dt (the held forces of
+   (3.3)-(3.5)), |F_r| w, |F_h| w, |F_r + F_h| w (w the integral of |v| over the step,
+   (3.6)-(3.8)), and the trapezoids of (x_des - x)^2 and (t - t0) (x_des - x)^2 ((3.1),
+   (3.2)); each sum starts from 0.0, as numpy's reduction does. Returns 0, or -1 for
+   fewer than two rows. */
 int64_t phri_metrics_sums(const double *data, int64_t n_rows, int64_t row_stride,
                           int64_t column_stride, const int64_t *cols, double *out) {
-    const int64_t m = n_rows - 1;
-    if (m < 1) return -1;
-    double *terms = malloc((size_t)m * METRIC_SUMS * sizeof(double));
-    if (!terms) return -1;
-    const double *T = data + cols[0] * column_stride, *X = data + cols[1] * column_stride,
-                 *XD = data + cols[2] * column_stride, *V = data + cols[3] * column_stride,
-                 *FH = data + cols[4] * column_stride, *FR = data + cols[5] * column_stride;
-#define AT(col, k) (col)[(k) * row_stride]
-    const double t0 = AT(T, 0);
-    double e_prev = (AT(XD, 0) - AT(X, 0)) * (AT(XD, 0) - AT(X, 0));
-    double te_prev = (AT(T, 0) - t0) * e_prev;
-    for (int64_t k = 0; k < m; k++) {
-        const double dt = AT(T, k + 1) - AT(T, k);
-        const double r = AT(FR, k + 1), h = AT(FH, k + 1);
-        const double absr = fabs(r), absh = fabs(h);
-        const int opposing = h * r <= 0.0;
-        /* the integral of |v| over the step, v linear in it (abs_velocity_integrals) */
-        const double a = AT(V, k), b = AT(V, k + 1);
-        const double speed = fabs(a) + fabs(b);
-        const double tri = a * b < 0.0 ? (a * a + b * b) / speed : speed;
-        const double w = 0.5 * dt * tri;
-        const double d = AT(XD, k + 1) - AT(X, k + 1);
-        const double e = d * d;
-        const double te = (AT(T, k + 1) - t0) * e;
-        terms[0 * m + k] = absr * dt;
-        terms[1 * m + k] = absh * dt;
-        terms[2 * m + k] = (opposing ? (absh <= absr ? absh : absr) : 0.0) * dt;
-        terms[3 * m + k] = (opposing ? absr : 0.0) * dt;
-        terms[4 * m + k] = absr * w;
-        terms[5 * m + k] = absh * w;
-        terms[6 * m + k] = fabs(r + h) * w;
-        terms[7 * m + k] = dt * (e + e_prev) / 2.0;
-        terms[8 * m + k] = dt * (te + te_prev) / 2.0;
-        e_prev = e;
-        te_prev = te;
-    }
-#undef AT
-    for (int j = 0; j < METRIC_SUMS; j++) out[j] = 0.0 + pairwise(terms + j * m, m);
-    free(terms);
+    if (n_rows < 2) return -1;
+    metric_table m = {data + cols[0] * column_stride, data + cols[1] * column_stride,
+                      data + cols[2] * column_stride, data + cols[3] * column_stride,
+                      data + cols[4] * column_stride, data + cols[5] * column_stride,
+                      row_stride, data[cols[0] * column_stride]};
+    metric_sums(&m, 0, n_rows - 1, out);
+    for (int j = 0; j < METRIC_SUMS; j++) out[j] = 0.0 + out[j];
     return 0;
 }
-

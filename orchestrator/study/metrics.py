@@ -327,5 +327,5 @@ def _compiled_sums(table, where):
     out = (ctypes.c_double * 9)()
     if fn(table.__array_interface__["data"][0], shape[0], strides[0] // 8, strides[1] // 8,
           ctypes.addressof(cols), ctypes.addressof(out)) != 0:
-        return None  # its scratch memory was refused: the arrays compute them
+        return None  # cannot happen with two rows or more: the arrays compute them
     return tuple(out)
