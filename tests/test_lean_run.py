@@ -296,10 +296,11 @@ def test_a_run_shorter_than_one_step_keeps_the_controllers_rule(native):
 
 def test_the_table_scans_and_fills_the_same_with_and_without_numpy(monkeypatch):
     """``first_nonfinite`` and ``nan_buffer`` take numpy when it is imported (a batch host)
-    and the standard library when not (a command-line run): the same answers."""
+    and the standard library when not (a command-line run), and ``first_nonfinite`` the
+    compiled scan before either where it is built: the same answers."""
     import types
 
-    from orchestrator.engine import recording
+    from orchestrator.engine import recording, steploop
 
     rng = np.random.default_rng(5)
     rec = recording.Recorder([f"c{j}" for j in range(6)], 300)
@@ -308,7 +309,12 @@ def test_the_table_scans_and_fills_the_same_with_and_without_numpy(monkeypatch):
     table[17, 2], table[5, 2], table[250, 4] = np.nan, np.inf, -np.inf
     table[40, 5], table[41, 5] = 1e308, 1e308  # the column's sum overflows: no value is bad
     cases = [(0, 300), (6, 300), (0, 5), (100, 260), (250, 251), (7, 7)]
+    compiled = [recording.first_nonfinite(rec, lo, hi, [0, 2, 4, 5]) for lo, hi in cases]
+    if steploop.nonfinite_function() is None and os.environ.get("CI"):
+        pytest.fail("the compiled scan is not built (no C compiler?)")
+    monkeypatch.setattr(steploop, "nonfinite_function", lambda: None)
     with_numpy = [recording.first_nonfinite(rec, lo, hi, [0, 2, 4, 5]) for lo, hi in cases]
+    assert compiled == with_numpy
     nan_numpy = bytes(recording.nan_buffer(1000))
     assert with_numpy[0] == {0: None, 2: 5, 4: 250, 5: None}
     assert with_numpy[1] == {0: None, 2: 11, 4: 244, 5: None}

@@ -151,11 +151,24 @@ def nan_buffer(n):
 def first_nonfinite(recorder, lo, hi, columns):
     """{column index: the first of the storage rows ``lo`` to ``hi`` (counted from
     ``lo``) whose value is NaN or infinite, or None} for the storage ``columns`` of
-    ``recorder``'s table. With numpy when it is imported already (a batch host), else by
-    the sum of each column (finite when every value is) and a look at the others."""
+    ``recorder``'s table. By the compiled ``phri_first_nonfinite`` (``steploop.c``) where
+    it is built, else with numpy when it is imported already, else by the sum of each
+    column (finite when every value is) and a look at the others."""
     w = recorder.width
     if not columns or hi <= lo:
         return {j: None for j in columns}
+    buf = recorder.buf
+    if (isinstance(buf, ctypes.Array) and buf._type_ is ctypes.c_double
+            and len(buf) >= hi * w and all(0 <= j < w for j in columns)):
+        from .steploop import nonfinite_function
+
+        scan = nonfinite_function()  # compiled: one pass over the rows, no temporaries
+        if scan is not None:
+            n = len(columns)
+            cols, first = (ctypes.c_int64 * n)(*columns), (ctypes.c_int64 * n)()
+            scan(ctypes.addressof(buf), w, lo, hi, ctypes.addressof(cols), n,
+                 ctypes.addressof(first))
+            return {j: None if r < 0 else r for j, r in zip(columns, first, strict=True)}
     if "numpy" in sys.modules:
         import numpy as np
 

@@ -19,6 +19,9 @@
    phri_csv_rows, at the end, writes recorded rows as CSV text: the bytes of
    recording.csv_text (each double by "%.17g", NaN as an empty field), in the C locale.
 
+   phri_first_nonfinite finds the first NaN or infinite value of recorded columns (the
+   master's check of the rows it recorded, recording.first_nonfinite).
+
    phri_metrics_sums, after it, adds up the sums of the 1-D study's metrics (3.1)-(3.8)
    (orchestrator/study/metrics.py, metrics_on_lists) from a recorded table, operation for
    operation as those functions do and with numpy's pairwise summation, so the same bits. */
@@ -323,6 +326,36 @@ int64_t phri_csv_rows(const double *data, int64_t width, const int64_t *perm,
         freelocale(c_locale);
     }
     return pos;
+}
+
+/* For each of the n_cols columns cols of the rows lo .. hi - 1 of a table of width
+   doubles a row: the first row (counted from lo) whose value is NaN or infinite, or -1,
+   into first. One pass over the rows looks for any such value (the usual answer: none);
+   only then each column is searched. */
+void phri_first_nonfinite(const double *data, int64_t width, int64_t lo, int64_t hi,
+                          const int64_t *cols, int64_t n_cols, int64_t *first) {
+    const uint64_t exponent = 0x7ff0000000000000u; /* all ones: inf or NaN */
+    uint64_t any = 0;
+    for (int64_t r = lo; r < hi; r++) {
+        const double *row = data + r * width;
+        for (int64_t c = 0; c < n_cols; c++) {
+            uint64_t bits;
+            memcpy(&bits, row + cols[c], sizeof bits);
+            any |= (bits & exponent) == exponent;
+        }
+    }
+    for (int64_t c = 0; c < n_cols; c++) {
+        first[c] = -1;
+        if (!any) continue;
+        for (int64_t r = lo; r < hi; r++) {
+            uint64_t bits;
+            memcpy(&bits, data + r * width + cols[c], sizeof bits);
+            if ((bits & exponent) == exponent) {
+                first[c] = r - lo;
+                break;
+            }
+        }
+    }
 }
 
 /* The 1-D study's metrics: the terms of step k (rows k and k + 1 of the table) summed in

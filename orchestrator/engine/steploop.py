@@ -153,6 +153,10 @@ def _load(path):
     csv.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
                     ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64)
     csv.restype = ctypes.c_int64
+    scan = lib.phri_first_nonfinite
+    scan.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
+                     ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p)
+    scan.restype = None
     sums = lib.phri_metrics_sums
     sums.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
                      ctypes.c_void_p, ctypes.c_void_p)
@@ -224,6 +228,13 @@ def csv_function():
     None where the compiled loop is not available (then ``recording.csv_text`` formats)."""
     lib, _ = _library()
     return None if lib is None else lib.phri_csv_rows
+
+
+def nonfinite_function():
+    """The C function ``phri_first_nonfinite`` (``recording.first_nonfinite``), or None
+    where the compiled loop is not available."""
+    lib, _ = _library()
+    return None if lib is None else lib.phri_first_nonfinite
 
 
 def metrics_sums_function():
