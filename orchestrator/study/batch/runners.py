@@ -312,9 +312,9 @@ def _copy_report(report, only=None):
     """A copy of a pre-flight report to hand a run: its own checks list and start values
     (of the component ``only`` when given, the others' shared; the models are shared:
     the host's)."""
-    import copy
-
-    report = copy.copy(report)
+    dup = object.__new__(type(report))  # copy.copy without its __reduce_ex__ round trip
+    dup.__dict__.update(report.__dict__)
+    report = dup
     report.checks = list(report.checks)
     if only is None:
         report.start_values = {n: dict(v) for n, v in report.start_values.items()}
@@ -445,7 +445,13 @@ def study_metrics(cfg):
     """(metrics function df -> dict, metric columns, whether it reads a ``RunTable``) of
     the study a run belongs to."""
     kind = kinds.get(getattr(cfg, "study", None))
-    return (lambda df: kind.run_metrics(df, cfg)), kind.metric_columns, kind.metrics_read_tables
+    columns = _METRIC_COLUMNS.get(kind.spec)
+    if columns is None:  # the kind's spec class, imported and read once per process
+        columns = _METRIC_COLUMNS[kind.spec] = kind.metric_columns
+    return (lambda df: kind.run_metrics(df, cfg)), columns, kind.metrics_read_tables
+
+
+_METRIC_COLUMNS = {}  # a study kind's spec (its "module:Class" or the class) -> its columns
 
 
 def _encode_timeseries(df, fmt):
