@@ -330,20 +330,32 @@ int64_t phri_csv_rows(const double *data, int64_t width, const int64_t *perm,
 
 /* For each of the n_cols columns cols of the rows lo .. hi - 1 of a table of width
    doubles a row: the first row (counted from lo) whose value is NaN or infinite, or -1,
-   into first. One pass over the rows looks for any such value (the usual answer: none);
-   only then each column is searched. */
+   into first. One pass over the rows' values, every column, looks for any such value
+   (the usual answer: none); only then each column asked for is searched. */
 void phri_first_nonfinite(const double *data, int64_t width, int64_t lo, int64_t hi,
                           const int64_t *cols, int64_t n_cols, int64_t *first) {
     const uint64_t exponent = 0x7ff0000000000000u; /* all ones: inf or NaN */
-    uint64_t any = 0;
-    for (int64_t r = lo; r < hi; r++) {
-        const double *row = data + r * width;
-        for (int64_t c = 0; c < n_cols; c++) {
-            uint64_t bits;
-            memcpy(&bits, row + cols[c], sizeof bits);
-            any |= (bits & exponent) == exponent;
-        }
+    const double *block = data + lo * width;
+    const int64_t n = (hi - lo) * width;
+    /* (bits & exponent) + 2^52 reaches the sign bit exactly when the exponent is all
+       ones: no compare in the loop, so the compiler can vectorise it */
+    const uint64_t one = (uint64_t)1 << 52;
+    uint64_t any = 0, any1 = 0, any2 = 0, any3 = 0; /* four chains: no wait on one */
+    int64_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        uint64_t b[4];
+        memcpy(b, block + i, sizeof b);
+        any |= (b[0] & exponent) + one;
+        any1 |= (b[1] & exponent) + one;
+        any2 |= (b[2] & exponent) + one;
+        any3 |= (b[3] & exponent) + one;
     }
+    for (; i < n; i++) {
+        uint64_t bits;
+        memcpy(&bits, block + i, sizeof bits);
+        any |= (bits & exponent) + one;
+    }
+    any = (any | any1 | any2 | any3) >> 63;
     for (int64_t c = 0; c < n_cols; c++) {
         first[c] = -1;
         if (!any) continue;

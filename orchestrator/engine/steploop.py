@@ -34,6 +34,7 @@ from .fmi2_binding import machine
 CHUNK = 4096
 
 SOURCE = Path(__file__).resolve().parent / "steploop.c"
+_SOURCE = str(SOURCE)  # os.stat of a str: half the cost of a Path's, three times a run
 ENV = "PHRI_COSIM_STEP_LOOP"  # "python": always the Python loop
 CFLAGS = ("-std=c11", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra")
 PHASE_SET, PHASE_STEP, PHASE_GET = 0, 1, 2
@@ -168,12 +169,11 @@ def _where():
     """What :func:`cache_dir` and :func:`library_name` depend on: the cache's variables,
     the source file (its path, size and modification time) and the flags."""
     try:
-        st = os.stat(SOURCE)
+        st = os.stat(_SOURCE)
     except OSError:
         return None
     return (os.environ.get("PHRI_COSIM_CACHE"), os.environ.get("XDG_CACHE_HOME"),
-            os.environ.get("HOME"), str(SOURCE), st.st_size, st.st_mtime_ns, st.st_ino,
-            tuple(CFLAGS))
+            os.environ.get("HOME"), _SOURCE, st.st_size, st.st_mtime_ns, st.st_ino, CFLAGS)
 
 
 def _library():
