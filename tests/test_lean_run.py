@@ -344,3 +344,29 @@ def test_prefetched_versions_are_the_versions(monkeypatch):
     record.prefetch_versions()
     monkeypatch.setattr(record, "_prefetched", (-1, record._prefetched[1], ["not this"]))
     assert record.package_versions() == direct  # another process's prefetch: not used
+
+
+def test_the_compiled_scan_names_only_the_columns_asked_for(monkeypatch):
+    """A NaN or infinity in a column not asked for makes the compiled scan search, and it
+    still answers None for every column asked for; signalling and negative NaNs, both
+    infinities and the largest finite values are told apart, as numpy tells them."""
+    import struct as st
+
+    from orchestrator.engine import recording, steploop
+
+    if steploop.nonfinite_function() is None:
+        pytest.skip("the compiled library is not available (no C compiler)")
+    rec = recording.Recorder([f"c{j}" for j in range(5)], 40)
+    table = np.frombuffer(rec.buf, dtype=np.float64).reshape(40, 5)
+    table[:] = 1.0
+    table[3, 1] = np.nan
+    assert recording.first_nonfinite(rec, 0, 40, [0, 2, 3, 4]) == dict.fromkeys([0, 2, 3, 4])
+    snan = st.unpack("<d", st.pack("<Q", 0x7FF0000000000001))[0]
+    negnan = st.unpack("<d", st.pack("<Q", 0xFFF8000000000000))[0]
+    table[9, 0], table[12, 2], table[30, 3] = snan, negnan, -np.inf
+    table[:, 4] = np.finfo(float).max
+    table[1, 4] = -np.finfo(float).max
+    compiled = recording.first_nonfinite(rec, 2, 40, [0, 1, 2, 3, 4])
+    monkeypatch.setattr(steploop, "nonfinite_function", lambda: None)
+    assert compiled == recording.first_nonfinite(rec, 2, 40, [0, 1, 2, 3, 4]) == \
+        {0: 7, 1: 1, 2: 10, 3: 28, 4: None}
