@@ -387,6 +387,7 @@ class Master:
     # raised, after the instances are freed; True: returned as the result's error (an
     # ``Interrupted``) with the rows recorded so far, for the caller to write and raise.
     interrupt_result = False
+    library = None  # the compiled step loop's library a run took (``_compiled_loop``)
     _stop = interrupts.Pending()
 
     def run(self):
@@ -424,6 +425,7 @@ class Master:
         error = None
         rounds = 0
         self.loop = None
+        self.library = None  # the compiled step loop's library, once the loop took it
         self._nonfinite, self._nonfinite_recorded, self._scanned = None, set(), 0
         t_wall = _time.perf_counter()
         try:
@@ -520,7 +522,9 @@ class Master:
         wanted = finite.wanted if self._nonfinite is None else []
         seen = self._nonfinite_recorded
         others = [j for a, j in finite.others if a not in seen]
-        bad = first_nonfinite(recorder, lo, hi, wanted + others)
+        lib = self.library
+        bad = first_nonfinite(recorder, lo, hi, wanted + others,
+                              scan=None if lib is None else lib.phri_first_nonfinite)
         found = min(((bad[j], j) for j in wanted if bad[j] is not None), default=None)
         if found is not None:
             r, j = found
@@ -610,10 +614,12 @@ class Master:
                                     "co-simulation FMUInstance")
         if self.input_signals:
             return None, None, "inputs are read from a file"
-        fn, why = steploop.run_function()
-        if fn is None:
+        lib, why = steploop.library()
+        if lib is None:
             log.info("the Python step loop runs: %s", why)
             return None, None, why
+        fn = lib.phri_steploop_run
+        self.library = lib  # the run's other compiled helpers: the non-finite scan
         try:
             pack = steploop.Plan if self.plans is None else self.plans.packed
             plan = pack(ordered, jacobi=self.algorithm == "jacobi", t0=self.start,

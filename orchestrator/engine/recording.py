@@ -148,21 +148,23 @@ def nan_buffer(n):
     return buf
 
 
-def first_nonfinite(recorder, lo, hi, columns):
+def first_nonfinite(recorder, lo, hi, columns, scan=None):
     """{column index: the first of the storage rows ``lo`` to ``hi`` (counted from
     ``lo``) whose value is NaN or infinite, or None} for the storage ``columns`` of
     ``recorder``'s table. By the compiled ``phri_first_nonfinite`` (``steploop.c``) where
     it is built, else with numpy when it is imported already, else by the sum of each
-    column (finite when every value is) and a look at the others."""
+    column (finite when every value is) and a look at the others. ``scan``: that compiled
+    function, when the caller has it already."""
     w = recorder.width
     if not columns or hi <= lo:
         return {j: None for j in columns}
     buf = recorder.buf
     if (isinstance(buf, ctypes.Array) and buf._type_ is ctypes.c_double
             and len(buf) >= hi * w and all(0 <= j < w for j in columns)):
-        from .steploop import nonfinite_function
+        if scan is None:
+            from .steploop import nonfinite_function
 
-        scan = nonfinite_function()  # compiled: one pass over the rows, no temporaries
+            scan = nonfinite_function()  # compiled: one pass over the rows, no temporaries
         if scan is not None:
             n = len(columns)
             cols, first = (ctypes.c_int64 * n)(*columns), (ctypes.c_int64 * n)()

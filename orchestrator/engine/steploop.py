@@ -34,7 +34,6 @@ from .fmi2_binding import machine
 CHUNK = 4096
 
 SOURCE = Path(__file__).resolve().parent / "steploop.c"
-_SOURCE = str(SOURCE)  # os.stat of a str: half the cost of a Path's, three times a run
 ENV = "PHRI_COSIM_STEP_LOOP"  # "python": always the Python loop
 CFLAGS = ("-std=c11", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra")
 PHASE_SET, PHASE_STEP, PHASE_GET = 0, 1, 2
@@ -168,12 +167,14 @@ def _load(path):
 def _where():
     """What :func:`cache_dir` and :func:`library_name` depend on: the cache's variables,
     the source file (its path, size and modification time) and the flags."""
+    source = str(SOURCE)  # os.stat of a str: half the cost of a Path's
     try:
-        st = os.stat(_SOURCE)
+        st = os.stat(source)
     except OSError:
         return None
     return (os.environ.get("PHRI_COSIM_CACHE"), os.environ.get("XDG_CACHE_HOME"),
-            os.environ.get("HOME"), _SOURCE, st.st_size, st.st_mtime_ns, st.st_ino, CFLAGS)
+            os.environ.get("HOME"), source, st.st_size, st.st_mtime_ns, st.st_ino,
+            tuple(CFLAGS))
 
 
 def _library():
@@ -221,6 +222,12 @@ def run_function():
     """(the C function ``phri_steploop_run``, None), or (None, why the Python loop runs)."""
     lib, why = _library()
     return (None, why) if lib is None else (lib.phri_steploop_run, None)
+
+
+def library():
+    """(the loaded ``steploop.c`` library, None), or (None, why the Python loop runs): for
+    a caller that takes several of its functions for one run (one look-up)."""
+    return _library()
 
 
 def csv_function():

@@ -296,7 +296,7 @@ def metrics_from_timeseries(df, plant="plant"):
     position = {c: i for i, c in enumerate(df.columns)}
     where = [position[name] for name in names]  # KeyError: a column is missing
     table = df.to_numpy(dtype=float)
-    sums = _compiled_sums(table, where)
+    sums = _compiled_sums(table, where, getattr(df, "_steploop", None))
     if sums is not None:
         return _metrics_of_sums(sums, float(table[-1, where[0]] - table[0, where[0]]))
     if "numpy" in sys.modules:  # the columns gathered into contiguous rows: the metrics'
@@ -305,13 +305,14 @@ def metrics_from_timeseries(df, plant="plant"):
     return compute_metrics(*(table[:, j] for j in where))
 
 
-def _compiled_sums(table, where):
+def _compiled_sums(table, where, library=None):
     """The sums of :func:`_metrics_of_sums` from a 2-D float64 array, by the compiled
     ``phri_metrics_sums`` (``orchestrator/engine/steploop.c``: the operations of
     :func:`metrics_on_lists` one row at a time, numpy's pairwise sums; the same bits as
     :func:`metrics_on_arrays`, ``tests/test_metrics_lean.py``), or None: no compiled
     library (``PHRI_COSIM_STEP_LOOP=python``, no C compiler), or a table it does not
-    take (fewer than two rows, another type or layout)."""
+    take (fewer than two rows, another type or layout). ``library``: the compiled library
+    when the caller has it already (a batch host's recorded table carries its run's)."""
     import ctypes
 
     from ..engine.steploop import metrics_sums_function
@@ -320,7 +321,7 @@ def _compiled_sums(table, where):
     if (len(shape) != 2 or shape[0] < 2 or getattr(table, "dtype", None) is None
             or table.dtype.char != "d" or strides[0] % 8 or strides[1] % 8):
         return None
-    fn = metrics_sums_function()
+    fn = metrics_sums_function() if library is None else library.phri_metrics_sums
     if fn is None:
         return None
     cols = (ctypes.c_int64 * 6)(*where)

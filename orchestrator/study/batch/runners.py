@@ -228,7 +228,7 @@ class FMURunner:
                                f"{result.n_steps} steps")
             exc.partial = RunTable(result.recorder)
             raise exc
-        return RunTable(result.recorder)
+        return RunTable(result.recorder, master.library)
 
     def close(self):
         self.pool.close()
@@ -329,12 +329,15 @@ class RunTable:
     ``columns`` (the output order) and ``to_numpy``, the values the run's DataFrame has
     (row by row in memory, where the DataFrame's are column by column: the metrics'
     element-wise operations give the same bits on either, and they sum only the arrays
-    those make); :meth:`frame` the DataFrame itself, built when the series is saved."""
+    those make); :meth:`frame` the DataFrame itself, built when the series is saved.
+    ``_steploop``: the compiled step loop's library the run took (its metrics sums, for
+    ``metrics.metrics_from_timeseries``), or None."""
 
-    __slots__ = ("recorder",)
+    __slots__ = ("recorder", "_steploop")
 
-    def __init__(self, recorder):
+    def __init__(self, recorder, library=None):
         self.recorder = recorder
+        self._steploop = library
 
     @property
     def columns(self):
