@@ -491,7 +491,7 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
     if ts_format or not tables:
         import pandas  # noqa: F401  before the clock: no run's wall_time holds the import
     start = time.perf_counter()
-    metrics, status, ts, fmt, partial = _nan_metrics(columns), "ok", None, None, False
+    metrics, status, ts, fmt, partial = None, "ok", None, None, False  # None: NaN metrics
     if spool is not None and hasattr(runner, "spool_path"):
         SpoolRecorder.remove(spool)  # what a crash of this run leaves is this run's
         runner.spool_path = spool
@@ -510,8 +510,10 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
             with contextlib.suppress(Exception):
                 ts, fmt = _encode_timeseries(rows, ts_format)
                 partial = True
-    return {"metrics": metrics, "status": status, "wall_time": time.perf_counter() - start,
-            "timeseries": ts, "ts_format": fmt, "partial": partial,
+    wall_time = time.perf_counter() - start
+    return {"metrics": _nan_metrics(columns) if metrics is None else metrics,
+            "status": status, "wall_time": wall_time, "timeseries": ts, "ts_format": fmt,
+            "partial": partial,
             "host": f"{socket.gethostname()}:{os.getpid()}"}
 
 
