@@ -164,3 +164,23 @@ def test_a_pooled_native_controller_builds_each_runs_parameters_not_a_kept_one(n
             runner.close()
     assert used[4] == used[1] and used[5] == used[0]
     assert len({u[2] for u in used[:4]}) == 4  # the four really differ
+
+
+def test_a_recorded_tables_array_is_its_recorders_table(native_fmus):
+    """``RunTable.to_numpy`` (what a host's metrics read): the recorder's rows in output
+    order, value for value, whether it reads the storage directly or through
+    ``Recorder.table``."""
+    import numpy as np
+
+    runner = _runner(native_fmus)
+    try:
+        table = runner.run_table(A)
+        direct = table.to_numpy()
+        rec = table.recorder
+        assert direct.shape == (rec.rows, len(rec.order)) and rec.rows > 2
+        assert np.array_equal(direct, rec.table(), equal_nan=True)  # through table()
+        assert np.array_equal(table.to_numpy(), direct, equal_nan=True)
+        rec.order = rec.order[1:] + rec.order[:1]  # another output order: the permutation
+        assert np.array_equal(table.to_numpy()[:, -1], direct[:, 0], equal_nan=True)
+    finally:
+        runner.close()

@@ -245,9 +245,12 @@ def _seedless_key(cfg):
     file counts with its size and modification time."""
     if cfg.seed is None:
         return None
-    try:
-        st = os.stat(cfg.scenario_source)
-        stamp = (st.st_size, st.st_mtime_ns)
+    stamp = None
+    try:  # os.access first: a shipped scenario's name is no file, and a stat raising for
+        # it cost more than the rest of the key
+        if os.access(cfg.scenario_source, os.F_OK):
+            st = os.stat(cfg.scenario_source)
+            stamp = (st.st_size, st.st_mtime_ns)
     except (OSError, TypeError, ValueError):
         stamp = None
     key = (cfg.scenario_source, stamp, cfg.controller,
@@ -346,7 +349,14 @@ class RunTable:
     def to_numpy(self, dtype=float):
         import numpy as np
 
-        return np.asarray(self.recorder.table(), dtype=dtype)
+        rec = self.recorder
+        if (not rec.streaming and rec.order == rec.columns and rec._data is None
+                and len(rec.buf) >= rec.rows * rec.width):
+            # stored in output order, no table set in its place (a recovered one): the
+            # recorded rows are the table's storage itself
+            table = np.frombuffer(rec.buf, dtype=np.float64, count=rec.rows * rec.width)
+            return np.asarray(table.reshape(rec.rows, rec.width), dtype=dtype)
+        return np.asarray(rec.table(), dtype=dtype)
 
     def frame(self):
         return self.recorder.frame()
