@@ -28,17 +28,16 @@ process as it did before: a crashing FMU then ends the verb, and ``--run-timeout
 refused.
 """
 
+import _signal  # signal's own module: see engine/interrupts.py
 import codecs
 import contextlib
 import ctypes
 import io
 import json
-import logging
 import math
 import mmap
 import os
 import select
-import signal
 import struct
 import sys
 import time
@@ -90,10 +89,8 @@ def check_timeout(t):
 def can_fork():
     """True where the run host can be forked: POSIX, not ``PHRI_COSIM_FORK=0``, and the
     main thread (the only one that can set the signal handlers the watching needs)."""
-    import threading
-
     return (hasattr(os, "fork") and os.environ.get(FORK_ENV, "1").strip() != "0"
-            and threading.current_thread() is threading.main_thread())
+            and interrupts.in_main_thread())
 
 
 def in_host():
@@ -127,7 +124,8 @@ def exit_if_host(code):
     watching process goes on. Elsewhere a no-op."""
     if _board is None:
         return
-    for handler in logging.getLogger().handlers:
+    logging = sys.modules.get("logging")  # not imported: no handler (engine.lazylog)
+    for handler in logging.getLogger().handlers if logging else ():
         with contextlib.suppress(Exception):
             handler.flush()
     for stream in (sys.stdout, sys.stderr):
@@ -149,11 +147,11 @@ def host(watch):
         with contextlib.suppress(Exception):
             stream.flush()  # else the child would write this process's buffers again
     parent = os.getpid()
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, interrupts.SIGNALS)
+    mask = _signal.pthread_sigmask(_signal.SIG_BLOCK, interrupts.SIGNALS)
     try:
         pid = os.fork()
     except BaseException:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        _signal.pthread_sigmask(_signal.SIG_SETMASK, mask)
         for r, w in pipes:
             os.close(r)
             os.close(w)
@@ -168,7 +166,7 @@ def host(watch):
             os.write(2, b"phri-cosim: the run host could not start\n")
             os._exit(70)
         finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+            _signal.pthread_sigmask(_signal.SIG_SETMASK, mask)
         return None
     for _, w in pipes:
         os.close(w)
@@ -253,8 +251,9 @@ def _become_host(tmp, board, pipes, parent, table):
     spool.use(os.path.join(tmp, "rows.f64"), table and table[1])
     old = (sys.stdout, sys.stderr)
     sys.stdout, sys.stderr = (_text_pipe(w) for _, w in pipes)
-    for handler in logging.getLogger().handlers:  # the command line's log lines too
-        if isinstance(handler, logging.StreamHandler) and handler.stream in old:
+    logging = sys.modules.get("logging")  # not imported: no handler yet (engine.lazylog)
+    for handler in logging.getLogger().handlers if logging else ():  # the command line's
+        if isinstance(handler, logging.StreamHandler) and handler.stream in old:  # log lines
             handler.setStream(sys.stderr if handler.stream is old[1] else sys.stdout)
     _board = board
 
@@ -270,7 +269,7 @@ def _die_with_parent(parent):
         return
     with contextlib.suppress(Exception):
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        libc.prctl(1, _signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
     if os.getppid() != parent:  # it died before the prctl
         os._exit(70)
 
@@ -281,34 +280,34 @@ def _watch(pid, watch, mask, fds, board, spool_at):
     def forward(signum, frame):
         signals.append(signum)
         with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signum if len(signals) == 1 else signal.SIGKILL)
+            os.kill(pid, signum if len(signals) == 1 else _signal.SIGKILL)
 
-    old = {s: signal.signal(s, forward) for s in interrupts.SIGNALS}
+    old = {s: _signal.signal(s, forward) for s in interrupts.SIGNALS}
     with contextlib.suppress(OSError):
         os.setpgid(pid, pid)
-    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+    _signal.pthread_sigmask(_signal.SIG_SETMASK, mask)
     deadline = None if watch.timeout is None else time.monotonic() + watch.timeout
     status = None
     try:
         status = _relay_until_exit(pid, fds, deadline)
         if status is None:  # past the deadline
             with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
+                os.kill(pid, _signal.SIGKILL)
             status = os.waitpid(pid, 0)[1]
             if os.waitstatus_to_exitcode(status) >= 0:  # it ended just then, by itself
                 return os.waitstatus_to_exitcode(status)
             _fail(watch, board, spool_at, "timeout",
                   f"timeout: the run exceeded --run-timeout {watch.timeout:g} s; its run host "
-                  "was killed", signum=signal.SIGKILL)
+                  "was killed", signum=_signal.SIGKILL)
     finally:
         for s, handler in old.items():
-            signal.signal(s, handler)
+            _signal.signal(s, handler)
         for fd in fds:
             with contextlib.suppress(OSError):
                 os.close(fd)
         if status is None:  # this process is failing: the host goes with it
             with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
+                os.kill(pid, _signal.SIGKILL)
             with contextlib.suppress(ChildProcessError):
                 os.waitpid(pid, 0)
     code = os.waitstatus_to_exitcode(status)
@@ -321,14 +320,14 @@ def _watch(pid, watch, mask, fds, board, spool_at):
               f"interrupted ({first}): the run host did not stop at the first signal and "
               "was killed", interrupted=signals[0], signum=-code)
     why = ("not by phri-cosim: the system's out-of-memory killer or another process"
-           if -code == signal.SIGKILL else "an FMU's native code failed")
+           if -code == _signal.SIGKILL else "an FMU's native code failed")
     _fail(watch, board, spool_at, "crashed",
           f"crashed: the run host was killed by {name} ({why})", signum=-code)
 
 
 def _signal_name(signum):
     try:
-        return signal.Signals(signum).name
+        return interrupts.signal_name(signum)
     except ValueError:
         return f"signal {signum}"
 
