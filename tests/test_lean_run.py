@@ -335,10 +335,11 @@ def test_a_run_shorter_than_one_step_keeps_the_controllers_rule(native):
 
 def test_the_table_scans_and_fills_the_same_with_and_without_numpy(monkeypatch):
     """``first_nonfinite`` and ``nan_buffer`` take numpy when it is imported (a batch host)
-    and the standard library when not (a command-line run): the same answers."""
+    and the standard library when not (a command-line run), and ``first_nonfinite`` the
+    compiled scan before either where it is built: the same answers."""
     import types
 
-    from orchestrator.engine import recording
+    from orchestrator.engine import recording, steploop
 
     rng = np.random.default_rng(5)
     rec = recording.Recorder([f"c{j}" for j in range(6)], 300)
@@ -347,7 +348,12 @@ def test_the_table_scans_and_fills_the_same_with_and_without_numpy(monkeypatch):
     table[17, 2], table[5, 2], table[250, 4] = np.nan, np.inf, -np.inf
     table[40, 5], table[41, 5] = 1e308, 1e308  # the column's sum overflows: no value is bad
     cases = [(0, 300), (6, 300), (0, 5), (100, 260), (250, 251), (7, 7)]
+    compiled = [recording.first_nonfinite(rec, lo, hi, [0, 2, 4, 5]) for lo, hi in cases]
+    if steploop.nonfinite_function() is None and os.environ.get("CI"):
+        pytest.fail("the compiled scan is not built (no C compiler?)")
+    monkeypatch.setattr(steploop, "nonfinite_function", lambda: None)
     with_numpy = [recording.first_nonfinite(rec, lo, hi, [0, 2, 4, 5]) for lo, hi in cases]
+    assert compiled == with_numpy
     nan_numpy = bytes(recording.nan_buffer(1000))
     assert with_numpy[0] == {0: None, 2: 5, 4: 250, 5: None}
     assert with_numpy[1] == {0: None, 2: 11, 4: 244, 5: None}
@@ -377,6 +383,32 @@ def test_prefetched_versions_are_the_versions(monkeypatch):
     record.prefetch_versions()
     monkeypatch.setattr(record, "_prefetched", (-1, record._prefetched[1], ["not this"]))
     assert record.package_versions() == direct  # another process's prefetch: not used
+
+
+def test_the_compiled_scan_names_only_the_columns_asked_for(monkeypatch):
+    """A NaN or infinity in a column not asked for makes the compiled scan search, and it
+    still answers None for every column asked for; signalling and negative NaNs, both
+    infinities and the largest finite values are told apart, as numpy tells them."""
+    import struct as st
+
+    from orchestrator.engine import recording, steploop
+
+    if steploop.nonfinite_function() is None:
+        pytest.skip("the compiled library is not available (no C compiler)")
+    rec = recording.Recorder([f"c{j}" for j in range(5)], 40)
+    table = np.frombuffer(rec.buf, dtype=np.float64).reshape(40, 5)
+    table[:] = 1.0
+    table[3, 1] = np.nan
+    assert recording.first_nonfinite(rec, 0, 40, [0, 2, 3, 4]) == dict.fromkeys([0, 2, 3, 4])
+    snan = st.unpack("<d", st.pack("<Q", 0x7FF0000000000001))[0]
+    negnan = st.unpack("<d", st.pack("<Q", 0xFFF8000000000000))[0]
+    table[9, 0], table[12, 2], table[30, 3] = snan, negnan, -np.inf
+    table[:, 4] = np.finfo(float).max
+    table[1, 4] = -np.finfo(float).max
+    compiled = recording.first_nonfinite(rec, 2, 40, [0, 1, 2, 3, 4])
+    monkeypatch.setattr(steploop, "nonfinite_function", lambda: None)
+    assert compiled == recording.first_nonfinite(rec, 2, 40, [0, 1, 2, 3, 4]) == \
+        {0: 7, 1: 1, 2: 10, 3: 28, 4: None}
 
 
 def test_the_csv_lines_are_the_csv_modules():

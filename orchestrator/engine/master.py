@@ -191,13 +191,11 @@ class Master:
         self.max_init_rounds = max_init_rounds or len(names) + 1
         self.logging_on = logging_on
         # CoSimulation, or ModelExchange integrated by ``solver`` (model_exchange.MEInstance)
-        interfaces = requested_interfaces(system, interfaces)
-        unknown = sorted(set(interfaces) - set(names))
-        if unknown:
-            raise ConfigError(f"interfaces given for unknown component(s) {', '.join(unknown)}; "
-                              f"components: {', '.join(names)}")
-        self.interfaces = {n: choose_interface(models[n], interfaces.get(n), n) for n in names}
-        fixed = fixed_step_components(models, self.interfaces) if self.last else []
+        if plans is None:
+            self.interfaces, fixed = self._choose_interfaces(interfaces)
+        else:
+            self.interfaces, fixed = plans.interfaces(self, interfaces)
+        fixed = fixed if self.last else []
         if fixed and not self.n:  # fmpy would take no step at all
             raise ConfigError(
                 f"the run from {self.start} s to {stop} s is shorter than one step of "
@@ -231,6 +229,18 @@ class Master:
                 f"recording {self.steps + 1} rows of {columns} columns needs {size} bytes, more "
                 f"than the limit of {MAX_RECORDING_BYTES}; give a larger step, a shorter run "
                 "or record fewer variables")
+
+    def _choose_interfaces(self, interfaces):
+        """({component: the interface it runs through}, the Co-Simulation components that
+        cannot take a step of another size) for the ``interfaces`` asked for."""
+        names = list(self.system.components)
+        interfaces = requested_interfaces(self.system, interfaces)
+        unknown = sorted(set(interfaces) - set(names))
+        if unknown:
+            raise ConfigError(f"interfaces given for unknown component(s) {', '.join(unknown)}; "
+                              f"components: {', '.join(names)}")
+        chosen = {n: choose_interface(self.models[n], interfaces.get(n), n) for n in names}
+        return chosen, fixed_step_components(self.models, chosen)
 
     # -- what is read, written and recorded ------------------------------------------
 
@@ -279,6 +289,11 @@ class Master:
         self.inputs = {n: [] for n in names}
         for c in system.connections:
             self.inputs[c.end_element].append((c.end_connector, c.start))
+        # the recording table's storage columns: time, the recorded Reals, the integers
+        self.storage = (["time"] + [a for a in recorded if a in self.real_index]
+                        + [a for a in recorded if a in self.int_index])
+        self.finite = _FiniteColumns(system.connections, self.storage, recorded,
+                                     self.real_index)
 
     def _compile(self, instances):
         self.R_c = (ctypes.c_double * max(1, len(self.real_index)))()
@@ -372,6 +387,7 @@ class Master:
     # raised, after the instances are freed; True: returned as the result's error (an
     # ``Interrupted``) with the rows recorded so far, for the caller to write and raise.
     interrupt_result = False
+    library = None  # the compiled step loop's library a run took (``_compiled_loop``)
     _stop = interrupts.Pending()
 
     def run(self):
@@ -395,10 +411,8 @@ class Master:
         return result
 
     def _run(self):
-        columns_storage = (["time"] + [a for a in self.recorded if a in self.real_index]
-                           + [a for a in self.recorded if a in self.int_index])
         recorder = spool.recorder_factory(self.recorder_factory)(
-            columns_storage, self.steps + 1, units=self.units, order=["time"] + self.recorded)
+            self.storage, self.steps + 1, units=self.units, order=["time"] + self.recorded)
         if self.record_events and recorder.streaming:
             raise ConfigError("event rows are recorded into the whole-table recorder only; "
                               "drop record_events or the streaming recorder")
@@ -411,6 +425,7 @@ class Master:
         error = None
         rounds = 0
         self.loop = None
+        self.library = None  # the compiled step loop's library, once the loop took it
         self._nonfinite, self._nonfinite_recorded, self._scanned = None, set(), 0
         t_wall = _time.perf_counter()
         try:
@@ -501,15 +516,15 @@ class Master:
         """Remember the first non-finite connection source in the rows ``lo`` to ``hi``
         of the recording table's storage (by row, then by column) and the other recorded
         outputs that are not finite (``recording.first_nonfinite``)."""
-        sources = {c.start for c in self.system.connections}
         columns = recorder.columns
-        wanted = [j for j, c in enumerate(columns) if c in sources] \
-            if self._nonfinite is None else []
-        position = {c: j for j, c in enumerate(columns)}
-        others = [position[a] for a in self.recorded
-                  if a not in sources and a in self.real_index
-                  and a not in self._nonfinite_recorded]
-        bad = first_nonfinite(recorder, lo, hi, wanted + others)
+        finite = self.finite if columns == self.storage else _FiniteColumns(
+            self.system.connections, columns, self.recorded, self.real_index)
+        wanted = finite.wanted if self._nonfinite is None else []
+        seen = self._nonfinite_recorded
+        others = [j for a, j in finite.others if a not in seen]
+        lib = self.library
+        bad = first_nonfinite(recorder, lo, hi, wanted + others,
+                              scan=None if lib is None else lib.phri_first_nonfinite)
         found = min(((bad[j], j) for j in wanted if bad[j] is not None), default=None)
         if found is not None:
             r, j = found
@@ -518,7 +533,7 @@ class Master:
                                float(buf[(lo + r) * w]))
         for j in others:
             if bad[j] is not None:
-                self._nonfinite_recorded.add(columns[j])
+                seen.add(columns[j])
 
     def _check_finite(self, error):
         """Flag a non-finite (NaN, inf) output that a connection passed on.
@@ -530,11 +545,11 @@ class Master:
         that failed gets the non-finite value added to its message (the FMU it
         reached often refused it).
         """
-        sources = {c.start: c.end for c in self.system.connections}
+        sources = self.finite.sources
         found = self._nonfinite
         if found is None and getattr(self, "R", None) is not None:
-            for addr, i in self.real_index.items():
-                if addr in sources and not math.isfinite(self.R[i]):
+            for addr, i in self.finite.exchanged:
+                if not math.isfinite(self.R[i]):
                     found = (addr, float(self.R[i]), None)
                     break
         if found is None:
@@ -599,10 +614,12 @@ class Master:
                                     "co-simulation FMUInstance")
         if self.input_signals:
             return None, None, "inputs are read from a file"
-        fn, why = steploop.run_function()
-        if fn is None:
+        lib, why = steploop.library()
+        if lib is None:
             log.info("the Python step loop runs: %s", why)
             return None, None, why
+        fn = lib.phri_steploop_run
+        self.library = lib  # the run's other compiled helpers: the non-finite scan
         try:
             pack = steploop.Plan if self.plans is None else self.plans.packed
             plan = pack(ordered, jacobi=self.algorithm == "jacobi", t0=self.start,
@@ -759,6 +776,23 @@ class Master:
             self._note("{fmi}ExitInitializationMode", name)
             inst.exit_initialization()
         return rounds
+
+
+class _FiniteColumns:
+    """What the non-finite checks of a run look at, worked out with the master's layout:
+    ``sources`` {connection source: its end}; ``wanted`` the storage columns of the
+    recorded connection sources; ``others`` (address, storage column) of the other
+    recorded Reals; ``exchanged`` (address, value-table index) of the Real sources."""
+
+    __slots__ = ("sources", "wanted", "others", "exchanged")
+
+    def __init__(self, connections, columns, recorded, real_index):
+        self.sources = {c.start: c.end for c in connections}
+        position = {c: j for j, c in enumerate(columns)}
+        self.wanted = [j for j, c in enumerate(columns) if c in self.sources]
+        self.others = [(a, position[a]) for a in recorded
+                       if a not in self.sources and a in real_index]
+        self.exchanged = [(a, i) for a, i in real_index.items() if a in self.sources]
 
 
 def _ftype(t):

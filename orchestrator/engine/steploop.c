@@ -17,11 +17,15 @@
    hold what they held at that moment in the Python loop.
 
    phri_csv_rows, at the end, writes recorded rows as CSV text: the bytes of
-   recording.csv_text (each double by "%.17g", NaN as an empty field), in the C locale. */
+   recording.csv_text (each double by "%.17g", NaN as an empty field), in the C locale.
+
+   phri_first_nonfinite finds the first NaN or infinite value of recorded columns (the
+   master's check of the rows it recorded, recording.first_nonfinite). */
 
 #define _POSIX_C_SOURCE 200809L /* newlocale, uselocale */
 
 #include <locale.h>
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -343,4 +347,46 @@ int64_t phri_csv_rows(const double *data, int64_t width, const int64_t *perm,
         freelocale(c_locale);
     }
     return pos;
+}
+
+/* For each of the n_cols columns cols of the rows lo .. hi - 1 of a table of width
+   doubles a row: the first row (counted from lo) whose value is NaN or infinite, or -1,
+   into first. One pass over the rows' values, every column, looks for any such value
+   (the usual answer: none); only then each column asked for is searched. */
+void phri_first_nonfinite(const double *data, int64_t width, int64_t lo, int64_t hi,
+                          const int64_t *cols, int64_t n_cols, int64_t *first) {
+    const uint64_t exponent = 0x7ff0000000000000u; /* all ones: inf or NaN */
+    const double *block = data + lo * width;
+    const int64_t n = (hi - lo) * width;
+    /* (bits & exponent) + 2^52 reaches the sign bit exactly when the exponent is all
+       ones: no compare in the loop, so the compiler can vectorise it */
+    const uint64_t one = (uint64_t)1 << 52;
+    uint64_t any = 0, any1 = 0, any2 = 0, any3 = 0; /* four chains: no wait on one */
+    int64_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        uint64_t b[4];
+        memcpy(b, block + i, sizeof b);
+        any |= (b[0] & exponent) + one;
+        any1 |= (b[1] & exponent) + one;
+        any2 |= (b[2] & exponent) + one;
+        any3 |= (b[3] & exponent) + one;
+    }
+    for (; i < n; i++) {
+        uint64_t bits;
+        memcpy(&bits, block + i, sizeof bits);
+        any |= (bits & exponent) + one;
+    }
+    any = (any | any1 | any2 | any3) >> 63;
+    for (int64_t c = 0; c < n_cols; c++) {
+        first[c] = -1;
+        if (!any) continue;
+        for (int64_t r = lo; r < hi; r++) {
+            uint64_t bits;
+            memcpy(&bits, data + r * width + cols[c], sizeof bits);
+            if ((bits & exponent) == exponent) {
+                first[c] = r - lo;
+                break;
+            }
+        }
+    }
 }

@@ -156,18 +156,23 @@ def _load(path):
     csv.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
                     ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64)
     csv.restype = ctypes.c_int64
+    scan = lib.phri_first_nonfinite
+    scan.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
+                     ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p)
+    scan.restype = None
     return lib
 
 
 def _where(source):
     """What :func:`cache_dir` and :func:`library_name` depend on: the cache's variables,
     the source file (its path, size and modification time) and the flags."""
+    source = str(source)  # os.stat of a str: half the cost of a Path's
     try:
         st = os.stat(source)
     except OSError:
         return None
     return (os.environ.get("PHRI_COSIM_CACHE"), os.environ.get("XDG_CACHE_HOME"),
-            os.environ.get("HOME"), str(source), st.st_size, st.st_mtime_ns, st.st_ino,
+            os.environ.get("HOME"), source, st.st_size, st.st_mtime_ns, st.st_ino,
             tuple(CFLAGS))
 
 
@@ -227,11 +232,24 @@ def run_function():
     return (None, why) if lib is None else (lib.phri_steploop_run, None)
 
 
+def library():
+    """(the loaded ``steploop.c`` library, None), or (None, why the Python loop runs): for
+    a caller that takes several of its functions for one run (one look-up)."""
+    return _library()
+
+
 def csv_function():
     """The C function ``phri_csv_rows`` (the CSV formatter of ``recording.csv_rows``), or
     None where the compiled loop is not available (then ``recording.csv_text`` formats)."""
     lib, _ = _library()
     return None if lib is None else lib.phri_csv_rows
+
+
+def nonfinite_function():
+    """The C function ``phri_first_nonfinite`` (``recording.first_nonfinite``), or None
+    where the compiled loop is not available."""
+    lib, _ = _library()
+    return None if lib is None else lib.phri_first_nonfinite
 
 
 # --------------------------------------------------------------------------- the plan

@@ -12,9 +12,11 @@
 
 enum { S_FR, S_FH, S_FINT, S_F241, S_ER, S_EH, S_ETOTAL, S_ISE, S_ITSE, N_SUMS };
 
-/* The columns of the recorded points. */
+/* The columns of the recorded points: point i of a column at col[i * stride] (stride 1
+   for separate arrays; a row-major table's row length for its columns). */
 typedef struct {
     const double *t, *x, *x_des, *v, *F_h, *F_r;
+    int64_t stride;
 } columns;
 
 /* The terms of the sums for the step from point i to point i + 1 (the order of the enum):
@@ -22,17 +24,18 @@ typedef struct {
    integral of |v| over the step, the trapezoids of (x_des - x)^2 and (t - t0) (x_des - x)^2,
    each as metrics_on_lists evaluates it. */
 static void step_terms(const columns *c, int64_t i, double *term) {
-    const double *t = c->t, *x = c->x, *x_des = c->x_des, *v = c->v;
-    const double dt = t[i + 1] - t[i];
-    const double a = v[i], b = v[i + 1];
+#define AT(col, k) (c->col)[(k) * c->stride]
+    const double dt = AT(t, i + 1) - AT(t, i);
+    const double a = AT(v, i), b = AT(v, i + 1);
     const double s = fabs(a) + fabs(b);
     const double speed = 0.5 * dt * (a * b < 0.0 ? (a * a + b * b) / s : s);
-    const double r = c->F_r[i + 1], h = c->F_h[i + 1];
+    const double r = AT(F_r, i + 1), h = AT(F_h, i + 1);
     const double absr = fabs(r), absh = fabs(h);
     const int opposing = h * r <= 0.0;
-    const double e0 = (x_des[i] - x[i]) * (x_des[i] - x[i]);
-    const double e1 = (x_des[i + 1] - x[i + 1]) * (x_des[i + 1] - x[i + 1]);
-    const double te0 = (t[i] - t[0]) * e0, te1 = (t[i + 1] - t[0]) * e1;
+    const double e0 = (AT(x_des, i) - AT(x, i)) * (AT(x_des, i) - AT(x, i));
+    const double e1 = (AT(x_des, i + 1) - AT(x, i + 1)) * (AT(x_des, i + 1) - AT(x, i + 1));
+    const double te0 = (AT(t, i) - c->t[0]) * e0, te1 = (AT(t, i + 1) - c->t[0]) * e1;
+#undef AT
     term[S_FR] = absr * dt;
     term[S_FH] = absh * dt;
     term[S_FINT] = (opposing ? (absh <= absr ? absh : absr) : 0.0) * dt;
@@ -89,12 +92,14 @@ static void pairwise(const columns *c, int64_t lo, int64_t n, double *res) {
     for (int j = 0; j < N_SUMS; j++) res[j] = left[j] + right[j];
 }
 
-/* The sums over the steps k = 1 .. n-1 of the n points t, x, x_des, v, F_h, F_r into
-   sums[N_SUMS] (the order of the enum). Returns 0, or -1 when n < 2. */
+/* The sums over the steps k = 1 .. n-1 of the n points t, x, x_des, v, F_h, F_r (point i
+   of each at [i * stride]) into sums[N_SUMS] (the order of the enum). Returns 0, or -1
+   when n < 2. */
 int phri_metric_sums(const double *t, const double *x, const double *x_des, const double *v,
-                     const double *F_h, const double *F_r, int64_t n, double *sums) {
+                     const double *F_h, const double *F_r, int64_t n, int64_t stride,
+                     double *sums) {
     if (n < 2) return -1;
-    const columns c = {t, x, x_des, v, F_h, F_r};
+    const columns c = {t, x, x_des, v, F_h, F_r, stride};
     double res[N_SUMS];
     pairwise(&c, 0, n - 1, res);
     for (int j = 0; j < N_SUMS; j++) sums[j] = 0.0 + res[j];

@@ -20,7 +20,8 @@ FMUs from the command line imports no numpy) in C, ``metrics.c``, where a C comp
 built it (:func:`metrics_in_c`), else with the standard library only
 (:func:`metrics_on_lists`): the same operations in the same order as the array
 expressions, ``numpy.sum``'s pairwise summation reproduced by :func:`pairwise_sum`, so
-all three give the same metrics to the last bit (``tests/test_metrics_lean.py``). On
+all three give the same metrics to the last bit (``tests/test_metrics_lean.py``). A batch
+host's recorded table goes to the C in place (:func:`metrics_from_timeseries`). On
 1 201 points the arrays and the C take a tenth of a millisecond, the lists a few: the
 lists are for a process that would otherwise import numpy (a tenth of a second) for
 them.
@@ -211,7 +212,7 @@ def _load_c(path):
 
     lib = ctypes.CDLL(str(path))
     fn = lib.phri_metric_sums
-    fn.argtypes = (*(ctypes.c_void_p,) * 6, ctypes.c_int64, ctypes.c_void_p)
+    fn.argtypes = (*(ctypes.c_void_p,) * 6, ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p)
     fn.restype = ctypes.c_int
     return lib
 
@@ -236,7 +237,7 @@ def metrics_in_c(time, x, x_des, v, F_h, F_r, *, sums):
     if any(len(c) != n for c in cols):
         raise ValueError("metrics need columns of one length")
     out = array("d", bytes(8 * N_SUMS))
-    sums(*(c.buffer_info()[0] for c in cols), n, out.buffer_info()[0])
+    sums(*(c.buffer_info()[0] for c in cols), n, 1, out.buffer_info()[0])
     t = cols[0]
     return _from_sums(out, t[-1] - t[0])
 
@@ -340,4 +341,32 @@ def metrics_from_timeseries(df, plant="plant"):
     position = {c: i for i, c in enumerate(df.columns)}
     where = [position[name] for name in names]  # KeyError: a column is missing
     table = df.to_numpy(dtype=float)
+    sums = _compiled_sums(table, where)
+    if sums is not None:
+        return _from_sums(sums, float(table[-1, where[0]] - table[0, where[0]]))
+    if "numpy" in sys.modules:  # the columns gathered into contiguous rows: the metrics'
+        # element-wise operations then run on unit strides (the same values, the same bits)
+        return metrics_on_arrays(*table.T[where])
     return compute_metrics(*(table[:, j] for j in where))
+
+
+def _compiled_sums(table, where):
+    """The sums of :func:`_from_sums` from a 2-D float64 array (its columns ``where``: time,
+    x, x_des, v, F_h, F_r) by :func:`c_sums_function`, in either memory layout, or None: no
+    compiled library (no C compiler), or a table it does not take (fewer than two rows,
+    another type, strides that are not whole elements)."""
+    import ctypes
+
+    shape, strides = getattr(table, "shape", ()), getattr(table, "strides", ())
+    if (len(shape) != 2 or shape[0] < 2 or getattr(table, "dtype", None) is None
+            or table.dtype.char != "d" or strides[0] % 8 or strides[1] % 8):
+        return None
+    fn = c_sums_function()
+    if fn is None:
+        return None
+    base = table.__array_interface__["data"][0]
+    out = (ctypes.c_double * N_SUMS)()
+    if fn(*(base + j * strides[1] for j in where), shape[0], strides[0] // 8,
+          ctypes.addressof(out)) != 0:
+        return None  # cannot happen with two rows or more: the arrays compute them
+    return tuple(out)
