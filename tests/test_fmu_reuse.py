@@ -221,7 +221,14 @@ TWO_BUILDS = """
     paths = {"ours": sys.argv[2], "variant": sys.argv[3]}
     order = sys.argv[4].split(",")
     print(json.dumps([[label, scenario, run(paths[label], scenario, f"{label}-{i}")]
-                      for i, (label, scenario) in enumerate(o.split(":") for o in order)]))
+                      for i, (label, scenario) in enumerate(o.split(":") for o in order)]),
+          flush=True)
+    # Not the interpreter's exit: with two builds of a pythonfmu 0.7.0 FMU loaded, the
+    # export library's finalizer reads memory a static destructor of the other copy freed
+    # (valgrind: finalizePythonInterpreter, docs/interop.md), which aborts now and then
+    # ("corrupted double-linked list"), whatever the runs did
+    import os
+    os._exit(0)
 """
 
 
