@@ -7,6 +7,7 @@ has the change, and an unchanged source and flags reuse the cached one.
 """
 
 import ctypes
+from pathlib import Path
 
 import pytest
 from tools import needs_compiler
@@ -24,7 +25,7 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.delenv(steploop.ENV, raising=False)
     monkeypatch.setenv("PHRI_COSIM_CACHE", str(tmp_path / "cache"))
     source = tmp_path / "steploop.c"
-    source.write_bytes(steploop.SOURCE.read_bytes())
+    source.write_bytes(Path(steploop.SOURCE).read_bytes())
     monkeypatch.setattr(steploop, "SOURCE", source)
     monkeypatch.setattr(steploop, "_loaded", {})
     monkeypatch.setattr(steploop, "_failed", {})

@@ -163,12 +163,12 @@ def _choose():
     if chosen.lower() in ("0", "off", "no", "false") or not hasattr(os, "getuid"):
         return None  # off, or no owner to check (Windows)
     if not chosen:
-        from .steploop import cache_dir
+        from .steploop import cache_folder
 
-        base = cache_dir()
+        base = cache_folder()
         if base is None:
             return None
-        chosen = os.path.join(str(base), "extract")
+        chosen = os.path.join(base, "extract")
     return private_folder(chosen)
 
 

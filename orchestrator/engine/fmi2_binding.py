@@ -14,14 +14,12 @@ looked up at load: a library that lacks one fails to load, as with fmpy).
 
 FMU log messages are printf-style and variadic, which ctypes cannot receive; fmpy's
 native logger proxy formats them. Its library is loaded here from fmpy's package folder
-by file location (``importlib.util.find_spec`` finds it without importing fmpy); without
+by file location (the import system's finders find it without importing fmpy); without
 it the messages arrive unformatted.
 """
 
 import ctypes
-import importlib.util
 import os
-import pathlib
 import sys
 from ctypes import (
     CFUNCTYPE,
@@ -35,6 +33,8 @@ from ctypes import (
     c_uint,
     c_void_p,
 )
+
+from .paths import file_uri
 
 # -- the platform, as fmpy names it ----------------------------------------------------
 
@@ -158,6 +158,25 @@ def _c_library():
     return _libc
 
 
+def _package_folder(name):
+    """The folder of the top-level package ``name``, as ``importlib.util.find_spec``
+    finds it (the module's own spec when imported, else the first of ``sys.meta_path``'s
+    finders that knows it), without importing the package or importlib.util; None when
+    no finder knows it."""
+    module = sys.modules.get(name)
+    if module is not None:
+        spec = getattr(module, "__spec__", None)
+    else:
+        spec = None
+        for finder in sys.meta_path:
+            find = getattr(finder, "find_spec", None)
+            spec = find(name, None) if find is not None else None
+            if spec is not None:
+                break
+    locations = list(getattr(spec, "submodule_search_locations", None) or [])
+    return locations[0] if locations else None
+
+
 _proxy = None  # fmpy's native logger proxy: a function, or False when not found
 
 
@@ -167,8 +186,7 @@ def _logger_proxy():
     if _proxy is None:
         _proxy = False
         try:
-            spec = importlib.util.find_spec("fmpy")
-            folder = list(spec.submodule_search_locations or [])[0] if spec else None
+            folder = _package_folder("fmpy")
             lib = (os.path.join(folder, "logging", PLATFORM, "logging" + SHARED_LIBRARY_EXTENSION)
                    if folder else None)
             if lib and os.path.isfile(lib):
@@ -240,7 +258,7 @@ class Slave:
         raises ``RuntimeError`` when it returns NULL."""
         if callbacks is None:
             raise ValueError("callbacks are required (fmi2_binding.callbacks)")
-        resources = pathlib.Path(self.unzipDirectory, "resources").as_uri()
+        resources = file_uri(os.path.join(self.unzipDirectory, "resources"))
         self.callbacks = callbacks
         self.component = self._functions["fmi2Instantiate"](
             self.instanceName.encode("utf-8"), fmi2CoSimulation, self.guid.encode("utf-8"),

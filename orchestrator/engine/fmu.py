@@ -27,11 +27,11 @@ import ctypes
 import os
 from _thread import allocate_lock  # threading.Lock, without importing threading
 from collections import deque
-from pathlib import Path
 
 from . import fmi2_binding, fmi3_types
 from .errors import FMUError, SystemDescriptionError
 from .lazylog import CRITICAL, DEBUG, ERROR, INFO, WARNING, Logger
+from .paths import PathAttribute, pure
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 _LEVELS = (DEBUG, WARNING, WARNING, ERROR, CRITICAL, INFO)
@@ -103,10 +103,10 @@ def _extract_dir(sha256, archive):
 
             _extract_root = tempfile.mkdtemp(prefix="phri-fmus-")
             _remove_at_exit(_extract_root)
-        dest = Path(_extract_root) / sha256[:20]
+        dest = os.path.join(_extract_root, sha256[:20])
         safe_extract(archive, dest)
-        _extracted[sha256] = str(dest)
-        return str(dest)
+        _extracted[sha256] = dest
+        return dest
 
 
 def file_sha256(path):
@@ -177,7 +177,7 @@ def host_imports_guarded():
                 added.append(p)
         if added:
             sys.path[:] = [p for p in path_before if p not in added] + added
-        roots = [str(Path(p).resolve()) for p in added]
+        roots = [os.path.realpath(p) for p in added]
         if roots:
             for name in [m for m in sys.modules if m not in modules_before]:
                 origin = getattr(sys.modules[name], "__file__", None) or ""
@@ -204,8 +204,8 @@ def fmi_version_of(path):
     until it changes (a batch checks its FMUs before every run).
     """
     try:
-        st = Path(path).stat()
-        key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
+        st = os.stat(path)
+        key = (os.path.realpath(path), st.st_size, st.st_mtime_ns)
     except OSError:
         key = None
     if key is not None and key in _screened:
@@ -226,7 +226,7 @@ def _screen(path):
     is one (they passed ``archive.check_archive`` when it was made)."""
     from . import ssp
 
-    name = Path(path).name
+    name = os.path.basename(pure(path))  # Path(path).name
     cached = _screen_cached(path, name)
     if cached is not None:
         return cached
@@ -276,20 +276,23 @@ def _screen_cached(path, name):
 
 
 class FMUModel:
-    """One FMU file: its hash, model description and (lazily) extracted directory."""
+    """One FMU file: its hash, model description and (lazily) extracted directory.
+    ``path`` is the resolved file as a ``pathlib.Path``, ``file`` the same as a ``str``."""
+
+    path = PathAttribute("file")
 
     def __init__(self, path):
-        self.path = Path(path).resolve()
-        if not self.path.is_file():
+        self.file = os.path.realpath(path)
+        if not os.path.isfile(self.file):
             raise SystemDescriptionError(f"FMU {str(path)!r} not found")
-        self.sha256 = file_sha256(self.path)
+        self.sha256 = file_sha256(self.file)
         try:
-            st = self.path.stat()
-            root = _parsed.pop((str(self.path), st.st_size, st.st_mtime_ns), None)
+            st = os.stat(self.file)
+            root = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
         except OSError:
             root = None
         if root is None:  # the screen of an untrusted archive, before it is read
-            root = _screen(self.path)
+            root = _screen(self.file)
         try:
             if root.get("fmiVersion") == "2.0":
                 from . import fmi2_xml
@@ -298,10 +301,11 @@ class FMUModel:
             else:  # FMI 3.0 (and what the pre-flight refuses): fmpy's reader
                 from fmpy import read_model_description
 
-                self.md = read_model_description(str(self.path), validate=False)
+                self.md = read_model_description(self.file, validate=False)
         except Exception as exc:  # both readers raise plain Exceptions for malformed FMUs
             raise SystemDescriptionError(
-                f"FMU {self.path.name}: cannot read modelDescription.xml ({exc})") from None
+                f"FMU {os.path.basename(self.file)}: cannot read modelDescription.xml ({exc})"
+            ) from None
         # FMI 3.0: Float64 is Real ... (engine/fmi3_types.py); {name: FMI 3.0 type}
         self.fmi3_types = (fmi3_types.normalise(self.md) if self.md.fmiVersion == "3.0"
                            else {})
@@ -318,12 +322,12 @@ class FMUModel:
     @classmethod
     def load(cls, path):
         """The cached ``FMUModel`` of ``path`` (re-read when the file changes)."""
-        p = Path(path).resolve()
+        p = os.path.realpath(path)
         try:
-            st = p.stat()
+            st = os.stat(p)
         except OSError:
             raise SystemDescriptionError(f"FMU {str(path)!r} not found") from None
-        key = (str(p), st.st_size, st.st_mtime_ns)
+        key = (p, st.st_size, st.st_mtime_ns)
         model = _models.get(key)
         if model is None:
             model = cls(p)
@@ -347,7 +351,7 @@ class FMUModel:
     @property
     def unzipdir(self):
         if self._unzipdir is None:
-            self._unzipdir = _extract_dir(self.sha256, self.path)
+            self._unzipdir = _extract_dir(self.sha256, self.file)
         return self._unzipdir
 
     def variable(self, name):
@@ -406,13 +410,13 @@ class FMUModel:
         if names is None:
             import zipfile
 
-            with zipfile.ZipFile(self.path) as zf:
+            with zipfile.ZipFile(self.file) as zf:
                 names = self._member_names = frozenset(zf.namelist())
         return names
 
     def info(self):
         """What run.json records about this FMU."""
-        return {"path": str(self.path), "sha256": self.sha256, "fmi_version": self.fmi_version,
+        return {"path": self.file, "sha256": self.sha256, "fmi_version": self.fmi_version,
                 "model_name": self.md.modelName, "model_identifier": self.model_identifier,
                 "guid": self.guid, "generation_tool": self.md.generationTool,
                 "interfaces": [name for name, elem in (("CoSimulation", self.md.coSimulation),
@@ -596,7 +600,7 @@ class FMUInstance:
             self.state = "error"
         exc = FMUError(msg, component=self.name, call=call, time=time)
         exc.status = label
-        exc.fmu = str(self.model.path)
+        exc.fmu = self.model.file
         return exc
 
     def raw(self, name):

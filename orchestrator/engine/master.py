@@ -79,6 +79,7 @@ stop time is taken by ``_loop_python`` after the compiled loop's whole steps.
 
 import ctypes
 import math
+import os
 import time as _time
 
 from . import interrupts, spool, steploop, watchdog
@@ -483,7 +484,7 @@ class Master:
             return
         models = [self.models[n] for n in names]
         prefix = "/".join(sorted({"fmi3" if is_fmi3(m) else "fmi2" for m in models}))
-        watchdog.note(call.format(fmi=prefix), [(n, m.path.name) for n, m in
+        watchdog.note(call.format(fmi=prefix), [(n, os.path.basename(m.file)) for n, m in
                                                 zip(names, models, strict=True)], **more)
 
     def _flush(self, recorder):

@@ -90,18 +90,21 @@ def choose_interface(model, requested=None, component=None):
     """The interface the master uses for ``model``: ``requested`` (a ``ConfigError``
     when the FMU lacks it), else CoSimulation when offered, else ModelExchange."""
     offered = interfaces_of(model)
-    who = f"component {component!r} ({model.path.name})" if component else model.path.name
+
+    def who():  # for an error only: the model's path is a pathlib.Path
+        return f"component {component!r} ({model.path.name})" if component else model.path.name
+
     if requested is not None:
         name = interface_name(requested)
         if name is None:
-            raise ConfigError(f"{who}: unknown FMI interface {requested!r}; choose "
+            raise ConfigError(f"{who()}: unknown FMI interface {requested!r}; choose "
                               f"{CO_SIMULATION} or {MODEL_EXCHANGE}")
         if name not in offered:
-            raise ConfigError(f"{who}: the FMU has no {name} interface; it offers "
+            raise ConfigError(f"{who()}: the FMU has no {name} interface; it offers "
                               f"{', '.join(offered) or 'none'}")
         return name
     if not offered:
-        raise ConfigError(f"{who}: the FMU has neither a CoSimulation nor a ModelExchange "
+        raise ConfigError(f"{who()}: the FMU has neither a CoSimulation nor a ModelExchange "
                           "interface")
     return offered[0]
 

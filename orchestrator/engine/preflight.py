@@ -28,7 +28,6 @@ values and the stop time are checked for every run.
 
 import math
 import os
-from pathlib import Path
 
 from .errors import ConfigError, PreflightError, SystemDescriptionError
 from .fmi3_types import type_label
@@ -122,11 +121,11 @@ class PreflightCache:
     @staticmethod
     def component_key(report, name, comp, step):
         try:
-            st = os.stat(comp.path)
+            st = os.stat(comp.file)
         except (OSError, TypeError):
             return None  # not cached: the check itself reports the file
         connectors = tuple((c.name, c.kind, c.type, c.unit) for c in comp.connectors)
-        return (name, str(comp.path), st.st_size, st.st_mtime_ns, connectors, step,
+        return (name, comp.file, st.st_size, st.st_mtime_ns, connectors, step,
                 report.requested.get(name), report.solver)
 
     def component(self, report, name, comp, step):
@@ -206,14 +205,14 @@ def _suggest_settable(name, model, list_all=True):
 
 def _check_component(report, name, comp, step):
     try:
-        version = fmi_version_of(comp.path)
+        version = fmi_version_of(comp.file)
         if version in RUNS:
-            model = FMUModel.load(comp.path)
+            model = FMUModel.load(comp.file)
             model.unzipdir  # noqa: B018 (extracted now: a corrupt archive fails here, not later)
     except (SystemDescriptionError, OSError) as exc:
         report.add(name, "FMU file", ERROR, str(exc))
         return None
-    fname = Path(comp.path).name
+    fname = os.path.basename(comp.file)
     if version not in RUNS:
         report.add(name, "FMU file", OK, fname)
         report.add(name, "FMI version", ERROR,
@@ -248,7 +247,7 @@ def _check_component(report, name, comp, step):
         from fmpy import supported_platforms
 
         try:
-            found = ", ".join(p for p in supported_platforms(str(model.path))) or "none"
+            found = ", ".join(p for p in supported_platforms(model.file)) or "none"
         except Exception:  # pragma: no cover
             found = "unknown"
         report.add(name, "platform binary", ERROR,

@@ -29,12 +29,11 @@ itself stays a plain table so every CSV reader has the same layout.
 """
 
 import ctypes
-import importlib.util
 import json
 import math
+import os
 import sys
 from array import array
-from pathlib import Path
 
 from . import steploop
 
@@ -45,6 +44,8 @@ CHUNK_ROWS = steploop.CHUNK  # rows a StreamRecorder holds between flushes: a lo
 
 
 def have_pyarrow():
+    import importlib.util  # for Parquet only, which a plain run does not ask for
+
     return importlib.util.find_spec("pyarrow") is not None
 
 
@@ -311,7 +312,7 @@ class CsvStream:
     row ``final_row`` at the stop time after a last, shorter step (``kept``)."""
 
     def __init__(self, path, columns, every=1, final_row=None):
-        self.path = Path(path)
+        self.path = os.fspath(path)
         self.columns = list(columns)
         self.every = int(every)
         self.final_row = final_row
@@ -413,12 +414,12 @@ def write_parquet(df, path):
 
 def write_timeseries(df, out_dir, parquet=False):
     """Write ``df`` as CSV (and as Parquet with ``parquet``); returns the file names."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / CSV_NAME, [str(c) for c in df.columns], df.to_numpy(dtype=float))
+    os.makedirs(out_dir, exist_ok=True)
+    write_csv(os.path.join(out_dir, CSV_NAME), [str(c) for c in df.columns],
+              df.to_numpy(dtype=float))
     files = [CSV_NAME]
     if parquet:
-        write_parquet(df, out / PARQUET_NAME)
+        write_parquet(df, os.path.join(out_dir, PARQUET_NAME))
         files.append(PARQUET_NAME)
     return files
 
@@ -428,7 +429,6 @@ def read_timeseries(path):
     numbers back to the same bits)."""
     import pandas as pd
 
-    path = Path(path)
-    if path.suffix == ".parquet":
+    if os.path.splitext(os.fspath(path))[1] == ".parquet":
         return pd.read_parquet(path)
     return pd.read_csv(path)

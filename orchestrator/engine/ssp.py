@@ -31,16 +31,15 @@ refused. See docs/security.md.
 import contextlib
 import math
 import os
-import urllib.parse
 import weakref
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as DefusedET
 
 from .errors import ConfigError, SystemDescriptionError
 from .lazylog import Logger
+from .paths import PathAttribute, as_path, pure
 from .records import field, record
 from .units import base_unit_attributes
 
@@ -94,13 +93,14 @@ class Parameter:
 @record
 class Component:
     """An FMU instance in the system. ``source`` is the URI as written in the SSD;
-    ``path`` the FMU file it resolved to (None until resolved)."""
+    ``path`` the FMU file it resolved to (None until resolved): a ``pathlib.Path`` when
+    read, kept as the ``str`` ``file``, which the engine reads."""
 
     name: str
     source: str
     connectors: list = field(default_factory=list)
     parameters: dict = field(default_factory=dict)  # name -> Parameter, in binding order
-    path: Path | None = None
+    path: str | None = None  # set with any path; read as a Path (PathAttribute below)
     implementation: str = "any"  # SSP: the FMU interface to use (any, CoSimulation, ...)
 
     def connector(self, name):
@@ -108,6 +108,9 @@ class Component:
             if c.name == name:
                 return c
         return None
+
+
+Component.path = PathAttribute("file")
 
 
 @record(frozen=True)
@@ -173,26 +176,26 @@ class System:
 
     def replace_fmu(self, component, path):
         """Use the FMU at ``path`` for ``component`` (``--fmu ROLE=PATH``)."""
-        path = Path(path)
-        if path.is_dir():
+        path = pure(path)
+        if os.path.isdir(path):
             raise SystemDescriptionError(
                 f"fmus={{{component!r}: {str(path)!r}}}: a directory, not an .fmu file",
                 cli_message=f"--fmu {component}={path}: a directory, not an .fmu file; give "
                             "the path of an FMI 2.0 .fmu (a zip archive)")
-        if not path.is_file():
+        if not os.path.isfile(path):
             raise SystemDescriptionError(
                 f"fmus={{{component!r}: {str(path)!r}}}: no such file; give the path of an "
                 "FMI 2.0 .fmu",
                 cli_message=f"--fmu {component}={path}: no such file; give the path of an "
                             "FMI 2.0 .fmu")
         comp = self.component(component)
-        comp.path = path.resolve()
-        comp.source = path.name
+        comp.file = os.path.realpath(path)
+        comp.source = os.path.basename(path)
 
     def resolve(self, fmu_dirs=()):
         """Resolve every component's FMU file (see ``resolve_source``)."""
         for comp in self.components.values():
-            comp.path = resolve_source(comp, self.base_dir or ".", fmu_dirs)
+            comp.file = resolve_source(comp, self.base_dir or ".", fmu_dirs)
         return self
 
     def bindings(self):
@@ -233,12 +236,13 @@ def parse_xml_bytes(data, where):
 
 
 def _parse_xml(path):
-    path = Path(path)
+    path = pure(path)
     try:
-        size = path.stat().st_size
+        size = os.stat(path).st_size
         if size > MAX_XML_BYTES:
             raise SystemDescriptionError(f"{path}: {size} bytes, more than {MAX_XML_BYTES}")
-        data = path.read_bytes()
+        with open(path, "rb") as fh:
+            data = fh.read()
     except OSError as exc:
         raise SystemDescriptionError(f"cannot read {path}: {exc.strerror}") from None
     return parse_xml_bytes(data, str(path))
@@ -315,24 +319,31 @@ def read_ssv(path):
 
 
 def _uri_to_path(source, base_dir):
-    parsed = urllib.parse.urlparse(source)
-    if parsed.scheme == "file":
-        return Path(urllib.parse.unquote(parsed.path))
-    if parsed.scheme and len(parsed.scheme) > 1:
-        raise SystemDescriptionError(
-            f"component source {source!r}: only relative paths and file: URIs are supported")
-    p = Path(urllib.parse.unquote(source))
-    return p if p.is_absolute() else Path(base_dir) / p
+    """The file (a ``str``) of an SSD's ``source`` URI: a relative path against
+    ``base_dir``, or a ``file:`` URI; percent escapes decoded."""
+    if ":" in source or "%" in source:  # a plain relative path needs no URI parser
+        import urllib.parse
+
+        parsed = urllib.parse.urlparse(source)
+        if parsed.scheme == "file":
+            return pure(urllib.parse.unquote(parsed.path))
+        if parsed.scheme and len(parsed.scheme) > 1:
+            raise SystemDescriptionError(
+                f"component source {source!r}: only relative paths and file: URIs are "
+                "supported")
+        source = urllib.parse.unquote(source)
+    return pure(os.path.join(base_dir, source))  # an absolute source stays itself
 
 
 def fmu_search_dirs(extra=()):
     """Where FMU files missing next to an SSD are looked up, in order."""
-    dirs = [Path(d) for d in extra]
+    dirs = [pure(d) for d in extra]
     env = os.environ.get("PHRI_COSIM_FMU_DIR")
     if env:
-        dirs.extend(Path(d) for d in env.split(os.pathsep) if d)
-    dirs.append(Path.cwd() / "fmus")
-    dirs.append(Path(__file__).resolve().parents[2] / "fmus")  # a checkout's fmus/
+        dirs.extend(pure(d) for d in env.split(os.pathsep) if d)
+    dirs.append(os.path.join(os.getcwd(), "fmus"))
+    checkout = os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__))))
+    dirs.append(os.path.join(checkout, "fmus"))  # a checkout's fmus/
     unique = []
     for d in dirs:
         if d not in unique:
@@ -342,17 +353,17 @@ def fmu_search_dirs(extra=()):
 
 def resolve_source(component, base_dir, fmu_dirs=()):
     """The FMU file of ``component``: next to the SSD, else by file name in the FMU dirs."""
-    if component.path is not None:
-        return component.path
+    if component.file is not None:
+        return component.file
     candidate = _uri_to_path(component.source, base_dir)
-    if candidate.is_file():
-        return candidate.resolve()
-    searched = [str(candidate)]
+    if os.path.isfile(candidate):
+        return os.path.realpath(candidate)
+    searched = [candidate]
     for d in fmu_search_dirs(fmu_dirs):
-        alt = d / candidate.name
-        searched.append(str(alt))
-        if alt.is_file():
-            return alt.resolve()
+        alt = os.path.join(d, os.path.basename(candidate))
+        searched.append(alt)
+        if os.path.isfile(alt):
+            return os.path.realpath(alt)
     where = (f"component {component.name!r}: FMU {component.source!r} not found; looked in "
              f"{', '.join(searched)}. Build the FMUs with `phri-cosim build`, set "
              "PHRI_COSIM_FMU_DIR, or ")
@@ -363,8 +374,8 @@ def resolve_source(component, base_dir, fmu_dirs=()):
 
 def parse_ssd(path, base_dir=None, resolve=True, fmu_dirs=()):
     """Parse an SSD file into a ``System``; sources are resolved against ``base_dir``."""
-    path = Path(path)
-    base_dir = Path(base_dir) if base_dir is not None else path.parent
+    path = pure(path)
+    base_dir = pure(base_dir) if base_dir is not None else pure(os.path.dirname(path))
     root = _parse_xml(path)
     where = str(path)
     if root.tag != _q(SSD_NS, "SystemStructureDescription"):
@@ -488,7 +499,7 @@ def _parse_component(elem, where, base_dir):
         source = b.get("source")
         if source is not None:
             ssv = _uri_to_path(source, base_dir)
-            if not ssv.is_file():
+            if not os.path.isfile(ssv):
                 raise SystemDescriptionError(f"{cw}: parameter file {source!r} not found at {ssv}")
             params = read_ssv(ssv)
         else:
@@ -555,6 +566,14 @@ class _ExtractedSSP:
             raise
 
 
+def _suffix(path):
+    """``pathlib.PurePath(path).suffix``: the last part's extension, none for a name that
+    starts with its only dot."""
+    name = os.path.basename(path)
+    i = name.rfind(".")
+    return name[i:] if 0 < i < len(name) - 1 else ""
+
+
 def _is_zip(path):
     import zipfile  # not for an .ssp, whose extraction the cache may hold
 
@@ -563,25 +582,26 @@ def _is_zip(path):
 
 def read_system(path, fmu_dirs=(), resolve=True):
     """Read a system from an ``.ssp`` archive, a bare ``.ssd`` file or a directory."""
-    path = Path(path)
-    if not path.exists():
+    path = pure(path)
+    if not os.path.exists(path):
         raise SystemDescriptionError(
             f"system description {str(path)!r} not found; give an .ssp archive or an .ssd file")
-    if not (path.is_dir() or path.is_file()):  # a fifo or a device would block the read
+    if not (os.path.isdir(path) or os.path.isfile(path)):  # a fifo or a device would block the read
         raise SystemDescriptionError(
             f"system description {str(path)!r} is not a regular file or a directory; give an "
             ".ssp archive or an .ssd file")
-    if path.is_dir():
-        ssd = path / SSD_NAME
-        if not ssd.is_file():
+    if os.path.isdir(path):
+        ssd = os.path.join(path, SSD_NAME)
+        if not os.path.isfile(ssd):
             raise SystemDescriptionError(f"directory {path} holds no {SSD_NAME}")
         return parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
-    if path.suffix.lower() == ".ssd":
+    suffix = _suffix(path).lower()
+    if suffix == ".ssd":
         return parse_ssd(path, resolve=resolve, fmu_dirs=fmu_dirs)
-    if path.suffix.lower() == ".ssp" or _is_zip(path):
+    if suffix == ".ssp" or _is_zip(path):
         extracted = _ExtractedSSP(path)
-        ssd = Path(extracted.dir) / SSD_NAME
-        if not ssd.is_file():
+        ssd = os.path.join(extracted.dir, SSD_NAME)
+        if not os.path.isfile(ssd):
             raise SystemDescriptionError(f"{path}: the archive holds no {SSD_NAME} at its root")
         with in_archive(extracted.dir, path):
             system = parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
@@ -698,13 +718,13 @@ def _tree_bytes(tree):
 
 def write_ssd(system, path, sources=None):
     """Write ``system`` as a bare SSD file (sources as they are, or ``sources``)."""
-    Path(path).write_bytes(_tree_bytes(ssd_tree(system, sources)))
+    as_path(path).write_bytes(_tree_bytes(ssd_tree(system, sources)))
 
 
 def write_ssv(name, parameters, path):
     tree = ET.ElementTree(_parameter_set_element(name, parameters))
     ET.indent(tree.getroot())
-    Path(path).write_bytes(_tree_bytes(tree))
+    as_path(path).write_bytes(_tree_bytes(tree))
 
 
 def write_ssp(system, path, include_fmus=True, ssv=False):
@@ -720,22 +740,22 @@ def write_ssp(system, path, include_fmus=True, ssv=False):
 
     from .zipstamp import build_epoch, member_info
 
-    path = Path(path)
+    path = as_path(path)
     sources, members, by_hash = {}, {}, {}
     if include_fmus:
         for comp in system.components.values():
             if comp.path is None:
                 raise SystemDescriptionError(
                     f"component {comp.name!r} has no resolved FMU to put in the archive")
-            data = Path(comp.path).read_bytes()
+            data = as_path(comp.path).read_bytes()
             digest = hashlib.sha256(data).hexdigest()
             if digest in by_hash:
                 sources[comp.name] = by_hash[digest]
                 continue
-            member = f"resources/{Path(comp.path).name}"
+            member = f"resources/{as_path(comp.path).name}"
             if member in members:
-                member = f"resources/{comp.name}_{Path(comp.path).name}"
-            members[member] = Path(comp.path)
+                member = f"resources/{comp.name}_{as_path(comp.path).name}"
+            members[member] = as_path(comp.path)
             by_hash[digest] = member
             sources[comp.name] = member
     ssv_files, ssv_members = {}, {}

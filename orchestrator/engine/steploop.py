@@ -24,16 +24,16 @@ import ctypes
 import os
 import sys
 from _thread import allocate_lock  # threading.Lock, without importing threading
-from pathlib import Path
 
 from .fmi2_binding import machine
 from .lazylog import Logger
+from .paths import as_path
 
 # steps per call: Ctrl-C and SIGTERM get through between calls, and a streaming recorder
 # writes its rows out (``recording.CHUNK_ROWS``, the rows it holds between flushes)
 CHUNK = 4096
 
-SOURCE = Path(__file__).resolve().parent / "steploop.c"
+SOURCE = os.path.join(os.path.dirname(os.path.realpath(__file__)), "steploop.c")
 ENV = "PHRI_COSIM_STEP_LOOP"  # "python": always the Python loop
 CFLAGS = ("-std=c11", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra")
 PHASE_SET, PHASE_STEP, PHASE_GET = 0, 1, 2
@@ -89,7 +89,14 @@ def find_compiler():
 
 
 def cache_dir():
-    """Where the compiled loop is kept: a user cache directory, else a temporary one."""
+    """Where the compiled loop is kept (a ``pathlib.Path``, or None): :func:`cache_folder`."""
+    folder = cache_folder()
+    return None if folder is None else as_path(folder)
+
+
+def cache_folder():
+    """Where the compiled loop is kept: a user cache directory, else a temporary one (a
+    ``str``), or None when neither can be made writable."""
     root = os.environ.get("PHRI_COSIM_CACHE")
     if not root:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
@@ -97,7 +104,7 @@ def cache_dir():
         root = os.path.join(base, "phri-cosim")
     for d in _cache_candidates(root):
         try:
-            d.mkdir(parents=True, exist_ok=True)
+            os.makedirs(d, exist_ok=True)
             if os.access(d, os.W_OK | os.X_OK):
                 return d
         except OSError:
@@ -106,17 +113,18 @@ def cache_dir():
 
 
 def _cache_candidates(root):
-    yield Path(root)
+    yield root
     import tempfile  # only when the user cache directory is refused
 
-    yield Path(tempfile.gettempdir()) / f"phri-cosim-{os.getuid()}"
+    yield os.path.join(tempfile.gettempdir(), f"phri-cosim-{os.getuid()}")
 
 
 def library_name():
     """``steploop-<hash>.so``: the hash of the source, the flags and the machine."""
     from .digest import sha256
 
-    h = sha256(SOURCE.read_bytes())
+    with open(SOURCE, "rb") as fh:
+        h = sha256(fh.read())
     h.update(" ".join(CFLAGS).encode())
     h.update(f"{sys.platform} {machine()}".encode())
     return f"steploop-{h.hexdigest()[:16]}.so"
@@ -127,9 +135,10 @@ def _compile(compiler, dest):
     import subprocess
     import tempfile
 
-    fd, tmp = tempfile.mkstemp(prefix=dest.name + ".", suffix=".tmp", dir=dest.parent)
+    fd, tmp = tempfile.mkstemp(prefix=os.path.basename(dest) + ".", suffix=".tmp",
+                               dir=os.path.dirname(dest))
     os.close(fd)
-    cmd = [compiler, *CFLAGS, str(SOURCE), "-o", tmp]
+    cmd = [compiler, *CFLAGS, os.fspath(SOURCE), "-o", tmp]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if proc.returncode != 0:
@@ -164,7 +173,7 @@ def _where():
     except OSError:
         return None
     return (os.environ.get("PHRI_COSIM_CACHE"), os.environ.get("XDG_CACHE_HOME"),
-            os.environ.get("HOME"), str(SOURCE), st.st_size, st.st_mtime_ns, st.st_ino,
+            os.environ.get("HOME"), os.fspath(SOURCE), st.st_size, st.st_mtime_ns, st.st_ino,
             tuple(CFLAGS))
 
 
@@ -178,15 +187,15 @@ def _library():
     lib = _loaded.get(_resolved.get(where))
     if lib is not None:  # every run but the first: no directory made, no source hashed
         return lib, None
-    directory = cache_dir()
+    directory = cache_folder()
     if directory is None:
         return None, "no writable cache directory for the compiled step loop"
-    path = directory / library_name()
+    path = os.path.join(directory, library_name())
     with _lock:
         if path in _loaded:
             _resolved[where] = path
             return _loaded[path], None
-        if path.is_file():
+        if os.path.isfile(path):
             try:
                 _loaded[path] = _load(path)
                 _resolved[where] = path

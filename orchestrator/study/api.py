@@ -19,17 +19,18 @@ metrics.csv ``status`` = the error message) and the partial ``RunResult`` is
 attached to the exception as ``exc.result``.
 """
 
+import contextlib
 import functools
 import json
 import math
 import os
 import time as _time
-from pathlib import Path
 
 from ..engine import outdir, spool
 from ..engine.errors import ConfigError
 from ..engine.integration import master_kwargs
 from ..engine.lazylog import Logger
+from ..engine.paths import pure
 from ..engine.recording import (
     CSV_NAME,
     PARQUET_NAME,
@@ -174,13 +175,14 @@ class RunResult:
         recorded before the failure only as ``timeseries.partial.csv`` with
         ``save_partial``; what an earlier run left in ``out_dir`` under those names is
         removed first. A streamed run's CSV (``streamed``) is already written: it is
-        moved into place (or removed).
+        moved into place (or removed). Returns ``out_dir`` (a ``str``).
         """
         with outdir.claim(out_dir, "run"):  # the API's guard (held already under the CLI)
-            return self._write(Path(out_dir), save_partial, parquet)
+            return self._write(os.fspath(out_dir), save_partial, parquet)
 
     def _write(self, out, save_partial, parquet):
-        out.mkdir(parents=True, exist_ok=True)
+        os.makedirs(out, exist_ok=True)
+        join = os.path.join
         clear_outputs(out)
         streamed, self.streamed = self.streamed, None
         # CSV always, Parquet only when asked for; streamed: written chunk by chunk as the
@@ -189,33 +191,34 @@ class RunResult:
                        "streamed": streamed is not None}
         if self.complete:
             if streamed is not None:
-                os.replace(streamed, out / CSV_NAME)
-                self._read_back(out / CSV_NAME)
+                os.replace(streamed, join(out, CSV_NAME))
+                self._read_back(join(out, CSV_NAME))
                 self.files = [CSV_NAME]
                 if parquet:
-                    write_parquet(self.timeseries, out / PARQUET_NAME)
+                    write_parquet(self.timeseries, join(out, PARQUET_NAME))
                     self.files.append(PARQUET_NAME)
             else:
                 self.files = write_timeseries(self.timeseries, out, parquet=parquet)
             self.files += [METRICS_NAME, UNITS_NAME]
-            write_csv_records(out / METRICS_NAME, [self.metrics_row()])
-            (out / UNITS_NAME).write_text(json.dumps(metric_units(), indent=2) + "\n")
+            write_csv_records(join(out, METRICS_NAME), [self.metrics_row()])
+            _write_text(join(out, UNITS_NAME), json.dumps(metric_units(), indent=2) + "\n")
         else:
-            (out / FAILED_NAME).write_text(f"{self.status}\n")
+            _write_text(join(out, FAILED_NAME), f"{self.status}\n")
             self.files = [FAILED_NAME]
             if save_partial:
                 if streamed is not None:
-                    os.replace(streamed, out / PARTIAL_NAME)
-                    self._read_back(out / PARTIAL_NAME)
+                    os.replace(streamed, join(out, PARTIAL_NAME))
+                    self._read_back(join(out, PARTIAL_NAME))
                 else:
                     df = self.timeseries
-                    write_csv(out / PARTIAL_NAME, [str(c) for c in df.columns],
+                    write_csv(join(out, PARTIAL_NAME), [str(c) for c in df.columns],
                               df.to_numpy(dtype=float))
                 self.files.append(PARTIAL_NAME)
             elif streamed is not None:
-                Path(streamed).unlink(missing_ok=True)
+                _unlink(streamed)
         self.files.append(RUN_JSON)
-        (out / RUN_JSON).write_text(json.dumps(self.run_record(), indent=2, default=str) + "\n")
+        _write_text(join(out, RUN_JSON),
+                    json.dumps(self.run_record(), indent=2, default=str) + "\n")
         return out
 
 
@@ -227,7 +230,19 @@ class RunResult:
 def clear_outputs(out):
     """Remove what an earlier run left in ``out`` under the names a run writes."""
     for stale in (*OUTPUT_FILES, FAILED_NAME, PARTIAL_NAME):
-        (Path(out) / stale).unlink(missing_ok=True)
+        _unlink(os.path.join(out, stale))
+
+
+def _unlink(path):
+    """``Path(path).unlink(missing_ok=True)``."""
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(path)
+
+
+def _write_text(path, text):
+    """``Path(path).write_text(text)``: the locale's encoding, newlines as they are."""
+    with open(path, "w") as fh:
+        fh.write(text)
 
 
 def controller_name(switches):
@@ -283,10 +298,10 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
     ``loaded``: what the pre-flight found about the system itself is not found again."""
     from ..engine.master import check_algorithm
     from ..engine.simulate import bind_parameters, check_system, experiment_times, load_system
-    from .data import SSP as DEFAULT_SYSTEM
+    from .data import SSP_FILE as DEFAULT_SYSTEM
 
     check_algorithm(algorithm)
-    source = Path(system) if system is not None else DEFAULT_SYSTEM
+    source = pure(system) if system is not None else DEFAULT_SYSTEM
     fmus = dict(fmus or {})
     sys_ = load_system(source, fmus, fmu_dirs) if loaded is None else loaded.copy()
     if scenario is not None and not isinstance(scenario, str):
@@ -344,11 +359,11 @@ def _scenario_file_text(scenario):
     inline waypoints go as they are."""
     from plant_fmu.core.scenario_text import read_scenario
 
-    p = Path(scenario)
-    if scenario.endswith(".toml") and p.is_file():
+    if scenario.endswith(".toml") and os.path.isfile(scenario):
         # the file's own errors name it: size, encoding, TOML
         read_scenario(scenario, toml_loads=startup_cache.toml_loads)
-        return p.read_text(encoding="utf-8")
+        with open(scenario, encoding="utf-8") as fh:
+            return fh.read()
     return scenario
 
 
@@ -576,10 +591,9 @@ def _run_fmus(cfg, *, record, output_interval, export_ssp, logging_on, integrati
     last_step = {}  # the master's last, shorter step (no reference to the master: no cycle)
 
     def streaming_recorder(columns, n_rows, units=None, order=None):
-        out = Path(stream_to)
-        out.mkdir(parents=True, exist_ok=True)
+        os.makedirs(stream_to, exist_ok=True)
         # the row at the stop time after a last, shorter step is kept too
-        sinks.append(CsvStream(out / STREAM_NAME, order, every,
+        sinks.append(CsvStream(os.path.join(stream_to, STREAM_NAME), order, every,
                                final_row=n_rows - 1 if last_step["s"] else None))
         keep = ["time", *(f"{PLANT}.{v}" for v in METRIC_INPUTS)]
         return spool.stream_recorder(columns, n_rows, units=units, order=order,

@@ -78,13 +78,15 @@ def schema_problems(data, where, kind="ssd"):
 
 def _referenced_ssvs(ssd_path):
     """The .ssv files the SSD's parameter bindings reference, resolved next to it."""
+    from ..paths import as_path
     from ..ssp import SSD_NS, _parse_xml, _q, _uri_to_path
 
     root = _parse_xml(ssd_path)
     out = []
     for b in root.iter(_q(SSD_NS, "ParameterBinding")):
         if b.get("source"):
-            out.append((b.get("source"), _uri_to_path(b.get("source"), ssd_path.parent)))
+            out.append((b.get("source"),
+                        as_path(_uri_to_path(b.get("source"), ssd_path.parent))))
     return out
 
 

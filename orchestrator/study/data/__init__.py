@@ -9,14 +9,25 @@ and a test checks the two agree. ``phri-cosim run --export-ssp PATH`` writes a
 self-contained archive with the FMUs inside.
 """
 
-from pathlib import Path
+import os
 
-HERE = Path(__file__).resolve().parent
-SSD = HERE / "table_transport.ssd"
-SSP = HERE / "table_transport.ssp"
+HERE_DIR = os.path.dirname(os.path.realpath(__file__))
+SSD_FILE = os.path.join(HERE_DIR, "table_transport.ssd")
+SSP_FILE = os.path.join(HERE_DIR, "table_transport.ssp")
+_AS_PATH = {"HERE": HERE_DIR, "SSD": SSD_FILE, "SSP": SSP_FILE}
 
 
-def write_default_archive(ssd=SSD, ssp=SSP):
+def __getattr__(name):
+    """``HERE``, ``SSD`` and ``SSP``: the ``*_DIR``/``*_FILE`` strings as ``pathlib.Path``s
+    (pathlib imported when one is asked for; the run path uses the strings)."""
+    if name in _AS_PATH:
+        from ...engine.paths import as_path
+
+        return as_path(_AS_PATH[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def write_default_archive(ssd=SSD_FILE, ssp=SSP_FILE):
     """Rebuild ``table_transport.ssp`` from ``table_transport.ssd`` (deterministic bytes);
     any ``ssd``/``ssp`` pair, the shipped planar system's too. The member is stamped as
     every archive we write (``zipstamp.member_info``), at ``FIXED_EPOCH`` whatever
@@ -25,6 +36,6 @@ def write_default_archive(ssd=SSD, ssp=SSP):
 
     from ...engine.zipstamp import FIXED_EPOCH, member_info
 
-    with zipfile.ZipFile(ssp, "w") as zf:
-        zf.writestr(member_info("SystemStructure.ssd", FIXED_EPOCH), Path(ssd).read_bytes())
+    with zipfile.ZipFile(ssp, "w") as zf, open(ssd, "rb") as fh:
+        zf.writestr(member_info("SystemStructure.ssd", FIXED_EPOCH), fh.read())
     return ssp
