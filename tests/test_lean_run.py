@@ -126,7 +126,10 @@ def test_parquet_only_when_asked(tmp_path, native):
 # what a native run imports no longer, and must not again: each was gone from its path by a
 # change of its own (see test_a_warm_native_run_imports_none_of_what_it_does_without)
 DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "csv",
-                "traceback", "tomllib", "signal", "threading")
+                "traceback", "tomllib", "signal", "threading",
+                # paths as str through os.path (engine/paths.py); setuptools' editable
+                # finder imports these at the interpreter's start, hence the probe's -S
+                "pathlib", "urllib.parse", "ipaddress", "fnmatch", "importlib.util")
 
 PROBE = """
 import json, sys
@@ -141,7 +144,7 @@ heavy = sorted(top & {"pandas", "pyarrow", "matplotlib"})
 # is for the "did you mean" of a name not found)
 lean = sorted(top & {"numpy", "fmpy", "lxml", "multiprocessing", "pickle", "socket", "difflib"})
 print(json.dumps({"code": code, "heavy": heavy, "metadata": "importlib.metadata" in sys.modules,
-                  "lean": lean, "added": sorted(added)}))
+                  "lean": lean, "added": sorted(added), "before": sorted(before)}))
 """
 
 
@@ -160,7 +163,7 @@ def test_cli_run_imports_neither_pandas_nor_matplotlib(tmp_path, native):
         capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     probe = json.loads(proc.stdout.strip().splitlines()[-1])
-    del probe["added"]
+    del probe["added"], probe["before"]
     assert probe == {"code": 0, "heavy": [], "metadata": False, "lean": []}, proc.stderr
     assert (out / "timeseries.csv").is_file() and not (out / "timeseries.parquet").exists()
     # and the Parquet opt-in does import them: the probe sees what is imported
@@ -179,17 +182,24 @@ def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native
     import logging for a record to show; no NamedTuple of typing; run.json's git status by
     posix_spawn; the CSV quoted without csv; traceback for a bug's report only; ``_signal``,
     not signal's enums, for the handlers; ``_thread``'s locks, and the main thread known
-    without threading while no thread was started). Measured
+    without threading while no thread was started; paths as ``str`` through ``os.path``,
+    so no pathlib with its urllib.parse, ipaddress and fnmatch, and no importlib.util for
+    fmpy's logger library). Measured in an interpreter started with ``-S``,
     in the second of two runs with one start-up cache: the first parses the scenario's TOML
     (tomllib, which imports typing) and asks ``platform`` (which runs uname through
     subprocess), the second finds both kept; the first shows that the probe sees them."""
+    # -S: no site-packages .pth is run (setuptools' editable finder imports pathlib and
+    # the rest before the probe's first line, which would hide them); the checkout and
+    # this interpreter's site-packages by PYTHONPATH instead
+    import site
+
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0",
-        "PHRI_COSIM_EXTRACT_CACHE": str(tmp_path / "cache")}
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")]), *site.getsitepackages()]),
+        "PHRI_COSIM_FORK": "0", "PHRI_COSIM_EXTRACT_CACHE": str(tmp_path / "cache")}
     probes = []
     for n in (1, 2):
         proc = subprocess.run(
-            [sys.executable, "-c", PROBE, "run", "--scenario", "scenario1", "--controller",
+            [sys.executable, "-S", "-c", PROBE, "run", "--scenario", "scenario1", "--controller",
              "VIC+IFC", "--fmu", f"plant={native['plant']}", "--fmu",
              f"controller={native['controller']}", "--out", str(tmp_path / f"run{n}")],
             capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
@@ -198,6 +208,7 @@ def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native
     cold, warm = (set(p["added"]) for p in probes)
     assert {"tomllib", "typing", "subprocess"} <= cold  # what a cold start-up cache costs
     assert sorted(warm & set(DONE_WITHOUT)) == []
+    assert "pathlib" not in probes[1]["before"]  # the probe would see pathlib imported
     assert not any(m.startswith(("controller_fmu.core.controller", "plant_fmu.core.plant",
                                  "controller_fmu.core.params", "plant_fmu.core.params"))
                    for m in warm)  # the cores' tables only, not the controller and plant
