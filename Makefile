@@ -48,15 +48,25 @@ build-packages:
 debian-packages: build-packages
 	$(call apt-install,$(TEST_PACKAGES))
 
-# the project and its dependencies (`make all`); the test extra on top (`make test`)
+# the project and its dependencies (`make all`); the test extra on top (`make test`).
+# $(call editable,EXTRAS): the editable install as a plain path .pth (setuptools' compat
+# mode), not the import finder a .pth runs at every start of the interpreter (README.md,
+# "Set-up cost"); setuptools calls the mode transitional: should it refuse it one day, the
+# default editable install, which runs the same, only starts slower
+define editable
+	$(BIN)/python -m pip install --quiet --config-settings editable_mode=compat -e '.$(1)' || \
+	  { echo "editable_mode=compat refused: the default editable install"; \
+	    $(BIN)/python -m pip install --quiet -e '.$(1)'; }
+endef
+
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e .
+	$(call editable,)
 	touch $(STAMP)
 
 $(TEST_STAMP): $(STAMP) pyproject.toml
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(call editable,[test])
 	touch $(TEST_STAMP)
 
 all: build-packages $(STAMP)

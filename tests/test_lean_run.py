@@ -190,11 +190,11 @@ def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native
     subprocess), the second finds both kept; the first shows that the probe sees them."""
     # -S: no site-packages .pth is run (setuptools' editable finder imports pathlib and
     # the rest before the probe's first line, which would hide them); the checkout and
-    # this interpreter's site-packages by PYTHONPATH instead
-    import site
-
+    # this process's import path (its site-packages, and what their .pth files added) by
+    # PYTHONPATH instead
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")]), *site.getsitepackages()]),
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")]),
+         *(p for p in sys.path if p and os.path.isdir(p))]),
         "PHRI_COSIM_FORK": "0", "PHRI_COSIM_EXTRACT_CACHE": str(tmp_path / "cache")}
     probes = []
     for n in (1, 2):
@@ -205,6 +205,7 @@ def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native
             capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
         assert proc.returncode == 0, proc.stderr
         probes.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+        assert probes[-1]["code"] == 0, proc.stderr  # the run itself, not only the probe
     cold, warm = (set(p["added"]) for p in probes)
     assert {"tomllib", "typing", "subprocess"} <= cold  # what a cold start-up cache costs
     assert sorted(warm & set(DONE_WITHOUT)) == []
