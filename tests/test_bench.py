@@ -311,6 +311,27 @@ def test_cli_end_to_end_times_both_clis(tmp_path, native_plant_fmu, native_contr
     assert r["ratio_to_baseline_cpu_s"] == pytest.approx(r["ours_cpu_s"] / r["baseline_cpu_s"])
 
 
+def test_install_modes_pairs_two_venvs(tmp_path, native_plant_fmu, native_controller_fmu):
+    """``python -m benchmarks.install_modes``: each venv's console script and interpreter
+    start, paired by round (figures only): here this venv against itself."""
+    from benchmarks import cli_end_to_end, install_modes
+
+    venv = sys.prefix
+    if not os.path.isfile(os.path.join(venv, "bin", "phri-cosim")):
+        pytest.skip(f"{venv} has no phri-cosim console script (not a venv with it installed)")
+    ssp = cli_end_to_end.export({"plant_native": native_plant_fmu,
+                                 "controller_native": native_controller_fmu}, "native",
+                                tmp_path / "native.ssp")
+    (tmp_path / "work").mkdir()
+    r = install_modes.measure([venv, venv], ssp, 2, tmp_path / "work")
+    assert [f["venv"] for f in r["venvs"]] == [venv, venv] and r["rounds"] == 2
+    for f in r["venvs"]:
+        assert 0 < f["start_cpu_s"] < f["run_cpu_s"]
+        assert "install" in f["install"] or "not installed" in f["install"]
+    assert all(r[f"ratio_{k}_{m}"] > 0 for k in ("run", "start") for m in ("wall_s", "cpu_s"))
+    assert all((tmp_path / "work" / f"out{i}" / "metrics.csv").is_file() for i in (0, 1))
+
+
 def test_cli_phases_splits_one_run(tmp_path, native_plant_fmu, native_controller_fmu):
     """``python -m benchmarks.cli_phases``: the phases of one run in fresh processes (figures
     only, no timing asserted): every phase timed, the parts of ``main`` within it."""
