@@ -1,0 +1,73 @@
+"""The run path's paths as str (orchestrator.engine.paths): the strings and file URIs
+pathlib makes, and the public attributes that are read as pathlib.Paths."""
+
+import os
+from pathlib import Path, PurePosixPath
+
+import pytest
+
+from orchestrator.engine import ssp
+from orchestrator.engine.fmu import FMUModel
+from orchestrator.engine.paths import PathAttribute, file_uri, pure
+
+PATHS = ["/a//b/./c/", "//x/y", "///x", "a/./b", "", ".", "./", "a/../b", "/", "b/",
+         "/tmp/with space/per%cent#hash?q;semi", "/tmp/ünï/日本/\u00a0", "rel/../../x",
+         "/tmp/a\\b", "~/x", "/tmp/x.fmu"]
+
+
+@pytest.mark.skipif(os.name == "nt", reason="POSIX rules (Windows uses pathlib itself)")
+@pytest.mark.parametrize("path", PATHS)
+def test_pure_and_file_uri_are_pathlibs(path):
+    assert pure(path) == str(PurePosixPath(path))
+    assert pure(Path(path)) == str(PurePosixPath(path))  # an os.PathLike too
+    if path.startswith("/"):
+        assert file_uri(path) == Path(path).as_uri()
+    else:
+        with pytest.raises(ValueError):
+            Path(path).as_uri()
+        with pytest.raises(ValueError):
+            file_uri(path)
+
+
+def test_file_uri_of_undecodable_bytes_is_pathlibs():
+    path = os.fsdecode(b"/tmp/\xff\xfe-raw")  # surrogate-escaped, as os.listdir gives it
+    assert file_uri(path) == Path(path).as_uri() == "file:///tmp/%FF%FE-raw"
+
+
+def test_a_path_attribute_is_read_as_a_path_and_kept_as_a_str(tmp_path):
+    class Holder:
+        where = PathAttribute("where_str")
+
+    h = Holder()
+    h.where = tmp_path / "x"
+    assert h.where_str == str(tmp_path / "x") and isinstance(h.where_str, str)
+    assert h.where == tmp_path / "x" and isinstance(h.where, Path)
+    h.where = None
+    assert h.where is None and h.where_str is None
+    assert isinstance(Holder.where, PathAttribute)
+
+
+def test_component_and_model_paths_stay_paths(tmp_path, native_plant_fmu):
+    comp = ssp.Component("plant", "x.fmu", path=native_plant_fmu)
+    assert comp.path == Path(native_plant_fmu) and comp.file == str(native_plant_fmu)
+    assert comp == ssp.Component("plant", "x.fmu", path=str(native_plant_fmu))
+    assert "path=PosixPath(" in repr(comp) or "path=WindowsPath(" in repr(comp)
+    assert ssp.Component("c", "y.fmu").path is None
+    link = tmp_path / "link.fmu"
+    link.symlink_to(native_plant_fmu)
+    model = FMUModel(link)
+    assert model.path == Path(native_plant_fmu).resolve() == link.resolve()
+    assert model.file == os.path.realpath(link) and model.info()["path"] == model.file
+
+
+def test_replace_fmu_resolves_and_names_the_file_as_pathlib_did(tmp_path, native_plant_fmu):
+    from orchestrator.study.data import SSP  # a Path, as it has been
+
+    assert isinstance(SSP, Path) and str(SSP) == ssp.pure(SSP)
+    system = ssp.read_system(SSP, resolve=False)
+    link = tmp_path / "sub" / "my plant.fmu"
+    link.parent.mkdir()
+    link.symlink_to(native_plant_fmu)
+    system.replace_fmu("plant", f"{tmp_path}//sub/./my plant.fmu")
+    comp = system.component("plant")
+    assert comp.path == link.resolve() and comp.source == "my plant.fmu"
