@@ -41,7 +41,10 @@ def _mode(venv):
 
 
 def _env():
-    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    """This environment without PYTHONPATH, and without PYTHONDONTWRITEBYTECODE: the
+    warm-up writes the bytecode, as an install has it."""
+    return {k: v for k, v in os.environ.items()
+            if k not in ("PYTHONPATH", "PYTHONDONTWRITEBYTECODE")}
 
 
 def measure(venvs, system, rounds, workdir):
