@@ -122,26 +122,43 @@ def csv_rows(buf, width, perm, rows):
     ``buf`` (``width`` doubles to a row), columns in the storage order ``perm``, as the
     UTF-8 bytes of :func:`csv_text`: formatted in C by the compiled step loop's library
     (``steploop.c``, ``phri_csv_rows``) when it is available, else by :func:`csv_text`."""
-    n = len(rows)
-    if n == 0 or width == 0:
+    if len(rows) == 0 or width == 0:
         return b""
-    fn = steploop.csv_function()
-    if fn is not None:
-        cap = n * (width * CSV_FIELD_MAX + 1)
-        out = ctypes.create_string_buffer(cap)
-        perm_c = (ctypes.c_int64 * width)(*perm)
-        rows_c = rows if isinstance(rows, ctypes.Array) else (ctypes.c_int64 * n)(*rows)
-        size = fn(ctypes.addressof(buf), width, ctypes.addressof(perm_c),
-                  ctypes.addressof(rows_c), n, ctypes.addressof(out), cap)
-        if size < 0:  # cannot happen with the room above: a bug
-            raise RuntimeError("phri_csv_rows: the output buffer is too small")
-        return out.raw[:size]
+    formatted = _c_csv_rows(buf, width, perm, rows)
+    if formatted is not None:
+        out, size = formatted
+        return out[:size]
     table = memoryview(buf).cast("B").cast("d")
     flat = [table[r * width + j] for r in rows for j in perm]
     return csv_text(Rows(flat, width)).encode()
 
 
+def _c_csv_rows(buf, width, perm, rows, out=None):
+    """(an anonymous memory map, the bytes ``phri_csv_rows`` wrote at its start) for
+    :func:`csv_rows`, or None without the compiled library; ``out``: the memory map to
+    write into (room for ``len(rows)`` rows of the longest fields), else a new one. A
+    memory map: its pages are zero until written, so the room for the longest fields
+    costs no page that is not written (a zeroed buffer of that room took longer than the
+    formatting), and its bytes go to a file without a copy (``CsvStream.write_table``)."""
+    import mmap
+
+    fn = steploop.csv_function()
+    if fn is None:
+        return None
+    n = len(rows)
+    if out is None:
+        out = mmap.mmap(-1, n * (width * CSV_FIELD_MAX + 1))
+    perm_q = array("q", perm)
+    rows_q = rows if isinstance(rows, array) and rows.typecode == "q" else array("q", rows)
+    size = fn(ctypes.addressof(buf), width, perm_q.buffer_info()[0], rows_q.buffer_info()[0],
+              n, ctypes.addressof(ctypes.c_char.from_buffer(out)), len(out))
+    if size < 0:  # cannot happen with the room above: a bug
+        raise RuntimeError("phri_csv_rows: the output buffer is too small")
+    return out, size
+
+
 CSV_FIELD_MAX = 32  # bytes one field takes at most in phri_csv_rows (steploop.c's constant)
+CSV_BLOCK_ROWS = 256  # rows a stream formats at once (CsvStream.write_table)
 
 
 def nan_buffer(n):
@@ -161,14 +178,29 @@ def nan_buffer(n):
     return buf
 
 
-def first_nonfinite(recorder, lo, hi, columns):
+def first_nonfinite(recorder, lo, hi, columns, scan=None):
     """{column index: the first of the storage rows ``lo`` to ``hi`` (counted from
     ``lo``) whose value is NaN or infinite, or None} for the storage ``columns`` of
-    ``recorder``'s table. With numpy when it is imported already (a batch host), else by
-    the sum of each column (finite when every value is) and a look at the others."""
+    ``recorder``'s table. By the compiled ``phri_first_nonfinite`` (``steploop.c``) where
+    it is built, else with numpy when it is imported already, else by the sum of each
+    column (finite when every value is) and a look at the others. ``scan``: that compiled
+    function, when the caller has it already."""
     w = recorder.width
     if not columns or hi <= lo:
         return {j: None for j in columns}
+    buf = recorder.buf
+    if (isinstance(buf, ctypes.Array) and buf._type_ is ctypes.c_double
+            and len(buf) >= hi * w and all(0 <= j < w for j in columns)):
+        if scan is None:
+            from .steploop import nonfinite_function
+
+            scan = nonfinite_function()  # compiled: one pass over the rows, no temporaries
+        if scan is not None:
+            n = len(columns)
+            cols, first = (ctypes.c_int64 * n)(*columns), (ctypes.c_int64 * n)()
+            scan(ctypes.addressof(buf), w, lo, hi, ctypes.addressof(cols), n,
+                 ctypes.addressof(first))
+            return {j: None if r < 0 else r for j, r in zip(columns, first, strict=True)}
     if "numpy" in sys.modules:
         import numpy as np
 
@@ -317,6 +349,7 @@ class CsvStream:
         self.every = int(every)
         self.final_row = final_row
         self.rows = 0  # rows written
+        self._room = None  # the C formatter's buffer (write_table)
         self._fh = open(self.path, "wb")  # noqa: SIM115
         self._fh.write(csv_header(self.columns).encode())
         self._fh.flush()
@@ -332,9 +365,31 @@ class CsvStream:
     def write_table(self, buf, n, width, perm, first):
         """The first ``n`` rows of the ctypes table ``buf`` (``width`` doubles to a row,
         the storage order; ``perm``: the storage column of each output column), absolute
-        rows ``first``, ``first + 1``, ...: the bytes :meth:`write` writes for them."""
-        idx = kept(first, n, self.every, self.final_row) if self.every > 1 else range(n)
-        self._write(csv_rows(buf, width, perm, idx), len(idx))
+        rows ``first``, ``first + 1``, ...: the bytes :meth:`write` writes for them. In C,
+        ``CSV_BLOCK_ROWS`` rows at a time into one buffer kept for the stream (the same
+        few pages written over, whatever the chunk's length)."""
+        idx = kept(first, n, self.every, self.final_row) if self.every > 1 \
+            else array("q", range(n))
+        if not len(idx) or not width or steploop.csv_function() is None:
+            self._write(csv_rows(buf, width, perm, idx), len(idx))
+            return
+        room = CSV_BLOCK_ROWS * (width * CSV_FIELD_MAX + 1)
+        if self._room is None or len(self._room) < room:
+            import mmap
+
+            self._release_room()
+            self._room = mmap.mmap(-1, room)
+        with memoryview(self._room) as view:
+            for lo in range(0, len(idx), CSV_BLOCK_ROWS):
+                _, size = _c_csv_rows(buf, width, perm, idx[lo:lo + CSV_BLOCK_ROWS],
+                                      self._room)
+                self._fh.write(view[:size])
+        self._write(b"", len(idx))
+
+    def _release_room(self):
+        if self._room is not None:
+            self._room.close()
+            self._room = None
 
     def _write(self, data, n_rows):
         self._fh.write(data)
@@ -342,6 +397,7 @@ class CsvStream:
         self.rows += n_rows
 
     def close(self):
+        self._release_room()
         if not self._fh.closed:
             self._fh.close()
 

@@ -24,8 +24,8 @@ libcosim's parser matches prefixed element names literally. Archives are
 extracted with ``orchestrator.engine.archive.safe_extract``: no absolute paths, no
 ``..``, no links, bounded size and member count, no zip bombs, corrupt members refused.
 XML (SSD, SSV, and FMUs' modelDescription.xml in ``orchestrator.engine.fmu``) is parsed
-with defusedxml by ``parse_xml_bytes``: DTD entities and external references are
-refused. See docs/security.md.
+with defusedxml's refusals by ``parse_xml_bytes``: DTD entities and external references
+are refused. See docs/security.md.
 """
 
 import contextlib
@@ -33,9 +33,6 @@ import math
 import os
 import weakref
 import xml.etree.ElementTree as ET
-
-from defusedxml import DefusedXmlException
-from defusedxml import ElementTree as DefusedET
 
 from .errors import ConfigError, SystemDescriptionError
 from .lazylog import Logger
@@ -174,6 +171,20 @@ class System:
         dup.experiment = _shallow(self.experiment)
         return dup
 
+    def with_binding(self, component, name, value):
+        """A copy whose binding ``component.name`` (one there is) is ``value``: new objects
+        on the path to it only (this system, its components dict, that component, its
+        parameters dict, that parameter), everything else shared with this one. For a
+        caller that keeps this system unchanged and hands the copies to readers (a batch
+        host's master reads a system, never changes it)."""
+        dup = _shallow(self)
+        dup.components = dict(self.components)
+        comp = dup.components[component] = _shallow(self.components[component])
+        comp.parameters = dict(comp.parameters)
+        binding = comp.parameters[name] = _shallow(comp.parameters[name])
+        binding.value = value
+        return dup
+
     def replace_fmu(self, component, path):
         """Use the FMU at ``path`` for ``component`` (``--fmu ROLE=PATH``)."""
         path = pure(path)
@@ -216,12 +227,48 @@ def _shallow(obj):
 # ---------------------------------------------------------------------------
 # reading
 
+class _Refused(Exception):
+    """An entity declaration or an external reference met by :func:`_declares_none`."""
+
+
+def _refuse(*args):
+    raise _Refused
+
+
+def _declares_none(data):
+    """True when ``data`` is well-formed XML that declares no entity (parsed or not) and
+    refers to no external entity: expat in C with only the handlers defusedxml's parser
+    refuses these with (``forbid_entities``, ``forbid_external``) and no handler per
+    element."""
+    import pyexpat  # xml.parsers.expat's module itself, which ElementTree's C parser loaded
+
+    parser = pyexpat.ParserCreate()
+    parser.EntityDeclHandler = parser.UnparsedEntityDeclHandler = _refuse
+    parser.ExternalEntityRefHandler = _refuse
+    try:
+        parser.Parse(data, True)
+    except (_Refused, pyexpat.ExpatError, LookupError, UnicodeError, ValueError, TypeError):
+        return False
+    return True
+
+
 def parse_xml_bytes(data, where):
     """Parse untrusted XML: no DTD entities, no external references (defusedxml).
 
     Entity declarations are what entity-expansion ("billion laughs") and external
     entity (XXE) attacks need; SSP and FMI files never need them, so any is refused.
+
+    A document that :func:`_declares_none` is then parsed by ElementTree's parser in C
+    (defusedxml's calls Python for every element, several times slower); every other
+    one, and one the C parser refuses, by defusedxml's, which refuses it as before, with
+    the same message.
     """
+    if _declares_none(data):
+        with contextlib.suppress(ET.ParseError, LookupError, UnicodeError, ValueError):
+            return ET.fromstring(data)
+    from defusedxml import DefusedXmlException  # with its own, pure-Python ElementTree
+    from defusedxml import ElementTree as DefusedET
+
     try:
         return DefusedET.fromstring(data, forbid_dtd=False, forbid_entities=True,
                                     forbid_external=True)

@@ -17,11 +17,15 @@
    hold what they held at that moment in the Python loop.
 
    phri_csv_rows, at the end, writes recorded rows as CSV text: the bytes of
-   recording.csv_text (each double by "%.17g", NaN as an empty field), in the C locale. */
+   recording.csv_text (each double by "%.17g", NaN as an empty field), in the C locale.
+
+   phri_first_nonfinite finds the first NaN or infinite value of recorded columns (the
+   master's check of the rows it recorded, recording.first_nonfinite). */
 
 #define _POSIX_C_SOURCE 200809L /* newlocale, uselocale */
 
 #include <locale.h>
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -161,8 +165,31 @@ static const uint64_t POW10[20] = {
     10000000000000ull, 100000000000000ull, 1000000000000000ull, 10000000000000000ull,
     100000000000000000ull, 1000000000000000000ull, 10000000000000000000ull};
 
+/* "00" .. "99" */
+static const char DIGIT_PAIRS[201] =
+    "00010203040506070809101112131415161718192021222324252627282930313233343536373839"
+    "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
+    "8081828384858687888990919293949596979899";
+
+/* The n decimal digits of v (v < 10^n, n even, n <= 8) into out, leading zeros kept. */
+static void digits_u32(uint32_t v, int n, char *out) {
+    for (int i = n - 2; i >= 0; i -= 2) {
+        memcpy(out + i, DIGIT_PAIRS + 2 * (v % 100), 2);
+        v /= 100;
+    }
+}
+
 #if defined(__SIZEOF_INT128__)
 __extension__ typedef unsigned __int128 u128;
+
+/* 5^0 .. 5^27, the powers of 5 below 2^64 */
+static const uint64_t POW5[28] = {
+    1ull, 5ull, 25ull, 125ull, 625ull, 3125ull, 15625ull, 78125ull, 390625ull, 1953125ull,
+    9765625ull, 48828125ull, 244140625ull, 1220703125ull, 6103515625ull, 30517578125ull,
+    152587890625ull, 762939453125ull, 3814697265625ull, 19073486328125ull,
+    95367431640625ull, 476837158203125ull, 2384185791015625ull, 11920928955078125ull,
+    59604644775390625ull, 298023223876953125ull, 1490116119384765625ull,
+    7450580596923828125ull};
 
 /* 10^q as a 128-bit integer, q <= 38. */
 static u128 pow10_128(int q) {
@@ -188,8 +215,7 @@ static int digits17(uint64_t m, int e, uint64_t *digits, int *exp10) {
         u128 q, num, den;
         if (p >= 0) {
             if (p > 32) return 0;
-            u128 five = 1;
-            for (int i = 0; i < p; i++) five *= 5;
+            u128 five = p <= 27 ? (u128)POW5[p] : (u128)POW5[27] * POW5[p - 27];  /* 5^p */
             num = (u128)m * five;           /* < 2^53 5^32 < 2^128 */
             int shift = p + e;              /* m 2^e 10^p = num 2^shift */
             if (shift >= 0) {
@@ -251,8 +277,11 @@ static int format_17g(double v, char *out, size_t room) {
 #else
     return snprintf(out, room, "%.17g", v);
 #endif
-    char dig[17];
-    for (int i = 16; i >= 0; i--) { dig[i] = (char)('0' + d % 10); d /= 10; }
+    char dig[17];                            /* d < 10^17: 1 + 8 + 8 digits */
+    const uint64_t high = d / 100000000ull;  /* < 10^9 */
+    dig[0] = (char)('0' + high / 100000000ull);
+    digits_u32((uint32_t)(high % 100000000ull), 8, dig + 1);
+    digits_u32((uint32_t)(d % 100000000ull), 8, dig + 9);
     int n = 17;
     while (n > 1 && dig[n - 1] == '0') n--;  /* %g drops trailing zeros */
     int pos = 0;
@@ -318,4 +347,46 @@ int64_t phri_csv_rows(const double *data, int64_t width, const int64_t *perm,
         freelocale(c_locale);
     }
     return pos;
+}
+
+/* For each of the n_cols columns cols of the rows lo .. hi - 1 of a table of width
+   doubles a row: the first row (counted from lo) whose value is NaN or infinite, or -1,
+   into first. One pass over the rows' values, every column, looks for any such value
+   (the usual answer: none); only then each column asked for is searched. */
+void phri_first_nonfinite(const double *data, int64_t width, int64_t lo, int64_t hi,
+                          const int64_t *cols, int64_t n_cols, int64_t *first) {
+    const uint64_t exponent = 0x7ff0000000000000u; /* all ones: inf or NaN */
+    const double *block = data + lo * width;
+    const int64_t n = (hi - lo) * width;
+    /* (bits & exponent) + 2^52 reaches the sign bit exactly when the exponent is all
+       ones: no compare in the loop, so the compiler can vectorise it */
+    const uint64_t one = (uint64_t)1 << 52;
+    uint64_t any = 0, any1 = 0, any2 = 0, any3 = 0; /* four chains: no wait on one */
+    int64_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        uint64_t b[4];
+        memcpy(b, block + i, sizeof b);
+        any |= (b[0] & exponent) + one;
+        any1 |= (b[1] & exponent) + one;
+        any2 |= (b[2] & exponent) + one;
+        any3 |= (b[3] & exponent) + one;
+    }
+    for (; i < n; i++) {
+        uint64_t bits;
+        memcpy(&bits, block + i, sizeof bits);
+        any |= (bits & exponent) + one;
+    }
+    any = (any | any1 | any2 | any3) >> 63;
+    for (int64_t c = 0; c < n_cols; c++) {
+        first[c] = -1;
+        if (!any) continue;
+        for (int64_t r = lo; r < hi; r++) {
+            uint64_t bits;
+            memcpy(&bits, data + r * width + cols[c], sizeof bits);
+            if ((bits & exponent) == exponent) {
+                first[c] = r - lo;
+                break;
+            }
+        }
+    }
 }

@@ -119,26 +119,30 @@ def _cache_candidates(root):
     yield os.path.join(tempfile.gettempdir(), f"phri-cosim-{os.getuid()}")
 
 
-def library_name():
-    """``steploop-<hash>.so``: the hash of the source, the flags and the machine."""
+def library_name(source=None):
+    """``steploop-<hash>.so`` (``<stem>-<hash>.so`` of another ``source``): the hash of
+    the source, the flags and the machine."""
     from .digest import sha256
 
-    with open(SOURCE, "rb") as fh:
+    source = SOURCE if source is None else source
+    with open(source, "rb") as fh:
         h = sha256(fh.read())
     h.update(" ".join(CFLAGS).encode())
     h.update(f"{sys.platform} {machine()}".encode())
-    return f"steploop-{h.hexdigest()[:16]}.so"
+    stem = os.path.splitext(os.path.basename(source))[0]
+    return f"{stem}-{h.hexdigest()[:16]}.so"
 
 
-def _compile(compiler, dest):
-    """Compile into ``dest`` atomically; returns None or why it failed."""
+def _compile(compiler, dest, source=None):
+    """Compile ``source`` (default ``steploop.c``) into ``dest`` atomically; returns None
+    or why it failed."""
     import subprocess
     import tempfile
 
     fd, tmp = tempfile.mkstemp(prefix=os.path.basename(dest) + ".", suffix=".tmp",
                                dir=os.path.dirname(dest))
     os.close(fd)
-    cmd = [compiler, *CFLAGS, os.fspath(SOURCE), "-o", tmp]
+    cmd = [compiler, *CFLAGS, os.fspath(SOURCE if source is None else source), "-o", tmp]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if proc.returncode != 0:
@@ -162,18 +166,23 @@ def _load(path):
     csv.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
                     ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64)
     csv.restype = ctypes.c_int64
+    scan = lib.phri_first_nonfinite
+    scan.argtypes = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
+                     ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p)
+    scan.restype = None
     return lib
 
 
-def _where():
+def _where(source):
     """What :func:`cache_dir` and :func:`library_name` depend on: the cache's variables,
     the source file (its path, size and modification time) and the flags."""
+    source = os.fspath(source)  # os.stat of a str: half the cost of a Path's
     try:
-        st = os.stat(SOURCE)
+        st = os.stat(source)
     except OSError:
         return None
     return (os.environ.get("PHRI_COSIM_CACHE"), os.environ.get("XDG_CACHE_HOME"),
-            os.environ.get("HOME"), os.fspath(SOURCE), st.st_size, st.st_mtime_ns, st.st_ino,
+            os.environ.get("HOME"), source, st.st_size, st.st_mtime_ns, st.st_ino,
             tuple(CFLAGS))
 
 
@@ -181,23 +190,32 @@ def _library():
     """(the loaded ``steploop.c`` library, None), or (None, why the Python loop runs)."""
     if os.environ.get(ENV, "").strip().lower() == "python":
         return None, f"{ENV}=python is set"
+    return compiled(SOURCE, _load)
+
+
+def compiled(source, load):
+    """(``load(path)`` of the C file ``source`` built as :func:`_library` builds the step
+    loop's: once per version of it into the cache directory, loaded once per process,
+    None), or (None, why it is not available). The step loop's builder for another C
+    source: the study's metrics (``orchestrator/study/metrics.c``)."""
+    source = os.fspath(source)
     if sys.platform == "win32":
         return None, "the compiled step loop is not built on Windows"
-    where = _where()
+    where = _where(source)
     lib = _loaded.get(_resolved.get(where))
     if lib is not None:  # every run but the first: no directory made, no source hashed
         return lib, None
     directory = cache_folder()
     if directory is None:
         return None, "no writable cache directory for the compiled step loop"
-    path = os.path.join(directory, library_name())
+    path = os.path.join(directory, library_name(source))
     with _lock:
         if path in _loaded:
             _resolved[where] = path
             return _loaded[path], None
         if os.path.isfile(path):
             try:
-                _loaded[path] = _load(path)
+                _loaded[path] = load(path)
                 _resolved[where] = path
                 return _loaded[path], None
             except (OSError, AttributeError) as exc:  # e.g. truncated by hand: build again
@@ -206,10 +224,10 @@ def _library():
         if compiler is None:
             return None, ("no C compiler ($CC, cc, gcc, clang) to build the compiled step "
                           "loop (Debian package gcc)")
-        why = _failed.get((path, compiler)) or _compile(compiler, path)
+        why = _failed.get((path, compiler)) or _compile(compiler, path, source)
         if why is None:
             try:
-                _loaded[path] = _load(path)
+                _loaded[path] = load(path)
                 _resolved[where] = path
                 return _loaded[path], None
             except (OSError, AttributeError) as exc:
@@ -224,11 +242,24 @@ def run_function():
     return (None, why) if lib is None else (lib.phri_steploop_run, None)
 
 
+def library():
+    """(the loaded ``steploop.c`` library, None), or (None, why the Python loop runs): for
+    a caller that takes several of its functions for one run (one look-up)."""
+    return _library()
+
+
 def csv_function():
     """The C function ``phri_csv_rows`` (the CSV formatter of ``recording.csv_rows``), or
     None where the compiled loop is not available (then ``recording.csv_text`` formats)."""
     lib, _ = _library()
     return None if lib is None else lib.phri_csv_rows
+
+
+def nonfinite_function():
+    """The C function ``phri_first_nonfinite`` (``recording.first_nonfinite``), or None
+    where the compiled loop is not available."""
+    lib, _ = _library()
+    return None if lib is None else lib.phri_first_nonfinite
 
 
 # --------------------------------------------------------------------------- the plan

@@ -267,21 +267,27 @@ class Configured:
     config: dict = field(default_factory=dict)
 
 
-def _scenario_duration(scenario):
-    """The scenario's duration; a name or a text is parsed once per process (a batch host
-    configures the same scenarios over and over), a file path every time."""
-    if os.path.isfile(scenario):
-        from plant_fmu.core.scenario_text import read_scenario
+def _read_scenario(scenario):
+    """(name, description, waypoints, duration) of a scenario value
+    (``plant_fmu.core.scenario_text.read_scenario``); a name or a text is read once per
+    process (a batch host configures the same scenarios over and over, and a run's id
+    reads the one its configuration read), a file path every time."""
+    if isinstance(scenario, str) and not os.path.isfile(scenario):
+        return _text_scenario(scenario)
+    from plant_fmu.core.scenario_text import read_scenario
 
-        return read_scenario(scenario, toml_loads=startup_cache.toml_loads)[3]  # its duration
-    return _text_duration(scenario)
+    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)
 
 
 @functools.lru_cache(maxsize=256)
-def _text_duration(scenario):
+def _text_scenario(scenario):
     from plant_fmu.core.scenario_text import read_scenario
 
-    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)[3]  # its duration
+    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)  # a tuple: shared
+
+
+def _scenario_duration(scenario):
+    return _read_scenario(scenario)[3]  # its duration
 
 
 @translate_core_errors
@@ -395,11 +401,10 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
             input_file=None):
     """The run's id (``orchestrator.study.record``), the same as a batch gives the same run."""
     from plant_fmu.core.errors import ScenarioError
-    from plant_fmu.core.scenario_text import read_scenario, scenario_toml
+    from plant_fmu.core.scenario_text import scenario_toml
 
     try:
-        content = (scenario_toml(*read_scenario(scenario, toml_loads=startup_cache.toml_loads))
-                   if scenario is not None else None)
+        content = scenario_toml(*_read_scenario(scenario)) if scenario is not None else None
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value
     parameters = resolved_parameters(controller, params, shipped_system=system is None)

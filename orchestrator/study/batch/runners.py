@@ -245,9 +245,12 @@ def _seedless_key(cfg):
     file counts with its size and modification time."""
     if cfg.seed is None:
         return None
-    try:
-        st = os.stat(cfg.scenario_source)
-        stamp = (st.st_size, st.st_mtime_ns)
+    stamp = None
+    try:  # os.access first: a shipped scenario's name is no file, and a stat raising for
+        # it cost more than the rest of the key
+        if os.access(cfg.scenario_source, os.F_OK):
+            st = os.stat(cfg.scenario_source)
+            stamp = (st.st_size, st.st_mtime_ns)
     except (OSError, TypeError, ValueError):
         stamp = None
     key = (cfg.scenario_source, stamp, cfg.controller,
@@ -300,21 +303,27 @@ class _Reseedable:
         except ConfigError:
             return None  # configured whole: the pre-flight reports it
         system, report, step, start, stop = self.configured
-        system = system.copy()
-        system.components[PLANT].parameters["seed"].value = value
-        report = _copy_report(report)
+        # copies of the kept configuration's path to the seed alone: the rest is shared,
+        # only read by the run (the master reads its system and start values)
+        system = system.with_binding(PLANT, "seed", value)
+        report = _copy_report(report, only=PLANT)
         report.start_values[PLANT]["seed"] = value
         return system, report, step, start, stop
 
 
-def _copy_report(report):
+def _copy_report(report, only=None):
     """A copy of a pre-flight report to hand a run: its own checks list and start values
-    (the models are shared: the host's)."""
-    import copy
-
-    report = copy.copy(report)
+    (of the component ``only`` when given, the others' shared; the models are shared:
+    the host's)."""
+    dup = object.__new__(type(report))  # copy.copy without its __reduce_ex__ round trip
+    dup.__dict__.update(report.__dict__)
+    report = dup
     report.checks = list(report.checks)
-    report.start_values = {n: dict(v) for n, v in report.start_values.items()}
+    if only is None:
+        report.start_values = {n: dict(v) for n, v in report.start_values.items()}
+    else:
+        report.start_values = dict(report.start_values)
+        report.start_values[only] = dict(report.start_values[only])
     return report
 
 
@@ -337,7 +346,14 @@ class RunTable:
     def to_numpy(self, dtype=float):
         import numpy as np
 
-        return np.asarray(self.recorder.table(), dtype=dtype)
+        rec = self.recorder
+        if (not rec.streaming and rec.order == rec.columns and rec._data is None
+                and len(rec.buf) >= rec.rows * rec.width):
+            # stored in output order, no table set in its place (a recovered one): the
+            # recorded rows are the table's storage itself
+            table = np.frombuffer(rec.buf, dtype=np.float64, count=rec.rows * rec.width)
+            return np.asarray(table.reshape(rec.rows, rec.width), dtype=dtype)
+        return np.asarray(rec.table(), dtype=dtype)
 
     def frame(self):
         return self.recorder.frame()
@@ -439,7 +455,13 @@ def study_metrics(cfg):
     """(metrics function df -> dict, metric columns, whether it reads a ``RunTable``) of
     the study a run belongs to."""
     kind = kinds.get(getattr(cfg, "study", None))
-    return (lambda df: kind.run_metrics(df, cfg)), kind.metric_columns, kind.metrics_read_tables
+    columns = _METRIC_COLUMNS.get(kind.spec)
+    if columns is None:  # the kind's spec class, imported and read once per process
+        columns = _METRIC_COLUMNS[kind.spec] = kind.metric_columns
+    return (lambda df: kind.run_metrics(df, cfg)), columns, kind.metrics_read_tables
+
+
+_METRIC_COLUMNS = {}  # a study kind's spec (its "module:Class" or the class) -> its columns
 
 
 def _encode_timeseries(df, fmt):
@@ -476,7 +498,7 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
     if ts_format or not tables:
         import pandas  # noqa: F401  before the clock: no run's wall_time holds the import
     start = time.perf_counter()
-    metrics, status, ts, fmt, partial = _nan_metrics(columns), "ok", None, None, False
+    metrics, status, ts, fmt, partial = None, "ok", None, None, False  # None: NaN metrics
     if spool is not None and hasattr(runner, "spool_path"):
         SpoolRecorder.remove(spool)  # what a crash of this run leaves is this run's
         runner.spool_path = spool
@@ -495,8 +517,10 @@ def execute_run(runner, cfg, ts_format=None, spool=None):
             with contextlib.suppress(Exception):
                 ts, fmt = _encode_timeseries(rows, ts_format)
                 partial = True
-    return {"metrics": metrics, "status": status, "wall_time": time.perf_counter() - start,
-            "timeseries": ts, "ts_format": fmt, "partial": partial,
+    wall_time = time.perf_counter() - start
+    return {"metrics": _nan_metrics(columns) if metrics is None else metrics,
+            "status": status, "wall_time": wall_time, "timeseries": ts, "ts_format": fmt,
+            "partial": partial,
             "host": f"{socket.gethostname()}:{os.getpid()}"}
 
 
