@@ -34,10 +34,10 @@ catalogue reads it; ``F_int_avg`` follows the symmetric (2.40), the smaller of t
 opposing forces, kept as the second reading (docs/claims.md).
 """
 
+import os
 import sys
 from array import array
 from itertools import pairwise
-from pathlib import Path
 
 METRIC_UNITS = {  # the metrics.csv columns and their units, in column order
     "ISE": "m2.s", "ITSE": "m2.s2", "F_r_avg": "N", "F_h_avg": "N", "F_int_avg": "N",
@@ -203,7 +203,7 @@ def _from_sums(sums, span):
     }
 
 
-C_SOURCE = Path(__file__).resolve().parent / "metrics.c"
+C_SOURCE = os.path.join(os.path.dirname(os.path.realpath(__file__)), "metrics.c")
 N_SUMS = 9  # the sums phri_metric_sums writes (metrics.c)
 
 
