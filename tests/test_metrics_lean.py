@@ -34,7 +34,9 @@ def test_pairwise_sum_is_numpys_sum_bit_for_bit():
     # where the order of the additions shows: cancellation, signed zeros, specials
     for a in ([1e16, 1.0, -1e16] * 50, [-0.0] * 9, [-0.0] * 3, [0.1] * 129,
               [1e308, 1e308, -1e308] * 3, [np.inf, -np.inf, 1.0] * 4, [np.nan] + [1.0] * 20):
-        assert _bits(pairwise_sum(list(a))) == _bits(float(np.sum(np.array(a)))), a[:3]
+        with np.errstate(over="ignore", invalid="ignore"):  # the overflow and inf - inf
+            expected = float(np.sum(np.array(a)))
+        assert _bits(pairwise_sum(list(a))) == _bits(expected), a[:3]
     # the test can fail: a plain left-to-right sum differs from numpy's on these
     a = (rng.standard_normal(5000) * 1e3).tolist()
     assert any(_bits(sum(a[:n])) != _bits(float(np.sum(np.array(a[:n]))))
