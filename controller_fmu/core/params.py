@@ -1,48 +1,56 @@
 """Controller parameters: one frozen, validated definition with units and reasons.
 
 The table (``PARAMETERS``: default, unit, rule, description) and its rules live in
-``table.py``; ``ControllerParams`` holds one validated set of values.
+``table.py``; ``ControllerParams`` holds one validated set of values, one attribute per
+row of the table. A plain class, not a dataclass: ``dataclasses`` imports ``inspect``
+(with ``ast``, ``dis`` and ``tokenize``), about 10 ms of the controller FMU's first
+``fmi2Instantiate`` in a host that has not imported them.
 """
-
-from dataclasses import dataclass, fields, replace
 
 from .table import MAX_TS, MIN_TS, PARAMETERS, refuse_unknown, validated
 
 __all__ = ["MAX_TS", "MIN_TS", "PARAMETERS", "ControllerParams"]
 
 
-@dataclass(frozen=True)
 class ControllerParams:
-    """Validated, immutable controller definition (see ``PARAMETERS`` for units)."""
+    """Validated, immutable controller definition (see ``PARAMETERS`` for units):
+    ``ControllerParams(Kp=..., ...)``, the table's defaults for the names not given."""
 
-    Ts: float = PARAMETERS["Ts"][0]
-    M: float = PARAMETERS["M"][0]
-    R_v: float = PARAMETERS["R_v"][0]
-    R_w: float = PARAMETERS["R_w"][0]
-    W_x: float = PARAMETERS["W_x"][0]
-    W_v: float = PARAMETERS["W_v"][0]
-    Kp: float = PARAMETERS["Kp"][0]
-    Ki: float = PARAMETERS["Ki"][0]
-    b0: float = PARAMETERS["b0"][0]
-    variable_impedance: bool = PARAMETERS["variable_impedance"][0]
-    internal_force_control: bool = PARAMETERS["internal_force_control"][0]
-    K_RRG_low: float = PARAMETERS["K_RRG_low"][0]
-    K_RRG_high: float = PARAMETERS["K_RRG_high"][0]
-    v_scale: float = PARAMETERS["v_scale"][0]
-    dF_scale: float = PARAMETERS["dF_scale"][0]
-    tau_dF: float = PARAMETERS["tau_dF"][0]
-    kp_ifc: float = PARAMETERS["kp_ifc"][0]
-    ki_ifc: float = PARAMETERS["ki_ifc"][0]
-    ifc_reset: bool = PARAMETERS["ifc_reset"][0]
-    F_max: float = PARAMETERS["F_max"][0]
-    dF_max: float = PARAMETERS["dF_max"][0]
-    b_min: float = PARAMETERS["b_min"][0]
-    b_max: float = PARAMETERS["b_max"][0]
+    __slots__ = tuple(PARAMETERS)
 
-    def __post_init__(self):
-        checked = validated({f.name: getattr(self, f.name) for f in fields(self)})
-        for name, value in checked.items():
+    def __init__(self, **values):
+        unknown = [name for name in values if name not in PARAMETERS]
+        if unknown:  # as a dataclass's constructor refuses it
+            raise TypeError(f"ControllerParams.__init__() got an unexpected keyword "
+                            f"argument {unknown[0]!r}")
+        for name, value in validated(values).items():
             object.__setattr__(self, name, value)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"ControllerParams is frozen: cannot assign to {name!r}; "
+                             f"use with_values({name}=...)")
+
+    def __delattr__(self, name):
+        raise AttributeError(f"ControllerParams is frozen: cannot delete {name!r}")
+
+    def as_dict(self):
+        """{name: value} in the table's order."""
+        return {name: getattr(self, name) for name in PARAMETERS}
+
+    def __eq__(self, other):
+        if type(other) is not type(self):
+            return NotImplemented
+        return self.as_dict() == other.as_dict()
+
+    def __hash__(self):
+        return hash(tuple(self.as_dict().values()))
+
+    def __repr__(self):
+        return "ControllerParams(" + ", ".join(
+            f"{name}={value!r}" for name, value in self.as_dict().items()) + ")"
+
+    def __reduce__(self):  # pickle and copy: rebuilt (and validated) from the values
+        return _rebuild, (self.as_dict(),)
 
     @classmethod
     def from_mapping(cls, values):
@@ -52,4 +60,8 @@ class ControllerParams:
     def with_values(self, **values):
         """A copy with some parameters changed (validated like the constructor)."""
         refuse_unknown(values)
-        return replace(self, **values)
+        return ControllerParams(**{**self.as_dict(), **values})
+
+
+def _rebuild(values):
+    return ControllerParams(**values)

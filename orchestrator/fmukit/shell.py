@@ -61,7 +61,6 @@ import operator
 import os
 import re
 import sys
-import traceback
 from xml.etree.ElementTree import Element, SubElement
 
 
@@ -336,6 +335,8 @@ class CoreSlave(Fmi2Slave):
 
     def _fail(self, call, exc):
         """An unexpected exception: log it with its traceback, refuse to step until reset."""
+        import traceback  # here: an FMU's instantiation would pay for it (4 ms) otherwise
+
         self._broken = f"internal error in {call}: {type(exc).__name__}: {exc}"
         detail = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)).strip()
         self._log(f"{self.role}: {self._broken}\n{detail}", Fmi2Status.error)
