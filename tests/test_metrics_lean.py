@@ -112,21 +112,30 @@ def _c(*args):
     return metrics.metrics_in_c(*args, sums=fn)
 
 
+def _trial_columns(rng, n, trial):
+    """Times and the five columns x, x_des, v, F_h, F_r of ``n`` points for the metrics'
+    bit-for-bit tests: trial 0 random, 1 with zeros and signed zeros (ties of |F_h| <= |F_r|,
+    F_h F_r <= 0), 2 partners that never oppose and a v that never changes sign, 3 equal
+    magnitudes."""
+    t = np.cumsum(rng.uniform(0.001, 0.02, n)) + rng.uniform(0.0, 5.0)
+    cols = [rng.standard_normal(n) * 10.0 ** rng.integers(-3, 4) for _ in range(5)]
+    if trial == 1:
+        for c in cols:
+            c[rng.random(n) < 0.3] = 0.0
+        cols[4][::3] = -0.0
+    if trial == 2:
+        cols[3], cols[4], cols[2] = np.abs(cols[3]), np.abs(cols[4]), np.abs(cols[2])
+    if trial == 3:
+        cols[4] = -cols[3]
+    return t, cols
+
+
 @needs_compiler
 @pytest.mark.parametrize("n", [2, 3, 7, 8, 9, 129, 130, 1201, 4097, 30001])
 def test_metrics_in_c_are_the_lists_and_the_arrays_bit_for_bit(n):
     rng = np.random.default_rng(200 + n)
     for trial in range(4):
-        t = np.cumsum(rng.uniform(0.001, 0.02, n)) + rng.uniform(0.0, 5.0)
-        cols = [rng.standard_normal(n) * 10.0 ** rng.integers(-3, 4) for _ in range(5)]
-        if trial == 1:  # zeros, signed zeros: ties of |F_h| <= |F_r|, F_h F_r <= 0
-            for c in cols:
-                c[rng.random(n) < 0.3] = 0.0
-            cols[4][::3] = -0.0
-        if trial == 2:  # the partners never oppose; v never changes sign
-            cols[3], cols[4], cols[2] = np.abs(cols[3]), np.abs(cols[4]), np.abs(cols[2])
-        if trial == 3:  # equal magnitudes
-            cols[4] = -cols[3]
+        t, cols = _trial_columns(rng, n, trial)
         args = (t, *cols)
         ours = _c(*(a.tolist() for a in args))
         lists, arrays = metrics_on_lists(*args), metrics_on_arrays(*args)
@@ -179,16 +188,7 @@ def _composed(t, x, x_des, v, F_h, F_r):
 def test_metrics_on_arrays_is_the_composed_definitions_bit_for_bit(n):
     rng = np.random.default_rng(100 + n)
     for trial in range(4):
-        t = np.cumsum(rng.uniform(0.001, 0.02, n)) + rng.uniform(0.0, 5.0)
-        cols = [rng.standard_normal(n) * 10.0 ** rng.integers(-3, 4) for _ in range(5)]
-        if trial == 1:  # zeros, signed zeros: ties of |F_h| <= |F_r|, F_h F_r <= 0
-            for c in cols:
-                c[rng.random(n) < 0.3] = 0.0
-            cols[4][::3] = -0.0
-        if trial == 2:  # the partners never oppose; v never changes sign
-            cols[3], cols[4], cols[2] = np.abs(cols[3]), np.abs(cols[4]), np.abs(cols[2])
-        if trial == 3:  # equal magnitudes
-            cols[4] = -cols[3]
+        t, cols = _trial_columns(rng, n, trial)
         table = np.column_stack([t, *cols])  # strided columns, as a run's table gives them
         args = tuple(table[:, j] for j in range(6))
         ours, theirs = metrics_on_arrays(*args), _composed(*args)

@@ -112,13 +112,7 @@ def scenario_table(spec, directory=None, toml_loads=None):
         raise ScenarioError(f"scenario must be a name, a path or inline waypoints, got {spec!r}")
     text = spec.strip()
     if text.startswith("["):
-        try:
-            waypoints = json.loads(text)
-        except ValueError as exc:
-            raise ScenarioError(f"inline scenario waypoints are not valid JSON: {exc}") from None
-        except RecursionError:
-            raise ScenarioError("inline scenario waypoints are nested too deeply") from None
-        return {"name": "inline", "waypoints": waypoints}, "<inline>"
+        return {"name": "inline", "waypoints": inline_waypoints(text)}, "<inline>"
     # TOML text always has a key = value; an existing file is a path whatever its name
     if "=" in text and ("\n" in text or text.startswith("name")) and not os.path.isfile(text):
         return _toml_table(text, "<inline TOML>", toml_loads)
@@ -168,6 +162,16 @@ def _toml_table(text, where, toml_loads=None):
     except ValueError as exc:  # tomllib.TOMLDecodeError
         raise ScenarioError(f"scenario {where} is not valid TOML: {exc}") from None
     return data, where
+
+
+def inline_waypoints(text):
+    """The waypoints of an inline scenario, ``text`` a JSON list (``[[t, x], ...]``)."""
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        raise ScenarioError(f"inline scenario waypoints are not valid JSON: {exc}") from None
+    except RecursionError:
+        raise ScenarioError("inline scenario waypoints are nested too deeply") from None
 
 
 def read_scenario(spec, directory=None, toml_loads=None):

@@ -12,7 +12,6 @@ Sources: a shipped planar name (``shipped_planar_scenarios()``), a shipped 1D na
 or inline JSON.
 """
 
-import json
 import os
 import tomllib
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ from ..scenario_text import (
     MAX_WAYPOINTS,
     MIN_SEGMENT,
     _number,
+    inline_waypoints,
     scenario_fields,
     shipped_scenarios,
 )
@@ -155,13 +155,8 @@ def load_planar_scenario(spec, core_dir=None):
         raise ScenarioError(f"scenario must be a name, a path or inline waypoints, got {spec!r}")
     text = spec.strip()
     if text.startswith("["):
-        try:
-            waypoints = json.loads(text)
-        except ValueError as exc:
-            raise ScenarioError(f"inline scenario waypoints are not valid JSON: {exc}") from None
-        except RecursionError:
-            raise ScenarioError("inline scenario waypoints are nested too deeply") from None
-        return PlanarScenario.from_dict({"name": "inline", "waypoints": waypoints}, "<inline>")
+        return PlanarScenario.from_dict({"name": "inline", "waypoints": inline_waypoints(text)},
+                                        "<inline>")
     if text.startswith(PREFIX):
         return _random(text)
     planar_dir, dir_1d = scenario_dirs(core_dir)
