@@ -16,14 +16,14 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 import orchestrator
-from orchestrator.engine import fmi2_binding, fmi2_xml, fmu, ssp
+from orchestrator.engine import fmi2_binding, fmi2_xml, fmu, untrusted_xml
 
 SKIP = {"sourceline"}  # lxml's line numbers: the standard library's parser has none
 
 
 def _ours(path):
     with zipfile.ZipFile(path) as zf:
-        root = ssp.parse_xml_bytes(zf.read("modelDescription.xml"), str(path))
+        root = untrusted_xml.parse_xml_bytes(zf.read("modelDescription.xml"), str(path))
     return fmi2_xml.read(root)
 
 

@@ -21,6 +21,7 @@ import orchestrator
 from orchestrator import FMUError, SystemDescriptionError
 from orchestrator.engine import ssp as S
 from orchestrator.engine.preflight import preflight
+from orchestrator.engine.untrusted_xml import MAX_XML_BYTES
 from orchestrator.study.data import SSP as DEFAULT_SYSTEM
 
 LOL = ('<!DOCTYPE fmiModelDescription [<!ENTITY a "aaaaaaaaaa">'
@@ -130,13 +131,13 @@ def test_many_small_members_cannot_add_up_to_a_bomb(tmp_path):
 
 @needs_compiler
 def test_huge_model_description_is_refused_unparsed(tmp_path):
-    pad = "<!-- " + os.urandom(S.MAX_XML_BYTES // 2).hex() + " -->"  # does not compress away
+    pad = "<!-- " + os.urandom(MAX_XML_BYTES // 2).hex() + " -->"  # does not compress away
     big = sf.edited(base(), "fault_big_md",
                     edit_xml=lambda x: x.replace("<ModelVariables>", pad + "<ModelVariables>"))
     c = fmu_file_error(tmp_path, big)
     assert c.check == "FMU file"
     assert c.detail.startswith(f"FMU {big.name}: modelDescription.xml is ")
-    assert c.detail.endswith(f"bytes, more than the limit of {S.MAX_XML_BYTES}")
+    assert c.detail.endswith(f"bytes, more than the limit of {MAX_XML_BYTES}")
 
 
 @needs_compiler

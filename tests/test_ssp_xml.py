@@ -1,7 +1,7 @@
-"""``ssp.parse_xml_bytes``: a document that declares no entity is parsed by ElementTree's C
-parser into the tree defusedxml's parser builds; every entity declaration and external
-reference is refused as defusedxml refuses it, and a malformed document gets defusedxml's
-message."""
+"""``untrusted_xml.parse_xml_bytes``: a document that declares no entity is parsed by
+ElementTree's C parser into the tree defusedxml's parser builds; every entity declaration
+and external reference is refused as defusedxml refuses it, and a malformed document gets
+defusedxml's message."""
 
 import xml.etree.ElementTree as ET
 import zipfile
@@ -10,7 +10,7 @@ import pytest
 from defusedxml import DefusedXmlException
 from defusedxml import ElementTree as DefusedET
 
-from orchestrator.engine import ssp
+from orchestrator.engine import ssp, untrusted_xml
 from orchestrator.engine.errors import SystemDescriptionError
 from orchestrator.study.data import SSP
 
@@ -46,8 +46,8 @@ ORDINARY = [
 
 @pytest.mark.parametrize("data", [*ORDINARY, *_shipped_documents()])
 def test_the_tree_is_defusedxmls(data):
-    assert ssp._declares_none(data)
-    assert _shape(ssp.parse_xml_bytes(data, "doc")) == _shape(_defused(data))
+    assert untrusted_xml._declares_none(data)
+    assert _shape(untrusted_xml.parse_xml_bytes(data, "doc")) == _shape(_defused(data))
 
 
 HOSTILE = [
@@ -61,11 +61,11 @@ HOSTILE = [
 
 @pytest.mark.parametrize("data", HOSTILE)
 def test_entities_and_external_references_are_refused_as_defusedxml_refuses_them(data):
-    assert not ssp._declares_none(data)
+    assert not untrusted_xml._declares_none(data)
     with pytest.raises(DefusedXmlException) as defused:
         _defused(data)
     with pytest.raises(SystemDescriptionError, match="declares XML entities") as ours:
-        ssp.parse_xml_bytes(data, "doc")
+        untrusted_xml.parse_xml_bytes(data, "doc")
     assert f"{type(defused.value).__name__}: {defused.value}" in str(ours.value)
 
 
@@ -75,5 +75,5 @@ def test_a_malformed_document_gets_defusedxmls_message(data):
     with pytest.raises(ET.ParseError) as defused:
         _defused(data)
     with pytest.raises(SystemDescriptionError) as ours:
-        ssp.parse_xml_bytes(data, "doc")
+        untrusted_xml.parse_xml_bytes(data, "doc")
     assert str(ours.value) == f"doc: not well-formed XML ({defused.value})"

@@ -197,8 +197,8 @@ def fmi_version_of(path):
 
     This is the first look at an untrusted FMU, so it also screens it: the archive
     must be safe to extract (``archive.check_archive``: no ``..`` or absolute members,
-    no links, no zip bomb), modelDescription.xml at most ``ssp.MAX_XML_BYTES`` and
-    well-formed XML without DTD entities or external references (``ssp.parse_xml_bytes``,
+    no links, no zip bomb), modelDescription.xml at most ``untrusted_xml.MAX_XML_BYTES`` and
+    well-formed XML without DTD entities or external references (``untrusted_xml.parse_xml_bytes``,
     defusedxml). Only then does fmpy (lxml) parse it. Any failure is a
     ``SystemDescriptionError`` naming the FMU. A file that passed is not screened again
     until it changes (a batch checks its FMUs before every run).
@@ -224,7 +224,7 @@ def _screen(path):
     """The parsed modelDescription.xml of the FMU ``path``, after the screen of
     :func:`fmi_version_of`; from the extraction cache's entry of the same bytes when there
     is one (they passed ``archive.check_archive`` when it was made)."""
-    from . import ssp
+    from . import untrusted_xml
 
     name = os.path.basename(pure(path))  # Path(path).name
     cached = _screen_cached(path, name)
@@ -244,18 +244,18 @@ def _screen(path):
             info = zf.getinfo("modelDescription.xml")
         except KeyError:
             raise SystemDescriptionError(f"FMU {name}: no modelDescription.xml") from None
-        if info.file_size > ssp.MAX_XML_BYTES:
+        if info.file_size > untrusted_xml.MAX_XML_BYTES:
             raise SystemDescriptionError(
                 f"FMU {name}: modelDescription.xml is {info.file_size} bytes, more than the "
-                f"limit of {ssp.MAX_XML_BYTES}")
+                f"limit of {untrusted_xml.MAX_XML_BYTES}")
         data = archive.read_member(zf, info, path)
-    return ssp.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
+    return untrusted_xml.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
 
 
 def _screen_cached(path, name):
     """:func:`_screen` from the extraction cache, or None (no entry of these bytes, or one
     whose manifest does not list the archive's member names)."""
-    from . import extract_cache, ssp
+    from . import extract_cache, untrusted_xml
 
     try:
         entry = extract_cache.existing(file_sha256(path))
@@ -267,12 +267,12 @@ def _screen_cached(path, name):
     if "modelDescription.xml" not in names:
         raise SystemDescriptionError(f"FMU {name}: no modelDescription.xml")
     with open(os.path.join(entry, "modelDescription.xml"), "rb") as fh:
-        data = fh.read(ssp.MAX_XML_BYTES + 1)
-    if len(data) > ssp.MAX_XML_BYTES:
+        data = fh.read(untrusted_xml.MAX_XML_BYTES + 1)
+    if len(data) > untrusted_xml.MAX_XML_BYTES:
         raise SystemDescriptionError(
             f"FMU {name}: modelDescription.xml is {os.path.getsize(fh.name)} bytes, more "
-            f"than the limit of {ssp.MAX_XML_BYTES}")
-    return ssp.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
+            f"than the limit of {untrusted_xml.MAX_XML_BYTES}")
+    return untrusted_xml.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
 
 
 class FMUModel:

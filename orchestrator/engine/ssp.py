@@ -24,7 +24,7 @@ libcosim's parser matches prefixed element names literally. Archives are
 extracted with ``orchestrator.engine.archive.safe_extract``: no absolute paths, no
 ``..``, no links, bounded size and member count, no zip bombs, corrupt members refused.
 XML (SSD, SSV, and FMUs' modelDescription.xml in ``orchestrator.engine.fmu``) is parsed
-with defusedxml's refusals by ``parse_xml_bytes``: DTD entities and external references
+by ``untrusted_xml``, with defusedxml's refusals: DTD entities and external references
 are refused. See docs/security.md.
 """
 
@@ -39,6 +39,7 @@ from .lazylog import Logger
 from .paths import PathAttribute, as_path, pure
 from .records import field, record
 from .units import base_unit_attributes
+from .untrusted_xml import parse_xml_file
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -52,8 +53,6 @@ TYPES = ("Real", "Integer", "Boolean", "String")
 KINDS = ("input", "output", "parameter", "calculatedParameter", "inout")
 CO_SIMULATION, MODEL_EXCHANGE = "CoSimulation", "ModelExchange"  # the FMI 2.0 interfaces
 IMPLEMENTATIONS = ("any", CO_SIMULATION, MODEL_EXCHANGE)  # ssd:Component/@implementation
-
-MAX_XML_BYTES = 16 * 2**20
 
 log = Logger(__name__)
 
@@ -227,74 +226,6 @@ def _shallow(obj):
 # ---------------------------------------------------------------------------
 # reading
 
-class _Refused(Exception):
-    """An entity declaration or an external reference met by :func:`_declares_none`."""
-
-
-def _refuse(*args):
-    raise _Refused
-
-
-def _declares_none(data):
-    """True when ``data`` is well-formed XML that declares no entity (parsed or not) and
-    refers to no external entity: expat in C with only the handlers defusedxml's parser
-    refuses these with (``forbid_entities``, ``forbid_external``) and no handler per
-    element."""
-    import pyexpat  # xml.parsers.expat's module itself, which ElementTree's C parser loaded
-
-    parser = pyexpat.ParserCreate()
-    parser.EntityDeclHandler = parser.UnparsedEntityDeclHandler = _refuse
-    parser.ExternalEntityRefHandler = _refuse
-    try:
-        parser.Parse(data, True)
-    except (_Refused, pyexpat.ExpatError, LookupError, UnicodeError, ValueError, TypeError):
-        return False
-    return True
-
-
-def parse_xml_bytes(data, where):
-    """Parse untrusted XML: no DTD entities, no external references (defusedxml).
-
-    Entity declarations are what entity-expansion ("billion laughs") and external
-    entity (XXE) attacks need; SSP and FMI files never need them, so any is refused.
-
-    A document that :func:`_declares_none` is then parsed by ElementTree's parser in C
-    (defusedxml's calls Python for every element, several times slower); every other
-    one, and one the C parser refuses, by defusedxml's, which refuses it as before, with
-    the same message.
-    """
-    if _declares_none(data):
-        with contextlib.suppress(ET.ParseError, LookupError, UnicodeError, ValueError):
-            return ET.fromstring(data)
-    from defusedxml import DefusedXmlException  # with its own, pure-Python ElementTree
-    from defusedxml import ElementTree as DefusedET
-
-    try:
-        return DefusedET.fromstring(data, forbid_dtd=False, forbid_entities=True,
-                                    forbid_external=True)
-    except DefusedXmlException as exc:
-        raise SystemDescriptionError(
-            f"{where}: declares XML entities (DTD), which are refused: entity expansion and "
-            f"external references are not allowed ({type(exc).__name__}: {exc})") from None
-    except ET.ParseError as exc:
-        raise SystemDescriptionError(f"{where}: not well-formed XML ({exc})") from None
-    except (LookupError, UnicodeError, ValueError) as exc:  # e.g. encoding="no-such-codec"
-        raise SystemDescriptionError(f"{where}: not well-formed XML ({exc})") from None
-
-
-def _parse_xml(path):
-    path = pure(path)
-    try:
-        size = os.stat(path).st_size
-        if size > MAX_XML_BYTES:
-            raise SystemDescriptionError(f"{path}: {size} bytes, more than {MAX_XML_BYTES}")
-        with open(path, "rb") as fh:
-            data = fh.read()
-    except OSError as exc:
-        raise SystemDescriptionError(f"cannot read {path}: {exc.strerror}") from None
-    return parse_xml_bytes(data, str(path))
-
-
 def _attr(elem, name, where, required=True, default=None):
     value = elem.get(name)
     if value is None:
@@ -362,7 +293,7 @@ def _parse_parameter_set(elem, where):
 
 def read_ssv(path):
     """Parameters of an ``.ssv`` file: {name: Parameter}."""
-    return _parse_parameter_set(_parse_xml(path), str(path))
+    return _parse_parameter_set(parse_xml_file(path), str(path))
 
 
 def _uri_to_path(source, base_dir):
@@ -423,7 +354,7 @@ def parse_ssd(path, base_dir=None, resolve=True, fmu_dirs=()):
     """Parse an SSD file into a ``System``; sources are resolved against ``base_dir``."""
     path = pure(path)
     base_dir = pure(base_dir) if base_dir is not None else pure(os.path.dirname(path))
-    root = _parse_xml(path)
+    root = parse_xml_file(path)
     where = str(path)
     if root.tag != _q(SSD_NS, "SystemStructureDescription"):
         raise SystemDescriptionError(

@@ -9,7 +9,7 @@ In order, each a row of the same table/json/junit report as ``validate FMU``
    is read.
 2. ``ssp-schema``: the SSD, and every ``.ssv`` file a binding references, against the
    SSP 1.0 XML schemas FMPy ships (``fmpy/ssp/schema/``), after the untrusted-XML screen
-   (no DTD entities, no external references; ``ssp.parse_xml_bytes``).
+   (no DTD entities, no external references; ``untrusted_xml.parse_xml_bytes``).
 3. ``ssp-read``: phri-cosim reads it (the subset of ``orchestrator.engine.ssp``) and
    every component's FMU is found.
 4. per component (the report's item ``SYSTEM[COMPONENT]``): the FMU checks of
@@ -65,7 +65,7 @@ def schema_problems(data, where, kind="ssd"):
     """Why the XML ``data`` (SSD or SSV) does not conform to its SSP 1.0 schema: a list."""
     from lxml import etree
 
-    from ..ssp import parse_xml_bytes
+    from ..untrusted_xml import parse_xml_bytes
 
     parse_xml_bytes(data, where)  # the untrusted-XML screen first (SystemDescriptionError)
     parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
