@@ -276,7 +276,10 @@ def test_tune_stops_on_sigterm_unscored_resumes_after_kill_9_and_repeats_nothing
     assert list(trials["state"]) == ["FAIL"] and bool(trials.loc[0, "interrupted"])
     assert trials["claims_held"].isna().all()  # not scored on partial results
     kept = _rows_in_trials(out)
-    assert 1 <= sum(kept.values()) < 4  # the finished runs of the trial are kept
+    # the finished runs of the trial are kept: all four when its batch, whose runs take
+    # milliseconds, ended before the signal arrived (the trial is interrupted all the same,
+    # above); a stop inside a batch is test_batch_runs's, whose runs are gated
+    assert 1 <= sum(kept.values()) <= 4
 
     proc = _tune_cli(spec, out)
     _wait_mid_trial(out, proc, 2)

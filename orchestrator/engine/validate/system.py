@@ -79,9 +79,10 @@ def schema_problems(data, where, kind="ssd"):
 def _referenced_ssvs(ssd_path):
     """The .ssv files the SSD's parameter bindings reference, resolved next to it."""
     from ..paths import as_path
-    from ..ssp import SSD_NS, _parse_xml, _q, _uri_to_path
+    from ..ssp import SSD_NS, _q, _uri_to_path
+    from ..untrusted_xml import parse_xml_file
 
-    root = _parse_xml(ssd_path)
+    root = parse_xml_file(ssd_path)
     out = []
     for b in root.iter(_q(SSD_NS, "ParameterBinding")):
         if b.get("source"):
