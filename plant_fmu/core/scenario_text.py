@@ -136,18 +136,7 @@ def scenario_table(spec, directory=None, toml_loads=None):
         raise ScenarioError(
             f"unknown scenario {shown!r}: not a shipped scenario ({', '.join(shipped)}) "
             f"and no such file{hint}")
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read(1_000_000 + 1)
-    except OSError as exc:
-        raise ScenarioError(f"cannot read scenario file {path!r}: {exc}") from None
-    if len(raw) > 1_000_000:
-        raise ScenarioError(f"scenario file {path!r} is larger than 1 MB")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ScenarioError(f"scenario file {path!r} is not UTF-8 text") from None
-    return _toml_table(text, path, toml_loads)
+    return _toml_table(scenario_file_text(path), path, toml_loads)
 
 
 def _toml_table(text, where, toml_loads=None):
@@ -162,6 +151,24 @@ def _toml_table(text, where, toml_loads=None):
     except ValueError as exc:  # tomllib.TOMLDecodeError
         raise ScenarioError(f"scenario {where} is not valid TOML: {exc}") from None
     return data, where
+
+
+MAX_SCENARIO_FILE_BYTES = 1_000_000
+
+
+def scenario_file_text(path):
+    """The text of the scenario file ``path``: at most ``MAX_SCENARIO_FILE_BYTES``, UTF-8."""
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_SCENARIO_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file {path!r}: {exc}") from None
+    if len(raw) > MAX_SCENARIO_FILE_BYTES:
+        raise ScenarioError(f"scenario file {path!r} is larger than 1 MB")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"scenario file {path!r} is not UTF-8 text") from None
 
 
 def inline_waypoints(text):

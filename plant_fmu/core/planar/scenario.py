@@ -25,6 +25,7 @@ from ..scenario_text import (
     _number,
     inline_waypoints,
     scenario_fields,
+    scenario_file_text,
     shipped_scenarios,
 )
 from .generate import MAX_SEED, PREFIX, random_scenario_data
@@ -173,14 +174,4 @@ def load_planar_scenario(spec, core_dir=None):
             f"unknown scenario {shown!r}: not a shipped planar scenario "
             f"({', '.join(shipped_planar_scenarios(planar_dir))}), not a 1D one "
             f"({', '.join(shipped_scenarios(dir_1d))}) and no such file")
-    try:
-        with open(text, "rb") as fh:
-            raw = fh.read(1_000_000 + 1)
-    except OSError as exc:
-        raise ScenarioError(f"cannot read scenario file {text!r}: {exc}") from None
-    if len(raw) > 1_000_000:
-        raise ScenarioError(f"scenario file {text!r} is larger than 1 MB")
-    try:
-        return _from_toml_text(raw.decode("utf-8"), text)
-    except UnicodeDecodeError:
-        raise ScenarioError(f"scenario file {text!r} is not UTF-8 text") from None
+    return _from_toml_text(scenario_file_text(text), text)
