@@ -73,6 +73,18 @@ def scenario_fields(data, where, parse_waypoints):
     return name, description, points, duration
 
 
+def check_waypoint_time(n, t, points, where):
+    """Waypoint ``n``'s time ``t`` after the waypoints ``points`` (tuples, time first): the
+    first at t >= 0, each later one at least ``MIN_SEGMENT`` after the one before."""
+    if n == 0 and t < 0.0:
+        raise ScenarioError(f"scenario {where}: waypoint 0 time must be >= 0, got {t}")
+    if points and not t - points[-1][0] >= MIN_SEGMENT:
+        raise ScenarioError(
+            f"scenario {where}: waypoint times must increase strictly, by at least "
+            f"{MIN_SEGMENT:g} s; waypoint {n} has t = {t} after t = {points[-1][0]}; "
+            "sort the waypoints or fix the times")
+
+
 def _parse_waypoints(raw, where):
     if not isinstance(raw, (list, tuple)) or len(raw) == 0:
         raise ScenarioError(
@@ -89,13 +101,7 @@ def _parse_waypoints(raw, where):
         if abs(x) > MAX_ABS_POSITION:
             raise ScenarioError(
                 f"scenario {where}: waypoint {n} position {x} m is beyond +-{MAX_ABS_POSITION:g} m")
-        if n == 0 and t < 0.0:
-            raise ScenarioError(f"scenario {where}: waypoint 0 time must be >= 0, got {t}")
-        if points and not t - points[-1][0] >= MIN_SEGMENT:
-            raise ScenarioError(
-                f"scenario {where}: waypoint times must increase strictly, by at least "
-                f"{MIN_SEGMENT:g} s; waypoint {n} has t = {t} after t = {points[-1][0]}; "
-                "sort the waypoints or fix the times")
+        check_waypoint_time(n, t, points, where)
         points.append((t, x))
     return tuple(points)
 

@@ -21,8 +21,8 @@ from ..scenario import Scenario, load_scenario
 from ..scenario_text import (
     MAX_ABS_POSITION,
     MAX_WAYPOINTS,
-    MIN_SEGMENT,
     _number,
+    check_waypoint_time,
     inline_waypoints,
     scenario_fields,
     scenario_file_text,
@@ -116,13 +116,7 @@ def _parse_waypoints(raw, where):
         if abs(theta) > MAX_ABS_ANGLE:
             raise ScenarioError(f"scenario {where}: waypoint {n} heading {theta} rad is beyond "
                                 f"+-{MAX_ABS_ANGLE:g} rad; give theta in radians")
-        if n == 0 and t < 0.0:
-            raise ScenarioError(f"scenario {where}: waypoint 0 time must be >= 0, got {t}")
-        if points and not t - points[-1][0] >= MIN_SEGMENT:
-            raise ScenarioError(
-                f"scenario {where}: waypoint times must increase strictly, by at least "
-                f"{MIN_SEGMENT:g} s; waypoint {n} has t = {t} after t = {points[-1][0]}; "
-                "sort the waypoints or fix the times")
+        check_waypoint_time(n, t, points, where)
         points.append((t, x, y, theta))
     return tuple(points)
 
