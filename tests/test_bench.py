@@ -354,8 +354,9 @@ def test_cli_phases_splits_one_run(tmp_path, native_plant_fmu, native_controller
 def test_cli_phases_pairs_a_baseline_checkout(tmp_path, native_plant_fmu,
                                               native_controller_fmu, capsys):
     """``--baseline CHECKOUT``: the other checkout's process runs in every round, its own
-    code imported (a copy of this checkout whose ``main`` sleeps 50 ms longer), its phases
-    and the paired ratios reported."""
+    code imported (a copy of this checkout whose ``main`` sleeps 0.5 s longer: one process
+    each, so the mark must stand well clear of a loaded machine's noise), its phases and the
+    paired ratios reported."""
     import shutil
 
     from benchmarks import cli_end_to_end, cli_phases
@@ -369,12 +370,12 @@ def test_cli_phases_pairs_a_baseline_checkout(tmp_path, native_plant_fmu,
                         ignore=shutil.ignore_patterns("__pycache__"))
     cli = other / "orchestrator" / "cli.py"
     cli.write_text(cli.read_text().replace(
-        "def main(argv=None):\n", "def main(argv=None):\n    __import__('time').sleep(0.05)\n", 1))
+        "def main(argv=None):\n", "def main(argv=None):\n    __import__('time').sleep(0.5)\n", 1))
     out = tmp_path / "phases.json"
     assert cli_phases.main(["--system", str(ssp), "--runs", "1", "--baseline", str(other),
                             "--json", str(out)]) == 0
     r = json.loads(out.read_text())
     assert r["baseline"]["checkout"] == str(other.resolve())
-    assert r["baseline"]["main_s"] > r["main_s"] + 0.04  # its own main ran, not ours
+    assert r["baseline"]["main_s"] > r["main_s"] + 0.4  # its own main ran, not ours
     assert 0 < r["ratio_to_baseline"]["main_s"] < 1
     assert "ours / its, paired" in capsys.readouterr().out
