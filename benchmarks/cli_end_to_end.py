@@ -17,7 +17,9 @@ over the pairs. ``--baseline CHECKOUT`` times another checkout's run of the same
 in every round too: a before/after ratio paired in one session. Each pair also times
 ``python -c pass`` and ``python -S -c pass`` of the same interpreter: what its start
 costs, and how much of it is its site-packages (which depends on how phri-cosim is
-installed there, ``install_mode``). ``--durations`` adds
+installed there, ``install_mode``), and the interpreter importing only the standard
+library's modules that our run imports (``stdlib_imports``): the floor of any run of
+ours in this interpreter, against Ecos's whole run. ``--durations`` adds
 the peak RSS of our run against its duration (12 s and 300 s, the scenario held at its end
 after 12 s) and Ecos's at the same durations.
 """
@@ -159,8 +161,9 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0, baseline=None):
     timed(ecos_cmd, ecos_dir, ecos_env)
     if baseline:
         timed(base_cmd, workdir, base_env)
-    ours, theirs, start, bare, base = [], [], [], [], []
-    for _ in range(pairs):
+    ours, theirs, start, bare, base, floor = [], [], [], [], [], []
+    floor_cmd = None
+    for i in range(pairs):
         ours.append(timed(ours_cmd, workdir, env))
         theirs.append(timed(ecos_cmd, ecos_dir, ecos_env))
         if baseline:
@@ -168,7 +171,12 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0, baseline=None):
         # this interpreter starting and ending, with its site-packages and without
         start.append(timed([sys.executable, "-c", "pass"], workdir, env))
         bare.append(timed([sys.executable, "-S", "-c", "pass"], workdir, env))
-    out = {"pairs": pairs, "stop_time": stop, "install": install_mode()}
+        if i == 0:  # a run after the first pair: the SSP's digest is kept by then
+            floor_cmd = [sys.executable, "-c",
+                         "import " + ", ".join(stdlib_imports(ours_cmd, workdir, env))]
+        floor.append(timed(floor_cmd, workdir, env))
+    out = {"pairs": pairs, "stop_time": stop, "install": install_mode(),
+           "floor_modules": len(floor_cmd[-1].split(","))}
     for key in ("wall_s", "cpu_s", "rss_mb"):
         out[f"ours_{key}"] = statistics.median(r[key] for r in ours)
         out[f"ecos_{key}"] = statistics.median(r[key] for r in theirs)
@@ -176,6 +184,9 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0, baseline=None):
                                                 for a, b in zip(ours, theirs, strict=True))
     out["python_start_wall_s"] = statistics.median(r["wall_s"] for r in start)
     out["python_start_no_site_wall_s"] = statistics.median(r["wall_s"] for r in bare)
+    out["python_floor_wall_s"] = statistics.median(r["wall_s"] for r in floor)
+    out["floor_ratio_wall_s"] = statistics.median(
+        a["wall_s"] / b["wall_s"] for a, b in zip(floor, theirs, strict=True))
     if baseline:
         out["baseline"] = str(baseline)
         for key in ("wall_s", "cpu_s", "rss_mb"):
@@ -185,6 +196,21 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0, baseline=None):
             out[f"ratio_to_baseline_{key}"] = statistics.median(
                 a[key] / b[key] for a, b in zip(ours, base, strict=True))
     return out
+
+
+def stdlib_imports(ours_cmd, workdir, env):
+    """The standard library's modules that one run of ``ours_cmd`` (``SCRIPT run ...``) has
+    imported when it ends, in the order it imported them: ``sys.modules`` after its
+    ``main`` (the work in the command's process, ``PHRI_COSIM_FORK=0``), less phri-cosim's
+    own packages."""
+    probe = ("import sys\nfrom orchestrator.cli import main\n"
+             f"main({ours_cmd[1:]!r})\nprint(' '.join(sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", probe], cwd=workdir, capture_output=True,
+                          env={**env, "PHRI_COSIM_FORK": "0"}, text=True, check=True)
+    own = ("orchestrator", "controller_fmu", "plant_fmu")
+    return [name for name in proc.stdout.split("\n")[-2].split()
+            if name.split(".")[0] not in own and name not in sys.builtin_module_names
+            and name != "__main__"]
 
 
 def export(fmus, fmu_set, path):
@@ -242,6 +268,10 @@ def print_set(echo, fmu_set, r):
         echo(f"   of which the interpreter's start: python -c pass "
              f"{r['python_start_wall_s']:.3f} s, python -S -c pass "
              f"{r['python_start_no_site_wall_s']:.3f} s; phri-cosim is {r['install']}")
+    if "python_floor_wall_s" in r:
+        echo(f"   the interpreter importing only the {r['floor_modules']} standard-library "
+             f"modules our run imports: {r['python_floor_wall_s']:.3f} s wall, "
+             f"{r['floor_ratio_wall_s']:.2f} of Ecos's run")
 
 
 def print_long(echo, short, long):
