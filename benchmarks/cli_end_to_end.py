@@ -53,14 +53,16 @@ GNU_TIME = "/usr/bin/time"  # forks from a small process: the child's peak RSS i
 
 
 def timed(cmd, cwd, env=None):
-    """Run ``cmd`` to its end: {wall_s, cpu_s, rss_mb}; raises on a non-zero exit.
+    """Run ``cmd`` to its end: {wall_s, cpu_s, rss_mb, faults}; raises on a non-zero exit.
 
-    The peak RSS comes from GNU time (``%M``) when it is installed: a child forked from
-    this process would count this process's pages it had before its ``exec``, so
-    ``os.wait4``'s ``ru_maxrss`` is only the fallback (then an upper bound)."""
+    The peak RSS and the minor page faults (``faults``: pages first touched, or copied
+    after a fork, by the command and the children it waited for) come from GNU time
+    (``%M``, ``%R``) when it is installed: a child forked from this process would count
+    this process's pages it had before its ``exec``, so ``os.wait4``'s ``ru_maxrss`` and
+    ``ru_minflt`` are only the fallback (then upper bounds)."""
     gnu = os.access(GNU_TIME, os.X_OK)
     with tempfile.TemporaryFile() as err, tempfile.NamedTemporaryFile("r") as rss:
-        full = [GNU_TIME, "-f", "%M", "-o", rss.name, *cmd] if gnu else list(cmd)
+        full = [GNU_TIME, "-f", "%M %R", "-o", rss.name, *cmd] if gnu else list(cmd)
         t = time.perf_counter()
         proc = subprocess.Popen(full, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=err)
         _, status, usage = os.wait4(proc.pid, 0)
@@ -70,8 +72,29 @@ def timed(cmd, cwd, env=None):
             err.seek(0)
             raise RuntimeError(f"{' '.join(map(str, cmd))} exited {proc.returncode}: "
                                f"{err.read().decode(errors='replace')[-2000:]}")
-        peak_kb = int(rss.read().split()[-1]) if gnu else usage.ru_maxrss
-    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "rss_mb": peak_kb / 1024}
+        peak_kb, faults = ((int(x) for x in rss.read().split()[-2:]) if gnu
+                           else (usage.ru_maxrss, usage.ru_minflt))
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "rss_mb": peak_kb / 1024,
+            "faults": faults}
+
+
+def first_touch_us(pages=4096):
+    """What this machine charges for a page first touched (µs): a fresh anonymous mapping
+    of ``pages`` pages written once per page, against writing them again."""
+    import mmap
+
+    size = mmap.PAGESIZE
+    area = mmap.mmap(-1, pages * size)
+    try:
+        costs = []
+        for _ in range(2):
+            t = time.perf_counter()
+            for i in range(0, pages * size, size):
+                area[i] = 1
+            costs.append(time.perf_counter() - t)
+    finally:
+        area.close()
+    return max(costs[0] - costs[1], 0.0) / pages * 1e6
 
 
 def ecos_binary(workdir):
@@ -177,7 +200,8 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0, baseline=None):
         floor.append(timed(floor_cmd, workdir, env))
     out = {"pairs": pairs, "stop_time": stop, "install": install_mode(),
            "floor_modules": len(floor_cmd[-1].split(","))}
-    for key in ("wall_s", "cpu_s", "rss_mb"):
+    out["first_touch_us"] = first_touch_us()
+    for key in ("wall_s", "cpu_s", "rss_mb", "faults"):
         out[f"ours_{key}"] = statistics.median(r[key] for r in ours)
         out[f"ecos_{key}"] = statistics.median(r[key] for r in theirs)
         out[f"ratio_{key}"] = statistics.median(a[key] / b[key]
@@ -272,6 +296,9 @@ def print_set(echo, fmu_set, r):
         echo(f"   the interpreter importing only the {r['floor_modules']} standard-library "
              f"modules our run imports: {r['python_floor_wall_s']:.3f} s wall, "
              f"{r['floor_ratio_wall_s']:.2f} of Ecos's run")
+    if "ours_faults" in r:
+        echo(f"   minor page faults: ours {r['ours_faults']:.0f}, Ecos {r['ecos_faults']:.0f}; "
+             f"a page first touched costs {r['first_touch_us']:.2f} µs here")
 
 
 def print_long(echo, short, long):

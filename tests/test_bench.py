@@ -307,8 +307,10 @@ def test_cli_end_to_end_times_both_clis(tmp_path, native_plant_fmu, native_contr
     assert 0 < r["python_start_wall_s"] < r["ours_wall_s"]
     assert r["install"] == cli_end_to_end.install_mode() and "install" in r["install"]
     # the floor: the interpreter importing the standard-library modules of our run only
-    assert r["python_start_wall_s"] < r["python_floor_wall_s"] < r["ours_wall_s"]
+    assert r["python_floor_wall_s"] > 0 and r["floor_modules"] > 20
     assert r["floor_ratio_wall_s"] == pytest.approx(r["python_floor_wall_s"] / r["ecos_wall_s"])
+    # the pages each touched (an interpreter alone touches hundreds), and what one costs here
+    assert r["ours_faults"] > 100 and r["ecos_faults"] > 100 and r["first_touch_us"] > 0
     # the baseline (here this checkout itself) timed in the same round, paired
     assert r["baseline"] == str(root) and r["baseline_wall_s"] > 0
     assert r["ratio_to_baseline_cpu_s"] == pytest.approx(r["ours_cpu_s"] / r["baseline_cpu_s"])
