@@ -127,6 +127,8 @@ def test_parquet_only_when_asked(tmp_path, native):
 # change of its own (see test_a_warm_native_run_imports_none_of_what_it_does_without)
 DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "csv",
                 "traceback", "tomllib", "signal", "threading", "defusedxml",
+                # the SSD and modelDescription.xml read into untrusted_xml's own tree
+                "xml", "xml.etree", "xml.etree.ElementTree",
                 # paths as str through os.path (engine/paths.py); setuptools' editable
                 # finder imports these at the interpreter's start, hence the probe's -S
                 "pathlib", "urllib.parse", "ipaddress", "fnmatch", "importlib.util")
@@ -183,7 +185,9 @@ def test_a_warm_native_run_imports_none_of_what_it_does_without(tmp_path, native
     posix_spawn; the CSV quoted without csv; traceback for a bug's report only; ``_signal``,
     not signal's enums, for the handlers; ``_thread``'s locks, and the main thread known
     without threading while no thread was started; defusedxml's parser only for an XML
-    document that declares an entity or is malformed; paths as ``str`` through
+    document that declares an entity or is malformed, and no ElementTree (nor the ``xml``
+    package): the SSD and the modelDescription.xml files are read by one pass of
+    ``pyexpat`` into ``untrusted_xml``'s own tree; paths as ``str`` through
     ``os.path``, so no pathlib with its urllib.parse, ipaddress and fnmatch, and no
     importlib.util for fmpy's logger library). Measured in an interpreter started with
     ``-S``,

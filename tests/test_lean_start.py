@@ -136,6 +136,11 @@ def test_a_scenario_through_the_cache_is_the_scenario_of_tomllib(cache):
         assert load_scenario(name, toml_loads=startup_cache.toml_loads) == load_scenario(name)
 
 
+def _shape(e):
+    """A parsed element's tree as plain data: tag, attributes in order, text, tail, children."""
+    return (e.tag, list(e.attrib.items()), e.text, e.tail, [_shape(c) for c in e])
+
+
 def test_an_fmu_of_the_cache_is_screened_from_its_entry(cache, native_plant_fmu, monkeypatch):
     path = Path(native_plant_fmu)
     from_zip = fmu._screen(path)  # no entry yet: the archive is opened
@@ -150,7 +155,7 @@ def test_an_fmu_of_the_cache_is_screened_from_its_entry(cache, native_plant_fmu,
     monkeypatch.setattr("zipfile.ZipFile", lambda *a, **k: opened.append(a) or real(*a, **k))
     from_entry = fmu._screen(path)
     assert opened == []
-    assert S.ET.tostring(from_entry) == S.ET.tostring(from_zip)
+    assert _shape(from_entry) == _shape(from_zip)
     fresh = fmu.FMUModel(path)
     fresh.__dict__.pop("_member_names", None)
     assert fresh._names() == names and opened == []

@@ -1,7 +1,8 @@
-"""``untrusted_xml.parse_xml_bytes``: a document that declares no entity is parsed by
-ElementTree's C parser into the tree defusedxml's parser builds; every entity declaration
-and external reference is refused as defusedxml refuses it, and a malformed document gets
-defusedxml's message."""
+"""``untrusted_xml.parse_xml_bytes``: a document that declares no entity is read in one
+expat pass into the tree defusedxml's parser builds (and ElementTree's C parser); every
+entity declaration and external reference is refused as defusedxml refuses it, and a
+malformed document gets defusedxml's message. The tree's read API against ElementTree's:
+``tests/test_untrusted_xml_tree.py``."""
 
 import xml.etree.ElementTree as ET
 import zipfile
@@ -46,8 +47,10 @@ ORDINARY = [
 
 @pytest.mark.parametrize("data", [*ORDINARY, *_shipped_documents()])
 def test_the_tree_is_defusedxmls(data):
-    assert untrusted_xml._declares_none(data)
-    assert _shape(untrusted_xml.parse_xml_bytes(data, "doc")) == _shape(_defused(data))
+    assert untrusted_xml._tree(data) is not None
+    ours = untrusted_xml.parse_xml_bytes(data, "doc")
+    assert isinstance(ours, untrusted_xml.Element)  # not defusedxml's (an ET element)
+    assert _shape(ours) == _shape(_defused(data)) == _shape(ET.fromstring(data))
 
 
 HOSTILE = [
@@ -61,7 +64,7 @@ HOSTILE = [
 
 @pytest.mark.parametrize("data", HOSTILE)
 def test_entities_and_external_references_are_refused_as_defusedxml_refuses_them(data):
-    assert not untrusted_xml._declares_none(data)
+    assert untrusted_xml._tree(data) is None
     with pytest.raises(DefusedXmlException) as defused:
         _defused(data)
     with pytest.raises(SystemDescriptionError, match="declares XML entities") as ours:
@@ -70,9 +73,23 @@ def test_entities_and_external_references_are_refused_as_defusedxml_refuses_them
 
 
 @pytest.mark.parametrize("data", [b"<a><b></a>", b"<a>&undefined;</a>", b"<p:a/>", b"",
-                                  b"<a/><b/>"])
+                                  b"<a/><b/>",
+                                  # an entity a DTD expat does not read might define: expat
+                                  # lets it pass, ElementTree's parsers do not
+                                  b'<!DOCTYPE a SYSTEM "a.dtd"><a>&e;</a>'])
 def test_a_malformed_document_gets_defusedxmls_message(data):
+    assert untrusted_xml._tree(data) is None
     with pytest.raises(ET.ParseError) as defused:
+        _defused(data)
+    with pytest.raises(SystemDescriptionError) as ours:
+        untrusted_xml.parse_xml_bytes(data, "doc")
+    assert str(ours.value) == f"doc: not well-formed XML ({defused.value})"
+
+
+def test_an_unknown_encoding_gets_defusedxmls_message():
+    data = b'<?xml version="1.0" encoding="no-such-codec"?><a/>'
+    assert untrusted_xml._tree(data) is None
+    with pytest.raises(LookupError) as defused:
         _defused(data)
     with pytest.raises(SystemDescriptionError) as ours:
         untrusted_xml.parse_xml_bytes(data, "doc")

@@ -32,7 +32,6 @@ import contextlib
 import math
 import os
 import weakref
-import xml.etree.ElementTree as ET
 
 from .errors import ConfigError, SystemDescriptionError
 from .lazylog import Logger
@@ -55,10 +54,6 @@ CO_SIMULATION, MODEL_EXCHANGE = "CoSimulation", "ModelExchange"  # the FMI 2.0 i
 IMPLEMENTATIONS = ("any", CO_SIMULATION, MODEL_EXCHANGE)  # ssd:Component/@implementation
 
 log = Logger(__name__)
-
-for _prefix, _uri in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("osp", OSP_NS)):
-    ET.register_namespace(_prefix, _uri)
-
 
 def _q(ns, tag):
     return f"{{{ns}}}{tag}"
@@ -613,7 +608,18 @@ def _format_value(type_, value):
     return str(value)
 
 
+def _et():
+    """ElementTree, with the prefixes the writers use registered: imported by the writers
+    only (reading builds ``untrusted_xml``'s own tree)."""
+    import xml.etree.ElementTree as ET
+
+    for prefix, uri in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("osp", OSP_NS)):
+        ET.register_namespace(prefix, uri)
+    return ET
+
+
 def _parameter_set_element(name, parameters):
+    ET = _et()
     pset = ET.Element(_q(SSV_NS, "ParameterSet"), {"version": "1.0", "name": name})
     plist = ET.SubElement(pset, _q(SSV_NS, "Parameters"))
     for p in parameters.values():
@@ -625,6 +631,7 @@ def _parameter_set_element(name, parameters):
 def ssd_tree(system, sources=None, ssv_files=None):
     """The SSD XML of ``system``. ``sources`` overrides component sources; ``ssv_files``
     maps component names to .ssv URIs to reference instead of inline bindings."""
+    ET = _et()
     sources = sources or {}
     ssv_files = ssv_files or {}
     root = ET.Element(_q(SSD_NS, "SystemStructureDescription"),
@@ -691,7 +698,7 @@ def ssd_tree(system, sources=None, ssv_files=None):
 
 
 def _tree_bytes(tree):
-    return ET.tostring(tree.getroot(), encoding="UTF-8", xml_declaration=True) + b"\n"
+    return _et().tostring(tree.getroot(), encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
 def write_ssd(system, path, sources=None):
@@ -700,6 +707,7 @@ def write_ssd(system, path, sources=None):
 
 
 def write_ssv(name, parameters, path):
+    ET = _et()
     tree = ET.ElementTree(_parameter_set_element(name, parameters))
     ET.indent(tree.getroot())
     as_path(path).write_bytes(_tree_bytes(tree))
@@ -718,6 +726,7 @@ def write_ssp(system, path, include_fmus=True, ssv=False):
 
     from .zipstamp import build_epoch, member_info
 
+    ET = _et()
     path = as_path(path)
     sources, members, by_hash = {}, {}, {}
     if include_fmus:
