@@ -1,7 +1,7 @@
 """An FMI 2.0 modelDescription.xml read with the standard library, as fmpy reads it.
 
-``read(root)`` takes the parsed XML (``untrusted_xml.parse_xml_bytes``: defusedxml, the pre-flight
-screen parses it anyway) and returns a :class:`Description` with the attributes, the
+``read(root)`` takes the parsed XML (``untrusted_xml.parse_xml_bytes``'s tree, which the
+pre-flight screen parses anyway, or an ElementTree element) and returns a :class:`Description` with the attributes, the
 defaults, the type conversions and the resolved references fmpy's
 ``read_model_description(..., validate=False)`` gives an FMI 2.0 FMU: the model
 variables (causality ``local`` and variability ``continuous`` when not given, ``initial``
