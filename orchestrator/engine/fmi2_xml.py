@@ -1,8 +1,9 @@
 """An FMI 2.0 modelDescription.xml read with the standard library, as fmpy reads it.
 
 ``read(root)`` takes the parsed XML (``untrusted_xml.parse_xml_bytes``'s tree, which the
-pre-flight screen parses anyway, or an ElementTree element) and returns a :class:`Description` with the attributes, the
-defaults, the type conversions and the resolved references fmpy's
+pre-flight screen parses anyway, or an ElementTree element) and returns a
+:class:`Description` with the attributes, the defaults, the type conversions and the
+resolved references fmpy's
 ``read_model_description(..., validate=False)`` gives an FMI 2.0 FMU: the model
 variables (causality ``local`` and variability ``continuous`` when not given, ``initial``
 from the standard's table, ``declaredType`` resolved to its SimpleType, ``derivative`` to
