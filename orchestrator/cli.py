@@ -22,6 +22,7 @@ signals, and maps the outcome to an exit code:
 
 import _signal  # signal's own module: see engine/interrupts.py
 import argparse
+import gc
 import importlib
 import os
 import sys
@@ -31,6 +32,7 @@ from .engine.errors import ConfigError, PhriCosimError
 
 EXIT_CHECK_FAILED, EXIT_USAGE, EXIT_RUN_FAILED = 1, 2, 3
 EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_TERMINATED = 70, 130, 143
+YOUNG_OBJECTS = 10_000  # allocations between two collections of young objects (Python: 700)
 
 
 class Terminated(KeyboardInterrupt):
@@ -141,6 +143,7 @@ def run_cli():
     cache), as at a normal exit, then ``os._exit``. Only when no other thread runs; else,
     and for a ``SystemExit`` (usage errors, ``--help``), the normal exit. :func:`main`
     itself returns, for callers in a process that goes on."""
+    collect_less()
     code = main()
     threading = sys.modules.get("threading")
     if threading is not None and threading.active_count() > 1:
@@ -154,6 +157,17 @@ def run_cli():
 
     atexit._run_exitfuncs()  # what the interpreter runs at exit (threads are checked above)
     os._exit(code if isinstance(code, int) and 0 <= code < 256 else EXIT_INTERNAL)
+
+
+def collect_less():
+    """The garbage collection of the command's process, for a program whose objects are
+    mostly its modules': those imported so far are left out of collections
+    (``gc.freeze``), and young objects are collected after ``YOUNG_OBJECTS`` allocations
+    instead of 700. A run's imports made the collector walk the same long-lived objects
+    some twenty times, about 5 ms of a native run, and find no garbage; cyclic garbage is
+    still collected."""
+    gc.freeze()
+    gc.set_threshold(YOUNG_OBJECTS, *gc.get_threshold()[1:])
 
 
 def _outcome(args):

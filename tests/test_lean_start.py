@@ -361,3 +361,31 @@ def test_a_scenario_name_is_read_once_a_scenario_file_every_time(tmp_path, monke
     path.write_text('name = "mine"\nduration = 3.5\nwaypoints = [[0.0, 0.0], [1.0, 0.1]]\n')
     assert api._scenario_duration(str(path)) == 3.5
     assert calls == ["scenario1", str(path), str(path)]
+
+
+def test_the_command_line_collects_less_but_still_collects_cyclic_garbage():
+    """``cli.collect_less`` (what ``phri-cosim`` does first): the objects made so far are
+    left out of collections and young objects are collected every ``YOUNG_OBJECTS``
+    allocations, with the collector still on: a reference cycle dropped afterwards is
+    freed by an automatic collection once that many objects were allocated. In a fresh
+    interpreter: it changes the collector of its whole process."""
+    probe = """
+import gc, sys, weakref
+from orchestrator import cli
+cli.collect_less()
+assert gc.isenabled() and gc.get_freeze_count() > 1000, gc.get_freeze_count()
+assert gc.get_threshold()[0] == cli.YOUNG_OBJECTS > 700
+class Node:
+    pass
+a, b = Node(), Node()
+a.other, b.other = b, a
+gone = weakref.ref(a)
+del a, b
+kept = [[] for _ in range(cli.YOUNG_OBJECTS // 2)]
+assert gone() is not None  # fewer allocations than the threshold: not collected yet
+kept += [[] for _ in range(cli.YOUNG_OBJECTS)]
+assert gone() is None, "the cycle outlived a young collection"
+"""
+    proc = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.returncode == 0, proc.stderr
