@@ -48,8 +48,7 @@ from .records import record
 
 FORK_ENV = "PHRI_COSIM_FORK"  # "0": no run host, the work runs in the command's process
 MAX_RUN_TIMEOUT = 1e6  # s; the waits take milliseconds in a C int
-NOTE_BYTES = 4096  # the shared note of the call running now, then the host's exit code
-DONE_AT = NOTE_BYTES - 8  # where the host writes b"done" and its exit code as it ends
+NOTE_BYTES = 4096  # the shared note of the call running now
 POLL_S = 0.5  # s between looks at a silent child
 
 _board = None  # the shared note, in the run host only
@@ -107,7 +106,7 @@ def note(call, components=(), **more):
     if board is None:
         return
     record = {"call": call, "components": [list(c) for c in components][:8], **more}
-    data = json.dumps(record).encode("utf-8")[:DONE_AT - 4]
+    data = json.dumps(record).encode("utf-8")[:NOTE_BYTES - 4]
     board[4:4 + len(data)] = data
     board[0:4] = struct.pack("<I", len(data))
 
@@ -122,14 +121,9 @@ def _read_note(board):
 
 def exit_if_host(code):
     """In a run host: end it with ``code``, its output flushed (the work is done); the
-    watching process goes on. Elsewhere a no-op.
-
-    The host says that it is done, and with which code, in the shared note, then closes
-    its output pipes: the watching process returns the code at once, without waiting
-    for the kernel to free the host's memory (about 1.5 ms here)."""
+    watching process goes on. Elsewhere a no-op."""
     if _board is None:
         return
-    code = code if isinstance(code, int) and 0 <= code < 256 else 70
     logging = sys.modules.get("logging")  # not imported: no handler (engine.lazylog)
     for handler in logging.getLogger().handlers if logging else ():
         with contextlib.suppress(Exception):
@@ -137,11 +131,7 @@ def exit_if_host(code):
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
-    _board[DONE_AT:NOTE_BYTES] = b"done" + struct.pack("<i", code)
-    for stream in (sys.stdout, sys.stderr):  # the pipes: their end is the watcher's cue
-        with contextlib.suppress(Exception):
-            stream.close()
-    os._exit(code)
+    os._exit(code if isinstance(code, int) and 0 <= code < 256 else 70)
 
 
 def host(watch):
@@ -149,7 +139,6 @@ def host(watch):
     command line ends it with :func:`exit_if_host`). Here: waits for it and returns its
     exit code; raises ``FMUError`` when it crashed or timed out and ``Interrupted`` when a
     second signal killed it, after writing ``watch.out/run.json``."""
-    _reap_ended()
     tmp = _mkdtemp("phri-host-")
     board = mmap.mmap(-1, NOTE_BYTES)  # shared (MAP_SHARED | MAP_ANONYMOUS) with the child
     table = _memory_file()
@@ -285,25 +274,6 @@ def _die_with_parent(parent):
         os._exit(70)
 
 
-def _done_code(board):
-    """The exit code the host wrote as it ended (:func:`exit_if_host`), or None."""
-    if board[DONE_AT:DONE_AT + 4] != b"done":
-        return None
-    return struct.unpack("<i", board[DONE_AT + 4:NOTE_BYTES])[0]
-
-
-def _reap_ended():
-    """Reap the run hosts this process returned from before they were gone."""
-    for pid in list(_ending):
-        with contextlib.suppress(ChildProcessError):
-            if os.waitpid(pid, os.WNOHANG)[0] == 0:
-                continue
-        _ending.remove(pid)
-
-
-_ending = []  # run hosts done with their work whose exit is not reaped yet
-
-
 def _watch(pid, watch, mask, fds, board, spool_at):
     signals = []
 
@@ -319,7 +289,7 @@ def _watch(pid, watch, mask, fds, board, spool_at):
     deadline = None if watch.timeout is None else time.monotonic() + watch.timeout
     status = None
     try:
-        status = _relay_until_exit(pid, fds, deadline, board)
+        status = _relay_until_exit(pid, fds, deadline)
         if status is None:  # past the deadline
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, _signal.SIGKILL)
@@ -362,11 +332,9 @@ def _signal_name(signum):
         return f"signal {signum}"
 
 
-def _relay_until_exit(pid, fds, deadline, board):
+def _relay_until_exit(pid, fds, deadline):
     """Copy the host's output to this process's streams until it ends; its wait status,
-    or None once past ``deadline`` (it still runs). A host that said it is done and
-    closed its pipes has ended: the status of its exit code, reaped later if it is not
-    gone yet (:func:`_reap_ended`)."""
+    or None once past ``deadline`` (it still runs)."""
     streams = dict(zip(fds, ("stdout", "stderr"), strict=True))
     decoders = {fd: codecs.getincrementaldecoder("utf-8")("replace") for fd in fds}
     live = list(fds)
@@ -386,10 +354,6 @@ def _relay_until_exit(pid, fds, deadline, board):
                 _emit(streams[fd], decoders[fd].decode(data, final=not data))
             if ready and live:
                 continue
-        if not live and (code := _done_code(board)) is not None:
-            if os.waitpid(pid, os.WNOHANG)[0] == 0:
-                _ending.append(pid)
-            return code << 8  # the wait status of a normal exit with that code
         if not live and deadline is None:  # its pipes closed: it ends now
             return os.waitpid(pid, 0)[1]
         got, status = os.waitpid(pid, os.WNOHANG)
