@@ -216,6 +216,43 @@ def test_the_platform_string_is_platforms_and_kept(cache, monkeypatch):
     assert len(json.loads((cache / startup_cache.PLATFORM_FILE).read_text())) == 2
 
 
+def test_the_dist_info_listing_is_kept_until_a_listed_folder_changes(cache, tmp_path):
+    """run.json's versions are listed once and read back while the directories listed
+    are as they were; a folder installed into one of them (its modification time moves)
+    is listed again, and a directory changed within ``RACY_S`` is never kept."""
+    from orchestrator.study.record import _scan_dist_info
+
+    site = tmp_path / "site"
+    (site / "Old_Pkg-1.0.dist-info").mkdir(parents=True)
+    other = tmp_path / "other"
+    other.mkdir()
+    entries = [str(site), str(tmp_path / "missing"), str(other)]
+    scans = []
+
+    def scan(listed):
+        scans.append(list(listed))
+        return _scan_dist_info(listed)
+
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.0"}
+    assert not (cache / startup_cache.DIST_INFO_FILE).exists()  # just made: not kept
+    past = 1_000_000_000
+    for d in (site, other):
+        os.utime(d, (past, past))
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.0"}
+    assert (cache / startup_cache.DIST_INFO_FILE).exists() and len(scans) == 2
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.0"}
+    assert len(scans) == 2  # read back, not listed again
+    (other / "New_Pkg-2.0.dist-info").mkdir()  # an install: other's mtime moves
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.0",
+                                                                "new_pkg": "2.0"}
+    assert len(scans) == 3
+    (site / "Old_Pkg-1.0.dist-info").rename(site / "Old_Pkg-1.1.dist-info")  # an upgrade
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.1",
+                                                                "new_pkg": "2.0"}
+    # a listing kept for other directories (another sys.path) is not used
+    assert startup_cache.dist_info_versions(entries[:1], scan) == {"old_pkg": "1.1"}
+
+
 def test_run_json_versions_keep_platforms_figures():
     import platform
 

@@ -151,9 +151,17 @@ def _normalised(name):
 @functools.cache
 def _dist_info_versions():
     """{normalised name: version} of the ``NAME-VERSION.dist-info`` folders on sys.path,
-    the first one of a name winning, as ``importlib.metadata`` finds them."""
+    the first one of a name winning, as ``importlib.metadata`` finds them (the listing
+    kept between processes while those folders do not change:
+    ``startup_cache.dist_info_versions``)."""
+    from .startup_cache import dist_info_versions
+
+    return dist_info_versions(list(sys.path), _scan_dist_info)
+
+
+def _scan_dist_info(entries):
     found = {}
-    for entry in sys.path:
+    for entry in entries:
         try:
             names = os.listdir(entry or ".")
         except OSError:

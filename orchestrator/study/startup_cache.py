@@ -16,17 +16,28 @@ as before, every time.
   ``platform`` and runs ``uname -p`` in a child process: kept in ``.platform.json`` under
   what it is made of (``os.uname()`` but the host name, the C library's version, the
   interpreter).
+- :func:`dist_info_versions` is run.json's listing of the ``NAME-VERSION.dist-info``
+  folders on ``sys.path`` (``record.dist_version``): kept in ``.dist-info.json`` under the
+  directories it lists, each by its absolute path, device, inode and modification time
+  (which a folder made, removed or renamed in it moves: an install, an upgrade, an
+  uninstall), so a run lists the hundreds of names of ``site-packages`` only after one of
+  them changed. A listing is kept only when every directory's modification time was
+  ``RACY_S`` old when it was read (a change within the same tick of the clock could not
+  be told apart).
 """
 
 import contextlib
 import json
 import os
+import stat
 import sys
 
 from ..engine import extract_cache
 
 SUBDIR = ".toml"
 PLATFORM_FILE = ".platform.json"
+DIST_INFO_FILE = ".dist-info.json"
+RACY_S = extract_cache.RACY_S
 _memo = {}  # text -> its table as JSON, this process's (a batch host configures them often)
 
 
@@ -107,3 +118,42 @@ def platform_string():
         known[key] = value
         extract_cache.write_file(path, json.dumps(dict(list(known.items())[-8:])) + "\n")
     return value
+
+
+def _directory_key(entry):
+    """[absolute path, device, inode, modification time] of the ``sys.path`` entry
+    ``entry`` when it is a directory, else None (a zip file, a missing entry)."""
+    path = os.path.abspath(entry or ".")
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    if not stat.S_ISDIR(st.st_mode):
+        return None
+    return [path, st.st_dev, st.st_ino, st.st_mtime_ns]
+
+
+def dist_info_versions(entries, scan):
+    """``scan(entries)`` (a ``{name: version}`` listing of the directories ``entries``),
+    from ``.dist-info.json`` when it was made from these same directories as they are now
+    (see the module docstring)."""
+    key = [_directory_key(entry) for entry in entries]
+    base = _folder()
+    path = os.path.join(base, DIST_INFO_FILE) if base is not None else None
+    if path is not None:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                known = json.load(fh)
+            if isinstance(known, dict) and known.get("key") == key \
+                    and isinstance(known.get("versions"), dict):
+                return known["versions"]
+        except (OSError, ValueError):
+            pass
+    import time
+
+    now = time.time_ns()
+    versions = scan(entries)
+    if path is not None and all(k is None or now - k[3] > RACY_S * 1e9 for k in key) \
+            and key == [_directory_key(entry) for entry in entries]:
+        extract_cache.write_file(path, json.dumps({"key": key, "versions": versions}) + "\n")
+    return versions
