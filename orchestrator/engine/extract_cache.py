@@ -40,6 +40,8 @@ import os
 import stat
 import time
 
+from .paths import real_file
+
 ENV = "PHRI_COSIM_EXTRACT_CACHE"  # a folder, or 0/off/no/false: no cache
 MANIFEST = ".phri-cosim-manifest.json"
 MAX_ENTRIES = 64
@@ -64,8 +66,7 @@ def file_sha256(path):
     every change of the other three moves, and no one can set back), only when its change
     time was ``RACY_S`` old when it was hashed and the file did not change while it was
     read, and used only while all four match."""
-    st = os.stat(path)
-    real = os.path.realpath(path)
+    real, st = real_file(path)
     key = (real, st.st_size, st.st_mtime_ns, st.st_ino)
     known = _digests.get(key)
     if known is not None:
@@ -255,7 +256,10 @@ def _valid(entry):
             st = found[rel]
             if st is None or st.st_size != size or st.st_mtime_ns != mtime_ns:
                 return False
-        seen = [((os.path.realpath(os.path.join(entry, rel)), found[rel].st_size,
+        # its tree is regular files in folders (no link: that would be no match above), so
+        # the real path of a file in it is the entry's real path joined with its own
+        real_entry = os.path.realpath(entry) if digests else entry
+        seen = [((os.path.join(real_entry, rel), found[rel].st_size,
                   found[rel].st_mtime_ns, found[rel].st_ino), digest)
                 for rel, digest in digests.items()]
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
@@ -327,10 +331,10 @@ def _make(base, archive, sha256):
 
 def _key_of(path):
     try:
-        st = os.stat(path)
+        real, st = real_file(path)
     except OSError:
         return None
-    return (os.path.realpath(path), st.st_size, st.st_mtime_ns, st.st_ino)
+    return (real, st.st_size, st.st_mtime_ns, st.st_ino)
 
 
 def _remove(path):

@@ -25,13 +25,14 @@ import atexit
 import contextlib
 import ctypes
 import os
+import stat
 from _thread import allocate_lock  # threading.Lock, without importing threading
 from collections import deque
 
 from . import fmi2_binding, fmi3_types
 from .errors import FMUError, SystemDescriptionError
 from .lazylog import CRITICAL, DEBUG, ERROR, INFO, WARNING, Logger
-from .paths import PathAttribute, pure
+from .paths import PathAttribute, pure, real_file
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 _LEVELS = (DEBUG, WARNING, WARNING, ERROR, CRITICAL, INFO)
@@ -204,8 +205,8 @@ def fmi_version_of(path):
     until it changes (a batch checks its FMUs before every run).
     """
     try:
-        st = os.stat(path)
-        key = (os.path.realpath(path), st.st_size, st.st_mtime_ns)
+        real, st = real_file(path)
+        key = (real, st.st_size, st.st_mtime_ns)
     except OSError:
         key = None
     if key is not None and key in _screened:
@@ -282,15 +283,14 @@ class FMUModel:
     path = PathAttribute("file")
 
     def __init__(self, path):
-        self.file = os.path.realpath(path)
-        if not os.path.isfile(self.file):
+        try:
+            self.file, st = real_file(path)
+        except OSError:
+            st = None
+        if st is None or not stat.S_ISREG(st.st_mode):
             raise SystemDescriptionError(f"FMU {str(path)!r} not found")
         self.sha256 = file_sha256(self.file)
-        try:
-            st = os.stat(self.file)
-            root = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
-        except OSError:
-            root = None
+        root = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
         if root is None:  # the screen of an untrusted archive, before it is read
             root = _screen(self.file)
         try:
@@ -322,9 +322,8 @@ class FMUModel:
     @classmethod
     def load(cls, path):
         """The cached ``FMUModel`` of ``path`` (re-read when the file changes)."""
-        p = os.path.realpath(path)
         try:
-            st = os.stat(p)
+            p, st = real_file(path)
         except OSError:
             raise SystemDescriptionError(f"FMU {str(path)!r} not found") from None
         key = (p, st.st_size, st.st_mtime_ns)

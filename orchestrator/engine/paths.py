@@ -11,6 +11,36 @@ when the attribute is read, importing ``pathlib`` then.
 
 import os
 
+MAX_REAL = 1024  # real paths kept (real_file); more: forgotten, worked out again
+_reals = {}  # (path, device, inode, size, mtime_ns) -> os.path.realpath(path), this process's
+
+
+def real_file(path):
+    """``(os.path.realpath(path), os.stat(path))`` of the file ``path``. The real path is
+    worked out (an ``lstat`` of every part of it) once per process per path, device,
+    inode, size and modification time, and used again while a ``stat`` of it finds that
+    same file there (of a file with hard links, the real path known is kept while it
+    still names the file, also when ``path`` leads to another of its links now). Raises
+    ``OSError`` as ``os.stat`` does."""
+    path = os.fspath(path)
+    st = os.stat(path)
+    name = (path, st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+    real = _reals.get(name)
+    if real is not None:
+        if real == path:  # the stat above is of it
+            return real, st
+        try:
+            again = os.stat(real)
+        except OSError:
+            again = None
+        if again is not None and (again.st_dev, again.st_ino, again.st_size,
+                                  again.st_mtime_ns) == name[1:]:
+            return real, st
+    if len(_reals) >= MAX_REAL:
+        _reals.clear()
+    real = _reals[name] = os.path.realpath(path)
+    return real, st
+
 
 def as_path(path):
     """``pathlib.Path(path)``, importing pathlib when first asked."""
