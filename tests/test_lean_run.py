@@ -129,7 +129,9 @@ DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "cs
                 "traceback", "tomllib", "signal", "threading", "defusedxml",
                 # paths as str through os.path (engine/paths.py); setuptools' editable
                 # finder imports these at the interpreter's start, hence the probe's -S
-                "pathlib", "urllib.parse", "ipaddress", "fnmatch", "importlib.util")
+                "pathlib", "urllib.parse", "ipaddress", "fnmatch", "importlib.util",
+                # the interfaces decided without the Model Exchange stepping (interfaces.py)
+                "orchestrator.engine.model_exchange")
 
 PROBE = """
 import json, sys

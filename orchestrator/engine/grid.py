@@ -5,7 +5,7 @@ docs/master.md "The stop time"); the pre-flight check's "stop time" rule reads t
 import math
 
 from .errors import ConfigError
-from .model_exchange import MODEL_EXCHANGE
+from .interfaces import MODEL_EXCHANGE
 
 MAX_STEPS = 10_000_000  # communication steps of one run (a day at 10 ms is 8.64e6)
 WHOLE = 1e-9  # relative: a ratio (stop - start) / h this close to an integer is whole

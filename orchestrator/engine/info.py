@@ -13,7 +13,7 @@ from pathlib import Path
 from .errors import ConfigError
 from .fmi3_types import type_label
 from .fmu import FMUModel
-from .model_exchange import interfaces_of
+from .interfaces import interfaces_of
 from .ssp import read_system
 
 CAPABILITIES = ("canHandleVariableCommunicationStepSize", "canBeInstantiatedOnlyOncePerProcess",

@@ -10,7 +10,7 @@ options (``orchestrator.engine.model_exchange``).
 import math
 
 from .errors import ConfigError
-from .model_exchange import (
+from .interfaces import (
     DEFAULT_SOLVER,
     SOLVER_OPTIONS,
     SOLVERS,

@@ -80,6 +80,7 @@ stop time is taken by ``_loop_python`` after the compiled loop's whole steps.
 import ctypes
 import math
 import os
+import sys
 import time as _time
 
 from . import interrupts, spool, steploop, watchdog
@@ -87,15 +88,14 @@ from .errors import ConfigError, FMUError
 from .fmi3_types import is_fmi3
 from .fmu import FMUInstance
 from .grid import fixed_step_components, n_steps, step_grid  # noqa: F401 (n_steps: re-exported)
-from .lazylog import Logger
-from .model_exchange import (
+from .interfaces import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
-    MEInstance,
     check_solver,
     choose_interface,
     requested_interfaces,
 )
+from .lazylog import Logger
 from .order import gauss_seidel_order
 from .recording import Recorder, first_nonfinite
 from .records import record
@@ -324,7 +324,7 @@ class Master:
                 cc.gets.append((inst.raw(call), vrs, n, buf, call))
             # sets: connected inputs, grouped by type; a Model Exchange FMU's discrete
             # inputs apart, set through ``MEInstance.event_setter`` (in Event Mode only)
-            me = isinstance(inst, MEInstance)
+            me = _is_model_exchange(inst)
             for type_, call, ctype, table_c, index in (
                     ("Real", "fmi2SetReal", ctypes.c_double, self.R_c, self.real_index),
                     ("Integer", "fmi2SetInteger", ctypes.c_int, self.I_c, self.int_index),
@@ -433,7 +433,8 @@ class Master:
             for name in self.system.components:
                 self._note("loading the shared library", name)
                 if self.interfaces[name] == MODEL_EXCHANGE:
-                    me_class = MEInstance
+                    from .model_exchange import MEInstance as me_class  # only for one
+
                     if is_fmi3(self.models[name]):
                         from .fmi3_me import FMU3MEInstance as me_class
                     inst = me_class(self.models[name], name, logging_on=self.logging_on,
@@ -460,7 +461,7 @@ class Master:
                 if self.event_rows is not None:
                     self.event_rows.attach(name, inst)
                 signals = self.input_signals.get(name)
-                if signals is not None and isinstance(inst, MEInstance):
+                if signals is not None and _is_model_exchange(inst):
                     inst.use_inputs(signals, connected=bool(self.inputs[name]))
             if self.plans is None:
                 self._compile(instances)
@@ -653,7 +654,7 @@ class Master:
         # a co-simulation component's inputs from a file: their values at t (the right
         # limit at a jump) over [t, t + h]; a Model Exchange one applies its own
         from_file = {id(cc.inst): self.input_signals[cc.name] for cc in ordered
-                     if cc.name in self.input_signals and not isinstance(cc.inst, MEInstance)}
+                     if cc.name in self.input_signals and not _is_model_exchange(cc.inst)}
         h, t0 = self.step, self.start
         cuts = [c for c in self._cuts() if c > t0 + first * h]
         next_cut = cuts.pop(0) if cuts else math.inf
@@ -794,6 +795,12 @@ class _FiniteColumns:
         self.others = [(a, position[a]) for a in recorded
                        if a not in self.sources and a in real_index]
         self.exchanged = [(a, i) for a, i in real_index.items() if a in self.sources]
+
+
+def _is_model_exchange(inst):
+    """Whether ``inst`` is a ``model_exchange.MEInstance`` (imported for an ME run only)."""
+    me = sys.modules.get(f"{__package__}.model_exchange")
+    return me is not None and isinstance(inst, me.MEInstance)
 
 
 def _ftype(t):

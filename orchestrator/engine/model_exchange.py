@@ -47,81 +47,24 @@ import math
 
 from .errors import ConfigError, FMUError
 from .fmu import FMUInstance, fmpy_loader
-from .ssp import CO_SIMULATION, MODEL_EXCHANGE
+from .interfaces import (  # noqa: F401 (the interface choice and the solvers, re-exported)
+    ALIASES,
+    CO_SIMULATION,
+    DEFAULT_SOLVER,
+    INTERFACES,
+    MODEL_EXCHANGE,
+    SOLVER_OPTIONS,
+    SOLVERS,
+    check_solver,
+    choose_interface,
+    interface_name,
+    interfaces_of,
+    requested_interfaces,
+)
 
-SOLVERS = ("CVode", "RK4")
-DEFAULT_SOLVER = SOLVERS[0]
-SOLVER_OPTIONS = {"rtol": "CVode", "max_step": "CVode", "rk4_step": "RK4"}  # whose option
-INTERFACES = (CO_SIMULATION, MODEL_EXCHANGE)
 EVENT_TOL = 1e-12  # s, width to which RK4 locates a state event (relative to the step)
 MAX_EVENT_ITERATIONS = 1000
 MAX_EVENTS_PER_STEP = 10_000  # a chattering model stops with an error, not a hang
-
-
-# what a user may write for an interface, case-insensitive
-ALIASES = {"cs": CO_SIMULATION, "cosimulation": CO_SIMULATION, "co-simulation": CO_SIMULATION,
-           "me": MODEL_EXCHANGE, "modelexchange": MODEL_EXCHANGE,
-           "model-exchange": MODEL_EXCHANGE}
-
-
-def interface_name(text):
-    """The FMI interface ``text`` names (CS, ME, CoSimulation, ModelExchange), else None."""
-    return ALIASES.get(str(text).strip().lower())
-
-
-def requested_interfaces(system, interfaces=None):
-    """The interfaces asked for, by component: each SSD component's ``implementation``
-    when it names one (SSP 1.0; "any" leaves the choice to the master), then
-    ``interfaces`` (the caller's) on top."""
-    out = {name: c.implementation for name, c in system.components.items()
-           if c.implementation != "any"}
-    out.update(interfaces or {})
-    return out
-
-
-def interfaces_of(model):
-    """The FMI interfaces an ``FMUModel`` offers, CoSimulation first."""
-    md = model.md
-    return tuple(name for name, elem in ((CO_SIMULATION, md.coSimulation),
-                                         (MODEL_EXCHANGE, md.modelExchange)) if elem is not None)
-
-
-def choose_interface(model, requested=None, component=None):
-    """The interface the master uses for ``model``: ``requested`` (a ``ConfigError``
-    when the FMU lacks it), else CoSimulation when offered, else ModelExchange."""
-    offered = interfaces_of(model)
-
-    def who():  # for an error only: the model's path is a pathlib.Path
-        return f"component {component!r} ({model.path.name})" if component else model.path.name
-
-    if requested is not None:
-        name = interface_name(requested)
-        if name is None:
-            raise ConfigError(f"{who()}: unknown FMI interface {requested!r}; choose "
-                              f"{CO_SIMULATION} or {MODEL_EXCHANGE}")
-        if name not in offered:
-            raise ConfigError(f"{who()}: the FMU has no {name} interface; it offers "
-                              f"{', '.join(offered) or 'none'}")
-        return name
-    if not offered:
-        raise ConfigError(f"{who()}: the FMU has neither a CoSimulation nor a ModelExchange "
-                          "interface")
-    return offered[0]
-
-
-def check_solver(solver, options=None):
-    if solver not in SOLVERS:
-        raise ConfigError(f"unknown Model Exchange solver {solver!r}; choose one of "
-                          f"{', '.join(SOLVERS)}")
-    options = dict(options or {})
-    unknown = set(options) - set(SOLVER_OPTIONS)
-    if unknown:
-        raise ConfigError(f"unknown solver option(s) {', '.join(sorted(unknown))}; known: "
-                          f"{', '.join(SOLVER_OPTIONS)}")
-    for key, value in options.items():
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ConfigError(f"solver option {key} = {value!r}: give a finite number > 0")
-    return solver, options
 
 
 class _HeldInputs:

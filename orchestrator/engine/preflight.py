@@ -33,13 +33,13 @@ from .errors import ConfigError, PreflightError, SystemDescriptionError
 from .fmi3_types import type_label
 from .fmu import SSV_TYPE_OF, FMUModel, coerce_value, fmi_version_of
 from .grid import fixed_step_components, too_many_steps, whole_steps
-from .master import NUMERIC
-from .model_exchange import (
+from .interfaces import (
     DEFAULT_SOLVER,
     MODEL_EXCHANGE,
     choose_interface,
     requested_interfaces,
 )
+from .master import NUMERIC
 from .order import feedthrough_loops, gauss_seidel_order
 from .records import field, record
 from .units import compare_units
