@@ -163,6 +163,23 @@ def test_a_missing_library_is_an_oserror_naming_it(tmp_path):
         fmi2_binding.Slave(guid="g", unzipDirectory=str(tmp_path), modelIdentifier="nothing")
 
 
+def test_a_library_without_the_fmi2_api_is_an_oserror_naming_the_function(tmp_path):
+    """A library that loads but lacks the FMI 2.0 functions (here the compiled step loop's)
+    is refused at load, naming the first one missing, as fmpy refuses it."""
+    import shutil
+
+    from orchestrator.engine import steploop
+
+    lib, why = steploop.library()
+    if lib is None:
+        pytest.skip(f"no compiled library to load: {why}")
+    folder = tmp_path / "binaries" / fmi2_binding.PLATFORM
+    folder.mkdir(parents=True)
+    shutil.copy(lib._name, folder / f"loop{fmi2_binding.SHARED_LIBRARY_EXTENSION}")
+    with pytest.raises(OSError, match="fmi2GetTypesPlatform"):
+        fmi2_binding.Slave(guid="g", unzipDirectory=str(tmp_path), modelIdentifier="loop")
+
+
 def _bits(values):
     return [struct.pack("<d", v) for v in values]
 

@@ -242,9 +242,10 @@ class Slave:
         finally:
             os.chdir(work_dir)
         self._functions = {}
+        make = self.dll._FuncPtr  # what getattr(dll, name) makes, without its caching
         try:
             for name, (argtypes, restype) in PROTOTYPES.items():
-                f = getattr(self.dll, name)
+                f = make((name, self.dll))  # AttributeError: the library lacks it
                 f.argtypes, f.restype = argtypes, restype
                 self._functions[name] = f
         except AttributeError as exc:
