@@ -373,23 +373,30 @@ def test_run_jsons_git_process_gives_its_stdout_and_code_and_is_killed_at_its_ti
 
 
 def test_a_scenario_name_is_read_once_a_scenario_file_every_time(tmp_path, monkeypatch):
-    """The configuration and the run's id read a shipped scenario once per process; a
-    scenario file is read again each time (it may change between runs of one process)."""
-    from orchestrator.study import api
+    """The configuration, the parameter check and the run's id read a shipped scenario once
+    per process; a scenario file is read again each time (it may change between runs of one
+    process)."""
+    from orchestrator.engine.errors import ConfigError
+    from orchestrator.study import api, core_params
     from plant_fmu.core import scenario_text
 
-    api._text_scenario.cache_clear()
+    core_params._text_scenario.cache_clear()
     calls = []
     real = scenario_text.read_scenario
     monkeypatch.setattr(scenario_text, "read_scenario",
-                        lambda spec, **k: calls.append(spec) or real(spec, **k))
-    first = api._read_scenario("scenario1")
-    assert api._read_scenario("scenario1") is first
+                        lambda spec, *a, **k: calls.append(spec) or real(spec, *a, **k))
+    first = core_params.read_scenario("scenario1")
+    assert core_params.read_scenario("scenario1") is first
     assert api._scenario_duration("scenario1") == first[3]
+    plant = type("Plant", (), {"model_identifier": "TableHumanPlantNative"})()
+    core_params.check_core_parameters({"plant": plant}, {"plant": {"scenario": "scenario1"}})
     assert calls == ["scenario1"]
+    with pytest.raises(ConfigError, match="not-shipped"):  # still refused
+        core_params.check_core_parameters({"plant": plant},
+                                          {"plant": {"scenario": "not-shipped"}})
     path = tmp_path / "mine.toml"
     path.write_text('name = "mine"\nduration = 2.0\nwaypoints = [[0.0, 0.0], [1.0, 0.1]]\n')
     assert api._scenario_duration(str(path)) == 2.0
     path.write_text('name = "mine"\nduration = 3.5\nwaypoints = [[0.0, 0.0], [1.0, 0.1]]\n')
     assert api._scenario_duration(str(path)) == 3.5
-    assert calls == ["scenario1", str(path), str(path)]
+    assert calls == ["scenario1", "not-shipped", str(path), str(path)]

@@ -20,7 +20,6 @@ attached to the exception as ``exc.result``.
 """
 
 import contextlib
-import functools
 import json
 import math
 import os
@@ -46,9 +45,8 @@ from ..engine.recording import (
 )
 from ..engine.records import field, record
 from ..engine.simulate import output_every
-from . import startup_cache
 from .controllers import CONTROLLERS, controller_switches
-from .core_params import check_core_parameters
+from .core_params import check_core_parameters, read_scenario
 from .errors import translate_core_errors
 from .metrics import METRIC_COLUMNS, METRIC_INPUTS, compute_metrics
 from .parameters import by_component, check_not_set_by_run
@@ -271,27 +269,8 @@ class Configured:
     config: dict = field(default_factory=dict)
 
 
-def _read_scenario(scenario):
-    """(name, description, waypoints, duration) of a scenario value
-    (``plant_fmu.core.scenario_text.read_scenario``); a name or a text is read once per
-    process (a batch host configures the same scenarios over and over, and a run's id
-    reads the one its configuration read), a file path every time."""
-    if isinstance(scenario, str) and not os.path.isfile(scenario):
-        return _text_scenario(scenario)
-    from plant_fmu.core.scenario_text import read_scenario
-
-    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)
-
-
-@functools.lru_cache(maxsize=256)
-def _text_scenario(scenario):
-    from plant_fmu.core.scenario_text import read_scenario
-
-    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)  # a tuple: shared
-
-
 def _scenario_duration(scenario):
-    return _read_scenario(scenario)[3]  # its duration
+    return read_scenario(scenario)[3]  # its duration
 
 
 @translate_core_errors
@@ -367,11 +346,9 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
 def _scenario_file_text(scenario):
     """A scenario file path is read and passed inline (FMUs get no file paths); names and
     inline waypoints go as they are."""
-    from plant_fmu.core.scenario_text import read_scenario
-
     if scenario.endswith(".toml") and os.path.isfile(scenario):
         # the file's own errors name it: size, encoding, TOML
-        read_scenario(scenario, toml_loads=startup_cache.toml_loads)
+        read_scenario(scenario)
         with open(scenario, encoding="utf-8") as fh:
             return fh.read()
     return scenario
@@ -408,7 +385,7 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
     from plant_fmu.core.scenario_text import scenario_toml
 
     try:
-        content = scenario_toml(*_read_scenario(scenario)) if scenario is not None else None
+        content = scenario_toml(*read_scenario(scenario)) if scenario is not None else None
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value
     parameters = resolved_parameters(controller, params, shipped_system=system is None)

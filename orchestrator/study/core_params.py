@@ -11,7 +11,13 @@ applied by the tables' ``validated``, which builds no parameter object (and so i
 
 Only components whose FMU is one of ours (by model identifier) are checked: a third-party
 FMU may use the same variable names with other meanings.
+
+:func:`read_scenario` is the run's one reader of a scenario value: the configuration (its
+duration), this check and the run's id read a name or a text once per process.
 """
+
+import functools
+import os
 
 from controller_fmu.core import table as controller_table
 from plant_fmu.core import table as plant_table
@@ -40,7 +46,26 @@ def check_core_parameters(models, start_values):
             continue
         values = {k: v for k, v in (start_values.get(name) or {}).items()
                   if k in table.PARAMETERS}
-        if table is plant_table:  # its scenario's TOML parsed once per text
-            table.validated(values, toml_loads=startup_cache.toml_loads)
+        if table is plant_table:  # its scenario read as the configuration read it
+            table.validated(values, read=read_scenario)
         else:
             table.validated(values)
+
+
+def read_scenario(scenario):
+    """(name, description, waypoints, duration) of a scenario value
+    (``plant_fmu.core.scenario_text.read_scenario``, its TOML parsed once per text:
+    ``startup_cache.toml_loads``); a name or a text is read once per process (a batch
+    host configures the same scenarios over and over), a file path every time."""
+    if isinstance(scenario, str) and not os.path.isfile(scenario):
+        return _text_scenario(scenario)
+    from plant_fmu.core.scenario_text import read_scenario as read
+
+    return read(scenario, toml_loads=startup_cache.toml_loads)
+
+
+@functools.lru_cache(maxsize=256)
+def _text_scenario(scenario):
+    from plant_fmu.core.scenario_text import read_scenario as read
+
+    return read(scenario, toml_loads=startup_cache.toml_loads)  # a tuple: shared

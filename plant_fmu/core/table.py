@@ -84,13 +84,17 @@ def checked(values):
             for name, (default, _, rule, _) in PARAMETERS.items()}
 
 
-def validated(values, scenario_dir=None, toml_loads=None):
+def validated(values, scenario_dir=None, toml_loads=None, read=None):
     """``checked(values)`` after refusing unknown names, with its scenario read and checked
     as ``PlantParams`` resolves it (``scenario_text.read_scenario``; ``scenario_dir`` and
-    ``toml_loads`` as there). Raises PlantParameterError or ScenarioError naming the first
-    bad value."""
+    ``toml_loads`` as there; ``read``: what reads the scenario value instead, called with
+    it alone, for a caller that keeps what it read). Raises PlantParameterError or
+    ScenarioError naming the first bad value."""
     refuse_unknown(values)
     out = checked(values)
-    read_scenario(out["scenario"], scenario_dir, toml_loads)
+    if read is None:
+        read_scenario(out["scenario"], scenario_dir, toml_loads)
+    else:
+        read(out["scenario"])
     return out
 
