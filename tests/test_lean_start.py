@@ -269,20 +269,22 @@ def test_a_files_digest_is_kept_and_refused_once_the_file_changes(cache, tmp_pat
                                                                    monkeypatch):
     import hashlib
 
-    monkeypatch.setattr(X, "_stored", {})
+    def kept():
+        folder = cache / X.DIGESTS
+        return [json.loads(f.read_text()) for f in folder.iterdir()] if folder.exists() else []
+
     f = tmp_path / "a.bin"
     f.write_bytes(b"x" * 5000)
     first = X.file_sha256(f)
     assert first == hashlib.sha256(b"x" * 5000).hexdigest()
-    assert not (cache / X.DIGESTS).exists()  # just written: its ctime may still move
+    assert kept() == []  # just written: its ctime may still move
     monkeypatch.setattr(X, "RACY_S", -1.0)  # as if it were older
     monkeypatch.setattr(X, "_digests", {})
     assert X.file_sha256(f) == first
-    stored = json.loads((cache / X.DIGESTS).read_text())
-    assert stored[os.path.realpath(f)][4] == first
+    [stored] = kept()
+    assert stored["path"] == os.path.realpath(f) and stored["version"][4] == first
     # another process: the digest from the file, nothing hashed
     monkeypatch.setattr(X, "_digests", {})
-    monkeypatch.setattr(X, "_stored", {})
     monkeypatch.setitem(sys.modules, "hashlib", None)
     assert X.file_sha256(f) == first
     monkeypatch.delitem(sys.modules, "hashlib")
@@ -291,8 +293,29 @@ def test_a_files_digest_is_kept_and_refused_once_the_file_changes(cache, tmp_pat
     f.write_bytes(b"y" * 5000)
     os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
     monkeypatch.setattr(X, "_digests", {})
-    monkeypatch.setattr(X, "_stored", {})
     assert X.file_sha256(f) == hashlib.sha256(b"y" * 5000).hexdigest()
+    # a kept digest under another path's name is not taken for that path's
+    other = tmp_path / "b.bin"
+    other.write_bytes(b"x" * 5000)
+    digest_file = X._digest_file(str(cache), os.path.realpath(f))
+    os.replace(digest_file, X._digest_file(str(cache), os.path.realpath(other)))
+    monkeypatch.setattr(X, "_digests", {})
+    monkeypatch.setitem(sys.modules, "hashlib", None)  # it would have to hash: it cannot
+    with pytest.raises(ImportError):
+        X.file_sha256(other)
+
+
+def test_at_most_max_digests_are_kept_the_oldest_go(cache, tmp_path, monkeypatch):
+    monkeypatch.setattr(X, "RACY_S", -1.0)
+    monkeypatch.setattr(X, "MAX_DIGESTS", 3)
+    for i in range(5):
+        f = tmp_path / f"{i}.bin"
+        f.write_bytes(bytes([i]) * 10)
+        X.file_sha256(f)
+        digest_file = X._digest_file(str(cache), os.path.realpath(f))
+        os.utime(digest_file, ns=(i * 10**9, i * 10**9))  # stored in this order
+    kept = sorted(json.loads(p.read_text())["path"] for p in (cache / X.DIGESTS).iterdir())
+    assert kept == sorted(os.path.realpath(tmp_path / f"{i}.bin") for i in (2, 3, 4))
 
 
 def test_the_short_data_hash_is_sha256():

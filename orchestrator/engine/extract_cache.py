@@ -48,12 +48,11 @@ MAX_ENTRIES = 64
 PRUNE_AFTER_S = 3600.0  # an entry used this recently is never pruned
 STALE_TMP_S = 3600.0  # an unfinished extraction this old belongs to a process that died
 
-DIGESTS = ".digests.json"  # the files' digests kept between processes (see file_sha256)
+DIGESTS = ".digests"  # the files' digests kept between processes, a file each (file_sha256)
 MAX_DIGESTS = 256
 RACY_S = 2.0  # a file changed this recently may change again within its ctime's tick
 
 _digests = {}  # (path, size, mtime_ns, inode) -> SHA-256 hex, this process's
-_stored = {}  # the cache folder -> the digests read from its DIGESTS, this process's
 _checked = {}  # entry folder -> the manifest checked once in this process
 _member_names = {}  # entry folder -> its archive's member names (a checked manifest's)
 
@@ -61,11 +60,12 @@ _member_names = {}  # entry folder -> its archive's member names (a checked mani
 def file_sha256(path):
     """SHA-256 (hex) of the file ``path``, computed once per process per version of the
     file (its size, modification time and inode), or known from a checked manifest, or
-    from the cache folder's ``DIGESTS``: a file's digest is kept there with its size,
-    modification time, inode and change time (``st_ctime_ns``, which every write and
+    from the cache folder's ``DIGESTS``: a file's digest is kept there (in a file of its
+    own, named by the hash of the file's real path: a run reads the one it needs) with its
+    size, modification time, inode and change time (``st_ctime_ns``, which every write and
     every change of the other three moves, and no one can set back), only when its change
     time was ``RACY_S`` old when it was hashed and the file did not change while it was
-    read, and used only while all four match."""
+    read, and used only while all four match; at most ``MAX_DIGESTS`` are kept."""
     real, st = real_file(path)
     key = (real, st.st_size, st.st_mtime_ns, st.st_ino)
     known = _digests.get(key)
@@ -73,8 +73,9 @@ def file_sha256(path):
         return known
     version = [st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns]
     base = root()
-    stored = _stored_digests(base).get(real) if base is not None else None
-    if isinstance(stored, list) and stored[:4] == version and isinstance(stored[4], str):
+    stored = _stored_digest(base, real) if base is not None else None
+    if isinstance(stored, list) and len(stored) == 5 and stored[:4] == version \
+            and isinstance(stored[4], str):
         _digests[key] = stored[4]
         return stored[4]
     import hashlib  # OpenSSL's: faster for a whole archive
@@ -91,30 +92,42 @@ def file_sha256(path):
     return digest
 
 
-def _stored_digests(base):
-    known = _stored.get(base)
-    if known is None:
-        try:
-            with open(os.path.join(base, DIGESTS), encoding="utf-8") as fh:
-                known = json.load(fh)
-        except (OSError, ValueError):
-            known = {}
-        if not isinstance(known, dict):
-            known = {}
-        _stored[base] = known
-    return known
+def _digest_file(base, real):
+    from .digest import sha256
+
+    return os.path.join(base, DIGESTS, sha256(os.fsencode(real)).hexdigest()[:32] + ".json")
+
+
+def _stored_digest(base, real):
+    """[size, mtime_ns, inode, ctime_ns, digest] kept for the file ``real``, or None."""
+    try:
+        with open(_digest_file(base, real), encoding="utf-8") as fh:
+            kept = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return kept.get("version") if isinstance(kept, dict) and kept.get("path") == real else None
 
 
 def _store_digest(base, real, value):
-    """Add ``real``'s digest to ``DIGESTS`` (at most ``MAX_DIGESTS``, the oldest go), as
-    read now: a racing process's additions are kept unless it writes at the same time."""
-    _stored.pop(base, None)
-    known = dict(_stored_digests(base))
-    known.pop(real, None)
-    known[real] = value
-    known = dict(list(known.items())[-MAX_DIGESTS:])
-    if write_file(os.path.join(base, DIGESTS), json.dumps(known)):
-        _stored[base] = known
+    """Keep ``real``'s digest (``value``: [size, mtime_ns, inode, ctime_ns, digest]); the
+    oldest go beyond ``MAX_DIGESTS``."""
+    folder = private_folder(os.path.join(base, DIGESTS))
+    if folder is None or not write_file(_digest_file(base, real),
+                                        json.dumps({"path": real, "version": value})):
+        return
+    try:
+        names = [n for n in os.listdir(folder) if n.endswith(".json")]
+    except OSError:
+        return
+    if len(names) <= MAX_DIGESTS:
+        return
+    aged = []
+    for name in names:
+        with contextlib.suppress(OSError):
+            aged.append((os.stat(os.path.join(folder, name)).st_mtime_ns, name))
+    for _, name in sorted(aged)[:max(0, len(aged) - MAX_DIGESTS)]:
+        with contextlib.suppress(OSError):
+            os.unlink(os.path.join(folder, name))
 
 
 def write_file(path, text):
