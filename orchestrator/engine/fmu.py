@@ -163,7 +163,6 @@ def host_imports_guarded():
     modules the FMU imported that the host can import itself are dropped from
     ``sys.modules`` (the slave keeps its references; the host re-imports its own).
     """
-    import importlib.machinery
     import sys
 
     path_before = list(sys.path)
@@ -180,6 +179,8 @@ def host_imports_guarded():
             sys.path[:] = [p for p in path_before if p not in added] + added
         roots = [os.path.realpath(p) for p in added]
         if roots:
+            import importlib.machinery  # only for an FMU that added to the path
+
             for name in [m for m in sys.modules if m not in modules_before]:
                 origin = getattr(sys.modules[name], "__file__", None) or ""
                 if not any(origin.startswith(r) for r in roots):

@@ -287,10 +287,12 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
     ``loaded``: what the pre-flight found about the system itself is not found again."""
     from ..engine.master import check_algorithm
     from ..engine.simulate import bind_parameters, check_system, experiment_times, load_system
-    from .data import SSP_FILE as DEFAULT_SYSTEM
 
     check_algorithm(algorithm)
-    source = pure(system) if system is not None else DEFAULT_SYSTEM
+    if system is None:
+        from .data import SSP_FILE as source  # the shipped system
+    else:
+        source = pure(system)
     fmus = dict(fmus or {})
     sys_ = load_system(source, fmus, fmu_dirs) if loaded is None else loaded.copy()
     if scenario is not None and not isinstance(scenario, str):
