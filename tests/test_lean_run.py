@@ -272,6 +272,16 @@ def test_versions_read_from_dist_info_folders_are_importlib_metadatas(tmp_path, 
         record._dist_info_versions.cache_clear()
 
 
+@pytest.mark.parametrize("name", ["phri-cosim", "My.Odd-Pkg", "a__b", "-a-", "_", "..x..",
+                                  "zope.interface", "A-_.-B", "plain", "", "ÜBER--straße"])
+def test_a_distribution_name_is_normalised_as_the_pattern_does(name):
+    import re
+
+    from orchestrator.study import record
+
+    assert record._normalised(name) == re.sub(r"[-_.]+", "_", name).lower()
+
+
 def test_the_recorded_commit_and_dirty_flag_are_gits(tmp_path):
     """run.json's ``git`` from one ``git status --porcelain=v2 --branch``: the commit
     ``git rev-parse HEAD`` names, dirty when ``git status --porcelain`` lists a change."""

@@ -60,8 +60,9 @@ _PREFIXES = {
     "h": 1e2, "da": 1e1, "d": 1e-1, "c": 1e-2, "m": 1e-3, "u": 1e-6, "\u00b5": 1e-6,
     "n": 1e-9, "p": 1e-12, "f": 1e-15, "a": 1e-18, "z": 1e-21, "y": 1e-24,
 }
-_TOKEN = re.compile(r"\s*(?:(?P<op>[A-Za-z\u00b5]+)(?P<exp>[+-]?\d+)?|(?P<one>1)(?![0-9])"
-                    r"|(?P<punct>[./()]))")
+_TOKEN = (r"\s*(?:(?P<op>[A-Za-z\u00b5]+)(?P<exp>[+-]?\d+)?|(?P<one>1)(?![0-9])"
+          r"|(?P<punct>[./()]))")
+_token = None  # _TOKEN compiled, at the first unit parsed (a run whose units agree parses none)
 
 
 class UnitError(ValueError):
@@ -83,11 +84,14 @@ class Unit(namedtuple("Unit", "exponents factor offset", defaults=(1.0, 0.0))):
 
 
 def _tokens(text):
+    global _token
+    if _token is None:
+        _token = re.compile(_TOKEN)
     pos, out = 0, []
     while pos < len(text):
         if text[pos:].strip() == "":
             break
-        m = _TOKEN.match(text, pos)
+        m = _token.match(text, pos)
         if m is None or m.end() == pos:
             raise UnitError(f"unit {text!r}: unexpected {text[pos:].strip()[:1]!r} at "
                             f"position {pos}")

@@ -32,7 +32,6 @@ import functools
 import json
 import math
 import os
-import re
 import sys
 import time
 
@@ -143,9 +142,24 @@ def utc_now():
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
+_SEPARATORS = frozenset("-_.")
+
+
 def _normalised(name):
-    """A distribution name as a wheel's ``.dist-info`` folder spells it (PEP 427, 503)."""
-    return re.sub(r"[-_.]+", "_", name).lower()
+    """A distribution name as a wheel's ``.dist-info`` folder spells it (PEP 427, 503):
+    ``re.sub(r"[-_.]+", "_", name).lower()``, without compiling that pattern in every run."""
+    if not any(c in _SEPARATORS for c in name):
+        return name.lower()
+    out, run = [], False
+    for c in name:
+        if c in _SEPARATORS:
+            if not run:
+                out.append("_")
+            run = True
+        else:
+            out.append(c)
+            run = False
+    return "".join(out).lower()
 
 
 @functools.cache
