@@ -131,7 +131,9 @@ DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "cs
                 "xml", "xml.etree", "xml.etree.ElementTree",
                 # paths as str through os.path (engine/paths.py); setuptools' editable
                 # finder imports these at the interpreter's start, hence the probe's -S
-                "pathlib", "urllib.parse", "ipaddress", "fnmatch", "importlib.util")
+                "pathlib", "urllib.parse", "ipaddress", "fnmatch", "importlib.util",
+                # the interfaces decided without the Model Exchange stepping (interfaces.py)
+                "orchestrator.engine.model_exchange")
 
 PROBE = """
 import json, sys
@@ -272,6 +274,16 @@ def test_versions_read_from_dist_info_folders_are_importlib_metadatas(tmp_path, 
         assert record.dist_version("no-such-distribution-here") is None
     finally:
         record._dist_info_versions.cache_clear()
+
+
+@pytest.mark.parametrize("name", ["phri-cosim", "My.Odd-Pkg", "a__b", "-a-", "_", "..x..",
+                                  "zope.interface", "A-_.-B", "plain", "", "ÜBER--straße"])
+def test_a_distribution_name_is_normalised_as_the_pattern_does(name):
+    import re
+
+    from orchestrator.study import record
+
+    assert record._normalised(name) == re.sub(r"[-_.]+", "_", name).lower()
 
 
 def test_the_recorded_commit_and_dirty_flag_are_gits(tmp_path):

@@ -221,6 +221,43 @@ def test_the_platform_string_is_platforms_and_kept(cache, monkeypatch):
     assert len(json.loads((cache / startup_cache.PLATFORM_FILE).read_text())) == 2
 
 
+def test_the_dist_info_listing_is_kept_until_a_listed_folder_changes(cache, tmp_path):
+    """run.json's versions are listed once and read back while the directories listed
+    are as they were; a folder installed into one of them (its modification time moves)
+    is listed again, and a directory changed within ``RACY_S`` is never kept."""
+    from orchestrator.study.record import _scan_dist_info
+
+    site = tmp_path / "site"
+    (site / "Old_Pkg-1.0.dist-info").mkdir(parents=True)
+    other = tmp_path / "other"
+    other.mkdir()
+    entries = [str(site), str(tmp_path / "missing"), str(other)]
+    scans = []
+
+    def scan(listed):
+        scans.append(list(listed))
+        return _scan_dist_info(listed)
+
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.0"}
+    assert not (cache / startup_cache.DIST_INFO_FILE).exists()  # just made: not kept
+    past = 1_000_000_000
+    for d in (site, other):
+        os.utime(d, (past, past))
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.0"}
+    assert (cache / startup_cache.DIST_INFO_FILE).exists() and len(scans) == 2
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.0"}
+    assert len(scans) == 2  # read back, not listed again
+    (other / "New_Pkg-2.0.dist-info").mkdir()  # an install: other's mtime moves
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.0",
+                                                                "new_pkg": "2.0"}
+    assert len(scans) == 3
+    (site / "Old_Pkg-1.0.dist-info").rename(site / "Old_Pkg-1.1.dist-info")  # an upgrade
+    assert startup_cache.dist_info_versions(entries, scan) == {"old_pkg": "1.1",
+                                                                "new_pkg": "2.0"}
+    # a listing kept for other directories (another sys.path) is not used
+    assert startup_cache.dist_info_versions(entries[:1], scan) == {"old_pkg": "1.1"}
+
+
 def test_run_json_versions_keep_platforms_figures():
     import platform
 
@@ -237,20 +274,22 @@ def test_a_files_digest_is_kept_and_refused_once_the_file_changes(cache, tmp_pat
                                                                    monkeypatch):
     import hashlib
 
-    monkeypatch.setattr(X, "_stored", {})
+    def kept():
+        folder = cache / X.DIGESTS
+        return [json.loads(f.read_text()) for f in folder.iterdir()] if folder.exists() else []
+
     f = tmp_path / "a.bin"
     f.write_bytes(b"x" * 5000)
     first = X.file_sha256(f)
     assert first == hashlib.sha256(b"x" * 5000).hexdigest()
-    assert not (cache / X.DIGESTS).exists()  # just written: its ctime may still move
+    assert kept() == []  # just written: its ctime may still move
     monkeypatch.setattr(X, "RACY_S", -1.0)  # as if it were older
     monkeypatch.setattr(X, "_digests", {})
     assert X.file_sha256(f) == first
-    stored = json.loads((cache / X.DIGESTS).read_text())
-    assert stored[os.path.realpath(f)][4] == first
+    [stored] = kept()
+    assert stored["path"] == os.path.realpath(f) and stored["version"][4] == first
     # another process: the digest from the file, nothing hashed
     monkeypatch.setattr(X, "_digests", {})
-    monkeypatch.setattr(X, "_stored", {})
     monkeypatch.setitem(sys.modules, "hashlib", None)
     assert X.file_sha256(f) == first
     monkeypatch.delitem(sys.modules, "hashlib")
@@ -259,8 +298,29 @@ def test_a_files_digest_is_kept_and_refused_once_the_file_changes(cache, tmp_pat
     f.write_bytes(b"y" * 5000)
     os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
     monkeypatch.setattr(X, "_digests", {})
-    monkeypatch.setattr(X, "_stored", {})
     assert X.file_sha256(f) == hashlib.sha256(b"y" * 5000).hexdigest()
+    # a kept digest under another path's name is not taken for that path's
+    other = tmp_path / "b.bin"
+    other.write_bytes(b"x" * 5000)
+    digest_file = X._digest_file(str(cache), os.path.realpath(f))
+    os.replace(digest_file, X._digest_file(str(cache), os.path.realpath(other)))
+    monkeypatch.setattr(X, "_digests", {})
+    monkeypatch.setitem(sys.modules, "hashlib", None)  # it would have to hash: it cannot
+    with pytest.raises(ImportError):
+        X.file_sha256(other)
+
+
+def test_at_most_max_digests_are_kept_the_oldest_go(cache, tmp_path, monkeypatch):
+    monkeypatch.setattr(X, "RACY_S", -1.0)
+    monkeypatch.setattr(X, "MAX_DIGESTS", 3)
+    for i in range(5):
+        f = tmp_path / f"{i}.bin"
+        f.write_bytes(bytes([i]) * 10)
+        X.file_sha256(f)
+        digest_file = X._digest_file(str(cache), os.path.realpath(f))
+        os.utime(digest_file, ns=(i * 10**9, i * 10**9))  # stored in this order
+    kept = sorted(json.loads(p.read_text())["path"] for p in (cache / X.DIGESTS).iterdir())
+    assert kept == sorted(os.path.realpath(tmp_path / f"{i}.bin") for i in (2, 3, 4))
 
 
 def test_the_short_data_hash_is_sha256():
@@ -341,26 +401,33 @@ def test_run_jsons_git_process_gives_its_stdout_and_code_and_is_killed_at_its_ti
 
 
 def test_a_scenario_name_is_read_once_a_scenario_file_every_time(tmp_path, monkeypatch):
-    """The configuration and the run's id read a shipped scenario once per process; a
-    scenario file is read again each time (it may change between runs of one process)."""
-    from orchestrator.study import api
+    """The configuration, the parameter check and the run's id read a shipped scenario once
+    per process; a scenario file is read again each time (it may change between runs of one
+    process)."""
+    from orchestrator.engine.errors import ConfigError
+    from orchestrator.study import api, core_params
     from plant_fmu.core import scenario_text
 
-    api._text_scenario.cache_clear()
+    core_params._text_scenario.cache_clear()
     calls = []
     real = scenario_text.read_scenario
     monkeypatch.setattr(scenario_text, "read_scenario",
-                        lambda spec, **k: calls.append(spec) or real(spec, **k))
-    first = api._read_scenario("scenario1")
-    assert api._read_scenario("scenario1") is first
+                        lambda spec, *a, **k: calls.append(spec) or real(spec, *a, **k))
+    first = core_params.read_scenario("scenario1")
+    assert core_params.read_scenario("scenario1") is first
     assert api._scenario_duration("scenario1") == first[3]
+    plant = type("Plant", (), {"model_identifier": "TableHumanPlantNative"})()
+    core_params.check_core_parameters({"plant": plant}, {"plant": {"scenario": "scenario1"}})
     assert calls == ["scenario1"]
+    with pytest.raises(ConfigError, match="not-shipped"):  # still refused
+        core_params.check_core_parameters({"plant": plant},
+                                          {"plant": {"scenario": "not-shipped"}})
     path = tmp_path / "mine.toml"
     path.write_text('name = "mine"\nduration = 2.0\nwaypoints = [[0.0, 0.0], [1.0, 0.1]]\n')
     assert api._scenario_duration(str(path)) == 2.0
     path.write_text('name = "mine"\nduration = 3.5\nwaypoints = [[0.0, 0.0], [1.0, 0.1]]\n')
     assert api._scenario_duration(str(path)) == 3.5
-    assert calls == ["scenario1", str(path), str(path)]
+    assert calls == ["scenario1", "not-shipped", str(path), str(path)]
 
 
 def test_the_command_line_collects_less_but_still_collects_cyclic_garbage():

@@ -25,13 +25,14 @@ import atexit
 import contextlib
 import ctypes
 import os
+import stat
 from _thread import allocate_lock  # threading.Lock, without importing threading
 from collections import deque
 
 from . import fmi2_binding, fmi3_types
 from .errors import FMUError, SystemDescriptionError
 from .lazylog import CRITICAL, DEBUG, ERROR, INFO, WARNING, Logger
-from .paths import PathAttribute, pure
+from .paths import PathAttribute, pure, real_file
 
 STATUS = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 _LEVELS = (DEBUG, WARNING, WARNING, ERROR, CRITICAL, INFO)
@@ -162,7 +163,6 @@ def host_imports_guarded():
     modules the FMU imported that the host can import itself are dropped from
     ``sys.modules`` (the slave keeps its references; the host re-imports its own).
     """
-    import importlib.machinery
     import sys
 
     path_before = list(sys.path)
@@ -179,6 +179,8 @@ def host_imports_guarded():
             sys.path[:] = [p for p in path_before if p not in added] + added
         roots = [os.path.realpath(p) for p in added]
         if roots:
+            import importlib.machinery  # only for an FMU that added to the path
+
             for name in [m for m in sys.modules if m not in modules_before]:
                 origin = getattr(sys.modules[name], "__file__", None) or ""
                 if not any(origin.startswith(r) for r in roots):
@@ -204,8 +206,8 @@ def fmi_version_of(path):
     until it changes (a batch checks its FMUs before every run).
     """
     try:
-        st = os.stat(path)
-        key = (os.path.realpath(path), st.st_size, st.st_mtime_ns)
+        real, st = real_file(path)
+        key = (real, st.st_size, st.st_mtime_ns)
     except OSError:
         key = None
     if key is not None and key in _screened:
@@ -282,15 +284,14 @@ class FMUModel:
     path = PathAttribute("file")
 
     def __init__(self, path):
-        self.file = os.path.realpath(path)
-        if not os.path.isfile(self.file):
+        try:
+            self.file, st = real_file(path)
+        except OSError:
+            st = None
+        if st is None or not stat.S_ISREG(st.st_mode):
             raise SystemDescriptionError(f"FMU {str(path)!r} not found")
         self.sha256 = file_sha256(self.file)
-        try:
-            st = os.stat(self.file)
-            root = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
-        except OSError:
-            root = None
+        root = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
         if root is None:  # the screen of an untrusted archive, before it is read
             root = _screen(self.file)
         try:
@@ -322,9 +323,8 @@ class FMUModel:
     @classmethod
     def load(cls, path):
         """The cached ``FMUModel`` of ``path`` (re-read when the file changes)."""
-        p = os.path.realpath(path)
         try:
-            st = os.stat(p)
+            p, st = real_file(path)
         except OSError:
             raise SystemDescriptionError(f"FMU {str(path)!r} not found") from None
         key = (p, st.st_size, st.st_mtime_ns)

@@ -20,7 +20,6 @@ attached to the exception as ``exc.result``.
 """
 
 import contextlib
-import functools
 import json
 import math
 import os
@@ -46,9 +45,8 @@ from ..engine.recording import (
 )
 from ..engine.records import field, record
 from ..engine.simulate import output_every
-from . import startup_cache
 from .controllers import CONTROLLERS, controller_switches
-from .core_params import check_core_parameters
+from .core_params import check_core_parameters, read_scenario
 from .errors import translate_core_errors
 from .metrics import METRIC_COLUMNS, METRIC_INPUTS, compute_metrics
 from .parameters import by_component, check_not_set_by_run
@@ -240,7 +238,11 @@ def _unlink(path):
 
 
 def _write_text(path, text):
-    """``Path(path).write_text(text)``: the locale's encoding, newlines as they are."""
+    """``Path(path).write_text(text)``: the locale's encoding, newlines as they are; into a
+    new file: an earlier run's is removed first (a rerun into the same folder wrote
+    run.json over the last one, truncated, in ~0.4 ms on ext4 here; a new one takes
+    ~0.1 ms)."""
+    _unlink(path)
     with open(path, "w") as fh:
         fh.write(text)
 
@@ -267,27 +269,8 @@ class Configured:
     config: dict = field(default_factory=dict)
 
 
-def _read_scenario(scenario):
-    """(name, description, waypoints, duration) of a scenario value
-    (``plant_fmu.core.scenario_text.read_scenario``); a name or a text is read once per
-    process (a batch host configures the same scenarios over and over, and a run's id
-    reads the one its configuration read), a file path every time."""
-    if isinstance(scenario, str) and not os.path.isfile(scenario):
-        return _text_scenario(scenario)
-    from plant_fmu.core.scenario_text import read_scenario
-
-    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)
-
-
-@functools.lru_cache(maxsize=256)
-def _text_scenario(scenario):
-    from plant_fmu.core.scenario_text import read_scenario
-
-    return read_scenario(scenario, toml_loads=startup_cache.toml_loads)  # a tuple: shared
-
-
 def _scenario_duration(scenario):
-    return _read_scenario(scenario)[3]  # its duration
+    return read_scenario(scenario)[3]  # its duration
 
 
 @translate_core_errors
@@ -304,10 +287,12 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
     ``loaded``: what the pre-flight found about the system itself is not found again."""
     from ..engine.master import check_algorithm
     from ..engine.simulate import bind_parameters, check_system, experiment_times, load_system
-    from .data import SSP_FILE as DEFAULT_SYSTEM
 
     check_algorithm(algorithm)
-    source = pure(system) if system is not None else DEFAULT_SYSTEM
+    if system is None:
+        from .data import SSP_FILE as source  # the shipped system
+    else:
+        source = pure(system)
     fmus = dict(fmus or {})
     sys_ = load_system(source, fmus, fmu_dirs) if loaded is None else loaded.copy()
     if scenario is not None and not isinstance(scenario, str):
@@ -363,11 +348,9 @@ def configure(scenario=None, controller=None, seed=None, params=None, *, system=
 def _scenario_file_text(scenario):
     """A scenario file path is read and passed inline (FMUs get no file paths); names and
     inline waypoints go as they are."""
-    from plant_fmu.core.scenario_text import read_scenario
-
     if scenario.endswith(".toml") and os.path.isfile(scenario):
         # the file's own errors name it: size, encoding, TOML
-        read_scenario(scenario, toml_loads=startup_cache.toml_loads)
+        read_scenario(scenario)
         with open(scenario, encoding="utf-8") as fh:
             return fh.read()
     return scenario
@@ -404,7 +387,7 @@ def _run_id(runner, scenario, controller, seed, params, *, system=None, fmus=Non
     from plant_fmu.core.scenario_text import scenario_toml
 
     try:
-        content = scenario_toml(*_read_scenario(scenario)) if scenario is not None else None
+        content = scenario_toml(*read_scenario(scenario)) if scenario is not None else None
     except ScenarioError:
         content = scenario  # a third-party plant's own scenario value
     parameters = resolved_parameters(controller, params, shipped_system=system is None)

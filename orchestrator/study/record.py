@@ -32,7 +32,6 @@ import functools
 import json
 import math
 import os
-import re
 import sys
 import time
 
@@ -143,17 +142,40 @@ def utc_now():
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
+_SEPARATORS = frozenset("-_.")
+
+
 def _normalised(name):
-    """A distribution name as a wheel's ``.dist-info`` folder spells it (PEP 427, 503)."""
-    return re.sub(r"[-_.]+", "_", name).lower()
+    """A distribution name as a wheel's ``.dist-info`` folder spells it (PEP 427, 503):
+    ``re.sub(r"[-_.]+", "_", name).lower()``, without compiling that pattern in every run."""
+    if not any(c in _SEPARATORS for c in name):
+        return name.lower()
+    out, run = [], False
+    for c in name:
+        if c in _SEPARATORS:
+            if not run:
+                out.append("_")
+            run = True
+        else:
+            out.append(c)
+            run = False
+    return "".join(out).lower()
 
 
 @functools.cache
 def _dist_info_versions():
     """{normalised name: version} of the ``NAME-VERSION.dist-info`` folders on sys.path,
-    the first one of a name winning, as ``importlib.metadata`` finds them."""
+    the first one of a name winning, as ``importlib.metadata`` finds them (the listing
+    kept between processes while those folders do not change:
+    ``startup_cache.dist_info_versions``)."""
+    from .startup_cache import dist_info_versions
+
+    return dist_info_versions(list(sys.path), _scan_dist_info)
+
+
+def _scan_dist_info(entries):
     found = {}
-    for entry in sys.path:
+    for entry in entries:
         try:
             names = os.listdir(entry or ".")
         except OSError:
