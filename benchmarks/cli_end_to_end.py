@@ -5,23 +5,25 @@ whole processes: wall time, CPU time and peak RSS, in alternating pairs.
                                         [--json PATH]
 
 For each FMU set (both native FMUs; both Python FMUs) the configured system (scenario1,
-VIC+IFC, seed 0) is exported once as an ``.ssp`` (``orchestrator.run(export_ssp=...)``),
-then, after one untimed warm-up of each (our bytecode compiled, the files cached), the
-pairs run back to back: ``phri-cosim run --system SSP --out DIR`` (CSV only, streamed; the
-console script as pip writes it, ``CONSOLE_SCRIPT``, the checkout by PYTHONPATH) and ``ecos
-simulate --path SSP`` (the ``ecos`` binary of PyPI ``ecospy``, which writes its CSV into its
-working directory), both to 12 s with h = 10 ms. Each
-figure is taken by ``os.wait4`` on the child: wall from start to exit, user + system CPU,
-``ru_maxrss``. The ratio of a pair is ours / Ecos's; the figure reported is the median
-over the pairs. ``--baseline CHECKOUT`` times another checkout's run of the same system
-in every round too: a before/after ratio paired in one session. Each pair also times
-``python -c pass`` and ``python -S -c pass`` of the same interpreter: what its start
-costs, and how much of it is its site-packages (which depends on how phri-cosim is
-installed there, ``install_mode``), and the interpreter importing only the standard
-library's modules that our run imports (``stdlib_imports``): the floor of any run of
-ours in this interpreter, against Ecos's whole run. ``--durations`` adds
-the peak RSS of our run against its duration (12 s and 300 s, the scenario held at its end
-after 12 s) and Ecos's at the same durations.
+VIC+IFC, seed 0) is exported once as an ``.ssp`` (``orchestrator.run(export_ssp=...)``).
+Once the ``.ssp`` is as old as a user's system file (``RACY_S``: else the extraction cache
+hashes it again every run) and after one untimed warm-up of each (our bytecode compiled,
+the files cached), the pairs run back to back: ``phri-cosim run --system SSP --out DIR``
+(CSV only, streamed; the console script as pip writes it, ``CONSOLE_SCRIPT``, the
+checkout by PYTHONPATH) and ``ecos simulate --path SSP`` (the ``ecos`` binary of PyPI
+``ecospy``, which writes its CSV into its working directory), both to 12 s with h = 10 ms.
+Each figure is taken by ``os.wait4`` on the child: wall from start to exit, user + system
+CPU, ``ru_maxrss`` and the minor page faults (GNU time's, when it is there). The ratio of
+a pair is ours / Ecos's; the figure reported is the median over the pairs.
+``--baseline CHECKOUT`` times another checkout's run of the same system in every round
+too: a before/after ratio paired in one session. Each pair also times ``python -c pass``
+and ``python -S -c pass`` of the same interpreter: what its start costs, and how much of
+it is its site-packages (which depends on how phri-cosim is installed there,
+``install_mode``), and the interpreter importing only the standard library's modules that
+our run imports (``stdlib_imports``): the floor of any run of ours in this interpreter,
+against Ecos's whole run. ``--durations`` adds the peak RSS of our run against its
+duration (12 s and 300 s, the scenario held at its end after 12 s) and Ecos's at the same
+durations.
 """
 
 import argparse
@@ -40,6 +42,7 @@ if not __package__:  # run as a script: find the checkout
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks.common import load_average, not_available, prepare_fmus  # noqa: E402
+from orchestrator.engine.extract_cache import RACY_S  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 STEP = 0.01
@@ -180,7 +183,10 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0, baseline=None):
     ecos_env = {**os.environ, "TMPDIR": str(ecos_dir)}
     base_env = _checkout_env(baseline) if baseline else None
     base_cmd = [*ours_cmd[:-1], str(Path(workdir) / "baseline")] if baseline else None
-    timed(ours_cmd, workdir, env)  # warm-up: bytecode, page cache
+    # a system file as a user has it: old enough for the extraction cache to keep its
+    # digest (a file changed in the last RACY_S seconds is hashed again by every run)
+    time.sleep(max(0.0, RACY_S + 0.5 - (time.time() - os.stat(ssp).st_ctime)))
+    timed(ours_cmd, workdir, env)  # warm-up: bytecode, page cache, the kept digest
     timed(ecos_cmd, ecos_dir, ecos_env)
     if baseline:
         timed(base_cmd, workdir, base_env)
@@ -224,17 +230,29 @@ def measure_pairs(workdir, ssp, ecos, pairs, stop=12.0, baseline=None):
 
 def stdlib_imports(ours_cmd, workdir, env):
     """The standard library's modules that one run of ``ours_cmd`` (``SCRIPT run ...``) has
-    imported when it ends, in the order it imported them: ``sys.modules`` after its
-    ``main`` (the work in the command's process, ``PHRI_COSIM_FORK=0``), less phri-cosim's
-    own packages."""
-    probe = ("import sys\nfrom orchestrator.cli import main\n"
-             f"main({ours_cmd[1:]!r})\nprint(' '.join(sys.modules))")
+    imported when it ends, in the order it imported them: those of ``sys.modules`` after
+    its ``main`` (the work in the command's process, ``PHRI_COSIM_FORK=0``) that are the
+    interpreter's own (built in, frozen, or files of its ``stdlib`` and ``platstdlib``
+    folder), not phri-cosim's, a site-package's or an FMU's."""
+    probe = f"""import sys
+from orchestrator.cli import main
+main({ours_cmd[1:]!r})
+modules = list(sys.modules.items())
+import sysconfig
+home = sysconfig.get_path("stdlib") + "/"
+own = []
+for name, module in modules:
+    spec = getattr(module, "__spec__", None)
+    origin = spec and spec.origin
+    if spec and spec.name == name and (origin in ("built-in", "frozen") or
+                                       (origin or "").startswith(home)):
+        own.append(name)
+print(" ".join(own))
+"""
     proc = subprocess.run([sys.executable, "-c", probe], cwd=workdir, capture_output=True,
                           env={**env, "PHRI_COSIM_FORK": "0"}, text=True, check=True)
-    own = ("orchestrator", "controller_fmu", "plant_fmu")
-    return [name for name in proc.stdout.split("\n")[-2].split()
-            if name.split(".")[0] not in own and name not in sys.builtin_module_names
-            and name != "__main__"]
+    return [name for name in proc.stdout.splitlines()[-1].split()
+            if name not in sys.builtin_module_names]
 
 
 def export(fmus, fmu_set, path):
