@@ -10,8 +10,9 @@ pass`` and ``python -S -c pass``, timed as whole processes), importing
 and ``orchestrator.engine.master`` with what they import), then ``orchestrator.cli.main``
 with its parts: ``configure`` (the system read, the scenario, the pre-flight check),
 ``Master.run`` (instantiation, the steps, the CSV), ``metrics_of`` and ``RunResult.write``
-(metrics.csv, run.json). Wall-clock figures (``time.perf_counter``); on a loaded machine
-compare medians of several runs. ``--baseline CHECKOUT`` runs another checkout's process
+(metrics.csv, run.json), after ``cli.collect_less`` as the console script does.
+Wall-clock figures (``time.perf_counter``); on a loaded machine compare medians of
+several runs. ``--baseline CHECKOUT`` runs another checkout's process
 after ours in every round: its phases beside ours and the paired ratio, ours / its.
 Benchmarks print figures; nothing is asserted.
 """
@@ -37,6 +38,7 @@ T = time.perf_counter
 t0 = T()
 import orchestrator.cli as cli
 t_cli = T() - t0
+getattr(cli, "collect_less", lambda: None)()  # what the console script does first
 t1 = T()
 import orchestrator.engine.master as M
 import orchestrator.study.api as api
