@@ -10,7 +10,8 @@ pass`` and ``python -S -c pass``, timed as whole processes), importing
 and ``orchestrator.engine.master`` with what they import), then ``orchestrator.cli.main``
 with its parts: ``configure`` (the system read, the scenario, the pre-flight check),
 ``Master.run`` (instantiation, the steps, the CSV), ``metrics_of`` and ``RunResult.write``
-(metrics.csv, run.json), after ``cli.collect_less`` as the console script does.
+(metrics.csv, run.json), after ``cli.collect_less`` as the console script does; and the
+time the garbage collector took in all of these (``gc.callbacks``).
 Wall-clock figures (``time.perf_counter``); on a loaded machine compare medians of
 several runs. ``--baseline CHECKOUT`` runs another checkout's process
 after ours in every round: its phases beside ours and the paired ratio, ours / its.
@@ -33,8 +34,18 @@ if not __package__:  # run as a script: find the checkout
 ROOT = Path(__file__).resolve().parent.parent
 
 CHILD = r"""
-import json, sys, time
+import gc, json, sys, time
 T = time.perf_counter
+collections = {"gc_s": 0.0, "collections": 0, "since": 0.0}
+
+def count(phase, info):  # the time the collector takes, in all the phases below
+    if phase == "start":
+        collections["since"] = T()
+    else:
+        collections["gc_s"] += T() - collections["since"]
+        collections["collections"] += 1
+
+gc.callbacks.append(count)
 t0 = T()
 import orchestrator.cli as cli
 t_cli = T() - t0
@@ -64,7 +75,8 @@ t2 = T()
 code = cli.main(sys.argv[1:])
 t_main = T() - t2
 print(json.dumps({"code": code, "cli_import_s": t_cli, "run_path_imports_s": t_imp,
-                  "main_s": t_main, "modules": len(sys.modules), **parts}))
+                  "main_s": t_main, "modules": len(sys.modules), "gc_s": collections["gc_s"],
+                  "collections": collections["collections"], **parts}))
 """
 
 
@@ -151,6 +163,8 @@ def print_phases(echo, r):
         line(f"  {k}", k)
     line("  the rest", "rest", " (flags, the study kind, --out, the summary; and imports "
          "done on the way)")
+    line("collecting garbage", "gc_s", f" in all of the above ({r['collections']:.0f} "
+         "collections)")
 
 
 def main(argv=None):

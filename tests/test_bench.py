@@ -354,6 +354,9 @@ def test_cli_phases_splits_one_run(tmp_path, native_plant_fmu, native_controller
     assert sum(r[k] for k in parts) < r["main_s"]
     assert r["modules"] > 100
     assert r["rest"] == pytest.approx(r["main_s"] - sum(r[k] for k in parts))
+    # the collector's time, counted in all the phases: a run's imports make it collect
+    assert r["collections"] >= 1 and 0 < r["gc_s"] < r["main_s"] + r["run_path_imports_s"] \
+        + r["cli_import_s"]
 
 
 def test_cli_phases_pairs_a_baseline_checkout(tmp_path, native_plant_fmu,
