@@ -40,10 +40,10 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def fork_ms(n, workdir):
-    """Median ms of forking a host that exits at once and waiting for it."""
-    import numpy  # noqa: F401  (a run's imports: the host is forked after them)
-
+    """Median ms of forking a host that exits at once and waiting for it, from a process
+    that imported what a run imports (the host is forked after them; numpy is not)."""
     import orchestrator.engine.master  # noqa: F401
+    import orchestrator.study.api  # noqa: F401
     from orchestrator.engine import watchdog
 
     times = []
