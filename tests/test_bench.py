@@ -387,3 +387,20 @@ def test_cli_phases_pairs_a_baseline_checkout(tmp_path, native_plant_fmu,
     assert r["baseline"]["main_s"] > r["main_s"] + 0.4  # its own main ran, not ours
     assert 0 < r["ratio_to_baseline"]["main_s"] < 1
     assert "ours / its, paired" in capsys.readouterr().out
+
+
+def test_run_host_times_the_fork_and_the_spool(tmp_path, native_plant_fmu, native_controller_fmu):
+    """``python -m benchmarks.run_host``: a bare host forked and reaped, one pair of
+    command-line runs with and without the host, one pair of in-process runs with and
+    without a spool (figures only, no timing asserted)."""
+    from benchmarks import run_host
+
+    out = tmp_path / "host.json"
+    assert run_host.main(["--fmus", str(Path(native_plant_fmu).parent), "--pairs", "1",
+                          "--forks", "2", "--spool-pairs", "1", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["fork_ms"] > 0 and r["pairs"] == 1 and r["spool_pairs"] == 1
+    assert r["cli_wall_s_host"] > 0 and r["cli_wall_s_in_process"] > 0
+    assert r["cli_added_ms"] == pytest.approx(
+        1e3 * (r["cli_wall_s_host"] - r["cli_wall_s_in_process"]))
+    assert r["spool_master_ms"] > 0 and r["memory_master_ms"] > 0
