@@ -276,6 +276,48 @@ def test_versions_read_from_dist_info_folders_are_importlib_metadatas(tmp_path, 
         record._dist_info_versions.cache_clear()
 
 
+def test_other_installs_are_importlib_metadatas_and_a_missing_one_does_not_import_it(
+        tmp_path, monkeypatch):
+    """A source tree's ``.egg-info`` (setuptools' develop and editable builds write one) is
+    read from its PKG-INFO, ahead of a ``.dist-info`` later on sys.path, as
+    ``importlib.metadata`` does; a distribution in a zip on sys.path is asked of
+    ``importlib.metadata``; and one that is not installed is None without importing
+    ``importlib.metadata`` (a fresh interpreter: it would cost a run 20-40 ms)."""
+    import zipfile
+    from importlib import metadata
+
+    from orchestrator.study import record
+
+    tree, later = tmp_path / "tree", tmp_path / "later"
+    (tree / "egg_pkg.egg-info").mkdir(parents=True)
+    (tree / "egg_pkg.egg-info" / "PKG-INFO").write_text(
+        "Metadata-Version: 2.1\nName: egg-pkg\nVersion: 4.5.6\n\nVersion: not this\n")
+    (later / "egg_pkg-0.1.dist-info").mkdir(parents=True)
+    (later / "egg_pkg-0.1.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: egg-pkg\nVersion: 0.1\n")
+    with zipfile.ZipFile(tmp_path / "zipped.zip", "w") as zf:
+        zf.writestr("zip_pkg-7.8.dist-info/METADATA",
+                    "Metadata-Version: 2.1\nName: zip-pkg\nVersion: 7.8\n")
+    for entry in (tmp_path / "zipped.zip", later, tree):  # tree first, then later, the zip
+        monkeypatch.syspath_prepend(str(entry))
+    record._dist_info_versions.cache_clear()
+    try:
+        assert record.dist_version("egg-pkg") == metadata.version("egg-pkg") == "4.5.6"
+        assert record.dist_version("zip-pkg") == metadata.version("zip-pkg") == "7.8"
+        assert record.dist_version("no-such-distribution-here") is None
+    finally:
+        record._dist_info_versions.cache_clear()
+    probe = ("import sys\nfrom orchestrator.study import record\n"
+             "assert record.dist_version('no-such-distribution-here') is None\n"
+             "assert record.dist_version('phri-cosim')\n"
+             "print('importlib.metadata' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT),
+                               "PHRI_COSIM_EXTRACT_CACHE": str(tmp_path / "cache")})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["False"]
+
+
 @pytest.mark.parametrize("name", ["phri-cosim", "My.Odd-Pkg", "a__b", "-a-", "_", "..x..",
                                   "zope.interface", "A-_.-B", "plain", "", "ÜBER--straße"])
 def test_a_distribution_name_is_normalised_as_the_pattern_does(name):

@@ -162,12 +162,16 @@ def _normalised(name):
     return "".join(out).lower()
 
 
+UNLISTED = "*"  # in a listing: an entry of sys.path that is not a folder (an egg, a zip)
+
+
 @functools.cache
 def _dist_info_versions():
-    """{normalised name: version} of the ``NAME-VERSION.dist-info`` folders on sys.path,
-    the first one of a name winning, as ``importlib.metadata`` finds them (the listing
-    kept between processes while those folders do not change:
-    ``startup_cache.dist_info_versions``)."""
+    """{normalised name: version} of the ``NAME-VERSION.dist-info`` and ``.egg-info``
+    folders on sys.path, the first one of a name winning, as ``importlib.metadata`` finds
+    them, and ``UNLISTED`` when an entry of sys.path is a file, whose distributions only
+    ``importlib.metadata`` can list (the listing kept between processes while those
+    folders do not change: ``startup_cache.dist_info_versions``)."""
     from .startup_cache import dist_info_versions
 
     return dist_info_versions(list(sys.path), _scan_dist_info)
@@ -178,24 +182,53 @@ def _scan_dist_info(entries):
     for entry in entries:
         try:
             names = os.listdir(entry or ".")
+        except FileNotFoundError:  # nothing there, nothing installed there
+            continue
         except OSError:
+            found[UNLISTED] = None
             continue
         for folder in names:
-            if not folder.endswith(".dist-info"):
-                continue
-            name, sep, version = folder[:-len(".dist-info")].partition("-")
-            if sep and version:
-                found.setdefault(_normalised(name), version)
+            if folder.endswith(".dist-info"):
+                name, sep, version = folder[:-len(".dist-info")].partition("-")
+                if sep and version:
+                    found.setdefault(_normalised(name), version)
+            elif folder.endswith(".egg-info"):
+                name = _normalised(folder[:-len(".egg-info")].partition("-")[0])
+                if name not in found:
+                    found[name] = _egg_info_version(os.path.join(entry or ".", folder))
     return found
+
+
+def _egg_info_version(path):
+    """The ``Version`` of an ``.egg-info`` (a folder with ``PKG-INFO``, or that file itself,
+    as setuptools writes them for a source tree), or None."""
+    try:
+        with open(os.path.join(path, "PKG-INFO") if os.path.isdir(path) else path,
+                  encoding="utf-8", errors="replace") as fh:
+            for line in fh:
+                if line.startswith("Version:"):
+                    return line.split(":", 1)[1].strip() or None
+                if not line.strip():  # the end of the headers
+                    break
+    except OSError:
+        pass
+    return None
 
 
 def dist_version(dist):
     """The installed version of distribution ``dist``, or None: read from the name of its
     ``.dist-info`` folder (a listing of sys.path, not importlib.metadata's parse of every
-    METADATA file); importlib.metadata for a distribution installed any other way."""
-    version = _dist_info_versions().get(_normalised(dist))
+    METADATA file). importlib.metadata is asked only when an entry of sys.path is a file
+    (an egg, a zip) or an ``.egg-info`` had no version: not for a distribution that is not
+    installed, which it would look for in every folder again after importing itself (about
+    20-40 ms of a run here, when an optional package is missing)."""
+    listing = _dist_info_versions()
+    name = _normalised(dist)
+    version = listing.get(name)
     if version is not None:
         return version
+    if name not in listing and UNLISTED not in listing:  # not installed
+        return None
     from importlib import metadata
 
     try:

@@ -17,13 +17,13 @@ as before, every time.
   what it is made of (``os.uname()`` but the host name, the C library's version, the
   interpreter).
 - :func:`dist_info_versions` is run.json's listing of the ``NAME-VERSION.dist-info``
-  folders on ``sys.path`` (``record.dist_version``): kept in ``.dist-info.json`` under the
-  directories it lists, each by its absolute path, device, inode and modification time
-  (which a folder made, removed or renamed in it moves: an install, an upgrade, an
-  uninstall), so a run lists the hundreds of names of ``site-packages`` only after one of
-  them changed. A listing is kept only when every directory's modification time was
-  ``RACY_S`` old when it was read (a change within the same tick of the clock could not
-  be told apart).
+  and ``.egg-info`` folders on ``sys.path`` (``record.dist_version``): kept in
+  ``.dist-info-2.json`` under the directories it lists, each by its absolute path,
+  device, inode and modification time (which a folder made, removed or renamed in it
+  moves: an install, an upgrade, an uninstall), so a run lists the hundreds of names of
+  ``site-packages`` only after one of them changed. A listing is kept only when every
+  directory's modification time was ``RACY_S`` old when it was read (a change within the
+  same tick of the clock could not be told apart).
 """
 
 import contextlib
@@ -36,7 +36,7 @@ from ..engine import extract_cache
 
 SUBDIR = ".toml"
 PLATFORM_FILE = ".platform.json"
-DIST_INFO_FILE = ".dist-info.json"
+DIST_INFO_FILE = ".dist-info-2.json"  # "-2": also names the .egg-info folders
 RACY_S = extract_cache.RACY_S
 _memo = {}  # text -> its table as JSON, this process's (a batch host configures them often)
 
