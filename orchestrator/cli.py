@@ -136,13 +136,14 @@ def main(argv=None):
 
 def run_cli():
     """The program ``phri-cosim`` (its console script, ``python -m orchestrator.cli``):
-    :func:`main`, and then the process ends without the interpreter's finalization, which
-    takes longer than the rest of a short run's ending (freeing every module and object
-    one by one, about 20 ms here): the output streams are flushed and the ``atexit``
-    functions run (logging's flush, the removal of extractions outside the extraction
-    cache), as at a normal exit, then ``os._exit``. Only when no other thread runs; else,
-    and for a ``SystemExit`` (usage errors, ``--help``), the normal exit. :func:`main`
-    itself returns, for callers in a process that goes on."""
+    :func:`collect_less`, :func:`main`, and then the process ends without the
+    interpreter's finalization, which takes longer than the rest of a short run's ending
+    (freeing every module and object one by one, about 20 ms here): the output streams
+    are flushed and the ``atexit`` functions run (logging's flush, the removal of
+    extractions outside the extraction cache), as at a normal exit, then ``os._exit``.
+    Only when no other thread runs; else, and for a ``SystemExit`` (usage errors,
+    ``--help``), the normal exit. :func:`main` itself returns, for callers in a process
+    that goes on."""
     collect_less()
     code = main()
     threading = sys.modules.get("threading")
