@@ -80,10 +80,16 @@ def _terminal_columns():
 class _Parser(argparse.ArgumentParser):
     """argparse's parser, its help formatted to the width argparse would choose, found
     without ``shutil``: argparse imports it (with ``bz2`` and ``lzma``) to check every
-    flag it adds. The verbs' sub-parsers are of this class too."""
+    flag it adds. The width is found once per parser, when it is made, not at each of
+    the formatters argparse makes (one per flag added). The verbs' sub-parsers are of
+    this class too."""
+
+    def __init__(self, *args, **kwargs):
+        self._width = _terminal_columns() - 2  # before argparse adds -h (a formatter)
+        super().__init__(*args, **kwargs)
 
     def _get_formatter(self):
-        return self.formatter_class(prog=self.prog, width=_terminal_columns() - 2)
+        return self.formatter_class(prog=self.prog, width=self._width)
 
 
 # one module of orchestrator.commands per verb, in the order of ``phri-cosim --help``
@@ -102,7 +108,14 @@ def _chosen_verb(argv):
 
 
 def make_parser(verbs=VERBS):
-    """The ``phri-cosim`` parser with the sub-parsers of ``verbs`` (default: all)."""
+    """The ``phri-cosim`` parser with the sub-parsers of ``verbs`` (default: all).
+
+    argparse's own strings (``usage:``, ``options``, the help of ``-h``) are used as
+    written, not looked up through ``gettext`` (``argparse._``, for the rest of the
+    process): every parser made looked up each of them, which imports ``locale`` and tests
+    for a catalog file per string, about 1.5 ms of a run. phri-cosim's messages are
+    English, and no catalog translates argparse's (Python ships none)."""
+    argparse._ = str
     parser = _Parser(
         prog="phri-cosim",
         description="Haptic pHRI controller and table-plus-human plant as FMI 2.0 CS FMUs, "

@@ -155,3 +155,38 @@ def test_near_misses_get_a_suggestion():
     with pytest.raises(ValueError) as info:
         load_scenario("zzz")
     assert "did you mean" not in str(info.value)
+
+
+def test_the_help_is_argparses_own_at_the_terminals_width(monkeypatch):
+    """``phri-cosim run --help`` is the text argparse's own formatter writes (gettext's
+    lookup of argparse's strings, shutil's terminal width) although the parser looks up
+    neither: argparse's strings as written, the width found once when the parser is made
+    (a resize after that does not change it)."""
+    import argparse
+    import gettext
+
+    from orchestrator import cli
+
+    def helps(columns):
+        monkeypatch.setenv("COLUMNS", str(columns))
+        parser = cli.make_parser(("run",))
+        run = next(a for a in parser._actions
+                   if isinstance(a, argparse._SubParsersAction)).choices["run"]
+        return parser, run
+
+    parser, run = helps(61)
+    assert argparse._ is str
+    ours = run.format_help(), parser.format_help()
+    monkeypatch.setenv("COLUMNS", "200")  # after the parser is made: its width stays
+    assert (run.format_help(), parser.format_help()) == ours
+    monkeypatch.setattr(argparse, "_", gettext.gettext)
+    plain_parser, plain_run = helps(61)
+    monkeypatch.setattr(argparse, "_", gettext.gettext)  # make_parser set it again
+    for p in (plain_parser, plain_run):  # argparse's formatter: the width from shutil
+        p._get_formatter = argparse.ArgumentParser._get_formatter.__get__(p)
+    monkeypatch.setenv("COLUMNS", "61")
+    assert (plain_run.format_help(), plain_parser.format_help()) == ours
+    assert ours[0].startswith("usage: phri-cosim run ") and "\noptions:\n" in ours[0]
+    assert max(map(len, ours[0].splitlines())) <= 59
+    monkeypatch.setenv("COLUMNS", "120")
+    assert max(map(len, helps(120)[1].format_help().splitlines())) > 61  # the width is used

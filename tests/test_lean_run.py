@@ -133,7 +133,9 @@ DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "cs
                 # finder imports these at the interpreter's start, hence the probe's -S
                 "pathlib", "urllib.parse", "ipaddress", "fnmatch", "importlib.util",
                 # the interfaces decided without the Model Exchange stepping (interfaces.py)
-                "orchestrator.engine.model_exchange")
+                "orchestrator.engine.model_exchange",
+                # argparse's strings not looked up through gettext (cli.make_parser)
+                "locale")
 
 PROBE = """
 import json, sys
