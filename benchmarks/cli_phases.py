@@ -10,7 +10,7 @@ pass`` and ``python -S -c pass``, timed as whole processes), importing
 and ``orchestrator.engine.master`` with what they import), then ``orchestrator.cli.main``
 with its parts: ``configure`` (the system read, the scenario, the pre-flight check),
 ``Master.run`` (instantiation, the steps, the CSV), ``metrics_of`` and ``RunResult.write``
-(metrics.csv, run.json), after ``cli.collect_less`` as the console script does; and the
+(metrics.csv, run.json), after ``cli.as_program`` as the console script does; and the
 time the garbage collector took in all of these (``gc.callbacks``).
 Wall-clock figures (``time.perf_counter``); on a loaded machine compare medians of
 several runs. ``--baseline CHECKOUT`` runs another checkout's process
@@ -49,7 +49,7 @@ gc.callbacks.append(count)
 t0 = T()
 import orchestrator.cli as cli
 t_cli = T() - t0
-getattr(cli, "collect_less", lambda: None)()  # what the console script does first
+getattr(cli, "as_program", lambda: None)()  # what the console script does first
 t1 = T()
 import orchestrator.engine.master as M
 import orchestrator.study.api as api

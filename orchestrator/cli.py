@@ -108,14 +108,7 @@ def _chosen_verb(argv):
 
 
 def make_parser(verbs=VERBS):
-    """The ``phri-cosim`` parser with the sub-parsers of ``verbs`` (default: all).
-
-    argparse's own strings (``usage:``, ``options``, the help of ``-h``) are used as
-    written, not looked up through ``gettext`` (``argparse._``, for the rest of the
-    process): every parser made looked up each of them, which imports ``locale`` and tests
-    for a catalog file per string, about 1.5 ms of a run. phri-cosim's messages are
-    English, and no catalog translates argparse's (Python ships none)."""
-    argparse._ = str
+    """The ``phri-cosim`` parser with the sub-parsers of ``verbs`` (default: all)."""
     parser = _Parser(
         prog="phri-cosim",
         description="Haptic pHRI controller and table-plus-human plant as FMI 2.0 CS FMUs, "
@@ -149,7 +142,7 @@ def main(argv=None):
 
 def run_cli():
     """The program ``phri-cosim`` (its console script, ``python -m orchestrator.cli``):
-    :func:`collect_less`, :func:`main`, and then the process ends without the
+    :func:`as_program`, :func:`main`, and then the process ends without the
     interpreter's finalization, which takes longer than the rest of a short run's ending
     (freeing every module and object one by one, about 20 ms here): the output streams
     are flushed and the ``atexit`` functions run (logging's flush, the removal of
@@ -157,7 +150,7 @@ def run_cli():
     Only when no other thread runs; else, and for a ``SystemExit`` (usage errors,
     ``--help``), the normal exit. :func:`main` itself returns, for callers in a process
     that goes on."""
-    collect_less()
+    as_program()
     code = main()
     threading = sys.modules.get("threading")
     if threading is not None and threading.active_count() > 1:
@@ -173,15 +166,23 @@ def run_cli():
     os._exit(code if isinstance(code, int) and 0 <= code < 256 else EXIT_INTERNAL)
 
 
-def collect_less():
-    """The garbage collection of the command's process, for a program whose objects are
-    mostly its modules': those imported so far are left out of collections
-    (``gc.freeze``), and young objects are collected after ``YOUNG_OBJECTS`` allocations
-    instead of 700. A run's imports made the collector walk the same long-lived objects
-    some twenty times, about 5 ms of a native run, and find no garbage; cyclic garbage is
-    still collected."""
+def as_program():
+    """What the program ``phri-cosim`` sets in its own process before :func:`main` (which
+    changes neither, for callers in a process of their own):
+
+    - its garbage collection, for a program whose objects are mostly its modules': those
+      imported so far are left out of collections (``gc.freeze``), and young objects are
+      collected after ``YOUNG_OBJECTS`` allocations instead of 700. A run's imports made
+      the collector walk the same long-lived objects some twenty times, about 5 ms of a
+      native run, and find no garbage; cyclic garbage is still collected;
+    - argparse's own strings (``usage:``, ``options``, the help of ``-h``) used as
+      written, not looked up through ``gettext`` (``argparse._``): each parser made looked
+      up each of them, which imports ``locale`` and tests for a catalog file per string,
+      about 1.5 ms of a run. phri-cosim's messages are English, and no catalog
+      translates argparse's (Python ships none)."""
     gc.freeze()
     gc.set_threshold(YOUNG_OBJECTS, *gc.get_threshold()[1:])
+    argparse._ = str
 
 
 def _outcome(args):

@@ -159,13 +159,15 @@ def test_near_misses_get_a_suggestion():
 
 def test_the_help_is_argparses_own_at_the_terminals_width(monkeypatch):
     """``phri-cosim run --help`` is the text argparse's own formatter writes (gettext's
-    lookup of argparse's strings, shutil's terminal width) although the parser looks up
-    neither: argparse's strings as written, the width found once when the parser is made
-    (a resize after that does not change it)."""
+    lookup of argparse's strings, shutil's terminal width) although the program looks up
+    neither: argparse's strings as written (``cli.as_program``), the width found once when
+    the parser is made (a resize after that does not change it)."""
     import argparse
     import gettext
 
     from orchestrator import cli
+
+    monkeypatch.setattr(argparse, "_", str)  # what cli.as_program sets in phri-cosim
 
     def helps(columns):
         monkeypatch.setenv("COLUMNS", str(columns))
@@ -181,7 +183,6 @@ def test_the_help_is_argparses_own_at_the_terminals_width(monkeypatch):
     assert (run.format_help(), parser.format_help()) == ours
     monkeypatch.setattr(argparse, "_", gettext.gettext)
     plain_parser, plain_run = helps(61)
-    monkeypatch.setattr(argparse, "_", gettext.gettext)  # make_parser set it again
     for p in (plain_parser, plain_run):  # argparse's formatter: the width from shutil
         p._get_formatter = argparse.ArgumentParser._get_formatter.__get__(p)
     monkeypatch.setenv("COLUMNS", "61")

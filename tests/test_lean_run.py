@@ -134,13 +134,14 @@ DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "cs
                 "pathlib", "urllib.parse", "ipaddress", "fnmatch", "importlib.util",
                 # the interfaces decided without the Model Exchange stepping (interfaces.py)
                 "orchestrator.engine.model_exchange",
-                # argparse's strings not looked up through gettext (cli.make_parser)
+                # argparse's strings not looked up through gettext (cli.as_program)
                 "locale")
 
 PROBE = """
 import json, sys
 before = set(sys.modules)  # the interpreter's and site's (and a coverage hook's)
-from orchestrator.cli import main
+from orchestrator.cli import as_program, main
+as_program()  # as the console script does
 code = main(sys.argv[1:])
 added = set(sys.modules) - before
 top = {m.split(".")[0] for m in sys.modules}

@@ -431,7 +431,7 @@ def test_a_scenario_name_is_read_once_a_scenario_file_every_time(tmp_path, monke
 
 
 def test_the_command_line_collects_less_but_still_collects_cyclic_garbage():
-    """``cli.collect_less`` (what ``phri-cosim`` does first): the objects made so far are
+    """``cli.as_program`` (what ``phri-cosim`` does first): the objects made so far are
     left out of collections and young objects are collected every ``YOUNG_OBJECTS``
     allocations, with the collector still on: a reference cycle dropped afterwards is
     freed by an automatic collection once that many objects were allocated. In a fresh
@@ -439,7 +439,7 @@ def test_the_command_line_collects_less_but_still_collects_cyclic_garbage():
     probe = """
 import gc, sys, weakref
 from orchestrator import cli
-cli.collect_less()
+cli.as_program()
 assert gc.isenabled() and gc.get_freeze_count() > 1000, gc.get_freeze_count()
 assert gc.get_threshold()[0] == cli.YOUNG_OBJECTS > 700
 class Node:
