@@ -52,6 +52,10 @@ DIGESTS = ".digests"  # the files' digests kept between processes, a file each (
 MAX_DIGESTS = 256
 RACY_S = 2.0  # a file changed this recently may change again within its ctime's tick
 
+KEPT = ".kept"  # what a run derives from an entry's files (keep, kept), a file each
+MAX_KEPT = 256
+MAX_KEPT_BYTES = 64 * 2**20
+
 _digests = {}  # (path, size, mtime_ns, inode) -> SHA-256 hex, this process's
 _checked = {}  # entry folder -> the manifest checked once in this process
 _member_names = {}  # entry folder -> its archive's member names (a checked manifest's)
@@ -111,23 +115,75 @@ def _stored_digest(base, real):
 def _store_digest(base, real, value):
     """Keep ``real``'s digest (``value``: [size, mtime_ns, inode, ctime_ns, digest]); the
     oldest go beyond ``MAX_DIGESTS``."""
-    folder = private_folder(os.path.join(base, DIGESTS))
-    if folder is None or not write_file(_digest_file(base, real),
-                                        json.dumps({"path": real, "version": value})):
+    if private_folder(os.path.join(base, DIGESTS)) is not None:
+        _write_bounded(_digest_file(base, real), json.dumps({"path": real, "version": value}),
+                       MAX_DIGESTS)
+
+
+def _write_bounded(path, text, most):
+    """:func:`write_file` of ``path``, in a folder of at most ``most`` ``.json`` files: the
+    oldest (by modification time) go beyond it."""
+    if not write_file(path, text):
         return
+    folder = os.path.dirname(path)
     try:
         names = [n for n in os.listdir(folder) if n.endswith(".json")]
     except OSError:
         return
-    if len(names) <= MAX_DIGESTS:
+    if len(names) <= most:
         return
     aged = []
     for name in names:
         with contextlib.suppress(OSError):
             aged.append((os.stat(os.path.join(folder, name)).st_mtime_ns, name))
-    for _, name in sorted(aged)[:max(0, len(aged) - MAX_DIGESTS)]:
+    for _, name in sorted(aged)[:max(0, len(aged) - most)]:
         with contextlib.suppress(OSError):
             os.unlink(os.path.join(folder, name))
+
+
+def _kept_file(base, kind, sha256):
+    return os.path.join(base, KEPT, f"{kind}-{sha256}.json")
+
+
+def kept(kind, sha256, version):
+    """The data :func:`keep` kept as ``kind`` for the archive of SHA-256 ``sha256`` and
+    this ``version`` of the code that derived it, or None: no such data, another version,
+    a file that is not whole JSON of that form or larger than ``MAX_KEPT_BYTES`` (then it
+    is derived again), or no entry of that archive that matches its manifest (only data
+    derived from a checked entry is used)."""
+    base = root()
+    if version is None or base is None or existing(sha256) is None:
+        return None
+    try:
+        with open(_kept_file(base, kind, sha256), "rb") as fh:
+            if os.fstat(fh.fileno()).st_size > MAX_KEPT_BYTES:
+                return None
+            found = json.loads(fh.read())
+    except (OSError, ValueError):
+        return None
+    if (isinstance(found, dict) and found.get("kind") == kind
+            and found.get("sha256") == sha256 and found.get("version") == version):
+        return found.get("data")
+    return None
+
+
+def keep(kind, sha256, version, data):
+    """Keep ``data`` (JSON: what ``version`` of some code derived from the files of the
+    entry of the archive of SHA-256 ``sha256``) for :func:`kept`, when that entry exists
+    and matches its manifest; at most ``MAX_KEPT`` are kept (the oldest go) and none over
+    ``MAX_KEPT_BYTES``. True if it was kept."""
+    base = root()
+    if version is None or base is None or existing(sha256) is None:
+        return False
+    try:
+        text = json.dumps({"kind": kind, "sha256": sha256, "version": version, "data": data},
+                          separators=(",", ":"))
+    except (TypeError, ValueError):
+        return False
+    if len(text) > MAX_KEPT_BYTES or private_folder(os.path.join(base, KEPT)) is None:
+        return False
+    _write_bounded(_kept_file(base, kind, sha256), text, MAX_KEPT)
+    return True
 
 
 def write_file(path, text):

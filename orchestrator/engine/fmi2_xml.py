@@ -14,7 +14,14 @@ not read here either. Malformed input raises ``ValueError`` (the caller names th
 fmpy itself imports numpy and lxml; ``tests/test_fmi2_binding.py`` compares the two
 readers attribute by attribute over every FMI 2.0 FMU the tests build.
 FMI 3.0 FMUs are read by fmpy (``FMUModel``).
+
+:func:`to_data` and :func:`from_data` turn a :class:`Description` into plain data (JSON:
+lists, strings, numbers) and back, the same records with the same attributes, values,
+types and references: the form a run keeps between processes (``fmu``, in the extraction
+cache), valid while :func:`kept_version` is the same.
 """
+
+import os
 
 
 class _Record:
@@ -322,3 +329,163 @@ def _variable(element, types):
             raise ValueError(f'Variable "{sv.name}" has an illegal combination of causality='
                              f'"{sv.causality}" and variability="{sv.variability}".') from None
     return sv
+
+
+# -- the kept form ---------------------------------------------------------------------------
+
+FORMAT = 2  # of to_data's data
+_CLASSES = (Description, Category, DefaultExperiment, ModelExchange, CoSimulation,
+            SourceFileSet, BuildConfiguration, Item, SimpleType, DisplayUnit, BaseUnit, Unit,
+            VariableAlias, ModelVariable, Unknown)
+_CODES = {cls: code for code, cls in enumerate(_CLASSES)}
+_KEYS = tuple(tuple(cls.DEFAULTS) for cls in _CLASSES)
+_PYTHON_TYPES = {t.__name__: t for t in (float, int, bool, str)}  # ModelVariable._python_type
+_SCALARS = (type(None), bool, int, float, str)
+
+
+def _sources_version():
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        return [FORMAT, *([path, st.st_size, st.st_mtime_ns] for path in (
+            os.path.join(here, "fmi2_xml.py"), os.path.join(here, "untrusted_xml.py"))
+            for st in (os.stat(path),))]
+    except OSError:
+        return None
+
+
+KEPT_VERSION = _sources_version()
+"""What :func:`to_data`'s data is valid for: its ``FORMAT`` and the source files that
+derive a :class:`Description` from a modelDescription.xml (this module and
+``untrusted_xml``, which builds the tree it reads), each by its path, size and modification
+time in nanoseconds, as they were when this module was imported: what Python's own
+bytecode cache compares (by size and whole seconds), so a kept form is stale whenever that
+bytecode is. None where a source cannot be found (then nothing is kept)."""
+
+
+def _is_default(value, default):
+    """Whether ``value`` is the attribute's ``default`` exactly (a list never is: each
+    record has its own; a float by its ``repr``: ``-0.0`` is not ``0.0``)."""
+    t = type(value)
+    if t is not type(default) or t is list:
+        return False
+    return repr(value) == repr(default) if t is float else value == default
+
+
+def to_data(md):
+    """The :class:`Description` ``md`` as plain data for :func:`from_data`:
+    ``[shapes, records]``, its records in a list (``md`` first), each ``[shape, values]``.
+    A shape is ``[class, positions, references, constants]``: the class's index in
+    ``_CLASSES``; the positions (in its ``DEFAULTS``) of the attributes whose values the
+    record lists (those that are not the default, and every list); ``[i, kind]`` for a
+    listed value that refers to records by their indices (``r``: one, ``R``: a list of
+    them); and ``[position, kind, value]`` for a value the records of that shape share
+    that is no JSON (``t``: a tuple, as a list; ``p``: a Python type, by its name).
+    ``TypeError`` for anything these records do not hold."""
+    if type(md) is not Description:
+        raise TypeError("fmi2_xml.to_data: not a Description")
+    order, index, shapes, shape_index, records = [md], {id(md): 0}, [], {}, []
+
+    def ref(obj):
+        if type(obj) not in _CODES:
+            raise TypeError(f"fmi2_xml.to_data: {type(obj).__name__} is no record of this module")
+        i = index.get(id(obj))
+        if i is None:
+            i = index[id(obj)] = len(order)
+            order.append(obj)
+        return i
+
+    for obj in order:  # grows while it is walked
+        code = _CODES[type(obj)]  # every one in order is a record (ref)
+        attrs, defaults = obj.__dict__, _CLASSES[code].DEFAULTS
+        if tuple(attrs) != _KEYS[code]:
+            raise TypeError(f"fmi2_xml.to_data: {obj!r} has attributes other than its DEFAULTS")
+        positions, refs, constants, values = [], [], [], []
+        for position, (key, value) in enumerate(attrs.items()):
+            if _is_default(value, defaults[key]):
+                continue
+            t = type(value)
+            if t is tuple and all(type(v) in _SCALARS for v in value):
+                constants.append([position, "t", list(value)])
+                continue
+            if t is type and _PYTHON_TYPES.get(value.__name__) is value:
+                constants.append([position, "p", value.__name__])
+                continue
+            if t is list:
+                if value and all(type(v) in _CODES for v in value):
+                    refs.append([len(values), "R"])
+                    value = [ref(v) for v in value]
+                elif all(type(v) in _SCALARS for v in value):
+                    value = list(value)
+                else:
+                    raise TypeError(f"fmi2_xml.to_data: {obj!r}: a list of {value!r}")
+            elif t in _CODES:
+                refs.append([len(values), "r"])
+                value = ref(value)
+            elif t not in _SCALARS:
+                raise TypeError(f"fmi2_xml.to_data: {obj!r} holds a {t.__name__}")
+            positions.append(position)
+            values.append(value)
+        shape = [code, positions, refs, constants]
+        key = repr(shape)
+        i = shape_index.get(key)
+        if i is None:
+            i = shape_index[key] = len(shapes)
+            shapes.append(shape)
+        records.append([i, values])
+    return [shapes, records]
+
+
+def _shape(shape):
+    """(class, its attributes but those the records list, the names they list, the
+    references) of a shape of :func:`to_data`; ``ValueError`` for one not of its form."""
+    code, positions, refs, constants = shape
+    if type(code) is not int or not 0 <= code < len(_CLASSES):
+        raise ValueError("fmi2_xml.from_data: a shape not of to_data's form")
+    cls, keys = _CLASSES[code], _KEYS[code]
+    base = cls.DEFAULTS.copy()
+    for position, kind, value in constants:
+        if kind == "t" and type(value) is list and all(type(v) in _SCALARS for v in value):
+            base[keys[position]] = tuple(value)
+        elif kind == "p" and value in _PYTHON_TYPES:
+            base[keys[position]] = _PYTHON_TYPES[value]
+        else:
+            raise ValueError("fmi2_xml.from_data: a constant not of to_data's form")
+    if not all(type(p) is int and 0 <= p < len(keys) for p in positions):
+        raise ValueError("fmi2_xml.from_data: a position not of to_data's form")
+    names = [keys[p] for p in positions]
+    if not set(cls._LISTS) <= set(names) or not all(
+            type(i) is int and 0 <= i < len(names) and kind in ("r", "R") for i, kind in refs):
+        raise ValueError("fmi2_xml.from_data: a shape not of to_data's form")
+    return cls, base, names, refs
+
+
+def from_data(data):
+    """The :class:`Description` :func:`to_data` gave ``data`` of: new records, equal to
+    those it was made of. ``ValueError`` (or ``TypeError``, ``IndexError``) for data not
+    of that form."""
+    shapes, records = data
+    if type(shapes) is not list or type(records) is not list or not records:
+        raise ValueError("fmi2_xml.from_data: no records")
+    shapes = [_shape(shape) for shape in shapes]
+    n = len(records)
+    new = object.__new__
+    if not all(type(r) is list and type(r[0]) is int and r[0] >= 0 for r in records):
+        raise ValueError("fmi2_xml.from_data: a record not of to_data's form")
+    objs = [new(shapes[record[0]][0]) for record in records]
+    if type(objs[0]) is not Description or Description in {type(o) for o in objs[1:]}:
+        raise ValueError("fmi2_xml.from_data: not one Description first")
+    for obj, (shape, values) in zip(objs, records, strict=True):
+        _, base, names, refs = shapes[shape]
+        for i, kind in refs:
+            value = values[i]
+            if kind == "r" and type(value) is int and 0 < value < n:
+                values[i] = objs[value]
+            elif kind == "R" and type(value) is list and all(
+                    type(j) is int and 0 < j < n for j in value):
+                values[i] = [objs[j] for j in value]
+            else:
+                raise ValueError("fmi2_xml.from_data: a reference not of to_data's form")
+        attrs = base.copy()  # its lists are the records' own (a shape lists them all)
+        attrs.update(zip(names, values, strict=True))
+        obj.__dict__ = attrs
+    return objs[0]

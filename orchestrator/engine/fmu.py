@@ -50,7 +50,7 @@ _extract_root = None
 _extracted = {}  # sha256 -> directory
 _models = {}  # (path, size, mtime_ns) -> FMUModel
 _screened = {}  # (path, size, mtime_ns) -> fmiVersion of an FMU that passed the screen
-_parsed = {}  # the same key -> its parsed modelDescription.xml, until an FMUModel takes it
+_parsed = {}  # the same key -> what _look found, until an FMUModel takes it
 
 
 def _remove_at_exit(path):
@@ -203,7 +203,8 @@ def fmi_version_of(path):
     well-formed XML without DTD entities or external references (``untrusted_xml.parse_xml_bytes``,
     defusedxml). Only then does fmpy (lxml) parse it. Any failure is a
     ``SystemDescriptionError`` naming the FMU. A file that passed is not screened again
-    until it changes (a batch checks its FMUs before every run).
+    until it changes (a batch checks its FMUs before every run), nor is one whose bytes
+    have an entry in the extraction cache with the description kept from it (:func:`_look`).
     """
     try:
         real, st = real_file(path)
@@ -212,51 +213,92 @@ def fmi_version_of(path):
         key = None
     if key is not None and key in _screened:
         return _screened[key]
-    root = _screen(path)
-    version = root.get("fmiVersion")
+    found = _look(path)
+    md, root, _ = found
+    version = md.fmiVersion if md is not None else root.get("fmiVersion")
     if key is not None:
         _screened[key] = version
-        _parsed[key] = root  # for the FMUModel read next (the pre-flight check's)
+        _parsed[key] = found  # for the FMUModel read next (the pre-flight check's)
         while len(_parsed) > 8:
             _parsed.pop(next(iter(_parsed)))
     return version
+
+
+KEPT_KIND = "fmi2-description"  # the extraction cache's name of a kept Description
+
+
+def _look(path):
+    """``(md, None, None)``: the ``fmi2_xml.Description`` kept for the FMU ``path``'s bytes
+    (:func:`_kept_description`); else ``(None, root, data)``: its modelDescription.xml
+    parsed after the screen, and its bytes (:func:`_screen_data`)."""
+    md = _kept_description(path)
+    if md is not None:
+        return md, None, None
+    return (None, *_screen_data(path))
+
+
+def _kept_description(path):
+    """The ``fmi2_xml.Description`` derived from the modelDescription.xml of the entry of
+    the FMU ``path``'s bytes in the extraction cache (of the same SHA-256: the archive
+    passed ``archive.check_archive`` and its modelDescription.xml the screen when the entry
+    and the description were made), by this version of the reader
+    (``fmi2_xml.KEPT_VERSION``), or None: no such entry or no such description, or one
+    that is not whole (it is derived again)."""
+    from . import extract_cache, fmi2_xml
+
+    try:
+        data = extract_cache.kept(KEPT_KIND, file_sha256(path), fmi2_xml.KEPT_VERSION)
+    except OSError:
+        return None
+    if data is None:
+        return None
+    try:
+        return fmi2_xml.from_data(data)
+    except (ValueError, TypeError, IndexError, KeyError):  # not of its form: derived again
+        return None
 
 
 def _screen(path):
     """The parsed modelDescription.xml of the FMU ``path``, after the screen of
     :func:`fmi_version_of`; from the extraction cache's entry of the same bytes when there
     is one (they passed ``archive.check_archive`` when it was made)."""
+    return _screen_data(path)[0]
+
+
+def _screen_data(path):
+    """:func:`_screen`'s tree and the bytes it was parsed from."""
     from . import untrusted_xml
 
     name = os.path.basename(pure(path))  # Path(path).name
-    cached = _screen_cached(path, name)
-    if cached is not None:
-        return cached
-    import zipfile
+    data = _screen_cached(path, name)
+    if data is None:
+        import zipfile
 
-    from . import archive
+        from . import archive
 
-    try:
-        zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError) as exc:
-        raise SystemDescriptionError(f"FMU {name}: not a readable FMU ({exc})") from None
-    with zf:
-        archive.check_archive(zf, path)
         try:
-            info = zf.getinfo("modelDescription.xml")
-        except KeyError:
-            raise SystemDescriptionError(f"FMU {name}: no modelDescription.xml") from None
-        if info.file_size > untrusted_xml.MAX_XML_BYTES:
-            raise SystemDescriptionError(
-                f"FMU {name}: modelDescription.xml is {info.file_size} bytes, more than the "
-                f"limit of {untrusted_xml.MAX_XML_BYTES}")
-        data = archive.read_member(zf, info, path)
-    return untrusted_xml.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
+            zf = zipfile.ZipFile(path)
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError,
+                EOFError) as exc:
+            raise SystemDescriptionError(f"FMU {name}: not a readable FMU ({exc})") from None
+        with zf:
+            archive.check_archive(zf, path)
+            try:
+                info = zf.getinfo("modelDescription.xml")
+            except KeyError:
+                raise SystemDescriptionError(f"FMU {name}: no modelDescription.xml") from None
+            if info.file_size > untrusted_xml.MAX_XML_BYTES:
+                raise SystemDescriptionError(
+                    f"FMU {name}: modelDescription.xml is {info.file_size} bytes, more than "
+                    f"the limit of {untrusted_xml.MAX_XML_BYTES}")
+            data = archive.read_member(zf, info, path)
+    return untrusted_xml.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml"), data
 
 
 def _screen_cached(path, name):
-    """:func:`_screen` from the extraction cache, or None (no entry of these bytes, or one
-    whose manifest does not list the archive's member names)."""
+    """The bytes of the modelDescription.xml of the FMU ``path`` from the extraction
+    cache's entry of its bytes, or None (no entry of these bytes, or one whose manifest
+    does not list the archive's member names)."""
     from . import extract_cache, untrusted_xml
 
     try:
@@ -274,7 +316,7 @@ def _screen_cached(path, name):
         raise SystemDescriptionError(
             f"FMU {name}: modelDescription.xml is {os.path.getsize(fh.name)} bytes, more "
             f"than the limit of {untrusted_xml.MAX_XML_BYTES}")
-    return untrusted_xml.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
+    return data
 
 
 class FMUModel:
@@ -291,22 +333,28 @@ class FMUModel:
         if st is None or not stat.S_ISREG(st.st_mode):
             raise SystemDescriptionError(f"FMU {str(path)!r} not found")
         self.sha256 = file_sha256(self.file)
-        root = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
-        if root is None:  # the screen of an untrusted archive, before it is read
-            root = _screen(self.file)
-        try:
+        found = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
+        # the screen of an untrusted archive, before it is read, or what is kept of it
+        md, root, data = found if found is not None else _look(self.file)
+        self._to_keep = None
+        if md is not None:
+            self.md = md
+        else:
+            try:
+                if root.get("fmiVersion") == "2.0":
+                    from . import fmi2_xml
+
+                    self.md = fmi2_xml.read(root)
+                else:  # FMI 3.0 (and what the pre-flight refuses): fmpy's reader
+                    from fmpy import read_model_description
+
+                    self.md = read_model_description(self.file, validate=False)
+            except Exception as exc:  # both readers raise plain Exceptions for malformed FMUs
+                raise SystemDescriptionError(
+                    f"FMU {os.path.basename(self.file)}: cannot read modelDescription.xml "
+                    f"({exc})") from None
             if root.get("fmiVersion") == "2.0":
-                from . import fmi2_xml
-
-                self.md = fmi2_xml.read(root)
-            else:  # FMI 3.0 (and what the pre-flight refuses): fmpy's reader
-                from fmpy import read_model_description
-
-                self.md = read_model_description(self.file, validate=False)
-        except Exception as exc:  # both readers raise plain Exceptions for malformed FMUs
-            raise SystemDescriptionError(
-                f"FMU {os.path.basename(self.file)}: cannot read modelDescription.xml ({exc})"
-            ) from None
+                self._prepare_keep(root, data)
         # FMI 3.0: Float64 is Real ... (engine/fmi3_types.py); {name: FMI 3.0 type}
         self.fmi3_types = (fmi3_types.normalise(self.md) if self.md.fmiVersion == "3.0"
                            else {})
@@ -319,6 +367,41 @@ class FMUModel:
         self.model_identifier = (cs.modelIdentifier if cs is not None
                                  else me.modelIdentifier if me is not None else None)
         self._unzipdir = None
+
+    def _prepare_keep(self, root, data):
+        """Make the kept form of ``self.md`` (read from ``root``, parsed from ``data``) and
+        keep it in the extraction cache (:meth:`_keep`) when there is a cache, ``root`` is
+        ``untrusted_xml``'s tree (``fmi2_xml.KEPT_VERSION`` names its source) and the
+        reader's sources are known."""
+        from . import extract_cache, fmi2_xml, untrusted_xml
+
+        if (fmi2_xml.KEPT_VERSION is None or type(root) is not untrusted_xml.Element
+                or extract_cache.root() is None):
+            return
+        try:
+            self._to_keep = (data, fmi2_xml.to_data(self.md))
+        except TypeError:  # not held by these records exactly: parsed every time
+            return
+        self._keep()
+
+    def _keep(self):
+        """Keep the description made by :meth:`_prepare_keep` once the extraction cache
+        holds an entry of this FMU's bytes (now, or when :attr:`unzipdir` makes it) whose
+        modelDescription.xml has the bytes it was derived from."""
+        from . import extract_cache, fmi2_xml, untrusted_xml
+
+        entry = extract_cache.existing(self.sha256)
+        if entry is None:
+            return
+        data, kept = self._to_keep
+        self._to_keep = None
+        try:
+            with open(os.path.join(entry, "modelDescription.xml"), "rb") as fh:
+                same = fh.read(untrusted_xml.MAX_XML_BYTES + 1) == data
+        except OSError:
+            return
+        if same:
+            extract_cache.keep(KEPT_KIND, self.sha256, fmi2_xml.KEPT_VERSION, kept)
 
     @classmethod
     def load(cls, path):
@@ -352,6 +435,8 @@ class FMUModel:
     def unzipdir(self):
         if self._unzipdir is None:
             self._unzipdir = _extract_dir(self.sha256, self.file)
+            if self._to_keep is not None:  # the extraction cache's entry is made by now
+                self._keep()
         return self._unzipdir
 
     def variable(self, name):
