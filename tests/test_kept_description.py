@@ -177,20 +177,29 @@ def test_data_not_of_the_kept_form_is_refused(bad):
         fmi2_xml.from_data(bad)
 
 
-def test_a_change_of_the_readers_sources_is_a_new_version(tmp_path, monkeypatch):
+def test_a_change_of_the_readers_sources_is_a_new_version(tmp_path):
     here = Path(fmi2_xml.__file__).parent
+    expected = [fmi2_xml.FORMAT, *(
+        [str(here / name), os.stat(here / name).st_size, os.stat(here / name).st_mtime_ns]
+        for name in ("fmi2_xml.py", "untrusted_xml.py"))]
+    assert expected == fmi2_xml.KEPT_VERSION
     for name in ("fmi2_xml.py", "untrusted_xml.py"):
         shutil.copy(here / name, tmp_path / name)
-    monkeypatch.setattr(fmi2_xml, "__file__", str(tmp_path / "fmi2_xml.py"))
-    first = fmi2_xml._sources_version()
-    assert first[0] == fmi2_xml.FORMAT and first == fmi2_xml._sources_version()
+
+    def version():
+        return X.code_version(fmi2_xml.FORMAT, str(tmp_path / "fmi2_xml.py"), "untrusted_xml.py")
+
+    first = version()
+    assert first[0] == fmi2_xml.FORMAT and first == version()
     for name in ("untrusted_xml.py", "fmi2_xml.py"):
         st = os.stat(tmp_path / name)
         os.utime(tmp_path / name, ns=(st.st_atime_ns, st.st_mtime_ns + 1))
-        assert fmi2_xml._sources_version() != first
-        first = fmi2_xml._sources_version()
+        assert version() != first
+        first = version()
+    (tmp_path / "fmi2_xml.py").write_text("# another reader\n")
+    assert version() != first
     (tmp_path / "untrusted_xml.py").unlink()
-    assert fmi2_xml._sources_version() is None  # then nothing is kept
+    assert version() is None  # then nothing is kept
 
 
 def _new_process(monkeypatch):

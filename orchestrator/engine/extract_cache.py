@@ -141,6 +141,25 @@ def _write_bounded(path, text, most):
             os.unlink(os.path.join(folder, name))
 
 
+def code_version(fmt, module_file, *siblings):
+    """The version of the code that derives a kept form, for :func:`keep` and :func:`kept`:
+    ``[fmt, [path, size, mtime_ns], ...]`` of ``module_file`` (a module's ``__file__``) and
+    of the files ``siblings`` in its folder, as they are when it is called (at the import
+    of the module that derives the data: the code that runs), or None where one cannot be
+    found (then nothing is kept). These are what Python's own bytecode cache compares (the
+    size and the whole seconds), so a kept form is stale whenever that bytecode is."""
+    folder = os.path.dirname(os.path.abspath(module_file))
+    version = [fmt]
+    for path in (os.path.abspath(module_file),
+                 *(os.path.join(folder, name) for name in siblings)):
+        try:
+            st = os.stat(path)
+        except OSError:
+            return None
+        version.append([path, st.st_size, st.st_mtime_ns])
+    return version
+
+
 def _kept_file(base, kind, sha256):
     return os.path.join(base, KEPT, f"{kind}-{sha256}.json")
 

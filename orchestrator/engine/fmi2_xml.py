@@ -21,7 +21,7 @@ types and references: the form a run keeps between processes (``fmu``, in the ex
 cache), valid while :func:`kept_version` is the same.
 """
 
-import os
+from .extract_cache import code_version
 
 
 class _Record:
@@ -343,23 +343,11 @@ _PYTHON_TYPES = {t.__name__: t for t in (float, int, bool, str)}  # ModelVariabl
 _SCALARS = (type(None), bool, int, float, str)
 
 
-def _sources_version():
-    here = os.path.dirname(os.path.abspath(__file__))
-    try:
-        return [FORMAT, *([path, st.st_size, st.st_mtime_ns] for path in (
-            os.path.join(here, "fmi2_xml.py"), os.path.join(here, "untrusted_xml.py"))
-            for st in (os.stat(path),))]
-    except OSError:
-        return None
-
-
-KEPT_VERSION = _sources_version()
-"""What :func:`to_data`'s data is valid for: its ``FORMAT`` and the source files that
-derive a :class:`Description` from a modelDescription.xml (this module and
-``untrusted_xml``, which builds the tree it reads), each by its path, size and modification
-time in nanoseconds, as they were when this module was imported: what Python's own
-bytecode cache compares (by size and whole seconds), so a kept form is stale whenever that
-bytecode is. None where a source cannot be found (then nothing is kept)."""
+KEPT_VERSION = code_version(FORMAT, __file__, "untrusted_xml.py")
+"""What :func:`to_data`'s data is valid for (``extract_cache.code_version``): its
+``FORMAT`` and the sources that derive a :class:`Description` from a modelDescription.xml,
+this module and ``untrusted_xml`` (which builds the tree it reads), as they were when this
+module was imported."""
 
 
 def _is_default(value, default):

@@ -31,6 +31,7 @@ are refused. See docs/security.md.
 import contextlib
 import math
 import os
+import sys
 import weakref
 
 from .errors import ConfigError, SystemDescriptionError
@@ -38,7 +39,6 @@ from .lazylog import Logger
 from .paths import PathAttribute, as_path, pure
 from .records import field, record
 from .units import base_unit_attributes
-from .untrusted_xml import parse_xml_file
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -286,6 +286,14 @@ def _parse_parameter_set(elem, where):
     return params
 
 
+def parse_xml_file(path):
+    """``untrusted_xml.parse_xml_file`` (imported when a document is parsed: a system kept
+    in the extraction cache is not, ``ssd_kept``)."""
+    from .untrusted_xml import parse_xml_file as parse
+
+    return parse(path)
+
+
 def read_ssv(path):
     """Parameters of an ``.ssv`` file: {name: Parameter}."""
     return _parse_parameter_set(parse_xml_file(path), str(path))
@@ -349,7 +357,14 @@ def parse_ssd(path, base_dir=None, resolve=True, fmu_dirs=()):
     """Parse an SSD file into a ``System``; sources are resolved against ``base_dir``."""
     path = pure(path)
     base_dir = pure(base_dir) if base_dir is not None else pure(os.path.dirname(path))
-    root = parse_xml_file(path)
+    system = system_of(parse_xml_file(path), path, base_dir)
+    if resolve:
+        system.resolve(fmu_dirs)
+    return system
+
+
+def system_of(root, path, base_dir):
+    """The ``System`` (unresolved) of the parsed SSD ``root`` of the file ``path``."""
     where = str(path)
     if root.tag != _q(SSD_NS, "SystemStructureDescription"):
         raise SystemDescriptionError(
@@ -417,11 +432,8 @@ def parse_ssd(path, base_dir=None, resolve=True, fmu_dirs=()):
                     f"{', '.join(components)}")
         connections.append(conn)
 
-    system = System(sys_name, components, connections, experiment, origin=str(path),
-                    description=system_elem.get("description"), base_dir=str(base_dir))
-    if resolve:
-        system.resolve(fmu_dirs)
-    return system
+    return System(sys_name, components, connections, experiment, origin=str(path),
+                  description=system_elem.get("description"), base_dir=str(base_dir))
 
 
 def _parse_component(elem, where, base_dir):
@@ -517,7 +529,8 @@ class _ExtractedSSP:
     def __init__(self, archive):
         from . import extract_cache
 
-        self.cached = extract_cache.extracted(archive, extract_cache.file_sha256(archive))
+        self.sha256 = extract_cache.file_sha256(archive)
+        self.cached = extract_cache.extracted(archive, self.sha256)
         if self.cached is not None:
             self.dir = self.cached
             return
@@ -577,7 +590,14 @@ def read_system(path, fmu_dirs=(), resolve=True):
         if not os.path.isfile(ssd):
             raise SystemDescriptionError(f"{path}: the archive holds no {SSD_NAME} at its root")
         with in_archive(extracted.dir, path):
-            system = parse_ssd(ssd, resolve=resolve, fmu_dirs=fmu_dirs)
+            if extracted.cached is not None:  # the system kept from the entry, or kept now
+                from .ssd_kept import read_entry
+
+                system = read_entry(extracted.sha256, ssd, sys.modules[__name__])
+            else:
+                system = parse_ssd(ssd, resolve=False)
+            if resolve:
+                system.resolve(fmu_dirs)
         system.origin = str(path)
         system._extracted = extracted  # keep the FMUs on disk while the system lives
         return system
