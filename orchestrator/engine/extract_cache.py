@@ -24,6 +24,11 @@ same bytes uses it instead of extracting again. The rules (docs/security.md, "Ar
   again from it (``fmu._screen``: its bytes, of the same SHA-256, passed
   ``archive.check_archive`` when the entry was made; its modelDescription.xml is parsed
   from the entry's file, with the same limits), without opening the archive;
+- what a run derives from an entry's files (an FMU's records, an ``.ssp``'s system) is
+  kept in ``KEPT`` by :func:`keep`, under the archive's SHA-256 and the version of the
+  code that derived it (:func:`code_version`), and :func:`kept` gives it back only while
+  that entry matches its manifest; a kept file that is not whole JSON of its form, or of
+  another version, is a miss (derived again); at most ``MAX_KEPT`` are kept;
 - the cache folder must belong to this user and be writable by no one else (else there is
   no cache);
 - at most ``MAX_ENTRIES`` entries are kept: making a new one removes the least recently
