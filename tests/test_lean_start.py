@@ -3,8 +3,9 @@ without ``dataclasses``' code generation (the same ``__init__``, ``repr``, ``==`
 frozenness), a scenario's TOML parsed once per text (``study.startup_cache``), an FMU of the
 extraction cache screened from its entry (no ``zipfile``), and the second ``run`` of the
 same system importing none of ``zipfile``, ``tomllib``, ``tempfile``, ``shutil``,
-``datetime``, ``secrets``, ``hashlib`` (OpenSSL), ``platform``, nor the engine's modules for
-FMI 3.0, event rows, input files and archives it writes."""
+``datetime``, ``secrets``, ``hashlib`` (OpenSSL), ``platform``, ``pyexpat`` (it parses no
+XML: ``tests/test_kept_description.py``), nor the engine's modules for FMI 3.0, event rows,
+input files, archives it writes and untrusted XML."""
 
 import dataclasses
 import json
@@ -174,17 +175,18 @@ from orchestrator.cli import main
 code = main(sys.argv[1:])
 gone = sorted({m.split(".")[0] for m in sys.modules} & {
     "zipfile", "tomllib", "tempfile", "shutil", "datetime", "secrets", "bz2", "lzma",
-    "hashlib", "_hashlib", "platform"} | {
+    "hashlib", "_hashlib", "platform", "pyexpat"} | {
     m.rpartition(".")[2] for m in sys.modules if m.startswith("orchestrator.engine.")} & {
-    "events", "inputs", "fmi3", "fmi3_me", "zipstamp"})
+    "events", "inputs", "fmi3", "fmi3_me", "zipstamp", "untrusted_xml"})
 print(json.dumps({"code": code, "imported": gone}))
 """
 
 
 def test_a_second_run_of_a_system_imports_none_of_what_its_cache_holds(
         tmp_path, native_plant_fmu, native_controller_fmu):
-    """The first run makes the cache's entries (and imports them to extract); the second,
-    a fresh process, finds everything in the cache."""
+    """The first run makes the cache's entries (and imports them to extract, and parses the
+    system's SSD and the FMUs' modelDescription.xml); the second, a fresh process, finds
+    everything in the cache: it parses no XML (no ``pyexpat``, no ``untrusted_xml``)."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]), "PHRI_COSIM_FORK": "0",
         X.ENV: str(tmp_path / "cache")}
@@ -198,6 +200,7 @@ def test_a_second_run_of_a_system_imports_none_of_what_its_cache_holds(
         assert proc.returncode == 0, proc.stderr
         seen.append(json.loads(proc.stdout.strip().splitlines()[-1]))
     assert "zipfile" in seen[0]["imported"]  # the probe sees what is imported
+    assert {"pyexpat", "untrusted_xml"} <= set(seen[0]["imported"])
     assert seen[1] == {"code": 0, "imported": []}, seen
     assert (tmp_path / "run0" / "timeseries.csv").read_bytes() == \
         (tmp_path / "run1" / "timeseries.csv").read_bytes()
