@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.engine import extract_cache as X
-from orchestrator.engine import fmi2_xml, fmu, untrusted_xml
+from orchestrator.engine import fmi2_kept, fmi2_xml, fmu, untrusted_xml
 
 # a modelDescription.xml with what our FMUs do not have: both interfaces (with source
 # files and log categories), units with display units, type definitions with items,
@@ -233,7 +233,7 @@ def test_a_second_run_reads_the_kept_records_and_parses_nothing(extract_cache_fo
     assert len(parses) == 1 and not (extract_cache_folder / X.KEPT).exists()
     first.unzipdir  # noqa: B018 (the entry is made: the description is kept with it)
     kept = list((extract_cache_folder / X.KEPT).iterdir())
-    assert [p.name for p in kept] == [f"{fmu.KEPT_KIND}-{first.sha256}.json"]
+    assert [p.name for p in kept] == [f"{fmi2_kept.KIND}-{first.sha256}.json"]
     _new_process(monkeypatch)
     assert fmu.fmi_version_of(path) == "2.0"  # the pre-flight's screen
     second = fmu.FMUModel(path)
@@ -244,7 +244,7 @@ def test_a_second_run_reads_the_kept_records_and_parses_nothing(extract_cache_fo
 
 
 def _kept_file(cache, model):
-    return cache / X.KEPT / f"{fmu.KEPT_KIND}-{model.sha256}.json"
+    return cache / X.KEPT / f"{fmi2_kept.KIND}-{model.sha256}.json"
 
 
 @pytest.mark.parametrize("spoil", ["truncated", "not json", "other form", "other version",
@@ -298,7 +298,7 @@ def test_only_a_checked_entry_lets_the_parse_be_skipped(extract_cache_folder, tm
     (entry / "modelDescription.xml").write_text(RICH.replace('modelName="Rich"',
                                                              'modelName="Planted"'))
     _new_process(monkeypatch)
-    assert X.kept(fmu.KEPT_KIND, model.sha256, fmi2_xml.KEPT_VERSION) is None
+    assert X.kept(fmi2_kept.KIND, model.sha256, fmi2_xml.KEPT_VERSION) is None
     before = len(parses)
     again = fmu.FMUModel(path)
     assert len(parses) == before + 1 and again.md.modelName == "Rich"

@@ -204,7 +204,8 @@ def fmi_version_of(path):
     defusedxml). Only then does fmpy (lxml) parse it. Any failure is a
     ``SystemDescriptionError`` naming the FMU. A file that passed is not screened again
     until it changes (a batch checks its FMUs before every run), nor is one whose bytes
-    have an entry in the extraction cache with the description kept from it (:func:`_look`).
+    have a checked entry in the extraction cache with the description kept from it
+    (``fmi2_kept``, :func:`_look`).
     """
     try:
         real, st = real_file(path)
@@ -224,38 +225,17 @@ def fmi_version_of(path):
     return version
 
 
-KEPT_KIND = "fmi2-description"  # the extraction cache's name of a kept Description
-
-
 def _look(path):
     """``(md, None, None)``: the ``fmi2_xml.Description`` kept for the FMU ``path``'s bytes
-    (:func:`_kept_description`); else ``(None, root, data)``: its modelDescription.xml
-    parsed after the screen, and its bytes (:func:`_screen_data`)."""
-    md = _kept_description(path)
+    (``fmi2_kept.kept``: from a checked entry of the extraction cache); else ``(None, root,
+    data)``: its modelDescription.xml parsed after the screen, and its bytes
+    (:func:`_screen_data`)."""
+    from .fmi2_kept import kept
+
+    md = kept(path)
     if md is not None:
         return md, None, None
     return (None, *_screen_data(path))
-
-
-def _kept_description(path):
-    """The ``fmi2_xml.Description`` derived from the modelDescription.xml of the entry of
-    the FMU ``path``'s bytes in the extraction cache (of the same SHA-256: the archive
-    passed ``archive.check_archive`` and its modelDescription.xml the screen when the entry
-    and the description were made), by this version of the reader
-    (``fmi2_xml.KEPT_VERSION``), or None: no such entry or no such description, or one
-    that is not whole (it is derived again)."""
-    from . import extract_cache, fmi2_xml
-
-    try:
-        data = extract_cache.kept(KEPT_KIND, file_sha256(path), fmi2_xml.KEPT_VERSION)
-    except OSError:
-        return None
-    if data is None:
-        return None
-    try:
-        return fmi2_xml.from_data(data)
-    except (ValueError, TypeError, IndexError, KeyError):  # not of its form: derived again
-        return None
 
 
 def _screen(path):
@@ -353,8 +333,11 @@ class FMUModel:
                 raise SystemDescriptionError(
                     f"FMU {os.path.basename(self.file)}: cannot read modelDescription.xml "
                     f"({exc})") from None
-            if root.get("fmiVersion") == "2.0":
-                self._prepare_keep(root, data)
+            if root.get("fmiVersion") == "2.0":  # kept for the next run (fmi2_kept)
+                from .fmi2_kept import pending
+
+                self._to_keep = pending(self.md, root, data)
+                self._keep()
         # FMI 3.0: Float64 is Real ... (engine/fmi3_types.py); {name: FMI 3.0 type}
         self.fmi3_types = (fmi3_types.normalise(self.md) if self.md.fmiVersion == "3.0"
                            else {})
@@ -368,40 +351,15 @@ class FMUModel:
                                  else me.modelIdentifier if me is not None else None)
         self._unzipdir = None
 
-    def _prepare_keep(self, root, data):
-        """Make the kept form of ``self.md`` (read from ``root``, parsed from ``data``) and
-        keep it in the extraction cache (:meth:`_keep`) when there is a cache, ``root`` is
-        ``untrusted_xml``'s tree (``fmi2_xml.KEPT_VERSION`` names its source) and the
-        reader's sources are known."""
-        from . import extract_cache, fmi2_xml, untrusted_xml
-
-        if (fmi2_xml.KEPT_VERSION is None or type(root) is not untrusted_xml.Element
-                or extract_cache.root() is None):
-            return
-        try:
-            self._to_keep = (data, fmi2_xml.to_data(self.md))
-        except TypeError:  # not held by these records exactly: parsed every time
-            return
-        self._keep()
-
     def _keep(self):
-        """Keep the description made by :meth:`_prepare_keep` once the extraction cache
-        holds an entry of this FMU's bytes (now, or when :attr:`unzipdir` makes it) whose
-        modelDescription.xml has the bytes it was derived from."""
-        from . import extract_cache, fmi2_xml, untrusted_xml
+        """Keep what ``fmi2_kept.pending`` made once the extraction cache's entry of this
+        FMU's bytes is there (now, or when :attr:`unzipdir` makes it)."""
+        if self._to_keep is None:
+            return
+        from .fmi2_kept import keep
 
-        entry = extract_cache.existing(self.sha256)
-        if entry is None:
-            return
-        data, kept = self._to_keep
-        self._to_keep = None
-        try:
-            with open(os.path.join(entry, "modelDescription.xml"), "rb") as fh:
-                same = fh.read(untrusted_xml.MAX_XML_BYTES + 1) == data
-        except OSError:
-            return
-        if same:
-            extract_cache.keep(KEPT_KIND, self.sha256, fmi2_xml.KEPT_VERSION, kept)
+        if keep(self.sha256, self._to_keep):
+            self._to_keep = None
 
     @classmethod
     def load(cls, path):
@@ -435,8 +393,7 @@ class FMUModel:
     def unzipdir(self):
         if self._unzipdir is None:
             self._unzipdir = _extract_dir(self.sha256, self.file)
-            if self._to_keep is not None:  # the extraction cache's entry is made by now
-                self._keep()
+            self._keep()  # the extraction cache's entry is made by now
         return self._unzipdir
 
     def variable(self, name):
