@@ -247,8 +247,8 @@ def _kept_file(cache, model):
     return cache / X.KEPT / f"{fmi2_kept.KIND}-{model.sha256}.json"
 
 
-@pytest.mark.parametrize("spoil", ["truncated", "not json", "other form", "other version",
-                                   "other archive", "too large"])
+@pytest.mark.parametrize("spoil", ["truncated", "not json", "nested too deep", "other form",
+                                   "other version", "other archive", "too large"])
 def test_a_corrupt_or_stale_kept_form_is_parsed_again(extract_cache_folder, tmp_path,
                                                       monkeypatch, parses, spoil):
     path = _fmu(tmp_path / "Rich.fmu")
@@ -261,6 +261,8 @@ def test_a_corrupt_or_stale_kept_form_is_parsed_again(extract_cache_folder, tmp_
         kept.write_text(text[:len(text) // 2])
     elif spoil == "not json":
         kept.write_bytes(os.urandom(64))
+    elif spoil == "nested too deep":  # json raises RecursionError for this
+        kept.write_text("[" * 200_000)
     elif spoil == "other form":  # a variable's declared type is a record that is not there
         shapes, records = whole["data"]
         refers = [i for i, (code, _, refs, _) in enumerate(shapes)
@@ -327,3 +329,18 @@ def test_an_unsafe_archive_is_refused_although_bytes_like_it_were_kept(
 
     with pytest.raises(SystemDescriptionError, match="escape"):
         fmu.fmi_version_of(path)
+
+
+def test_at_most_max_kept_are_kept_the_oldest_go(extract_cache_folder, tmp_path, monkeypatch):
+    monkeypatch.setattr(X, "MAX_KEPT", 2)
+    models = []
+    for i in range(3):
+        path = _fmu(tmp_path / f"R{i}.fmu", RICH.replace('modelName="Rich"', f'modelName="R{i}"'))
+        model = fmu.FMUModel(path)
+        model.unzipdir  # noqa: B018
+        kept = _kept_file(extract_cache_folder, model)
+        st = os.stat(kept)  # an older one for each earlier model, whatever the clock's tick
+        os.utime(kept, ns=(st.st_atime_ns, st.st_mtime_ns - (3 - i) * 10**9))
+        models.append(model)
+    assert sorted(p.name for p in (extract_cache_folder / X.KEPT).iterdir()) == sorted(
+        _kept_file(extract_cache_folder, m).name for m in models[1:])

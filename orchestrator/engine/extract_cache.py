@@ -127,16 +127,16 @@ def _store_digest(base, real, value):
 
 def _write_bounded(path, text, most):
     """:func:`write_file` of ``path``, in a folder of at most ``most`` ``.json`` files: the
-    oldest (by modification time) go beyond it."""
+    oldest (by modification time) go beyond it. True if it was written."""
     if not write_file(path, text):
-        return
+        return False
     folder = os.path.dirname(path)
     try:
         names = [n for n in os.listdir(folder) if n.endswith(".json")]
     except OSError:
-        return
+        return True
     if len(names) <= most:
-        return
+        return True
     aged = []
     for name in names:
         with contextlib.suppress(OSError):
@@ -144,6 +144,7 @@ def _write_bounded(path, text, most):
     for _, name in sorted(aged)[:max(0, len(aged) - most)]:
         with contextlib.suppress(OSError):
             os.unlink(os.path.join(folder, name))
+    return True
 
 
 def code_version(fmt, module_file, *siblings):
@@ -183,7 +184,7 @@ def kept(kind, sha256, version):
             if os.fstat(fh.fileno()).st_size > MAX_KEPT_BYTES:
                 return None
             found = json.loads(fh.read())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):  # RecursionError: nested too deep
         return None
     if (isinstance(found, dict) and found.get("kind") == kind
             and found.get("sha256") == sha256 and found.get("version") == version):
@@ -206,8 +207,7 @@ def keep(kind, sha256, version, data):
         return False
     if len(text) > MAX_KEPT_BYTES or private_folder(os.path.join(base, KEPT)) is None:
         return False
-    _write_bounded(_kept_file(base, kind, sha256), text, MAX_KEPT)
-    return True
+    return _write_bounded(_kept_file(base, kind, sha256), text, MAX_KEPT)
 
 
 def write_file(path, text):
