@@ -50,7 +50,7 @@ _extract_root = None
 _extracted = {}  # sha256 -> directory
 _models = {}  # (path, size, mtime_ns) -> FMUModel
 _screened = {}  # (path, size, mtime_ns) -> fmiVersion of an FMU that passed the screen
-_parsed = {}  # the same key -> its parsed modelDescription.xml, until an FMUModel takes it
+_parsed = {}  # the same key -> what _look found, until an FMUModel takes it
 
 
 def _remove_at_exit(path):
@@ -203,7 +203,9 @@ def fmi_version_of(path):
     well-formed XML without DTD entities or external references (``untrusted_xml.parse_xml_bytes``,
     defusedxml). Only then does fmpy (lxml) parse it. Any failure is a
     ``SystemDescriptionError`` naming the FMU. A file that passed is not screened again
-    until it changes (a batch checks its FMUs before every run).
+    until it changes (a batch checks its FMUs before every run), nor is one whose bytes
+    have a checked entry in the extraction cache with the description kept from it
+    (``fmi2_kept``, :func:`_look`).
     """
     try:
         real, st = real_file(path)
@@ -212,51 +214,71 @@ def fmi_version_of(path):
         key = None
     if key is not None and key in _screened:
         return _screened[key]
-    root = _screen(path)
-    version = root.get("fmiVersion")
+    found = _look(path)
+    md, root, _ = found
+    version = md.fmiVersion if md is not None else root.get("fmiVersion")
     if key is not None:
         _screened[key] = version
-        _parsed[key] = root  # for the FMUModel read next (the pre-flight check's)
+        _parsed[key] = found  # for the FMUModel read next (the pre-flight check's)
         while len(_parsed) > 8:
             _parsed.pop(next(iter(_parsed)))
     return version
+
+
+def _look(path):
+    """``(md, None, None)``: the ``fmi2_xml.Description`` kept for the FMU ``path``'s bytes
+    (``fmi2_kept.kept``: from a checked entry of the extraction cache); else ``(None, root,
+    data)``: its modelDescription.xml parsed after the screen, and its bytes
+    (:func:`_screen_data`)."""
+    from .fmi2_kept import kept
+
+    md = kept(path)
+    if md is not None:
+        return md, None, None
+    return (None, *_screen_data(path))
 
 
 def _screen(path):
     """The parsed modelDescription.xml of the FMU ``path``, after the screen of
     :func:`fmi_version_of`; from the extraction cache's entry of the same bytes when there
     is one (they passed ``archive.check_archive`` when it was made)."""
+    return _screen_data(path)[0]
+
+
+def _screen_data(path):
+    """:func:`_screen`'s tree and the bytes it was parsed from."""
     from . import untrusted_xml
 
     name = os.path.basename(pure(path))  # Path(path).name
-    cached = _screen_cached(path, name)
-    if cached is not None:
-        return cached
-    import zipfile
+    data = _screen_cached(path, name)
+    if data is None:
+        import zipfile
 
-    from . import archive
+        from . import archive
 
-    try:
-        zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError, EOFError) as exc:
-        raise SystemDescriptionError(f"FMU {name}: not a readable FMU ({exc})") from None
-    with zf:
-        archive.check_archive(zf, path)
         try:
-            info = zf.getinfo("modelDescription.xml")
-        except KeyError:
-            raise SystemDescriptionError(f"FMU {name}: no modelDescription.xml") from None
-        if info.file_size > untrusted_xml.MAX_XML_BYTES:
-            raise SystemDescriptionError(
-                f"FMU {name}: modelDescription.xml is {info.file_size} bytes, more than the "
-                f"limit of {untrusted_xml.MAX_XML_BYTES}")
-        data = archive.read_member(zf, info, path)
-    return untrusted_xml.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
+            zf = zipfile.ZipFile(path)
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError,
+                EOFError) as exc:
+            raise SystemDescriptionError(f"FMU {name}: not a readable FMU ({exc})") from None
+        with zf:
+            archive.check_archive(zf, path)
+            try:
+                info = zf.getinfo("modelDescription.xml")
+            except KeyError:
+                raise SystemDescriptionError(f"FMU {name}: no modelDescription.xml") from None
+            if info.file_size > untrusted_xml.MAX_XML_BYTES:
+                raise SystemDescriptionError(
+                    f"FMU {name}: modelDescription.xml is {info.file_size} bytes, more than "
+                    f"the limit of {untrusted_xml.MAX_XML_BYTES}")
+            data = archive.read_member(zf, info, path)
+    return untrusted_xml.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml"), data
 
 
 def _screen_cached(path, name):
-    """:func:`_screen` from the extraction cache, or None (no entry of these bytes, or one
-    whose manifest does not list the archive's member names)."""
+    """The bytes of the modelDescription.xml of the FMU ``path`` from the extraction
+    cache's entry of its bytes, or None (no entry of these bytes, or one whose manifest
+    does not list the archive's member names)."""
     from . import extract_cache, untrusted_xml
 
     try:
@@ -274,7 +296,7 @@ def _screen_cached(path, name):
         raise SystemDescriptionError(
             f"FMU {name}: modelDescription.xml is {os.path.getsize(fh.name)} bytes, more "
             f"than the limit of {untrusted_xml.MAX_XML_BYTES}")
-    return untrusted_xml.parse_xml_bytes(data, f"FMU {name}: modelDescription.xml")
+    return data
 
 
 class FMUModel:
@@ -291,22 +313,31 @@ class FMUModel:
         if st is None or not stat.S_ISREG(st.st_mode):
             raise SystemDescriptionError(f"FMU {str(path)!r} not found")
         self.sha256 = file_sha256(self.file)
-        root = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
-        if root is None:  # the screen of an untrusted archive, before it is read
-            root = _screen(self.file)
-        try:
-            if root.get("fmiVersion") == "2.0":
-                from . import fmi2_xml
+        found = _parsed.pop((self.file, st.st_size, st.st_mtime_ns), None)
+        # the screen of an untrusted archive, before it is read, or what is kept of it
+        md, root, data = found if found is not None else _look(self.file)
+        self._to_keep = None
+        if md is not None:
+            self.md = md
+        else:
+            try:
+                if root.get("fmiVersion") == "2.0":
+                    from . import fmi2_xml
 
-                self.md = fmi2_xml.read(root)
-            else:  # FMI 3.0 (and what the pre-flight refuses): fmpy's reader
-                from fmpy import read_model_description
+                    self.md = fmi2_xml.read(root)
+                else:  # FMI 3.0 (and what the pre-flight refuses): fmpy's reader
+                    from fmpy import read_model_description
 
-                self.md = read_model_description(self.file, validate=False)
-        except Exception as exc:  # both readers raise plain Exceptions for malformed FMUs
-            raise SystemDescriptionError(
-                f"FMU {os.path.basename(self.file)}: cannot read modelDescription.xml ({exc})"
-            ) from None
+                    self.md = read_model_description(self.file, validate=False)
+            except Exception as exc:  # both readers raise plain Exceptions for malformed FMUs
+                raise SystemDescriptionError(
+                    f"FMU {os.path.basename(self.file)}: cannot read modelDescription.xml "
+                    f"({exc})") from None
+            if root.get("fmiVersion") == "2.0":  # kept for the next run (fmi2_kept)
+                from .fmi2_kept import pending
+
+                self._to_keep = pending(self.md, root, data)
+                self._keep()
         # FMI 3.0: Float64 is Real ... (engine/fmi3_types.py); {name: FMI 3.0 type}
         self.fmi3_types = (fmi3_types.normalise(self.md) if self.md.fmiVersion == "3.0"
                            else {})
@@ -319,6 +350,16 @@ class FMUModel:
         self.model_identifier = (cs.modelIdentifier if cs is not None
                                  else me.modelIdentifier if me is not None else None)
         self._unzipdir = None
+
+    def _keep(self):
+        """Keep what ``fmi2_kept.pending`` made once the extraction cache's entry of this
+        FMU's bytes is there (now, or when :attr:`unzipdir` makes it)."""
+        if self._to_keep is None:
+            return
+        from .fmi2_kept import keep
+
+        if keep(self.sha256, self._to_keep):
+            self._to_keep = None
 
     @classmethod
     def load(cls, path):
@@ -352,6 +393,7 @@ class FMUModel:
     def unzipdir(self):
         if self._unzipdir is None:
             self._unzipdir = _extract_dir(self.sha256, self.file)
+            self._keep()  # the extraction cache's entry is made by now
         return self._unzipdir
 
     def variable(self, name):
