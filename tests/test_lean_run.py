@@ -135,7 +135,9 @@ DONE_WITHOUT = ("dataclasses", "inspect", "logging", "typing", "subprocess", "cs
                 # the interfaces decided without the Model Exchange stepping (interfaces.py)
                 "orchestrator.engine.model_exchange",
                 # argparse's strings not looked up through gettext (cli.as_program)
-                "locale")
+                "locale",
+                # the finalizer of an extraction outside the cache made only for one
+                "weakref")
 
 PROBE = """
 import json, sys

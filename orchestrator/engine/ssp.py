@@ -32,7 +32,6 @@ import contextlib
 import math
 import os
 import sys
-import weakref
 
 from .errors import ConfigError, SystemDescriptionError
 from .lazylog import Logger
@@ -537,6 +536,7 @@ class _ExtractedSSP:
         import multiprocessing.util
         import shutil
         import tempfile
+        import weakref
 
         from .archive import safe_extract  # with zipfile: not when the cache holds it
 
