@@ -144,7 +144,7 @@ def _shape(e):
 
 def test_an_fmu_of_the_cache_is_screened_from_its_entry(cache, native_plant_fmu, monkeypatch):
     path = Path(native_plant_fmu)
-    from_zip = fmu._screen(path)  # no entry yet: the archive is opened
+    from_zip = fmu._screen_data(path)[0]  # no entry yet: the archive is opened
     model = fmu.FMUModel(path)
     names = model._names()
     model.unzipdir  # noqa: B018 (makes the cache's entry)
@@ -154,7 +154,7 @@ def test_an_fmu_of_the_cache_is_screened_from_its_entry(cache, native_plant_fmu,
     opened = []
     real = __import__("zipfile").ZipFile
     monkeypatch.setattr("zipfile.ZipFile", lambda *a, **k: opened.append(a) or real(*a, **k))
-    from_entry = fmu._screen(path)
+    from_entry = fmu._screen_data(path)[0]
     assert opened == []
     assert _shape(from_entry) == _shape(from_zip)
     fresh = fmu.FMUModel(path)

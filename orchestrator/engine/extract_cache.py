@@ -21,7 +21,7 @@ same bytes uses it instead of extracting again. The rules (docs/security.md, "Ar
   its own folder, or by hand) is moved aside and made again, so every run starts from the
   archive's files as a fresh extraction would;
 - the manifest also lists the archive's member names: an FMU of an entry is screened
-  again from it (``fmu._screen``: its bytes, of the same SHA-256, passed
+  again from it (``fmu._screen_data``: its bytes, of the same SHA-256, passed
   ``archive.check_archive`` when the entry was made; its modelDescription.xml is parsed
   from the entry's file, with the same limits), without opening the archive;
 - what a run derives from an entry's files (an FMU's records, an ``.ssp``'s system) is

@@ -238,15 +238,11 @@ def _look(path):
     return (None, *_screen_data(path))
 
 
-def _screen(path):
-    """The parsed modelDescription.xml of the FMU ``path``, after the screen of
-    :func:`fmi_version_of`; from the extraction cache's entry of the same bytes when there
-    is one (they passed ``archive.check_archive`` when it was made)."""
-    return _screen_data(path)[0]
-
-
 def _screen_data(path):
-    """:func:`_screen`'s tree and the bytes it was parsed from."""
+    """The parsed modelDescription.xml of the FMU ``path``, after the screen of
+    :func:`fmi_version_of`, and the bytes it was parsed from; from the extraction cache's
+    entry of the same bytes when there is one (they passed ``archive.check_archive`` when
+    it was made)."""
     from . import untrusted_xml
 
     name = os.path.basename(pure(path))  # Path(path).name
